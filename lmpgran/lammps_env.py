@@ -1,0 +1,112 @@
+"""The only module that imports ``lammps``.
+
+The ``lammps`` wheel's ``liblammps.so`` links against ``libmpi.so.12``, which the
+``mpich`` wheel installs into the environment's ``lib/``; the dynamic loader does not
+look there on its own, so it is loaded first with ``RTLD_GLOBAL``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import importlib.metadata
+import os
+import shutil
+from contextlib import contextmanager
+from pathlib import Path
+
+REQUIRED_PACKAGES = ("GRANULAR",)
+
+
+class LammpsUnavailableError(ImportError):
+    """The LAMMPS Python module (or its MPI library) cannot be loaded."""
+
+
+@functools.cache
+def _preload_mpi():
+    """Load MPICH's libmpi.so.12 from the ``mpich`` wheel, if it is installed."""
+    try:
+        files = importlib.metadata.files("mpich") or []
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    for entry in files:
+        if entry.name == "libmpi.so.12":
+            path = Path(entry.locate()).resolve()
+            if path.exists():
+                ctypes.CDLL(str(path), mode=ctypes.RTLD_GLOBAL)
+                return path
+    return None
+
+
+@functools.cache
+def lammps_module():
+    """The imported ``lammps`` Python module (MPI library loaded first)."""
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    _preload_mpi()
+    try:
+        import lammps
+    except ImportError as err:  # pragma: no cover - depends on the installation
+        raise LammpsUnavailableError(
+            f"cannot import the LAMMPS Python module ({err}); install it with: pip install 'lammps[mpi]'"
+        ) from err
+    return lammps
+
+
+@contextmanager
+def open_lammps(log_path=None, screen=False, extra_args=()):
+    """A LAMMPS instance that is closed on exit.
+
+    Parameters
+    ----------
+    log_path : str or Path or None
+        Where LAMMPS writes its log; None writes none.
+    screen : bool
+        Whether LAMMPS writes to the screen.
+    extra_args : sequence of str
+        Further command-line arguments.
+
+    Yields
+    ------
+    lammps.lammps
+    """
+    module = lammps_module()
+    args = ["-nocite", "-log", str(log_path) if log_path else "none"]
+    if not screen:
+        args += ["-screen", "none"]
+    args += list(extra_args)
+    lmp = module.lammps(cmdargs=args)
+    try:
+        missing = [p for p in REQUIRED_PACKAGES if not lmp.has_package(p)]
+        if missing:
+            raise LammpsUnavailableError(f"this LAMMPS lacks package(s) {', '.join(missing)}")
+        yield lmp
+    finally:
+        lmp.close()
+
+
+@functools.cache
+def lammps_info():
+    """Version and packages of the LAMMPS that runs here (for manifests).
+
+    Returns
+    -------
+    dict
+        ``version`` (int, e.g. 20250722), ``packages`` (list of str), ``mpi`` (bool),
+        ``wheel`` (the ``lammps`` distribution version or None).
+    """
+    with open_lammps() as lmp:
+        info = {
+            "version": lmp.version(),
+            "packages": list(lmp.installed_packages),
+            "mpi": bool(lmp.has_mpi_support),
+        }
+    try:
+        info["wheel"] = importlib.metadata.version("lammps")
+    except importlib.metadata.PackageNotFoundError:
+        info["wheel"] = None
+    return info
+
+
+def lmp_executable():
+    """Path of the ``lmp`` command that comes with the wheel, or None."""
+    return shutil.which("lmp")

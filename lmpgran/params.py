@@ -1,0 +1,395 @@
+"""StatePoint: every parameter of one run (cgs units), validated, hashable, canonical.
+
+A :class:`StatePoint` is frozen.  Parameters left as ``None`` (the timestep, the
+contact stiffness, the box height) are resolved when it is made, so the canonical
+JSON — and the run id hashed from it — always holds the values that run.  Numbers are
+normalised to their declared type before hashing, so ``gamma=2`` and ``gamma=2.0``
+name the same run.
+
+Bad input raises :class:`ParameterError` naming the parameter, the value and what is
+allowed, before anything is written or LAMMPS starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from lmpgran import contact, theory
+
+WAVEFORMS = ("sine", "triangle")
+
+
+class ParameterError(ValueError):
+    """A parameter of a run or sweep is out of range or of the wrong type.
+
+    Attributes
+    ----------
+    parameter : str
+        Name of the offending parameter.
+    """
+
+    def __init__(self, parameter, value, allowed):
+        self.parameter = parameter
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{parameter} = {value!r}: {allowed}")
+
+
+@dataclass(frozen=True)
+class StatePoint:
+    """All parameters of one vibrated-bed run, in cgs units (cm, g, s, dyn).
+
+    Parameters
+    ----------
+    n_particles : int
+        N, number of discs.
+    columns : int
+        Ω, number of columns; the box is Ω·D wide.
+    diameter : float
+        D in cm.
+    mass : float
+        m in g (set per particle, independent of D).
+    gravity : float
+        g in cm/s².
+    frequency : float
+        f in Hz; ω = 2πf.
+    gamma : float
+        Γ = Aω²/g, so the amplitude is A = Γg/ω².
+    waveform : {"sine", "triangle"}
+        Floor motion: lo + A − A·cos(ωt) (``fix wall/gran … wiggle``), or a triangle
+        wave of amplitude A and speed 4Af about the rest position (moving region).
+    cycles : int
+        Vibration cycles after relaxation (transient included).
+    transient_cycles : int
+        Leading cycles excluded from averages.
+    block_cycles : int
+        Cycles per averaging block (error bars come from the spread of blocks).
+    sample_every : int
+        Timesteps between samples of the profile and centre of mass.
+    contact_model : {"hertz", "hooke"}
+        See :mod:`lmpgran.contact`.
+    stiffness : float or None
+        K (dyn/cm^{3/2} for hertz, dyn/cm for hooke); None → model default.
+    damping : float
+        γ_n in s⁻¹.
+    tangential_damping_ratio : float
+        γ_t/γ_n.
+    friction : float
+        Coulomb μ (particles and walls).
+    timestep : float or None
+        dt in s; None → the largest dt ≤ t_c/50 that puts a whole number of samples
+        in one period.  A dt above t_c/20 is refused.
+    box_height : float or None
+        Height of the box above the floor's rest position in cm (a reflecting
+        ceiling); None → room for the bed, the floor's travel and 4 closed-form jumps.
+    seed : int
+        Seed of the small random initial velocities (1 ≤ seed < 2³¹).
+    relax_threshold : float
+        The bed is still when kinetic (translational + rotational) energy per
+        particle < relax_threshold · m·g·D.
+    relax_check_every : int
+        Timesteps between checks of that criterion.
+    relax_max_time : float
+        Cap on relaxation in simulated s; reaching it fails the run.
+    relax_drag : float
+        Rate in s⁻¹ of a viscous drag (F = −m·rate·v) applied only while relaxing.
+    """
+
+    n_particles: int = 100
+    columns: int = 4
+    diameter: float = 0.2
+    mass: float = 4.188e-3
+    gravity: float = 981.0
+    frequency: float = 20.0
+    gamma: float = 2.0
+    waveform: str = "sine"
+    cycles: int = 200
+    transient_cycles: int = 20
+    block_cycles: int = 10
+    sample_every: int = 100
+    contact_model: str = "hertz"
+    stiffness: float | None = None
+    damping: float = 500.0
+    tangential_damping_ratio: float = 0.5
+    friction: float = 0.5
+    timestep: float | None = None
+    box_height: float | None = None
+    seed: int = 12345
+    relax_threshold: float = 1e-8
+    relax_check_every: int = 1000
+    relax_max_time: float = 2.0
+    relax_drag: float = 100.0
+
+    def __post_init__(self):
+        _coerce_types(self)
+        _validate_ranges(self)
+        if self.stiffness is None:
+            object.__setattr__(self, "stiffness", contact.DEFAULT_STIFFNESS[self.contact_model])
+        if self.timestep is None:
+            object.__setattr__(self, "timestep", _auto_timestep(self))
+        if self.box_height is None:
+            object.__setattr__(self, "box_height", _auto_box_height(self))
+        _validate_derived(self)
+
+    # -- derived quantities ------------------------------------------------------------
+    @property
+    def radius(self):
+        """R = D/2 in cm."""
+        return self.diameter / 2.0
+
+    @property
+    def omega(self):
+        """ω = 2πf in s⁻¹."""
+        return 2.0 * math.pi * self.frequency
+
+    @property
+    def period(self):
+        """Vibration period 1/f in s."""
+        return 1.0 / self.frequency
+
+    @property
+    def amplitude(self):
+        """A = Γg/ω² in cm."""
+        return theory.amplitude(self.gamma, self.frequency, self.gravity)
+
+    @property
+    def mu0(self):
+        """μ0 = N/Ω, the rest thickness of the bed in layers."""
+        return self.n_particles / self.columns
+
+    @property
+    def width(self):
+        """Box width Ω·D in cm."""
+        return self.columns * self.diameter
+
+    @property
+    def floor_mean(self):
+        """Mean height of the floor in cm, relative to its rest position (0)."""
+        return self.amplitude if self.waveform == "sine" else 0.0
+
+    @property
+    def contact(self):
+        """The :class:`lmpgran.contact.ContactModel` of this run."""
+        return contact.ContactModel(
+            self.contact_model, self.stiffness, self.damping, self.tangential_damping_ratio, self.friction
+        )
+
+    @property
+    def impact_speed(self):
+        """Reference collision speed in cm/s (see :func:`lmpgran.contact.reference_impact_speed`)."""
+        return contact.reference_impact_speed(self.gamma, self.frequency, self.gravity, self.diameter)
+
+    def collisions(self):
+        """Particle–particle and particle–wall collisions at :attr:`impact_speed`.
+
+        Returns
+        -------
+        dict
+            ``{"particle": Collision, "wall": Collision}``.
+        """
+        model = self.contact
+        return {
+            "particle": model.collision(self.mass / 2.0, self.impact_speed),
+            "wall": model.collision(self.mass, self.impact_speed),
+        }
+
+    @property
+    def steps_per_cycle(self):
+        """Timesteps in one vibration period (rounded)."""
+        return int(round(self.period / self.timestep))
+
+    @property
+    def block_steps(self):
+        """Timesteps per averaging block, a whole number of samples."""
+        samples = max(1, int(round(self.block_cycles * self.period / (self.timestep * self.sample_every))))
+        return samples * self.sample_every
+
+    @property
+    def n_blocks(self):
+        """Averaging blocks after the transient."""
+        return (self.cycles - self.transient_cycles) // self.block_cycles
+
+    @property
+    def transient_blocks(self):
+        """Blocks run before sampling starts (the transient, rounded up to blocks)."""
+        return math.ceil(self.transient_cycles / self.block_cycles)
+
+    @property
+    def relax_max_steps(self):
+        """Cap on relaxation in timesteps, a multiple of ``relax_check_every``."""
+        checks = max(1, math.ceil(self.relax_max_time / self.timestep / self.relax_check_every))
+        return checks * self.relax_check_every
+
+    # -- identity ----------------------------------------------------------------------
+    def to_dict(self):
+        """Plain dict of the resolved parameters (JSON-ready)."""
+        return {f.name: getattr(self, f.name) for f in _public_fields()}
+
+    def canonical_json(self):
+        """Canonical JSON: sorted keys, numbers in their declared type, no whitespace."""
+        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+
+    @property
+    def run_id(self):
+        """Stable 16-hex-digit id: SHA-256 of :meth:`canonical_json`."""
+        return hashlib.sha256(self.canonical_json().encode()).hexdigest()[:16]
+
+    def replace(self, **changes):
+        """A new StatePoint with some parameters changed (derived defaults re-resolved
+        unless given)."""
+        values = self.input_dict()
+        values.update(changes)
+        return StatePoint(**values)
+
+    def input_dict(self):
+        """Parameters as given: resolved defaults that depend on others set back to None
+        when they equal the automatic value, so :meth:`replace` re-derives them."""
+        values = self.to_dict()
+        for name, auto in (
+            ("stiffness", contact.DEFAULT_STIFFNESS[self.contact_model]),
+            ("timestep", _auto_timestep(self)),
+            ("box_height", _auto_box_height(self)),
+        ):
+            if values[name] == auto:
+                values[name] = None
+        return values
+
+    @classmethod
+    def from_dict(cls, values):
+        """Make a StatePoint from a mapping, refusing unknown keys by name."""
+        known = {f.name for f in _public_fields()}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ParameterError(unknown[0], values[unknown[0]], f"unknown parameter; known: {', '.join(sorted(known))}")
+        return cls(**values)
+
+    @classmethod
+    def from_json(cls, text):
+        """Inverse of :meth:`canonical_json`."""
+        return cls.from_dict(json.loads(text))
+
+
+def _public_fields():
+    return [f for f in dataclasses.fields(StatePoint) if not f.name.startswith("_")]
+
+
+_OPTIONAL = {"stiffness", "timestep", "box_height"}
+
+
+def _coerce_types(sp):
+    """Normalise each field to its declared type; refuse what cannot be."""
+    for f in _public_fields():
+        value = getattr(sp, f.name)
+        kind = f.type.split(" | ")[0] if isinstance(f.type, str) else f.type
+        if value is None and f.name in _OPTIONAL:
+            continue
+        if kind == "int":
+            ok = isinstance(value, int) and not isinstance(value, bool)
+            if isinstance(value, float) and value.is_integer():
+                value, ok = int(value), True
+            if not ok:
+                raise ParameterError(f.name, value, "must be an integer")
+        elif kind == "float":
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ParameterError(f.name, value, "must be a number")
+            value = float(value)
+            if not math.isfinite(value):
+                raise ParameterError(f.name, value, "must be finite")
+        elif kind == "str":
+            if not isinstance(value, str):
+                raise ParameterError(f.name, value, "must be a string")
+        object.__setattr__(sp, f.name, value)
+
+
+def _require(sp, name, ok, allowed):
+    if not ok:
+        raise ParameterError(name, getattr(sp, name), allowed)
+
+
+def _validate_ranges(sp):
+    positive = ("diameter", "mass", "gravity", "frequency", "gamma", "relax_threshold", "relax_max_time")
+    for name in positive:
+        _require(sp, name, getattr(sp, name) > 0, "must be > 0")
+    for name in ("damping", "tangential_damping_ratio", "friction", "relax_drag"):
+        _require(sp, name, getattr(sp, name) >= 0, "must be ≥ 0")
+    _require(sp, "columns", sp.columns >= 1, "must be ≥ 1")
+    _require(sp, "n_particles", sp.n_particles >= sp.columns, f"must be ≥ columns ({sp.columns}): at least one full layer")
+    _require(sp, "waveform", sp.waveform in WAVEFORMS, f"must be one of {', '.join(WAVEFORMS)}")
+    _require(sp, "contact_model", sp.contact_model in contact.MODELS, f"must be one of {', '.join(contact.MODELS)}")
+    _require(sp, "cycles", sp.cycles >= 1, "must be ≥ 1")
+    _require(sp, "transient_cycles", 0 <= sp.transient_cycles < sp.cycles, f"must be ≥ 0 and < cycles ({sp.cycles})")
+    _require(sp, "block_cycles", sp.block_cycles >= 1, "must be ≥ 1")
+    _require(
+        sp,
+        "block_cycles",
+        (sp.cycles - sp.transient_cycles) // sp.block_cycles >= 2,
+        f"must leave at least 2 blocks after the transient ({sp.cycles - sp.transient_cycles} cycles)",
+    )
+    _require(sp, "sample_every", sp.sample_every >= 1, "must be ≥ 1")
+    _require(sp, "relax_check_every", sp.relax_check_every >= 1, "must be ≥ 1")
+    _require(sp, "seed", 1 <= sp.seed < 2**31, "must be in [1, 2**31)")
+    for name in ("stiffness", "timestep", "box_height"):
+        value = getattr(sp, name)
+        _require(sp, name, value is None or value > 0, "must be > 0 (or omitted for the automatic value)")
+
+
+def _shortest_contact_time(sp):
+    model = contact.ContactModel(
+        sp.contact_model,
+        sp.stiffness if sp.stiffness is not None else contact.DEFAULT_STIFFNESS[sp.contact_model],
+        sp.damping,
+        sp.tangential_damping_ratio,
+        sp.friction,
+    )
+    v = contact.reference_impact_speed(sp.gamma, sp.frequency, sp.gravity, sp.diameter)
+    try:
+        return min(model.collision(sp.mass / 2.0, v).contact_time, model.collision(sp.mass, v).contact_time)
+    except ValueError as err:
+        raise ParameterError("damping", sp.damping, str(err).split(": ", 1)[-1]) from None
+
+
+def _auto_timestep(sp):
+    """Largest dt ≤ t_c/50 with a whole number of samples per period."""
+    dt_max = _shortest_contact_time(sp) / contact.STEPS_PER_CONTACT
+    period = 1.0 / sp.frequency
+    samples_per_period = math.ceil(period / (sp.sample_every * dt_max))
+    return period / (samples_per_period * sp.sample_every)
+
+
+def _auto_box_height(sp):
+    """Bed thickness + twice the floor's travel + 4 closed-form jumps + 10 D, in cm."""
+    a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)
+    jump = theory.jump_height_cm(sp.gamma, sp.frequency, sp.gravity, "plate_mean")
+    layers = math.ceil(sp.n_particles / sp.columns)
+    return layers * sp.diameter + 2.0 * a + 4.0 * jump + 10.0 * sp.diameter
+
+
+def _required_box_height(sp):
+    a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)
+    jump = theory.jump_height_cm(sp.gamma, sp.frequency, sp.gravity, "plate_mean")
+    layers = math.ceil(sp.n_particles / sp.columns)
+    return layers * sp.diameter + 2.0 * a + jump + 2.0 * sp.diameter
+
+
+def _validate_derived(sp):
+    t_c = _shortest_contact_time(sp)
+    limit = t_c / contact.MIN_STEPS_PER_CONTACT
+    _require(sp, "timestep", sp.timestep <= limit, f"must be ≤ t_c/{contact.MIN_STEPS_PER_CONTACT} = {limit:.4g} s (contact time t_c = {t_c:.4g} s)")
+    _require(sp, "timestep", sp.period / sp.timestep >= 10, f"must resolve the vibration: ≤ period/10 = {sp.period / 10:.4g} s")
+    need = _required_box_height(sp)
+    _require(
+        sp,
+        "box_height",
+        sp.box_height >= need,
+        f"too short for the bed's expansion: needs ≥ {need:.4g} cm (bed + floor travel + jump + 2 D)",
+    )
+
+
+def parameter_help() -> dict[str, Any]:
+    """Default value of every public parameter, for help texts."""
+    return {f.name: f.default for f in _public_fields()}

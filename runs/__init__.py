@@ -1,0 +1,1 @@
+"""Sweep specs (TOML), shipped inside the wheel as ``lmpgran.presets``."""
