@@ -220,6 +220,17 @@ class StatePoint:
         return math.ceil(self.transient_cycles / self.block_cycles)
 
     @property
+    def layers_below(self):
+        """Layer bins kept below layer 1 (heights < 0): the floor travels below the mean."""
+        return math.ceil(2.0 * self.amplitude / self.diameter) + 2
+
+    @property
+    def n_layers(self):
+        """Layer bins in all: chunk id c of the input holds layer i = c − layers_below."""
+        above = math.ceil((self.box_height + 2.0 * self.amplitude) / self.diameter) + 2
+        return self.layers_below + above
+
+    @property
     def relax_max_steps(self):
         """Cap on relaxation in timesteps, a multiple of ``relax_check_every``."""
         checks = max(1, math.ceil(self.relax_max_time / self.timestep / self.relax_check_every))

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass
 from importlib import resources
 
 import jinja2
@@ -54,30 +53,6 @@ def template_hash(name=BED_TEMPLATE):
     return hashlib.sha256(template_source(name).encode()).hexdigest()
 
 
-@dataclass(frozen=True)
-class Layout:
-    """Geometry of the layer bins shared by the input and the analysis.
-
-    Attributes
-    ----------
-    layers_below : int
-        Bins kept below layer 1 (heights < 0), for floors that travel below the
-        reference.
-    n_layers : int
-        Total bins; chunk id c holds layer i = c − layers_below.
-    """
-
-    layers_below: int
-    n_layers: int
-
-
-def layout(sp: StatePoint) -> Layout:
-    """Layer bins for a StatePoint: from below the floor's lowest point to the ceiling."""
-    below = math.ceil(2.0 * sp.amplitude / sp.diameter) + 2
-    above = math.ceil((sp.box_height + 2.0 * sp.amplitude) / sp.diameter) + 2
-    return Layout(below, below + above)
-
-
 def render(sp: StatePoint, dump_every: int | None = None) -> str:
     """Render the complete LAMMPS input of one run.
 
@@ -98,7 +73,6 @@ def render(sp: StatePoint, dump_every: int | None = None) -> str:
         raise ValueError(f"dump_every = {dump_every!r}: must be a positive integer or None")
     full_layers, extra = divmod(sp.n_particles, sp.columns)
     extra_sites = [((j + 0.5) * sp.diameter, (full_layers + 0.5) * sp.diameter) for j in range(extra)]
-    lay = layout(sp)
     context = {
         "sp": sp,
         "version": __version__,
@@ -119,8 +93,8 @@ def render(sp: StatePoint, dump_every: int | None = None) -> str:
         "sample_steps": sp.n_blocks * sp.block_steps,
         "samples_per_block": sp.block_steps // sp.sample_every,
         "references": HEIGHT_REFERENCES,
-        "layers_below": lay.layers_below,
-        "n_layers": lay.n_layers,
+        "layers_below": sp.layers_below,
+        "n_layers": sp.n_layers,
         "dump_every": dump_every,
     }
     return _environment().get_template(BED_TEMPLATE).render(**context)

@@ -1,0 +1,207 @@
+"""Command line: ``lmpgran`` / ``python -m lmpgran`` with sub-commands (no logic here).
+
+    generate [parameters] -o in.lammps     render a LAMMPS input
+    run [parameters] -o DIR                run one StatePoint in-process
+    sweep [SPEC.toml] [--root runs]        run a sweep (default: the built-in quickstart)
+    analyze RUN_DIR…                       profile and fits of finished run folders
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import typing
+from pathlib import Path
+
+from lmpgran import params
+
+_EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line on stderr."""
+
+    def error(self, message):
+        self.exit(_EXIT_BAD_INPUT, f"lmpgran: error: {message}\n")
+
+
+_METAVARS = {int: "INT", float: "NUM", str: "TEXT"}
+
+
+def _base_type(kind):
+    """int, float or str for a field's type hint (``float | None`` → float)."""
+    return kind if isinstance(kind, type) else next(t for t in typing.get_args(kind) if t is not type(None))
+
+
+def _statepoint_options(parser):
+    group = parser.add_argument_group("run parameters (cgs units; defaults are the paper's)")
+    hints = typing.get_type_hints(params.StatePoint)
+    for f in dataclasses.fields(params.StatePoint):
+        kind = hints[f.name]
+        shown = "auto" if f.default is None else f.default
+        group.add_argument(
+            f"--{f.name.replace('_', '-')}",
+            dest=f"sp_{f.name}",
+            metavar=_METAVARS.get(_base_type(kind), "VALUE"),
+            default=None,
+            help=f"default {shown}",
+        )
+    group.add_argument("--spec", dest="sp_spec", default=None, help="read base parameters from a sweep spec's [base]")
+
+
+def _convert(name, text):
+    """Convert a command-line string to the StatePoint field's type."""
+    base = _base_type(typing.get_type_hints(params.StatePoint)[name])
+    if base is str:
+        return text
+    try:
+        return int(text) if base is int else float(text)
+    except ValueError:
+        raise params.ParameterError(name, text, f"must be {'an integer' if base is int else 'a number'}") from None
+
+
+def _statepoint_from_args(args):
+    values = {}
+    if getattr(args, "sp_spec", None):
+        from lmpgran import sweep
+
+        values.update(sweep.load_spec(args.sp_spec).base)
+    for f in dataclasses.fields(params.StatePoint):
+        text = getattr(args, f"sp_{f.name}")
+        if text is not None:
+            values[f.name] = _convert(f.name, text)
+    return params.StatePoint.from_dict(values)
+
+
+def _cmd_generate(args):
+    from lmpgran import render
+
+    sp = _statepoint_from_args(args)
+    text = render.render(sp, dump_every=args.dump_every)
+    if args.output == "-":
+        sys.stdout.write(text)
+    else:
+        Path(args.output).write_text(text)
+        print(f"wrote {args.output} (run id {sp.run_id}, dt = {sp.timestep:.4g} s, {sp.steps_per_cycle} steps/cycle)")
+    return 0
+
+
+def _print_collisions(sp):
+    for kind, c in sp.collisions().items():
+        print(f"  {kind:8s} contact: t_c = {c.contact_time:.3e} s, e = {c.restitution:.3f}, "
+              f"max overlap = {c.max_overlap / sp.diameter:.2%} of D at v = {c.impact_speed:.3g} cm/s")
+
+
+def _cmd_run(args):
+    from lmpgran import report, runner
+
+    sp = _statepoint_from_args(args)
+    run_dir = Path(args.output) if args.output else Path("runs") / "single" / sp.run_id
+    print(f"run {sp.run_id}: Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, Ω = {sp.columns}, "
+          f"dt = {sp.timestep:.4g} s → {run_dir}")
+    _print_collisions(sp)
+    try:
+        manifest = runner.run(sp, run_dir, dump_every=args.dump_every, progress=not args.quiet)
+    except runner.LammpsRunError as err:
+        print(f"lmpgran: error: {err}", file=sys.stderr)
+        return 1
+    relax = manifest["relaxation"]
+    print(f"relaxed in {relax['time_s']:.3g} s ({relax['steps']} steps), z(0) = {relax['com_rest_cm']:.4g} cm; "
+          f"wall time {manifest['timings']['wall_s']:.1f} s")
+    table, _ = report.summarize([run_dir])
+    print(report.format_table(table))
+    return 0
+
+
+def _cmd_sweep(args):
+    from lmpgran import report, sweep
+
+    spec = sweep.load_spec(args.spec) if args.spec else sweep.builtin_spec()
+    points = spec.statepoints()
+    print(f"sweep {spec.name!r}: {len(points)} runs → {Path(args.root) / spec.name}")
+    outcomes = sweep.run_sweep(spec, root=args.root, workers=args.workers, progress=not args.quiet,
+                               dump_every=args.dump_every)
+    done = [o for o in outcomes if o.status in ("finished", "reused")]
+    failed = [o for o in outcomes if o.status == "failed"]
+    reused = sum(o.status == "reused" for o in outcomes)
+    sweep_dir = Path(args.root) / spec.name
+    if done:
+        table, analyses = report.summarize([o.run_dir for o in done])
+        table.to_csv(sweep_dir / "results.csv", index=False)
+        report.plot_profiles(analyses, sweep_dir / "profiles.png", title=f"{spec.name}: N = {points[0].n_particles}, "
+                             f"Ω = {points[0].columns}, {points[0].waveform}")
+        for a in analyses:
+            a.profile.to_frame().to_csv(a.run_dir / "profile.csv", index=False)
+            report.write_fit_json(a, a.run_dir / "fit.json")
+        print(report.format_table(table))
+        print(f"\nwrote {sweep_dir / 'results.csv'} and {sweep_dir / 'profiles.png'}")
+    print(f"{len(outcomes)} runs: {len(done) - reused} run, {reused} reused, {len(failed)} failed")
+    for o in failed:
+        print(f"  failed {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.error}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _cmd_analyze(args):
+    from lmpgran import report
+
+    table, analyses = report.summarize(args.run_dirs, reference=args.reference)
+    out = Path(args.output) if args.output else None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+        table.to_csv(out / "results.csv", index=False)
+        report.plot_profiles(analyses, out / "profiles.png")
+        for a in analyses:
+            a.profile.to_frame().to_csv(out / f"profile_{a.statepoint.run_id}.csv", index=False)
+            report.write_fit_json(a, out / f"fit_{a.statepoint.run_id}.json")
+    print(report.format_table(table))
+    return 0
+
+
+def build_parser():
+    """The argparse parser of the ``lmpgran`` command."""
+    parser = _Parser(prog="lmpgran", description="LAMMPS driver and post-processor for vibrated granular beds")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    gen = sub.add_parser("generate", help="render a LAMMPS input for one StatePoint")
+    _statepoint_options(gen)
+    gen.add_argument("-o", "--output", default="in.lammps", help="output file ('-' for stdout)")
+    gen.add_argument("--dump-every", type=int, default=None, help="also write a dump every N steps")
+    gen.set_defaults(func=_cmd_generate)
+
+    run = sub.add_parser("run", help="run one StatePoint in-process")
+    _statepoint_options(run)
+    run.add_argument("-o", "--output", default=None, help="run folder (default runs/single/<run-id>)")
+    run.add_argument("--dump-every", type=int, default=None, help="also write a dump every N steps")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_cmd_run)
+
+    swp = sub.add_parser("sweep", help="run a sweep (default: the built-in quickstart)")
+    swp.add_argument("spec", nargs="?", default=None, help="sweep spec (TOML); default the built-in quickstart")
+    swp.add_argument("--root", default="runs", help="results folder (default runs/)")
+    swp.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
+    swp.add_argument("--dump-every", type=int, default=None, help="also write dumps every N steps")
+    swp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    swp.set_defaults(func=_cmd_sweep)
+
+    ana = sub.add_parser("analyze", help="profile and fits of finished run folders")
+    ana.add_argument("run_dirs", nargs="+", help="run folders (holding statepoint.json and layers_*.txt)")
+    ana.add_argument("--reference", default="mean", choices=("mean", "floor", "lowest"),
+                     help="height reference (default: the floor's mean position)")
+    ana.add_argument("-o", "--output", default=None, help="write results.csv, profiles.png, fits here")
+    ana.set_defaults(func=_cmd_analyze)
+    return parser
+
+
+def main(argv=None):
+    """Entry point; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return _EXIT_BAD_INPUT
+    try:
+        return args.func(args)
+    except params.ParameterError as err:
+        print(f"lmpgran: error: {err}", file=sys.stderr)
+        return _EXIT_BAD_INPUT
