@@ -114,7 +114,7 @@ class StatePoint:
     sample_every: int = 100
     contact_model: str = "hertz"
     stiffness: float | None = None
-    damping: float = 500.0
+    damping: float = 2500.0
     tangential_damping_ratio: float = 0.5
     friction: float = 0.5
     timestep: float | None = None

@@ -191,7 +191,8 @@ def load_run(run_dir, reference="mean"):
     blocks = lammps_output.read_ave_chunk(Path(run_dir) / f"layers_{reference}.txt")
     layer = np.arange(1, blocks.counts.shape[1] + 1) - sp.layers_below
     floor_top = sp.amplitude if reference == "mean" else 0.0
-    return from_blocks(blocks.counts, layer, sp.diameter, sp.columns, sp.block_steps // sp.sample_every, reference,
+    counts = blocks.values[:, :, 0]  # v_one with norm none: mean count per sample, full precision
+    return from_blocks(counts, layer, sp.diameter, sp.columns, sp.block_steps // sp.sample_every, reference,
                        floor_top)
 
 

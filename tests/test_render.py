@@ -1,0 +1,57 @@
+"""Templates: complete inputs, StrictUndefined, and the `lmp` executable runs them."""
+
+import subprocess
+
+import jinja2
+import pytest
+
+from lmpgran import lammps_env, render
+from lmpgran.params import StatePoint
+
+
+def test_render_is_pure_and_complete():
+    sp = StatePoint(gamma=2.0, waveform="triangle")
+    text = render.render(sp)
+    assert text == render.render(sp)
+    for needle in ("pair_style      granular", "damping mass_velocity", "wall/gran/region", "fix             plane all enforce2d",
+                   f"timestep        {sp.timestep}", "fix             relax_halt"):
+        assert needle in text
+    sine = render.render(sp.replace(waveform="sine"))
+    assert f"wiggle y {sp.amplitude} {sp.period}" in sine
+
+
+def test_partial_top_layer_is_placed():
+    text = render.render(StatePoint(n_particles=10, columns=4))
+    assert text.count("create_atoms    1 single") == 2
+
+
+def test_strict_undefined(tmp_path, monkeypatch):
+    (tmp_path / "bad.lmp.j2").write_text("units {{ missing }}\n")
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(tmp_path)), undefined=jinja2.StrictUndefined)
+    with pytest.raises(jinja2.UndefinedError):
+        env.get_template("bad.lmp.j2").render()
+    assert render._environment().undefined is jinja2.StrictUndefined
+
+
+def test_template_ships_with_the_package():
+    assert (render.template_dir() / render.BED_TEMPLATE).is_file()
+    assert len(render.template_hash()) == 64
+
+
+@pytest.mark.parametrize("waveform", ["triangle", "sine"])
+def test_generated_input_runs_with_lmp(tmp_path, waveform):
+    lmp = lammps_env.lmp_executable()
+    assert lmp, "the lammps wheel installs the lmp command"
+    generated = tmp_path / "in.lammps"
+    subprocess.run(
+        ["python", "-m", "lmpgran", "generate", "--gamma", "2", "--waveform", waveform, "--cycles", "12",
+         "--transient-cycles", "2", "--block-cycles", "5", "-o", str(generated)],
+        check=True, capture_output=True, text=True,
+    )
+    done = subprocess.run([lmp, "-in", "in.lammps", "-nocite", "-screen", "none"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert done.returncode == 0, done.stdout + done.stderr
+    log = (tmp_path / "log.lammps").read_text()
+    assert not any(line.startswith("ERROR") for line in log.splitlines())
+    assert log.count("Loop time") >= 4
+    assert (tmp_path / "layers_mean.txt").read_text().count("\n") > 10
