@@ -1,0 +1,94 @@
+"""The command line and sweeps: bad input exits with one line; sweeps reuse finished runs."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from lmpgran import runner, sweep
+from lmpgran.params import ParameterError
+
+from conftest import SHORT
+
+
+def lmpgran(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "lmpgran", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+@pytest.mark.parametrize(
+    "args, name",
+    [
+        (["--gamma", "-1"], "gamma"),
+        (["--columns", "0"], "columns"),
+        (["--waveform", "square"], "waveform"),
+        (["--timestep", "1e-4"], "timestep"),
+        (["--gamma", "abc"], "gamma"),
+    ],
+)
+@pytest.mark.parametrize("command", ["generate", "run"])
+def test_bad_input_exits_with_one_line(tmp_path, command, args, name):
+    done = lmpgran(command, *args, "-o", str(tmp_path / "out"), cwd=tmp_path)
+    assert done.returncode != 0
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"lmpgran: error: {name} = ")
+    assert not (tmp_path / "out").exists() and not (tmp_path / "runs").exists()
+
+
+def test_generate_writes_input(tmp_path):
+    done = lmpgran("generate", "--gamma", "2", "--waveform", "triangle", "-o", "in.lammps", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "wall/gran/region" in (tmp_path / "in.lammps").read_text()
+
+
+def _spec(tmp_path, **grid):
+    return sweep.parse_spec({"name": "mini", "base": dict(SHORT), "grid": grid or {"gamma": [1.5, 2.5]}})
+
+
+def test_sweep_runs_then_reuses(tmp_path):
+    spec = _spec(tmp_path)
+    first = sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False)
+    assert [o.status for o in first] == ["finished", "finished"]
+    mtimes = {o.run_dir: (o.run_dir / "manifest.json").stat().st_mtime_ns for o in first}
+    again = sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False)
+    assert [o.status for o in again] == ["reused", "reused"]
+    assert all((o.run_dir / "manifest.json").stat().st_mtime_ns == mtimes[o.run_dir] for o in again)
+    assert all(runner.is_finished(o.run_dir, o.statepoint) for o in again)
+
+
+def test_sweep_cli_writes_table_and_figure(tmp_path):
+    spec_file = tmp_path / "mini.toml"
+    spec_file.write_text(
+        'name = "mini"\n[base]\ncycles = 30\ntransient_cycles = 10\nblock_cycles = 5\n[grid]\ngamma = [1.5, 3.0]\n'
+    )
+    done = lmpgran("sweep", str(spec_file), "--root", str(tmp_path / "runs"), "-q", cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    table = pd.read_csv(tmp_path / "runs" / "mini" / "results.csv")
+    assert len(table) == 2 and {"Gamma", "A/D", "R", "T_f [cm]", "T_f err [cm]", "mu [cm]", "rho_c", "R2 Fermi",
+                                "T_f eq1a takeoff [cm]"} <= set(table.columns)
+    assert table["T_f [cm]"].iloc[1] > table["T_f [cm]"].iloc[0]
+    assert (tmp_path / "runs" / "mini" / "profiles.png").stat().st_size > 10_000
+    assert "Gamma" in done.stdout and "2 runs: 2 run, 0 reused, 0 failed" in done.stdout
+
+
+@pytest.mark.parametrize(
+    "data, key",
+    [
+        ({"name": "x", "grid": {"gama": [1]}}, "gama"),
+        ({"name": "x", "grid": {"gamma": []}}, "grid.gamma"),
+        ({"name": "x", "base": {"cycles": "many"}}, "cycles"),
+        ({"name": "x", "extra": 1}, "extra"),
+        ({"grid": {"gamma": [1]}}, "name"),
+    ],
+)
+def test_bad_spec_names_the_key(data, key):
+    with pytest.raises(ParameterError) as info:
+        sweep.parse_spec(data)
+    assert info.value.parameter == key
+
+
+def test_builtin_quickstart_spec():
+    spec = sweep.builtin_spec()
+    points = spec.statepoints()
+    assert [p.gamma for p in points] == [1.2, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]
+    assert {(p.n_particles, p.columns, p.waveform) for p in points} == {(100, 4, "sine")}
