@@ -201,12 +201,12 @@ class StatePoint:
     @property
     def steps_per_cycle(self):
         """Timesteps in one vibration period (rounded)."""
-        return int(round(self.period / self.timestep))
+        return round(self.period / self.timestep)
 
     @property
     def block_steps(self):
         """Timesteps per averaging block, a whole number of samples."""
-        samples = max(1, int(round(self.block_cycles * self.period / (self.timestep * self.sample_every))))
+        samples = max(1, round(self.block_cycles * self.period / (self.timestep * self.sample_every)))
         return samples * self.sample_every
 
     @property
@@ -311,9 +311,8 @@ def _coerce_types(sp):
             value = float(value)
             if not math.isfinite(value):
                 raise ParameterError(f.name, value, "must be finite")
-        elif kind == "str":
-            if not isinstance(value, str):
-                raise ParameterError(f.name, value, "must be a string")
+        elif kind == "str" and not isinstance(value, str):
+            raise ParameterError(f.name, value, "must be a string")
         object.__setattr__(sp, f.name, value)
 
 

@@ -135,7 +135,7 @@ def is_finished(run_dir, sp: StatePoint | None = None):
 
 
 def _now():
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
 def _execute(lmp, pieces, on_chunk):
@@ -222,7 +222,7 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None):
             _execute(lmp, split_input(text), on_chunk)
     except lammps_env.LammpsUnavailableError:
         raise
-    except Exception as err:  # LAMMPS raises plain Exception with its ERROR text
+    except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
         message = str(err)
         kind = RelaxationError if "relax_cap" in message else LammpsRunError
         failure = kind(message, log_path)

@@ -198,7 +198,7 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
                 sp = futures[future]
                 try:
                     status, error, wall = future.result()
-                except Exception as err:  # a worker that died (e.g. killed) must not stop the sweep
+                except Exception as err:  # noqa: BLE001 - a worker that died must not stop the sweep
                     status, error, wall = "failed", f"{type(err).__name__}: {err}", 0.0
                 failed += status == "failed"
                 outcomes[sp.run_id] = RunOutcome(sp, sweep_dir / sp.run_id, status, error, wall)

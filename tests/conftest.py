@@ -6,7 +6,7 @@ from lmpgran import runner
 from lmpgran.params import StatePoint
 
 #: A short but real run: 100 discs, 30 vibration cycles (about 2 s of LAMMPS).
-SHORT = dict(cycles=30, transient_cycles=10, block_cycles=5)
+SHORT = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
 
 
 @pytest.fixture(scope="session")

@@ -5,15 +5,15 @@ import sys
 
 import pandas as pd
 import pytest
+from conftest import SHORT
 
 from lmpgran import runner, sweep
 from lmpgran.params import ParameterError
 
-from conftest import SHORT
-
 
 def lmpgran(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "lmpgran", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+    return subprocess.run([sys.executable, "-m", "lmpgran", *args], capture_output=True, text=True, cwd=cwd, timeout=300,
+                          check=False)
 
 
 @pytest.mark.parametrize(

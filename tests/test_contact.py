@@ -1,5 +1,6 @@
 """Contact models: closed forms, and contact time / restitution against LAMMPS collisions."""
 
+import contextlib
 import math
 
 import numpy as np
@@ -50,7 +51,7 @@ def _collide_in_lammps(tmp_path, contact, wall, speed, dt):
         "comm_modify vel yes", "region box block -1 1 -1 1 -0.1 0.1 units box", "create_box 1 box",
     ]
     if wall:
-        lines += [f"create_atoms 1 single 0 {R + gap} 0 units box"]
+        lines += [f"create_atoms 1 single 0 {-1 + R + gap} 0 units box"]
     else:
         lines += [f"create_atoms 1 single {-R - gap / 2} 0 0 units box", f"create_atoms 1 single {R + gap / 2} 0 0 units box"]
     lines += [
@@ -65,24 +66,17 @@ def _collide_in_lammps(tmp_path, contact, wall, speed, dt):
             f"velocity all set 0 {-speed} 0 units box",
             "variable gap equal y[1]-(-1)-" + str(R), "variable vn equal vy[1]",
         ]
-        lines[lines.index(f"create_atoms 1 single 0 {R + gap} 0 units box")] = f"create_atoms 1 single 0 {-1 + R + gap} 0 units box"
     else:
+        # disc 1 moves right (+v/2), disc 2 left (-v/2)
         lines += [
-            f"velocity all set {speed / 2} 0 0 units box", "group left id 1",
-            f"velocity left set {-speed / 2} 0 0 units box",
-            f"velocity all set NULL 0 0 units box",
+            "group left id 1", "group right id 2",
+            f"velocity left set {speed / 2} 0 0 units box", f"velocity right set {-speed / 2} 0 0 units box",
             "variable gap equal x[2]-x[1]-" + str(DIAMETER), "variable vn equal vx[2]-vx[1]",
         ]
-        # disc 1 moves right (+v/2), disc 2 left (−v/2)
-        lines += [f"velocity left set {speed / 2} 0 0 units box", "group right id 2",
-                  f"velocity right set {-speed / 2} 0 0 units box"]
     n_steps = int(6 * gap / speed / dt + 3 * 1e-3 / dt)
     lines += ["fix trace all ave/time 1 1 1 v_gap v_vn file trace.txt", f"run {n_steps}"]
-    with lammps_env.open_lammps(log_path=tmp_path / "log.lammps") as lmp:
-        import contextlib
-
-        with contextlib.chdir(tmp_path):
-            lmp.commands_list(lines)
+    with lammps_env.open_lammps(log_path=tmp_path / "log.lammps") as lmp, contextlib.chdir(tmp_path):
+        lmp.commands_list(lines)
     _steps, values, _ = lammps_output.read_ave_time(tmp_path / "trace.txt")
     gap_t, vn = values[:, 0], values[:, 1]
     touching = gap_t < 0

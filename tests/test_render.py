@@ -49,7 +49,7 @@ def test_generated_input_runs_with_lmp(tmp_path, waveform):
         check=True, capture_output=True, text=True,
     )
     done = subprocess.run([lmp, "-in", "in.lammps", "-nocite", "-screen", "none"], cwd=tmp_path, capture_output=True,
-                          text=True, timeout=120)
+                          text=True, timeout=120, check=False)
     assert done.returncode == 0, done.stdout + done.stderr
     log = (tmp_path / "log.lammps").read_text()
     assert not any(line.startswith("ERROR") for line in log.splitlines())

@@ -6,12 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from conftest import SHORT
 from scipy.optimize import curve_fit
 
 from lmpgran import fits, lammps_env, profiles, render, runner
 from lmpgran.params import StatePoint
-
-from conftest import SHORT
 
 
 def test_finished_run_folder(sine_run):
@@ -86,7 +85,7 @@ def _floor_contacts(tmp_path, sp, cycles=3, chunk=20):
 def test_sine_floor_motion(tmp_path):
     sp = StatePoint(gamma=0.8, **SHORT)  # below Γ = 1 the bed never leaves the floor
     t, y = _floor_contacts(tmp_path, sp)
-    model = lambda t, a, f: a - a * np.cos(2 * np.pi * f * t)  # noqa: E731
+    model = lambda t, a, f: a - a * np.cos(2 * np.pi * f * t)
     (a, f), _ = curve_fit(model, t, y, p0=(sp.amplitude * 0.9, sp.frequency * 0.98))
     assert a == pytest.approx(sp.gravity * sp.gamma / sp.omega**2, rel=0.01)
     assert f == pytest.approx(sp.frequency, rel=0.005)
@@ -96,7 +95,7 @@ def test_sine_floor_motion(tmp_path):
 def test_triangle_floor_motion(tmp_path):
     sp = StatePoint(gamma=0.8, waveform="triangle", **SHORT)
     t, y = _floor_contacts(tmp_path, sp)
-    model = lambda t, a, f: a * (2 / np.pi) * np.arcsin(np.sin(2 * np.pi * f * t))  # noqa: E731
+    model = lambda t, a, f: a * (2 / np.pi) * np.arcsin(np.sin(2 * np.pi * f * t))
     (a, f), _ = curve_fit(model, t, y, p0=(sp.amplitude * 0.9, sp.frequency * 0.98))
     assert a == pytest.approx(sp.amplitude, rel=0.01)
     assert f == pytest.approx(sp.frequency, rel=0.005)
