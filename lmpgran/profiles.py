@@ -15,7 +15,6 @@ Height references (``reference``):
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -235,13 +234,3 @@ def load_com(run_dir, skip_transient=True):
         steps, values = steps[keep], values[keep]
     relax = lammps_output.read_key_values(run_dir / "relax.txt")
     return CentreOfMass(steps, values[:, 0] - sp.floor_mean, float(relax["com_rest"]), values[:, 1])
-
-
-def save_profile_csv(profile: Profile, path):
-    """Write a profile as CSV (units in the column names)."""
-    profile.to_frame().to_csv(path, index=False)
-
-
-def dumps_json(obj):
-    """JSON text of nested dicts holding numpy scalars."""
-    return json.dumps(obj, indent=2, default=lambda o: o.item() if hasattr(o, "item") else str(o))
