@@ -3,6 +3,7 @@
     generate [parameters] -o in.lammps     render a LAMMPS input
     run [parameters] -o DIR                run one StatePoint in-process
     sweep [SPEC.toml] [--root runs]        run a sweep (default: the built-in quickstart)
+    status runs/<sweep>                    every point of a sweep and its state
     analyze RUN_DIR…                       profile and fits of finished run folders
 """
 
@@ -114,18 +115,40 @@ def _cmd_run(args):
     return 0
 
 
+def _headline(outcome):
+    """One line for a completed run: state, Γ, fit headline numbers, wall time."""
+    from lmpgran import report
+
+    sp = outcome.statepoint
+    text = f"{outcome.status:9s} {sp.run_id}  Γ = {sp.gamma:<5g} {sp.waveform:8s}"
+    if not outcome.done:
+        return f"{text} {outcome.error}"
+    try:
+        row = report.table_row(report.analyse_run(outcome.run_dir))
+    except Exception as err:  # noqa: BLE001 - a line of progress must not stop the sweep
+        return f"{text} (analysis failed: {err})"
+    if "T_f [cm]" in row:
+        text += (f" T_f = {row['T_f [cm]']:.3g} ± {row['T_f err [cm]']:.2g} cm  μ/(μ0 D) = {row['mu/(mu0 D)']:.3f}"
+                 f"  R² = {row['R2 Fermi']:.3f}")
+    return f"{text}  {outcome.wall_s:.1f} s" if outcome.wall_s else text
+
+
 def _cmd_sweep(args):
+    from tqdm.auto import tqdm
+
     from lmpgran import report, sweep
 
     spec = sweep.load_spec(args.spec) if args.spec else sweep.builtin_spec()
     points = spec.statepoints()
-    print(f"sweep {spec.name!r}: {len(points)} runs → {Path(args.root) / spec.name}")
+    where = f" on Dask ({args.dask})" if args.dask else ""
+    print(f"sweep {spec.name!r}: {len(points)} runs → {Path(args.root) / spec.name}{where}")
     outcomes = sweep.run_sweep(spec, root=args.root, workers=args.workers, progress=not args.quiet,
-                               dump_every=args.dump_every)
-    done = [o for o in outcomes if o.status in ("finished", "reused")]
-    failed = [o for o in outcomes if o.status == "failed"]
-    reused = sum(o.status == "reused" for o in outcomes)
+                               dump_every=args.dump_every, checkpoint_every=args.checkpoint_every or None,
+                               dask=args.dask, retry_failed=args.retry_failed, run_bars=args.run_bars,
+                               on_outcome=lambda o: tqdm.write(_headline(o)))
     sweep_dir = Path(args.root) / spec.name
+    done = [o for o in outcomes if o.done]
+    failed = [o for o in outcomes if not o.done]
     if done:
         table, analyses = report.summarize([o.run_dir for o in done])
         table.to_csv(sweep_dir / "results.csv", index=False)
@@ -136,10 +159,43 @@ def _cmd_sweep(args):
             report.write_fit_json(a, a.run_dir / "fit.json")
         print(report.format_table(table))
         print(f"\nwrote {sweep_dir / 'results.csv'} and {sweep_dir / 'profiles.png'}")
-    print(f"{len(outcomes)} runs: {len(done) - reused} run, {reused} reused, {len(failed)} failed")
+    counts = {s: sum(o.status == s for o in outcomes) for s in ("finished", "resumed", "reused", "failed", "skipped")}
+    print(f"{len(outcomes)} runs: {counts['finished']} run, {counts['resumed']} resumed, {counts['reused']} reused, "
+          f"{counts['failed'] + counts['skipped']} failed"
+          + (f" ({counts['skipped']} earlier; rerun them with --retry-failed)" if counts["skipped"] else ""))
     for o in failed:
         print(f"  failed {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.error}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _cmd_status(args):
+    from lmpgran import rundir, sweep
+
+    record = sweep.load_sweep_record(args.sweep_dir)
+    sweep_dir = Path(args.sweep_dir)
+    counts = {}
+    print(f"sweep {record['name']!r}: {len(record['run_ids'])} points in {sweep_dir}")
+    for run_id in record["run_ids"]:
+        run_dir = sweep_dir / run_id
+        state = rundir.state(run_dir)
+        counts[state] = counts.get(state, 0) + 1
+        manifest = rundir.read_manifest(run_dir) or {}
+        values = manifest.get("statepoint", {})
+        swept = " ".join(f"{k}={values.get(k)!r}" for k in record["grid"])
+        detail = ""
+        if state == rundir.FAILED:
+            detail = manifest.get("error", "")
+        elif state in (rundir.RUNNING, rundir.INTERRUPTED):
+            checkpoint = rundir.read_checkpoint(run_dir)
+            detail = f"checkpoint at cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet"
+            if state == rundir.RUNNING:
+                holder = rundir.lock_holder(run_dir) or {}
+                detail += f", pid {holder.get('pid')} on {holder.get('host')}"
+        elif state == rundir.FINISHED:
+            detail = f"{manifest.get('timings', {}).get('wall_s', 0):.1f} s, {len(manifest.get('attempts', []))} attempt(s)"
+        print(f"  {run_id}  {state:11s}  {swept}  {detail}".rstrip())
+    print("  " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())))
+    return 0
 
 
 def _cmd_analyze(args):
@@ -181,8 +237,18 @@ def build_parser():
     swp.add_argument("--root", default="runs", help="results folder (default runs/)")
     swp.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
     swp.add_argument("--dump-every", type=int, default=None, help="also write dumps every N steps")
+    swp.add_argument("--checkpoint-every", type=int, default=5,
+                     help="blocks of vibration between checkpoints (default 5; 0 = none)")
+    swp.add_argument("--dask", default=None, metavar="local|tcp://HOST:PORT",
+                     help="run on Dask: 'local' starts a LocalCluster, else a scheduler's address")
+    swp.add_argument("--retry-failed", action="store_true", help="rerun only the points that failed")
+    swp.add_argument("--run-bars", action="store_true", help="also show a progress bar per run")
     swp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     swp.set_defaults(func=_cmd_sweep)
+
+    sts = sub.add_parser("status", help="every point of a sweep and its state")
+    sts.add_argument("sweep_dir", help="a sweep folder, e.g. runs/quickstart")
+    sts.set_defaults(func=_cmd_status)
 
     ana = sub.add_parser("analyze", help="profile and fits of finished run folders")
     ana.add_argument("run_dirs", nargs="+", help="run folders (holding statepoint.json and layers_*.txt)")

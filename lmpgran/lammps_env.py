@@ -84,6 +84,45 @@ def open_lammps(log_path=None, screen=False, extra_args=()):
         lmp.close()
 
 
+#: Environment variables in which MPI launchers give a process its rank.
+_RANK_VARIABLES = ("PMI_RANK", "PMIX_RANK", "OMPI_COMM_WORLD_RANK", "MV2_COMM_WORLD_RANK")
+
+
+def launcher_rank():
+    """This process's MPI rank as the launcher (``mpiexec``) set it, 0 when not launched by one.
+
+    Read from the environment, so it is known before LAMMPS (and MPI) start.
+    """
+    for name in _RANK_VARIABLES:
+        value = os.environ.get(name)
+        if value is not None and value.strip().isdigit():
+            return int(value)
+    return 0
+
+
+def instance_info(lmp):
+    """Version, packages and MPI layout of an open LAMMPS instance (for manifests).
+
+    Returns
+    -------
+    dict
+        ``version`` (int, e.g. 20250722), ``packages`` (list of str), ``mpi`` (bool),
+        ``processes`` (int, MPI ranks of this run), ``wheel`` (the ``lammps``
+        distribution version or None).
+    """
+    info = {
+        "version": lmp.version(),
+        "packages": list(lmp.installed_packages),
+        "mpi": bool(lmp.has_mpi_support),
+        "processes": int(lmp.extract_setting("world_size")),
+    }
+    try:
+        info["wheel"] = importlib.metadata.version("lammps")
+    except importlib.metadata.PackageNotFoundError:
+        info["wheel"] = None
+    return info
+
+
 @functools.cache
 def lammps_info():
     """Version and packages of the LAMMPS that runs here (for manifests).
@@ -95,16 +134,7 @@ def lammps_info():
         ``wheel`` (the ``lammps`` distribution version or None).
     """
     with open_lammps() as lmp:
-        info = {
-            "version": lmp.version(),
-            "packages": list(lmp.installed_packages),
-            "mpi": bool(lmp.has_mpi_support),
-        }
-    try:
-        info["wheel"] = importlib.metadata.version("lammps")
-    except importlib.metadata.PackageNotFoundError:
-        info["wheel"] = None
-    return info
+        return instance_info(lmp)
 
 
 def lmp_executable():

@@ -7,12 +7,21 @@ instead of writing an empty string into the input.
 The rendered input marks each long ``run`` with a comment
 ``# lmpgran: chunked-run NSTEPS``; the runner executes those runs in chunks of NSTEPS
 (for progress and live accumulation), and the ``lmp`` executable runs them whole.
+
+The vibration is cut into *segments* at the end of the transient and at every
+checkpoint step (a whole number of blocks, hence of cycles); each checkpoint is a
+``write_restart restart.STEP.bin`` marked ``# lmpgran: checkpoint STEP``.  The same
+template, given ``resume_step``, renders the input that continues a run from its
+restart file: it redefines what a restart file does not hold (fixes, computes,
+variables) and runs the remaining segments, appending to the output files.
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import math
+from dataclasses import dataclass
 from importlib import resources
 
 import jinja2
@@ -53,8 +62,68 @@ def template_hash(name=BED_TEMPLATE):
     return hashlib.sha256(template_source(name).encode()).hexdigest()
 
 
-def render(sp: StatePoint, dump_every: int | None = None) -> str:
-    """Render the complete LAMMPS input of one run.
+@dataclass(frozen=True)
+class Segment:
+    """One uninterrupted ``run`` of the vibration.
+
+    Attributes
+    ----------
+    start, stop : int
+        Vibration steps (0 = start of vibration) the segment runs between.
+    phase : {"transient", "sampling"}
+    checkpoint : bool
+        Whether a restart file is written at ``stop``.
+    redefine_floor : bool
+        Whether the sine floor's ``wiggle`` fix is defined anew at ``start`` (on a
+        checkpoint step, as a resumed run must do).
+    """
+
+    start: int
+    stop: int
+    phase: str
+    checkpoint: bool
+    redefine_floor: bool
+
+
+def checkpoint_steps(sp: StatePoint, checkpoint_every: int | None):
+    """Vibration steps between checkpoints (``checkpoint_every`` blocks), or None."""
+    if checkpoint_every is None:
+        return None
+    if not isinstance(checkpoint_every, int) or isinstance(checkpoint_every, bool) or checkpoint_every < 1:
+        raise ValueError(f"checkpoint_every = {checkpoint_every!r}: must be a positive number of blocks or None")
+    return checkpoint_every * sp.block_steps
+
+
+def segments(sp: StatePoint, checkpoint_every: int | None = None, resume_step: int = 0):
+    """The segments of the vibration from ``resume_step`` to its end.
+
+    Returns
+    -------
+    list of Segment
+    """
+    every = checkpoint_steps(sp, checkpoint_every)
+    transient = sp.transient_blocks * sp.block_steps
+    total = transient + sp.n_blocks * sp.block_steps
+    cuts = {resume_step, transient, total}
+    if every:
+        cuts.update(range(every, total, every))
+    bounds = sorted(c for c in cuts if resume_step <= c <= total)
+    out = []
+    for start, stop in itertools.pairwise(bounds):
+        on_checkpoint = bool(every) and start % every == 0
+        out.append(Segment(
+            start=start,
+            stop=stop,
+            phase="transient" if stop <= transient else "sampling",
+            checkpoint=bool(every) and stop % every == 0 and stop < total,
+            redefine_floor=sp.waveform == "sine" and on_checkpoint and start > resume_step,
+        ))
+    return out
+
+
+def render(sp: StatePoint, dump_every: int | None = None, checkpoint_every: int | None = None,
+           resume_step: int | None = None) -> str:
+    """Render the LAMMPS input of one run (complete, or continuing from a checkpoint).
 
     Parameters
     ----------
@@ -63,6 +132,11 @@ def render(sp: StatePoint, dump_every: int | None = None) -> str:
     dump_every : int or None
         Also write ``dump.lammpstrj`` (id x y vx vy radius, sorted by id) every so many
         steps during vibration; None writes no dump.
+    checkpoint_every : int or None
+        Write a restart file every so many blocks of vibration; None writes none.
+    resume_step : int or None
+        Continue from ``restart.<resume_step>.bin`` (a checkpoint step of the same
+        ``checkpoint_every``) instead of building and relaxing the bed.
 
     Returns
     -------
@@ -71,6 +145,9 @@ def render(sp: StatePoint, dump_every: int | None = None) -> str:
     """
     if dump_every is not None and (not isinstance(dump_every, int) or dump_every < 1):
         raise ValueError(f"dump_every = {dump_every!r}: must be a positive integer or None")
+    every = checkpoint_steps(sp, checkpoint_every)
+    if resume_step is not None and (not every or resume_step <= 0 or resume_step % every):
+        raise ValueError(f"resume_step = {resume_step!r}: not a checkpoint step of checkpoint_every = {checkpoint_every}")
     full_layers, extra = divmod(sp.n_particles, sp.columns)
     extra_sites = [((j + 0.5) * sp.diameter, (full_layers + 0.5) * sp.diameter) for j in range(extra)]
     context = {
@@ -96,5 +173,9 @@ def render(sp: StatePoint, dump_every: int | None = None) -> str:
         "layers_below": sp.layers_below,
         "n_layers": sp.n_layers,
         "dump_every": dump_every,
+        "checkpoint_steps": every,
+        "resume_step": resume_step,
+        "restart_file": f"restart.{resume_step}.bin" if resume_step is not None else None,
+        "segments": segments(sp, checkpoint_every, resume_step or 0),
     }
     return _environment().get_template(BED_TEMPLATE).render(**context)

@@ -4,19 +4,28 @@ The folder ``runs/<sweep>/<run-id>/`` ends up holding::
 
     statepoint.json   the resolved parameters (canonical JSON)
     in.lammps         the rendered input (runs unchanged with ``lmp -in in.lammps``)
-    log.lammps        LAMMPS's log
+    in.resume.lammps  the input of the last resumed attempt, if any
+    log.lammps        LAMMPS's log (resumed attempts append to it)
     relax.txt         relaxation steps and the rest centre of mass z(0)
     layers_*.txt      layer counts per block, accumulated live by ``fix ave/chunk``
     com.txt           centre of mass, floor and lowest particle every sample
     dump.lammpstrj    only when a dump was asked for
-    manifest.json     status (running → finished | failed), versions, timings
+    manifest.json     state (see :mod:`lmpgran.rundir`), attempts, versions, timings
 
 The input is executed as rendered; each ``run`` marked ``# lmpgran: chunked-run K``
 is split into runs of K steps (``pre no post no`` after the first) so that a progress
 bar can follow the cycles.  The split does not change the trajectory.
 
-Only ``manifest.json`` with ``"status": "finished"`` marks a finished run; it and the
-other files written by Python are written to a temporary name and renamed.
+A run holds the folder's lock while it runs.  Every ``checkpoint_every`` blocks LAMMPS
+writes a restart file and the runner records it with the sizes of the output files;
+an attempt that finds a checkpoint of the same run continues from it: output files
+are cut back to the recorded sizes and the rest of the vibration runs from the restart
+file.  Because the uninterrupted run also starts a new ``run`` (and, for the sine
+floor, defines its ``wiggle`` fix anew) on every checkpoint step, a resumed sine run
+repeats the uninterrupted one bit for bit on one process.
+
+Under ``mpiexec`` every rank runs the same LAMMPS commands; only rank 0 takes the
+lock and writes files.
 """
 
 from __future__ import annotations
@@ -33,14 +42,17 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from lmpgran import __version__, lammps_env, lammps_output, render
+from lmpgran import __version__, lammps_env, lammps_output, render, rundir
 from lmpgran.params import StatePoint
 
-MANIFEST = "manifest.json"
-STATUS_RUNNING, STATUS_FINISHED, STATUS_FAILED = "running", "finished", "failed"
+#: Default checkpoint interval, in blocks of vibration.
+CHECKPOINT_EVERY = 5
+#: Files the run appends to while vibrating, with the resume rule of each.
+OUTPUTS = ("layers_mean.txt", "layers_floor.txt", "layers_lowest.txt", "com.txt", "dump.lammpstrj")
+_PLAN = ".plan.json"
 _CHUNK_MARK = re.compile(r"^#\s*lmpgran:\s*chunked-run\s+(\d+)\s*$")
+_CHECKPOINT_MARK = re.compile(r"^#\s*lmpgran:\s*checkpoint\s+(\d+)\s*$")
 _RUN_LINE = re.compile(r"^run\s+(\d+)\s*$")
-
 
 class LammpsRunError(RuntimeError):
     """LAMMPS stopped with an error.
@@ -66,7 +78,7 @@ class RelaxationError(LammpsRunError):
 
 @dataclass(frozen=True)
 class Piece:
-    """A slice of a rendered input: commands, or one long run to execute in chunks.
+    """A slice of a rendered input: commands, one long run to execute in chunks, or a checkpoint.
 
     Attributes
     ----------
@@ -76,97 +88,206 @@ class Piece:
         Steps of the long run (0 for a commands piece).
     chunk_steps : int
         Steps per chunk of that run.
+    checkpoint_step : int
+        For a checkpoint piece (its commands write the restart file): the vibration
+        step of the checkpoint; else 0.
     """
 
     commands: str = ""
     run_steps: int = 0
     chunk_steps: int = 0
+    checkpoint_step: int = 0
 
 
 def split_input(text):
-    """Split a rendered input at its ``chunked-run`` marks.
+    """Split a rendered input at its ``chunked-run`` and ``checkpoint`` marks.
 
     Returns
     -------
     list of Piece
     """
-    pieces, pending, chunk = [], [], None
+    pieces, pending, chunk, checkpoint = [], [], None, None
     for line in text.splitlines():
-        mark = _CHUNK_MARK.match(line.strip())
-        if mark:
+        stripped = line.strip()
+        if mark := _CHUNK_MARK.match(stripped):
             chunk = int(mark.group(1))
             continue
-        run = _RUN_LINE.match(line.strip())
-        if chunk is not None and run:
+        if mark := _CHECKPOINT_MARK.match(stripped):
             pieces.append(Piece(commands="\n".join(pending)))
-            pieces.append(Piece(run_steps=int(run.group(1)), chunk_steps=chunk))
+            pending, checkpoint = [], int(mark.group(1))
+            continue
+        run_line = _RUN_LINE.match(stripped)
+        if chunk is not None and run_line:
+            pieces.append(Piece(commands="\n".join(pending)))
+            pieces.append(Piece(run_steps=int(run_line.group(1)), chunk_steps=chunk))
             pending, chunk = [], None
+            continue
+        if checkpoint is not None and stripped.startswith("write_restart"):
+            pieces.append(Piece(commands=stripped, checkpoint_step=checkpoint))
+            checkpoint = None
             continue
         pending.append(line)
     pieces.append(Piece(commands="\n".join(pending)))
     return [p for p in pieces if p.run_steps or p.commands.strip()]
 
 
-def write_atomic(path, text):
-    """Write text to ``path`` through a temporary file and a rename."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-
-
-def read_manifest(run_dir):
-    """The manifest of a run folder as a dict, or None if there is none (or it is unreadable)."""
-    try:
-        return json.loads((Path(run_dir) / MANIFEST).read_text())
-    except (OSError, ValueError):
-        return None
-
-
 def is_finished(run_dir, sp: StatePoint | None = None):
     """Whether a run folder holds a finished run (of ``sp``, if given)."""
-    manifest = read_manifest(run_dir)
-    if not manifest or manifest.get("status") != STATUS_FINISHED:
-        return False
-    return sp is None or manifest.get("run_id") == sp.run_id
+    return rundir.is_finished(run_dir, sp.run_id if sp is not None else None)
 
 
 def _now():
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
-def _execute(lmp, pieces, on_chunk):
+def _execute(lmp, pieces, on_chunk, on_checkpoint):
     for piece in pieces:
-        if not piece.run_steps:
+        if piece.run_steps:
+            done = 0
+            while done < piece.run_steps:
+                n = min(piece.chunk_steps, piece.run_steps - done)
+                lmp.command(f"run {n} post no" if done == 0 else f"run {n} pre no post no")
+                done += n
+                on_chunk(n)
+        else:
             lmp.commands_string(piece.commands)
-            continue
-        done, first = 0, True
-        while done < piece.run_steps:
-            n = min(piece.chunk_steps, piece.run_steps - done)
-            lmp.command(f"run {n} post no" if first else f"run {n} pre no post no")
-            first = False
-            done += n
-            on_chunk(n, lmp)
+            if piece.checkpoint_step:
+                on_checkpoint(piece.checkpoint_step)
 
 
-def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None):
+def _offset_before_row(path, step):
+    """Byte offset of the last line of a ``fix ave/time`` file if that row is for ``step``, else the size.
+
+    A resumed ``fix ave/time`` writes the row of the step it is defined on again, so the
+    file is cut back to before it.
+    """
+    size = path.stat().st_size
+    with open(path, "rb") as handle:
+        handle.seek(max(0, size - 4096))
+        tail = handle.read()
+    stripped = tail.rstrip(b"\n")
+    last = stripped.rsplit(b"\n", 1)[-1]
+    if last.split()[:1] == [str(step).encode()]:
+        return size - (len(tail) - len(stripped)) - len(last)
+    return size
+
+
+def _output_offsets(run_dir, step):
+    """Sizes (bytes) to cut each existing output file back to when resuming at ``step``."""
+    offsets = {}
+    for name in OUTPUTS:
+        path = run_dir / name
+        if path.exists():
+            offsets[name] = _offset_before_row(path, step) if name == "com.txt" else path.stat().st_size
+    return offsets
+
+
+def _usable_checkpoint(run_dir, sp, dump_every, checkpoint_every):
+    """The checkpoint record to resume from, or None (no checkpoint, or one of another setup)."""
+    record = rundir.read_checkpoint(run_dir)
+    if not record:
+        return None
+    same = (record.get("run_id") == sp.run_id and record.get("template_sha256") == render.template_hash()
+            and record.get("dump_every") == dump_every and record.get("checkpoint_every") == checkpoint_every)
+    if not same:
+        return None
+    for name, size in record["offsets"].items():
+        path = run_dir / name
+        if not path.exists() or path.stat().st_size < size:
+            return None
+    return record
+
+
+def _cut_outputs_back(run_dir, record):
+    """Truncate output files to a checkpoint's offsets; remove those it did not have yet."""
+    for name in OUTPUTS:
+        path = run_dir / name
+        if name in record["offsets"]:
+            os.truncate(path, record["offsets"][name])
+        else:
+            path.unlink(missing_ok=True)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """What an attempt executes: the input and where it starts (shared with other MPI ranks)."""
+
+    text: str
+    resume_step: int
+    log_mode: str
+
+    def to_json(self):
+        return json.dumps({"text": self.text, "resume_step": self.resume_step, "log_mode": self.log_mode})
+
+    @classmethod
+    def from_json(cls, text):
+        return cls(**json.loads(text))
+
+
+def _prepare(sp, run_dir, dump_every, checkpoint_every, resume):
+    """Rank 0: decide fresh start or resume, set files up, return the plan."""
+    record = _usable_checkpoint(run_dir, sp, dump_every, checkpoint_every) if resume else None
+    if record is None:
+        rundir.clear_checkpoints(run_dir)
+        text = render.render(sp, dump_every=dump_every, checkpoint_every=checkpoint_every)
+        rundir.write_atomic(run_dir / "in.lammps", text)
+        (run_dir / "log.lammps").unlink(missing_ok=True)
+        for name in (*OUTPUTS, "relax.txt"):
+            (run_dir / name).unlink(missing_ok=True)
+        return _Plan(text, 0, "new")
+    _cut_outputs_back(run_dir, record)
+    text = render.render(sp, dump_every=dump_every, checkpoint_every=checkpoint_every,
+                         resume_step=record["step"])
+    rundir.write_atomic(run_dir / "in.resume.lammps", text)
+    return _Plan(text, record["step"], "append")
+
+
+def _new_manifest(sp, run_dir, previous, plan, dump_every, checkpoint_every):
+    attempts = list(previous.get("attempts", [])) if previous and previous.get("run_id") == sp.run_id else []
+    attempts.append({"started": _now(), "host": platform.node(), "pid": os.getpid(),
+                     "resumed_from_step": plan.resume_step})
+    return {
+        "status": rundir.RUNNING,
+        "run_id": sp.run_id,
+        "statepoint": sp.to_dict(),
+        "lmpgran_version": __version__,
+        "template": {"name": render.BED_TEMPLATE, "sha256": render.template_hash()},
+        "host": platform.node(),
+        "pid": os.getpid(),
+        "started": attempts[0]["started"],
+        "dump_every": dump_every,
+        "checkpoint_every": checkpoint_every,
+        "attempts": attempts,
+    }
+
+
+def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None, checkpoint_every=CHECKPOINT_EVERY,
+        resume=True, reuse=False, wait=False, position=None):
     """Run one StatePoint in-process and leave a finished (or failed) run folder.
 
     Parameters
     ----------
     sp : StatePoint
     run_dir : str or Path
-        Folder of this run (created if needed).  Files of an earlier attempt are
-        overwritten.
+        Folder of this run (created if needed).
     dump_every : int or None
         Also write a dump every so many steps of the vibration.
     progress : bool
         Show a progress bar over vibration cycles.
     label : str or None
         Text in front of the progress bar (default: Γ and the waveform).
+    checkpoint_every : int or None
+        Write a restart file every so many blocks of vibration (None: never).
+    resume : bool
+        Continue from the folder's checkpoint when it has one of this run (same
+        StatePoint, template, ``dump_every`` and ``checkpoint_every``); else start anew.
+    reuse : bool
+        If the folder already holds this run finished, return its manifest (with
+        ``"reused": True``) instead of running it again.
+    wait : bool
+        Wait for another process's lock on the folder instead of raising.
+    position : int or None
+        Line of the progress bar (for several bars at once).
 
     Returns
     -------
@@ -175,75 +296,115 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None):
 
     Raises
     ------
+    lmpgran.rundir.RunLockedError
+        Another process is running this folder.
     LammpsRunError
         LAMMPS stopped with an error (RelaxationError if the bed never came to rest);
         the manifest then says ``failed``.
     """
     run_dir = Path(run_dir).resolve()
-    run_dir.mkdir(parents=True, exist_ok=True)
-    text = render.render(sp, dump_every=dump_every)
-    write_atomic(run_dir / "statepoint.json", sp.canonical_json() + "\n")
-    write_atomic(run_dir / "in.lammps", text)
-    log_path = run_dir / "log.lammps"
-    info = lammps_env.lammps_info()
-    manifest = {
-        "status": STATUS_RUNNING,
-        "run_id": sp.run_id,
-        "statepoint": sp.to_dict(),
-        "lmpgran_version": __version__,
-        "lammps": info,
-        "template": {"name": render.BED_TEMPLATE, "sha256": render.template_hash()},
-        "host": platform.node(),
-        "pid": os.getpid(),
-        "started": _now(),
-        "dump_every": dump_every,
-    }
-    write_atomic(run_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+    rank = lammps_env.launcher_rank()
+    if rank != 0:
+        return _run_follower(sp, run_dir)
+    with rundir.run_lock(run_dir, wait=wait):
+        previous = rundir.read_manifest(run_dir)
+        if reuse and rundir.is_finished(run_dir, sp.run_id):
+            return {**previous, "reused": True}
+        rundir.write_atomic(run_dir / "statepoint.json", sp.canonical_json() + "\n")
+        plan = _prepare(sp, run_dir, dump_every, checkpoint_every, resume)
+        rundir.write_atomic(run_dir / _PLAN, plan.to_json())
+        manifest = _new_manifest(sp, run_dir, previous, plan, dump_every, checkpoint_every)
+        rundir.write_manifest(run_dir, manifest)
+        try:
+            _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progress, label, position)
+        except LammpsRunError as failure:
+            _close_attempt(manifest, rundir.FAILED, error=str(failure))
+            rundir.write_manifest(run_dir, manifest)
+            raise
+        _close_attempt(manifest, rundir.FINISHED)
+        _finish_manifest(sp, run_dir, manifest)
+        rundir.write_manifest(run_dir, manifest)
+        rundir.clear_checkpoints(run_dir)
+        (run_dir / _PLAN).unlink(missing_ok=True)
+    return manifest
 
-    cycles_total = (sp.transient_blocks + sp.n_blocks) * sp.block_steps / sp.steps_per_cycle
-    bar = tqdm(
-        total=round(cycles_total),
-        unit="cycle",
-        desc=label or f"Γ={sp.gamma:g} {sp.waveform}",
-        disable=not progress,
-        leave=False,
-    )
-    steps_done = [0]
 
-    def on_chunk(n_steps, lmp):
+def _close_attempt(manifest, status, error=None):
+    manifest["status"] = status
+    manifest["finished"] = _now()
+    manifest["attempts"][-1].update(ended=manifest["finished"], status=status)
+    if error:
+        manifest["error"] = error
+        manifest["attempts"][-1]["error"] = error
+    else:
+        manifest.pop("error", None)
+
+
+def _run_follower(sp, run_dir):
+    """MPI rank > 0: run the plan rank 0 wrote, writing nothing."""
+    with contextlib.chdir(run_dir), lammps_env.open_lammps() as lmp:
+        # opening LAMMPS is collective: rank 0 wrote the plan before it opened its instance
+        plan = _Plan.from_json((run_dir / _PLAN).read_text())
+        try:
+            _execute(lmp, split_input(plan.text), lambda n: None, lambda step: None)
+        except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
+            raise LammpsRunError(str(err)) from None
+
+
+def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progress, label, position):
+    """Rank 0: execute the plan in LAMMPS, recording checkpoints; raises LammpsRunError."""
+    steps_total = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
+    bar = tqdm(total=round(steps_total / sp.steps_per_cycle), initial=round(plan.resume_step / sp.steps_per_cycle),
+               unit="cycle", desc=label or f"Γ={sp.gamma:g} {sp.waveform}", disable=not progress, leave=False,
+               position=position)
+    steps_done = [plan.resume_step]
+
+    def on_chunk(n_steps):
         steps_done[0] += n_steps
         bar.n = round(steps_done[0] / sp.steps_per_cycle)
         bar.refresh()
 
-    timings = {}
+    def on_checkpoint(step):
+        rundir.write_checkpoint(run_dir, {
+            "run_id": sp.run_id,
+            "step": step,
+            "cycles": step / sp.steps_per_cycle,
+            "restart": f"restart.{step}.bin",
+            "offsets": _output_offsets(run_dir, step),
+            "template_sha256": render.template_hash(),
+            "dump_every": dump_every,
+            "checkpoint_every": checkpoint_every,
+            "written": _now(),
+        })
+
+    log_path = run_dir / "log.lammps"
     t_start = time.perf_counter()
     try:
-        with contextlib.chdir(run_dir), lammps_env.open_lammps(log_path=log_path) as lmp:
-            _execute(lmp, split_input(text), on_chunk)
+        with contextlib.chdir(run_dir), lammps_env.open_lammps(log_path=log_path if plan.log_mode == "new" else None) as lmp:
+            if plan.log_mode == "append":
+                lmp.command("log log.lammps append")
+            manifest["lammps"] = lammps_env.instance_info(lmp)
+            rundir.write_manifest(run_dir, manifest)
+            _execute(lmp, split_input(plan.text), on_chunk, on_checkpoint)
     except lammps_env.LammpsUnavailableError:
         raise
     except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
         message = str(err)
         kind = RelaxationError if "relax_cap" in message else LammpsRunError
-        failure = kind(message, log_path)
-        manifest.update(status=STATUS_FAILED, error=str(failure), finished=_now())
-        write_atomic(run_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-        raise failure from None
+        raise kind(message, log_path) from None
     finally:
         bar.close()
-    timings["wall_s"] = time.perf_counter() - t_start
-
-    relax = lammps_output.read_key_values(run_dir / "relax.txt")
+    wall = time.perf_counter() - t_start
+    manifest["attempts"][-1]["wall_s"] = wall
     blocks = lammps_output.read_ave_chunk(run_dir / "layers_mean.txt")
-    if len(blocks.steps) != sp.n_blocks:
-        failure = LammpsRunError(f"expected {sp.n_blocks} blocks in layers_mean.txt, found {len(blocks.steps)}", log_path)
-        manifest.update(status=STATUS_FAILED, error=str(failure), finished=_now())
-        write_atomic(run_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-        raise failure
+    if len(blocks.steps) != sp.n_blocks or len(set(blocks.steps.tolist())) != sp.n_blocks:
+        raise LammpsRunError(f"expected {sp.n_blocks} blocks in layers_mean.txt, found {len(blocks.steps)}", log_path)
+
+
+def _finish_manifest(sp, run_dir, manifest):
+    relax = lammps_output.read_key_values(run_dir / "relax.txt")
+    manifest["timings"] = {"wall_s": sum(a.get("wall_s", 0.0) for a in manifest["attempts"])}
     manifest.update(
-        status=STATUS_FINISHED,
-        finished=_now(),
-        timings=timings,
         relaxation={
             "steps": int(relax["relax_steps"]),
             "time_s": relax["relax_steps"] * sp.timestep,
@@ -252,11 +413,9 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None):
         },
         vibration={
             "steps": (sp.transient_blocks + sp.n_blocks) * sp.block_steps,
-            "cycles": cycles_total,
+            "cycles": (sp.transient_blocks + sp.n_blocks) * sp.block_steps / sp.steps_per_cycle,
             "blocks": sp.n_blocks,
             "block_steps": sp.block_steps,
         },
-        outputs=sorted(p.name for p in run_dir.iterdir() if not p.name.startswith(".")),
+        outputs=sorted(p.name for p in run_dir.iterdir() if not p.name.startswith(".") and p.is_file()),
     )
-    write_atomic(run_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
-    return manifest

@@ -10,15 +10,25 @@ A spec is a base StatePoint plus a grid::
 
 Every combination of the grid's values (outer product, in the order written) is one
 StatePoint; its folder is ``<root>/<name>/<run-id>/``.  The whole spec is validated —
-every StatePoint made — before any run starts.  Runs execute in a local process pool
-(one LAMMPS per process, ``OMP_NUM_THREADS=1``); a failing run is recorded and the
-sweep goes on.
+every StatePoint made — and the folder checked writable before any run starts.
+
+A sweep writes ``sweep.json`` (the spec and its run ids, in grid order) and a
+``pending`` manifest for every new point, then runs what is not finished: pending and
+interrupted points (resuming from their checkpoints), and failed ones only when asked
+(``retry_failed``).  A point whose lock another sweep holds is put back at the end of
+the queue and finally waited for, so two sweeps over one folder never run a point
+twice.  Runs execute in a local process pool (one LAMMPS per process,
+``OMP_NUM_THREADS=1``) or on a Dask cluster; a failing run is recorded and the sweep
+goes on.
 """
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures as cf
+import contextlib
 import itertools
+import json
 import multiprocessing
 import os
 import tomllib
@@ -28,10 +38,11 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from lmpgran import runner
+from lmpgran import rundir, runner
 from lmpgran.params import ParameterError, StatePoint
 
 BUILTIN = "quickstart"
+SWEEP_FILE = "sweep.json"
 _SPEC_KEYS = {"name", "base", "grid"}
 
 
@@ -116,10 +127,12 @@ class RunOutcome:
     ----------
     statepoint : StatePoint
     run_dir : Path
-    status : {"finished", "reused", "failed"}
+    status : {"finished", "resumed", "reused", "failed", "skipped"}
+        ``resumed``: finished here, continuing from a checkpoint; ``skipped``: failed
+        earlier and not retried.
     error : str
     wall_s : float
-        Wall time of the run in s (0 when reused).
+        Wall time of the run's attempts in s (0 when reused).
     """
 
     statepoint: StatePoint
@@ -128,15 +141,29 @@ class RunOutcome:
     error: str = ""
     wall_s: float = 0.0
 
+    @property
+    def done(self):
+        """Whether the point's results exist."""
+        return self.status in ("finished", "resumed", "reused")
 
-def _run_one(values, run_dir, dump_every):
-    """Worker: run one StatePoint (given as a dict) and report (status, error, wall_s)."""
+
+def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
+    """Worker: run one StatePoint (given as a dict); report (status, error, wall_s).
+
+    status is ``busy`` when another process holds the point's lock (and ``wait`` is false).
+    """
     sp = StatePoint.from_dict(values)
     try:
-        manifest = runner.run(sp, run_dir, dump_every=dump_every, progress=False)
-    except runner.LammpsRunError as err:
-        return "failed", str(err), 0.0
-    return "finished", "", manifest["timings"]["wall_s"]
+        manifest = runner.run(sp, run_dir, dump_every=dump_every, progress=run_bars, checkpoint_every=checkpoint_every,
+                              reuse=True, wait=wait)
+    except rundir.RunLockedError as err:
+        return "busy", str(err), 0.0
+    except Exception as err:  # noqa: BLE001 - a failing run is recorded; the sweep goes on
+        return "failed", f"{type(err).__name__}: {err}" if not isinstance(err, runner.LammpsRunError) else str(err), 0.0
+    if manifest.get("reused"):
+        return "reused", "", 0.0
+    status = "resumed" if manifest["attempts"][-1]["resumed_from_step"] else "finished"
+    return status, "", manifest["timings"]["wall_s"]
 
 
 def _init_worker():
@@ -155,7 +182,90 @@ def check_writable(folder):
         raise ParameterError("root", str(folder), f"folder is not writable: {err.strerror}") from None
 
 
-def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_every=None):
+def _record_sweep(spec, points, sweep_dir):
+    """Write sweep.json and a pending manifest for every point that has none."""
+    rundir.write_atomic(sweep_dir / SWEEP_FILE, json.dumps(
+        {"name": spec.name, "base": spec.base, "grid": spec.grid, "run_ids": [sp.run_id for sp in points]},
+        indent=2) + "\n")
+    for sp in points:
+        run_dir = sweep_dir / sp.run_id
+        if rundir.read_manifest(run_dir) is not None:
+            continue
+        with contextlib.suppress(rundir.RunLockedError), rundir.run_lock(run_dir):
+            if rundir.read_manifest(run_dir) is None:
+                rundir.write_atomic(run_dir / "statepoint.json", sp.canonical_json() + "\n")
+                rundir.write_manifest(run_dir, {"status": rundir.PENDING, "run_id": sp.run_id,
+                                                "statepoint": sp.to_dict()})
+
+
+def load_sweep_record(sweep_dir):
+    """The sweep.json of a sweep folder as a dict (name, base, grid, run_ids)."""
+    path = Path(sweep_dir) / SWEEP_FILE
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ParameterError("sweep", str(sweep_dir), f"no {SWEEP_FILE} here: not a sweep folder") from None
+
+
+@contextlib.contextmanager
+def open_executor(workers, dask=None):
+    """A concurrent.futures executor: a local spawn process pool, or a Dask cluster's.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes (local pool, or the LocalCluster's workers).
+    dask : None, "local" or str
+        None: local process pool; ``"local"``: start a ``distributed.LocalCluster``
+        (TCP on 127.0.0.1, one thread per worker); otherwise the address of a running
+        Dask scheduler (``tcp://host:port``), whose workers must have lmpgran installed.
+
+    Yields
+    ------
+    concurrent.futures.Executor
+    """
+    if dask is None:
+        context = multiprocessing.get_context("spawn")
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker) as pool:
+            yield pool
+        return
+    try:
+        import distributed
+    except ImportError:
+        raise ParameterError("dask", dask, "needs dask.distributed: pip install 'lmpgran[dask]'") from None
+    with contextlib.ExitStack() as stack:
+        if dask == "local":
+            cluster = stack.enter_context(distributed.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, protocol="tcp", host="127.0.0.1",
+                dashboard_address=None, env={"OMP_NUM_THREADS": "1"}))
+            client = stack.enter_context(distributed.Client(cluster))
+        else:
+            client = stack.enter_context(distributed.Client(dask))
+        yield client.get_executor(pure=False)
+
+
+def _select(points, sweep_dir, retry_failed):
+    """Split points into outcomes known without running and the StatePoints to run."""
+    known, todo, seen = {}, [], set()
+    for sp in points:
+        run_dir = sweep_dir / sp.run_id
+        now = rundir.state(run_dir)
+        if now == rundir.FINISHED and rundir.is_finished(run_dir, sp.run_id):
+            known[sp.run_id] = RunOutcome(sp, run_dir, "reused")
+        elif now == rundir.FAILED and not retry_failed:
+            error = (rundir.read_manifest(run_dir) or {}).get("error", "")
+            known[sp.run_id] = RunOutcome(sp, run_dir, "skipped", error)
+        elif retry_failed and now != rundir.FAILED:
+            continue  # only failed points are retried
+        elif sp.run_id not in seen:
+            todo.append(sp)
+            seen.add(sp.run_id)
+    return known, todo
+
+
+def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_every=None,
+              checkpoint_every=runner.CHECKPOINT_EVERY, dask=None, retry_failed=False, run_bars=False,
+              on_outcome=None):
     """Run every point of a sweep that is not finished yet.
 
     Parameters
@@ -164,45 +274,76 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     root : str or Path
         Results go to ``root/spec.name/<run-id>/``.
     workers : int or None
-        Worker processes (default: one per core, at most one per pending run).
+        Worker processes (default: one per core, at most one per run to do).
     progress : bool
-        Show an overall progress bar.
+        Show an overall progress bar (runs done / total, failures, ETA).
     dump_every : int or None
         Also write dumps (see :func:`lmpgran.runner.run`).
+    checkpoint_every : int or None
+        Blocks between checkpoints of each run.
+    dask : None, "local" or str
+        Executor (see :func:`open_executor`).
+    retry_failed : bool
+        Run only the points that failed before (default: run the pending and
+        interrupted ones, and leave failed ones as they are).
+    run_bars : bool
+        Also show a progress bar per run (local pool only).
+    on_outcome : callable or None
+        Called with each RunOutcome as it completes (in the calling process).
 
     Returns
     -------
     list of RunOutcome
-        In grid order.
+        In grid order; points left alone by ``retry_failed`` are absent.
     """
     points = spec.statepoints()
     sweep_dir = Path(root) / spec.name
     check_writable(sweep_dir)
-    outcomes = {}
-    pending = []
-    for sp in points:
-        run_dir = sweep_dir / sp.run_id
-        if runner.is_finished(run_dir, sp):
-            outcomes[sp.run_id] = RunOutcome(sp, run_dir, "reused")
-        elif sp.run_id not in {p.run_id for p in pending}:
-            pending.append(sp)
+    _record_sweep(spec, points, sweep_dir)
+    outcomes, todo = _select(points, sweep_dir, retry_failed)
     workers = workers or os.cpu_count() or 1
-    workers = max(1, min(workers, len(pending) or 1))
-    bar = tqdm(total=len(points), initial=len(outcomes), unit="run", desc=spec.name, disable=not progress)
-    if pending:
-        context = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker) as pool:
-            futures = {pool.submit(_run_one, sp.to_dict(), str(sweep_dir / sp.run_id), dump_every): sp for sp in pending}
-            failed = 0
-            for future in cf.as_completed(futures):
-                sp = futures[future]
-                try:
-                    status, error, wall = future.result()
-                except Exception as err:  # noqa: BLE001 - a worker that died must not stop the sweep
-                    status, error, wall = "failed", f"{type(err).__name__}: {err}", 0.0
-                failed += status == "failed"
-                outcomes[sp.run_id] = RunOutcome(sp, sweep_dir / sp.run_id, status, error, wall)
+    workers = max(1, min(workers, len(todo) or 1))
+    total = len(outcomes) + len(todo)
+    bar = tqdm(total=total, initial=len(outcomes), unit="run", desc=spec.name, disable=not progress)
+    failed = sum(o.status == "skipped" for o in outcomes.values())
+    if failed:
+        bar.set_postfix(failed=failed)
+    if todo:
+        with open_executor(workers, dask) as executor:
+            for outcome in _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, run_bars and not dask):
+                outcomes[outcome.statepoint.run_id] = outcome
+                failed += outcome.status == "failed"
                 bar.set_postfix(failed=failed)
                 bar.update(1)
+                if on_outcome:
+                    on_outcome(outcome)
     bar.close()
-    return [outcomes[sp.run_id] for sp in points]
+    return [outcomes[sp.run_id] for sp in points if sp.run_id in outcomes]
+
+
+def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, run_bars):
+    """Run StatePoints on an executor, at most ``workers`` at a time; yield RunOutcomes as they complete.
+
+    A point another process holds goes to the back of the queue; once only such points
+    are left, they are waited for.
+    """
+    queue = collections.deque((sp, False) for sp in todo)
+    running = {}
+    while queue or running:
+        while queue and len(running) < workers:
+            sp, wait = queue.popleft()
+            future = executor.submit(_run_one, sp.to_dict(), str(sweep_dir / sp.run_id), dump_every,
+                                     checkpoint_every, wait, run_bars)
+            running[future] = sp
+        finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+        for future in finished:
+            sp = running.pop(future)
+            try:
+                status, error, wall = future.result()
+            except Exception as err:  # noqa: BLE001 - a worker that died must not stop the sweep
+                status, error, wall = "failed", f"{type(err).__name__}: {err}", 0.0
+            if status == "busy":
+                # someone else runs it: try the others first, then wait for it
+                queue.append((sp, not any(not w for _, w in queue)))
+                continue
+            yield RunOutcome(sp, sweep_dir / sp.run_id, status, error, wall)

@@ -9,7 +9,7 @@ import pytest
 from conftest import SHORT
 from scipy.optimize import curve_fit
 
-from lmpgran import fits, lammps_env, profiles, render, runner
+from lmpgran import fits, lammps_env, profiles, render, rundir, runner
 from lmpgran.params import StatePoint
 
 
@@ -123,7 +123,7 @@ def test_lammps_failure_raises_and_manifest_says_failed(tmp_path):
     assert "relax_cap" in info.value.lammps_message and "ERROR" in info.value.lammps_message
     assert isinstance(info.value, runner.LammpsRunError)
     assert info.value.log_path == (tmp_path / sp.run_id / "log.lammps").resolve()
-    manifest = runner.read_manifest(tmp_path / sp.run_id)
+    manifest = rundir.read_manifest(tmp_path / sp.run_id)
     assert manifest["status"] == "failed" and "relax_cap" in manifest["error"]
     assert not runner.is_finished(tmp_path / sp.run_id)
 
