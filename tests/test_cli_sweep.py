@@ -68,7 +68,7 @@ def test_sweep_cli_writes_table_and_figure(tmp_path):
                                 "T_f eq1a takeoff [cm]"} <= set(table.columns)
     assert table["T_f [cm]"].iloc[1] > table["T_f [cm]"].iloc[0]
     assert (tmp_path / "runs" / "mini" / "profiles.png").stat().st_size > 10_000
-    assert "Gamma" in done.stdout and "2 runs: 2 run, 0 reused, 0 failed" in done.stdout
+    assert "Gamma" in done.stdout and "2 runs: 2 run, 0 resumed, 0 reused, 0 failed" in done.stdout
 
 
 @pytest.mark.parametrize(

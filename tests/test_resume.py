@@ -1,0 +1,221 @@
+"""Sweeps that survive: locks, checkpoints, kill -9 and resume, two sweeps at once, Dask, failures."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+from conftest import SHORT
+
+from lmpgran import cli, profiles, render, rundir, runner, sweep
+from lmpgran.params import StatePoint
+
+#: Four short runs (about 2-3 s each), a checkpoint every block.
+SPEC = {"name": "kill", "base": {**SHORT, "cycles": 40}, "grid": {"gamma": [2.0, 2.5, 3.0, 3.5]}}
+
+
+def _write_spec(path, spec):
+    lines = [f'name = "{spec["name"]}"', "[base]"]
+    lines += [f"{k} = {v!r}" if not isinstance(v, str) else f'{k} = "{v}"' for k, v in spec["base"].items()]
+    lines += ["[grid]"] + [f"{k} = {v!r}" for k, v in spec["grid"].items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _sweep_process(spec_path, root, workers=1):
+    return subprocess.Popen([sys.executable, "-m", "lmpgran", "sweep", str(spec_path), "--root", str(root), "-q",
+                             "--workers", str(workers), "--checkpoint-every", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+def _profiles_agree(a, b):
+    """Two profiles of the same point agree within their combined block errors (3σ, plus 0.01 for empty layers)."""
+    diff = np.abs(a.occupancy - b.occupancy)
+    return bool(np.all(diff <= 3 * np.hypot(a.error, b.error) + 0.01))
+
+
+def test_checkpoints_are_whole_cycles_and_resume_input_continues():
+    sp = StatePoint(**SHORT)
+    segs = render.segments(sp, checkpoint_every=1)
+    assert [s.start for s in segs] == [i * sp.block_steps for i in range(len(segs))]
+    assert all(s.start % sp.steps_per_cycle == 0 for s in segs)  # wiggle's phase restarts on whole cycles
+    assert sum(s.checkpoint for s in segs) == len(segs) - 1
+    resumed = render.render(sp, checkpoint_every=1, resume_step=3 * sp.block_steps)
+    assert f"read_restart    restart.{3 * sp.block_steps}.bin" in resumed and "create_atoms" not in resumed
+    assert "append layers_mean.txt" in resumed and "relax_halt" not in resumed
+    with pytest.raises(ValueError, match="resume_step"):
+        render.render(sp, checkpoint_every=2, resume_step=sp.block_steps)
+
+
+def test_killed_run_resumes_from_its_checkpoint(tmp_path):
+    """kill -9 after a checkpoint; the next attempt resumes there and matches an uninterrupted run."""
+    sp = StatePoint(**{**SHORT, "cycles": 40})
+    full = tmp_path / "full"
+    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    cut = tmp_path / "cut"
+    code = (f"from lmpgran import runner; from lmpgran.params import StatePoint; "
+            f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(cut)!r}, checkpoint_every=1, "
+            f"dump_every=500, progress=False)")
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        record = rundir.read_checkpoint(cut)
+        if record and record["step"] >= 3 * sp.block_steps:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert rundir.state(cut) == rundir.INTERRUPTED  # manifest says running, nobody holds the lock
+    step = rundir.read_checkpoint(cut)["step"]
+    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    assert manifest["status"] == "finished"
+    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    assert not list(cut.glob("restart.*.bin")) and not (cut / "checkpoint.json").exists()
+    a, b = profiles.load_run(full), profiles.load_run(cut)
+    assert a.n_blocks == b.n_blocks == sp.n_blocks
+    # every sample and dump frame once, in order, none lost or doubled at the cut
+    steps = lambda p: [int(ln.split()[0]) for ln in p.read_text().splitlines() if ln and not ln.startswith("#")]
+    assert steps(full / "com.txt") == steps(cut / "com.txt")
+    frames = lambda p: p.read_text().count("ITEM: TIMESTEP")
+    assert frames(full / "dump.lammpstrj") == frames(cut / "dump.lammpstrj")
+    # up to the checkpoint the outputs are the uninterrupted run's, byte for byte
+    dump_full, dump_cut = (full / "dump.lammpstrj").read_bytes(), (cut / "dump.lammpstrj").read_bytes()
+    head = dump_full[: dump_full.index(f"ITEM: TIMESTEP\n{step + 500}\n".encode())]
+    assert dump_cut.startswith(head)
+    assert _profiles_agree(a, b)
+
+
+def test_lock_keeps_a_second_process_out(tmp_path):
+    run_dir = tmp_path / "point"
+    holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
+        import time
+        from lmpgran import rundir
+        with rundir.run_lock({str(run_dir)!r}):
+            print("locked", flush=True)
+            time.sleep(30)
+    """)], stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "locked"
+    with pytest.raises(rundir.RunLockedError, match=f"pid {holder.pid}"), rundir.run_lock(run_dir):
+        pass
+    assert rundir.lock_holder(run_dir)["pid"] == holder.pid
+    holder.send_signal(signal.SIGKILL)  # a killed holder leaves a stale lock file, which is taken over
+    holder.wait()
+    assert rundir.lock_holder(run_dir) is None
+    with rundir.run_lock(run_dir) as taken:
+        assert taken["stale"]["pid"] == holder.pid
+
+
+def test_sweep_killed_midway_resumes(tmp_path):
+    """SIGKILL a sweep after its first run finished and while the second is midway, start it again."""
+    spec_path = _write_spec(tmp_path / "kill.toml", SPEC)
+    root = tmp_path / "runs"
+    points = sweep.parse_spec(SPEC).statepoints()
+    dirs = [root / "kill" / sp.run_id for sp in points]
+    proc = _sweep_process(spec_path, root, workers=1)
+    deadline = time.time() + 180
+    while time.time() < deadline:
+        done = [d for d in dirs if rundir.is_finished(d)]
+        midway = [d for d in dirs if (rundir.read_checkpoint(d) or {}).get("step", 0) >= 2 * points[0].block_steps]
+        if done and midway:
+            break
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its pool's workers, as a batch system kills a job
+    proc.wait()
+    deadline = time.time() + 30
+    while any(rundir.lock_holder(d) for d in dirs) and time.time() < deadline:
+        time.sleep(0.1)
+    before = {d.name: rundir.state(d) for d in dirs}
+    interrupted = [d for d in dirs if before[d.name] == rundir.INTERRUPTED]
+    finished_first = [d for d in dirs if before[d.name] == rundir.FINISHED]
+    assert finished_first and interrupted, before
+    checkpoint_steps = {d.name: rundir.read_checkpoint(d)["step"] for d in interrupted if rundir.read_checkpoint(d)}
+    assert checkpoint_steps
+
+    again = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", str(spec_path), "--root", str(root), "-q",
+                            "--workers", "2", "--checkpoint-every", "1"], capture_output=True, text=True, timeout=300,
+                           check=False)
+    assert again.returncode == 0, again.stdout + again.stderr
+    for d in dirs:
+        manifest = rundir.read_manifest(d)
+        assert manifest["status"] == "finished"
+        finished_attempts = [a for a in manifest["attempts"] if a.get("status") == "finished"]
+        assert len(finished_attempts) == 1, manifest["attempts"]  # finished exactly once
+        if d in finished_first:
+            assert len(manifest["attempts"]) == 1  # never touched again
+        if d.name in checkpoint_steps:
+            assert manifest["attempts"][-1]["resumed_from_step"] == checkpoint_steps[d.name]  # not rerun from zero
+
+    # an uninterrupted sweep with the same seeds gives the same profiles
+    clean = sweep.run_sweep(sweep.parse_spec(SPEC), root=tmp_path / "clean", workers=2, progress=False,
+                            checkpoint_every=1)
+    for outcome, d in zip(clean, dirs):
+        a, b = profiles.load_run(outcome.run_dir), profiles.load_run(d)
+        if d in finished_first:
+            np.testing.assert_array_equal(a.occupancy_blocks, b.occupancy_blocks)  # deterministic, one process
+        else:
+            assert _profiles_agree(a, b)
+
+
+def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
+    spec = {**SPEC, "name": "twice", "base": {**SHORT, "cycles": 20}}
+    spec_path = _write_spec(tmp_path / "twice.toml", spec)
+    root = tmp_path / "runs"
+    first, second = _sweep_process(spec_path, root), _sweep_process(spec_path, root)
+    out = [p.communicate(timeout=300)[0] for p in (first, second)]
+    assert first.returncode == 0 and second.returncode == 0, out
+    for sp in sweep.parse_spec(spec).statepoints():
+        manifest = rundir.read_manifest(root / "twice" / sp.run_id)
+        assert manifest["status"] == "finished"
+        assert len(manifest["attempts"]) == 1, manifest["attempts"]
+    # between them the two sweeps ran every point once, and each reports all four points
+    ran = sum(int(o.split(" run,")[0].rsplit(" ", 1)[1]) for o in out)
+    assert ran == 4, out
+
+
+def test_dask_local_cluster_matches_local_pool(tmp_path):
+    pytest.importorskip("distributed")
+    spec = sweep.parse_spec({**SPEC, "name": "dask", "base": {**SHORT, "cycles": 20}, "grid": {"gamma": [2.0, 3.0]}})
+    local = sweep.run_sweep(spec, root=tmp_path / "local", workers=2, progress=False)
+    on_dask = sweep.run_sweep(spec, root=tmp_path / "dask", workers=2, progress=False, dask="local")
+    assert [o.status for o in on_dask] == ["finished", "finished"]
+    for a, b in zip(local, on_dask):
+        np.testing.assert_array_equal(profiles.load_run(a.run_dir).occupancy_blocks,
+                                      profiles.load_run(b.run_dir).occupancy_blocks)
+
+
+def test_failed_point_is_recorded_and_retried_only_when_asked(tmp_path, capsys):
+    # the second point cannot relax in the time it is given: LAMMPS stops it with an error
+    spec = {"name": "fails", "base": {**SHORT, "cycles": 20, "relax_check_every": 100},
+            "grid": {"relax_max_time": [2.0, 0.005]}}
+    spec_path = _write_spec(tmp_path / "fails.toml", spec)
+    root = tmp_path / "runs"
+    args = ["sweep", str(spec_path), "--root", str(root), "-q", "--workers", "2"]
+    assert cli.main(args) == 1
+    out = capsys.readouterr()
+    assert "1 run, 0 resumed, 0 reused, 1 failed" in out.out and "relax_cap" in out.err
+    assert cli.main(["status", str(root / "fails")]) == 0
+    status = capsys.readouterr().out
+    assert "1 failed, 1 finished" in status and "relax_cap" in status
+
+    assert cli.main(args) == 1  # not retried by default
+    assert "0 run, 0 resumed, 1 reused, 1 failed (1 earlier" in capsys.readouterr().out
+    failed_dir = root / "fails" / sweep.parse_spec(spec).statepoints()[1].run_id
+    assert len(rundir.read_manifest(failed_dir)["attempts"]) == 1
+
+    assert cli.main([*args, "--retry-failed"]) == 1
+    assert "0 run, 0 resumed, 1 reused, 1 failed" in capsys.readouterr().out
+    assert len(rundir.read_manifest(failed_dir)["attempts"]) == 2
+
+
+def test_status_lists_pending_points(tmp_path, capsys):
+    spec = sweep.parse_spec({**SPEC, "name": "pending"})
+    sweep.check_writable(tmp_path / "pending")
+    sweep._record_sweep(spec, spec.statepoints(), tmp_path / "pending")
+    assert cli.main(["status", str(tmp_path / "pending")]) == 0
+    out = capsys.readouterr().out
+    assert out.count("pending") >= 4 and "4 pending" in out
+    assert cli.main(["status", str(tmp_path)]) == 2
