@@ -95,10 +95,13 @@ def _print_collisions(sp):
 
 
 def _cmd_run(args):
-    from lmpgran import report, runner
+    from lmpgran import lammps_env, report, runner
 
     sp = _statepoint_from_args(args)
     run_dir = Path(args.output) if args.output else Path("runs") / "single" / sp.run_id
+    if lammps_env.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
+        runner.run(sp, run_dir, dump_every=args.dump_every, progress=False)
+        return 0
     print(f"run {sp.run_id}: Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, Ω = {sp.columns}, "
           f"dt = {sp.timestep:.4g} s → {run_dir}")
     _print_collisions(sp)

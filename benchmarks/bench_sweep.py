@@ -1,0 +1,59 @@
+"""A sweep of 8 equal runs: serially, on a 2-worker local pool, and on a 2-worker Dask LocalCluster.
+
+The 8 runs differ only in their seed (equal work).  Each repeat runs the three
+executors side by side into fresh folders (start-up of the pool or cluster included)
+and prints the wall times; at the end the medians and
+
+    parallel efficiency = serial time / (2 × pool time)        target ≥ 0.9
+    Dask overhead       = Dask time / pool time − 1            target ≤ 5 %
+
+    python benchmarks/bench_sweep.py [--repeats 3] [--cycles 60] [--runs 8]
+"""
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from lmpgran import sweep
+
+
+def time_sweep(spec, root, workers, dask=None):
+    t0 = time.perf_counter()
+    outcomes = sweep.run_sweep(spec, root=root, workers=workers, progress=False, dask=dask)
+    wall = time.perf_counter() - t0
+    if not all(o.status == "finished" for o in outcomes):
+        raise SystemExit(f"a run did not finish: {[o.error for o in outcomes if not o.done]}")
+    return wall
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--cycles", type=int, default=60)
+    parser.add_argument("--runs", type=int, default=8)
+    args = parser.parse_args(argv)
+    spec = sweep.parse_spec({"name": "bench", "base": {"gamma": 2.5, "cycles": args.cycles, "transient_cycles": 10},
+                             "grid": {"seed": [1000 + k for k in range(args.runs)]}})
+    print(f"{args.runs} runs of {args.cycles} cycles (N = 100, Γ = 2.5), {args.repeats} repeats")
+    times = {"serial": [], "pool2": [], "dask2": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(args.repeats):
+            times["serial"].append(time_sweep(spec, Path(tmp) / f"serial{k}", workers=1))
+            times["pool2"].append(time_sweep(spec, Path(tmp) / f"pool{k}", workers=2))
+            times["dask2"].append(time_sweep(spec, Path(tmp) / f"dask{k}", workers=2, dask="local"))
+            print(f"  repeat {k + 1}: serial {times['serial'][-1]:.1f} s   pool(2) {times['pool2'][-1]:.1f} s   "
+                  f"dask(2) {times['dask2'][-1]:.1f} s", flush=True)
+    med = {name: statistics.median(values) for name, values in times.items()}
+    efficiency = med["serial"] / (2 * med["pool2"])
+    overhead = med["dask2"] / med["pool2"] - 1
+    print(f"medians: serial {med['serial']:.1f} s, pool(2) {med['pool2']:.1f} s, dask(2) {med['dask2']:.1f} s")
+    print(f"parallel efficiency serial/(2×pool) = {efficiency:.3f} (target ≥ 0.9); "
+          f"Dask/pool − 1 = {overhead:+.1%} (target ≤ 5 %)")
+    return 0 if efficiency >= 0.9 and overhead <= 0.05 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
