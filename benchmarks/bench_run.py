@@ -41,7 +41,7 @@ def main(argv=None):
     parser.add_argument("--waveform", default="sine")
     args = parser.parse_args(argv)
     sp = StatePoint(gamma=args.gamma, waveform=args.waveform, cycles=args.cycles, transient_cycles=10, block_cycles=10)
-    lammps_env.lammps_info()  # load LAMMPS once, as a sweep worker would
+    lammps_env.lammps_module()  # import LAMMPS once, as a sweep worker would
     print(f"N = {sp.n_particles}, Γ = {sp.gamma}, {sp.waveform}, {sp.cycles} cycles "
           f"({(sp.transient_blocks + sp.n_blocks) * sp.block_steps} vibration steps), {args.repeats} repeats each")
     inproc, lmp = [], []

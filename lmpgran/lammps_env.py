@@ -123,20 +123,6 @@ def instance_info(lmp):
     return info
 
 
-@functools.cache
-def lammps_info():
-    """Version and packages of the LAMMPS that runs here (for manifests).
-
-    Returns
-    -------
-    dict
-        ``version`` (int, e.g. 20250722), ``packages`` (list of str), ``mpi`` (bool),
-        ``wheel`` (the ``lammps`` distribution version or None).
-    """
-    with open_lammps() as lmp:
-        return instance_info(lmp)
-
-
 def lmp_executable():
     """Path of the ``lmp`` command that comes with the wheel, or None."""
     return shutil.which("lmp")

@@ -131,11 +131,6 @@ def split_input(text):
     return [p for p in pieces if p.run_steps or p.commands.strip()]
 
 
-def is_finished(run_dir, sp: StatePoint | None = None):
-    """Whether a run folder holds a finished run (of ``sp``, if given)."""
-    return rundir.is_finished(run_dir, sp.run_id if sp is not None else None)
-
-
 def _now():
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
@@ -214,10 +209,9 @@ class _Plan:
 
     text: str
     resume_step: int
-    log_mode: str
 
     def to_json(self):
-        return json.dumps({"text": self.text, "resume_step": self.resume_step, "log_mode": self.log_mode})
+        return json.dumps({"text": self.text, "resume_step": self.resume_step})
 
     @classmethod
     def from_json(cls, text):
@@ -234,12 +228,12 @@ def _prepare(sp, run_dir, dump_every, checkpoint_every, resume):
         (run_dir / "log.lammps").unlink(missing_ok=True)
         for name in (*OUTPUTS, "relax.txt"):
             (run_dir / name).unlink(missing_ok=True)
-        return _Plan(text, 0, "new")
+        return _Plan(text, 0)
     _cut_outputs_back(run_dir, record)
     text = render.render(sp, dump_every=dump_every, checkpoint_every=checkpoint_every,
                          resume_step=record["step"])
     rundir.write_atomic(run_dir / "in.resume.lammps", text)
-    return _Plan(text, record["step"], "append")
+    return _Plan(text, record["step"])
 
 
 def _new_manifest(sp, run_dir, previous, plan, dump_every, checkpoint_every):
@@ -380,8 +374,8 @@ def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progres
     log_path = run_dir / "log.lammps"
     t_start = time.perf_counter()
     try:
-        with contextlib.chdir(run_dir), lammps_env.open_lammps(log_path=log_path if plan.log_mode == "new" else None) as lmp:
-            if plan.log_mode == "append":
+        with contextlib.chdir(run_dir), lammps_env.open_lammps(log_path=None if plan.resume_step else log_path) as lmp:
+            if plan.resume_step:  # a resumed attempt continues the run's log
                 lmp.command("log log.lammps append")
             manifest["lammps"] = lammps_env.instance_info(lmp)
             rundir.write_manifest(run_dir, manifest)

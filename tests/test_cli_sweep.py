@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 from conftest import SHORT
 
-from lmpgran import runner, sweep
+from lmpgran import rundir, sweep
 from lmpgran.params import ParameterError
 
 
@@ -53,7 +53,7 @@ def test_sweep_runs_then_reuses(tmp_path):
     again = sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False)
     assert [o.status for o in again] == ["reused", "reused"]
     assert all((o.run_dir / "manifest.json").stat().st_mtime_ns == mtimes[o.run_dir] for o in again)
-    assert all(runner.is_finished(o.run_dir, o.statepoint) for o in again)
+    assert all(rundir.is_finished(o.run_dir, o.statepoint.run_id) for o in again)
 
 
 def test_sweep_cli_writes_table_and_figure(tmp_path):

@@ -125,7 +125,7 @@ def test_lammps_failure_raises_and_manifest_says_failed(tmp_path):
     assert info.value.log_path == (tmp_path / sp.run_id / "log.lammps").resolve()
     manifest = rundir.read_manifest(tmp_path / sp.run_id)
     assert manifest["status"] == "failed" and "relax_cap" in manifest["error"]
-    assert not runner.is_finished(tmp_path / sp.run_id)
+    assert not rundir.is_finished(tmp_path / sp.run_id)
 
 
 def test_split_input_keeps_every_command():
