@@ -336,11 +336,13 @@ def _close_attempt(manifest, status, error=None):
 
 def _run_follower(sp, run_dir):
     """MPI rank > 0: run the plan rank 0 wrote, writing nothing."""
-    with contextlib.chdir(run_dir), lammps_env.open_lammps() as lmp:
-        # opening LAMMPS is collective: rank 0 wrote the plan before it opened its instance
+    with lammps_env.open_lammps() as lmp:
+        # opening LAMMPS is collective, so it returns only once rank 0 has opened its instance,
+        # which it does after writing the plan (and creating the folder): touch nothing before
         plan = _Plan.from_json((run_dir / _PLAN).read_text())
         try:
-            _execute(lmp, split_input(plan.text), lambda n: None, lambda step: None)
+            with contextlib.chdir(run_dir):
+                _execute(lmp, split_input(plan.text), lambda n: None, lambda step: None)
         except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
             raise LammpsRunError(str(err)) from None
 

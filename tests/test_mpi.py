@@ -1,0 +1,47 @@
+"""One bed under MPI: `mpiexec -n 2 python -m lmpgran run …` with the mpich that lammps[mpi] installs."""
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import SHORT
+
+from lmpgran import fits, profiles, rundir, runner
+from lmpgran.params import StatePoint
+
+
+def _mpiexec():
+    beside = Path(sys.executable).parent / "mpiexec"
+    return str(beside) if beside.exists() else shutil.which("mpiexec")
+
+
+def test_two_ranks_give_the_physics_of_one(tmp_path):
+    mpiexec = _mpiexec()
+    if not mpiexec:
+        pytest.skip("no mpiexec: the mpich wheel installs one next to python")
+    sp = StatePoint(gamma=2.5, **SHORT)
+    mpi_dir, serial_dir = tmp_path / "mpi", tmp_path / "serial"
+    options = ["--gamma", "2.5", "--cycles", str(SHORT["cycles"]), "--transient-cycles", str(SHORT["transient_cycles"]),
+               "--block-cycles", str(SHORT["block_cycles"])]
+    done = subprocess.run([mpiexec, "-n", "2", sys.executable, "-m", "lmpgran", "run", *options, "-o", str(mpi_dir), "-q"],
+                          capture_output=True, text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.count("relaxed in") == 1  # rank 0 reports, rank 1 only computes
+    runner.run(sp, serial_dir, progress=False)
+    mpi, serial = rundir.read_manifest(mpi_dir), rundir.read_manifest(serial_dir)
+    assert mpi["status"] == "finished" and mpi["run_id"] == sp.run_id
+    assert mpi["lammps"]["processes"] == 2 and serial["lammps"]["processes"] == 1
+    assert "2 by 1 by 1" in (mpi_dir / "log.lammps").read_text() or "1 by 2 by 1" in (mpi_dir / "log.lammps").read_text()
+    # the same bed at rest (the decomposition only reorders sums), and the same profile within errors
+    assert mpi["relaxation"]["com_rest_cm"] == pytest.approx(serial["relaxation"]["com_rest_cm"], abs=1e-4 * sp.diameter)
+    a, b = profiles.load_run(mpi_dir), profiles.load_run(serial_dir)
+    assert a.particles == pytest.approx(sp.n_particles, rel=1e-6)
+    assert b.particles == pytest.approx(sp.n_particles, rel=1e-6)
+    fa, fb = fits.fit_fermi(a), fits.fit_fermi(b)
+    for name in ("T_f", "mu"):
+        assert abs(fa.params[name] - fb.params[name]) <= 3 * np.hypot(fa.errors[name], fb.errors[name]), name
+    assert not (mpi_dir / ".plan.json").exists() and json.loads((mpi_dir / "statepoint.json").read_text())
