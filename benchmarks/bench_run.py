@@ -27,7 +27,8 @@ def time_in_process(sp, folder):
 
 def time_lmp(sp, folder):
     folder.mkdir(parents=True)
-    (folder / "in.lammps").write_text(render.render(sp))
+    # the input the runner executes, checkpoints included
+    (folder / "in.lammps").write_text(render.render(sp, checkpoint_every=runner.CHECKPOINT_EVERY))
     t0 = time.perf_counter()
     subprocess.run([lammps_env.lmp_executable(), "-in", "in.lammps", "-nocite", "-screen", "none"], cwd=folder, check=True)
     return time.perf_counter() - t0

@@ -21,8 +21,8 @@ writes a restart file and the runner records it with the sizes of the output fil
 an attempt that finds a checkpoint of the same run continues from it: output files
 are cut back to the recorded sizes and the rest of the vibration runs from the restart
 file.  Because the uninterrupted run also starts a new ``run`` (and, for the sine
-floor, defines its ``wiggle`` fix anew) on every checkpoint step, a resumed sine run
-repeats the uninterrupted one bit for bit on one process.
+floor, defines its ``wiggle`` fix anew) on every checkpoint step, a resumed run
+repeats the uninterrupted one bit for bit on one process (tested for both waveforms).
 
 Under ``mpiexec`` every rank runs the same LAMMPS commands; only rank 0 takes the
 lock and writes files.

@@ -32,12 +32,6 @@ def _sweep_process(spec_path, root, workers=1):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
 
 
-def _profiles_agree(a, b):
-    """Two profiles of the same point agree within their combined block errors (3σ, plus 0.01 for empty layers)."""
-    diff = np.abs(a.occupancy - b.occupancy)
-    return bool(np.all(diff <= 3 * np.hypot(a.error, b.error) + 0.01))
-
-
 def test_checkpoints_are_whole_cycles_and_resume_input_continues():
     sp = StatePoint(**SHORT)
     segs = render.segments(sp, checkpoint_every=1)
@@ -51,9 +45,10 @@ def test_checkpoints_are_whole_cycles_and_resume_input_continues():
         render.render(sp, checkpoint_every=2, resume_step=sp.block_steps)
 
 
-def test_killed_run_resumes_from_its_checkpoint(tmp_path):
-    """kill -9 after a checkpoint; the next attempt resumes there and matches an uninterrupted run."""
-    sp = StatePoint(**{**SHORT, "cycles": 40})
+@pytest.mark.parametrize("waveform", ["sine", "triangle"])
+def test_killed_run_resumes_from_its_checkpoint(tmp_path, waveform):
+    """kill -9 after a checkpoint; the next attempt resumes there and repeats the uninterrupted run."""
+    sp = StatePoint(waveform=waveform, **{**SHORT, "cycles": 40})
     full = tmp_path / "full"
     runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
     cut = tmp_path / "cut"
@@ -82,11 +77,12 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path):
     assert steps(full / "com.txt") == steps(cut / "com.txt")
     frames = lambda p: p.read_text().count("ITEM: TIMESTEP")
     assert frames(full / "dump.lammpstrj") == frames(cut / "dump.lammpstrj")
-    # up to the checkpoint the outputs are the uninterrupted run's, byte for byte
-    dump_full, dump_cut = (full / "dump.lammpstrj").read_bytes(), (cut / "dump.lammpstrj").read_bytes()
-    head = dump_full[: dump_full.index(f"ITEM: TIMESTEP\n{step + 500}\n".encode())]
-    assert dump_cut.startswith(head)
-    assert _profiles_agree(a, b)
+    # one process, same seed: the resumed run repeats the uninterrupted one bit for bit
+    assert (full / "dump.lammpstrj").read_bytes() == (cut / "dump.lammpstrj").read_bytes()
+    data = lambda p: [ln for ln in p.read_text().splitlines() if not ln.startswith("#")]
+    for name in ("layers_mean.txt", "layers_floor.txt", "layers_lowest.txt", "com.txt"):
+        assert data(full / name) == data(cut / name), name
+    np.testing.assert_array_equal(a.occupancy_blocks, b.occupancy_blocks)
 
 
 def test_lock_keeps_a_second_process_out(tmp_path):
@@ -152,12 +148,9 @@ def test_sweep_killed_midway_resumes(tmp_path):
     # an uninterrupted sweep with the same seeds gives the same profiles
     clean = sweep.run_sweep(sweep.parse_spec(SPEC), root=tmp_path / "clean", workers=2, progress=False,
                             checkpoint_every=1)
-    for outcome, d in zip(clean, dirs):
-        a, b = profiles.load_run(outcome.run_dir), profiles.load_run(d)
-        if d in finished_first:
-            np.testing.assert_array_equal(a.occupancy_blocks, b.occupancy_blocks)  # deterministic, one process
-        else:
-            assert _profiles_agree(a, b)
+    for outcome, d in zip(clean, dirs):  # bit for bit: one process per run, same seeds, resumed or not
+        np.testing.assert_array_equal(profiles.load_run(outcome.run_dir).occupancy_blocks,
+                                      profiles.load_run(d).occupancy_blocks)
 
 
 def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
