@@ -155,7 +155,7 @@ def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
     sp = StatePoint.from_dict(values)
     try:
         manifest = runner.run(sp, run_dir, dump_every=dump_every, progress=run_bars, checkpoint_every=checkpoint_every,
-                              reuse=True, wait=wait)
+                              reuse=True, wait=wait, position=_BAR_LINE, label=f"{sp.run_id[:8]} Γ={sp.gamma:g}")
     except rundir.RunLockedError as err:
         return "busy", str(err), 0.0
     except Exception as err:  # noqa: BLE001 - a failing run is recorded; the sweep goes on
@@ -166,8 +166,15 @@ def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
     return status, "", manifest["timings"]["wall_s"]
 
 
-def _init_worker():
+#: Line of this worker's per-run progress bar, below the overall bar (set in each pool worker).
+_BAR_LINE = None
+
+
+def _init_worker(lines):
+    """Pool worker start: one OpenMP thread, and a line of its own for per-run bars."""
+    global _BAR_LINE
     os.environ["OMP_NUM_THREADS"] = "1"
+    _BAR_LINE = lines.get()
 
 
 def check_writable(folder):
@@ -226,7 +233,11 @@ def open_executor(workers, dask=None):
     """
     if dask is None:
         context = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker) as pool:
+        lines = context.Queue()
+        for line in range(1, workers + 1):
+            lines.put(line)
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
+                                    initargs=(lines,)) as pool:
             yield pool
         return
     try:

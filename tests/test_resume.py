@@ -186,7 +186,7 @@ def test_failed_point_is_recorded_and_retried_only_when_asked(tmp_path, capsys):
             "grid": {"relax_max_time": [2.0, 0.005]}}
     spec_path = _write_spec(tmp_path / "fails.toml", spec)
     root = tmp_path / "runs"
-    args = ["sweep", str(spec_path), "--root", str(root), "-q", "--workers", "2"]
+    args = ["sweep", str(spec_path), "--root", str(root), "-q", "--workers", "2", "--run-bars"]
     assert cli.main(args) == 1
     out = capsys.readouterr()
     assert "1 run, 0 resumed, 0 reused, 1 failed" in out.out and "relax_cap" in out.err
