@@ -248,7 +248,7 @@ def open_executor(workers, dask=None):
         if dask == "local":
             cluster = stack.enter_context(distributed.LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True, protocol="tcp", host="127.0.0.1",
-                dashboard_address=None, env={"OMP_NUM_THREADS": "1"}))
+                dashboard_address=":0", env={"OMP_NUM_THREADS": "1"}))
             client = stack.enter_context(distributed.Client(cluster))
         else:
             client = stack.enter_context(distributed.Client(dask))
