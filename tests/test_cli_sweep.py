@@ -92,3 +92,24 @@ def test_builtin_quickstart_spec():
     points = spec.statepoints()
     assert [p.gamma for p in points] == [1.2, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]
     assert {(p.n_particles, p.columns, p.waveform) for p in points} == {(100, 4, "sine")}
+
+
+def test_bad_sweeps_fail_before_any_run(tmp_path):
+    """Unknown parameter, empty grid, wrong type, unwritable folder: exit 2, one line naming the key, no run folder."""
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file where the results folder should be\n")  # root can write anywhere, not under a file
+    good = 'name = "bad"\n[base]\ncycles = 40\n[grid]\ngamma = [2.0]\n'
+    cases = [
+        ('name = "bad"\n[grid]\ngama = [2.0]\n', "runs", "gama"),
+        ('name = "bad"\n[grid]\ngamma = []\n', "runs", "grid.gamma"),
+        ('name = "bad"\n[base]\ncycles = "many"\n[grid]\ngamma = [2.0]\n', "runs", "cycles"),
+        (good, str(blocker / "runs"), "root"),
+    ]
+    for text, root, key in cases:
+        spec = tmp_path / "bad.toml"
+        spec.write_text(text)
+        done = lmpgran("sweep", str(spec), "--root", root, "-q", cwd=tmp_path)
+        assert done.returncode == 2, done.stdout + done.stderr
+        lines = done.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"lmpgran: error: {key} = "), lines
+        assert not (tmp_path / "runs").exists()
