@@ -4,7 +4,7 @@
     run [parameters] -o DIR                run one StatePoint in-process
     sweep [SPEC.toml] [--root runs]        run a sweep (default: the built-in quickstart)
     status runs/<sweep>                    every point of a sweep and its state
-    analyze RUN_DIR…                       profile and fits of finished run folders
+    analyze DUMP…|RUN_DIR… [options]        profile, fits and a figure of dumps or of finished run folders
 """
 
 from __future__ import annotations
@@ -201,10 +201,63 @@ def _cmd_status(args):
     return 0
 
 
+def _floor_option(args):
+    """--floor / --floor-series as a value for the analysis (None: its default)."""
+    from lmpgran import profiles
+
+    if args.floor_series:
+        path, _, col = args.floor_series.partition(":")
+        try:
+            return profiles.load_floor_series(path, int(col) if col else 1)
+        except (OSError, ValueError) as err:
+            raise params.ParameterError("floor-series", args.floor_series, str(err)) from None
+    if args.floor is None or args.floor == "lowest":
+        return args.floor
+    try:
+        return float(args.floor)
+    except ValueError:
+        raise params.ParameterError("floor", args.floor, "must be a number (the floor's position) or 'lowest'") from None
+
+
 def _cmd_analyze(args):
     from lmpgran import report
 
-    table, analyses = report.summarize(args.run_dirs, reference=args.reference)
+    paths = args.paths
+    run_dirs = [p for p in paths if Path(p).is_dir()]
+    if run_dirs and len(run_dirs) != len(paths):
+        raise params.ParameterError("paths", " ".join(paths), "give either run folders or dump files, not both")
+    if run_dirs:
+        return _analyze_run_dirs(args, run_dirs)
+    for name in ("layer_width", "columns", "skip_frames"):
+        value = getattr(args, name)
+        if value is not None and value <= (0 if name != "skip_frames" else -1):
+            raise params.ParameterError(name.replace("_", "-"), value, "must be positive" if name != "skip_frames"
+                                        else "must be ≥ 0")
+    from lmpgran import dump
+
+    try:
+        analysis = report.analyse_dump(paths, axis=args.axis, layer_width=args.layer_width, columns=args.columns,
+                                       floor=_floor_option(args), skip_frames=args.skip_frames or 0,
+                                       skip_steps=args.skip_steps, samples_per_block=args.block_frames,
+                                       blocks=args.blocks, strict=not args.lenient, unwrap=args.unwrap,
+                                       topology=args.topology)
+    except (FileNotFoundError, dump.DumpFormatError) as err:
+        print(f"lmpgran: error: {err}", file=sys.stderr)
+        return 1
+    except ValueError as err:
+        print(f"lmpgran: error: {err}", file=sys.stderr)
+        return _EXIT_BAD_INPUT
+    out = Path(args.output) if args.output else Path("analysis")
+    report.write_dump_analysis(analysis, out)
+    print(report.format_dump_summary(analysis))
+    print(f"wrote {out / 'profile.csv'}, {out / 'fit.json'}, {out / 'profile.png'}")
+    return 0
+
+
+def _analyze_run_dirs(args, run_dirs):
+    from lmpgran import report
+
+    table, analyses = report.summarize(run_dirs, reference=args.reference)
     out = Path(args.output) if args.output else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
@@ -253,11 +306,34 @@ def build_parser():
     sts.add_argument("sweep_dir", help="a sweep folder, e.g. runs/quickstart")
     sts.set_defaults(func=_cmd_status)
 
-    ana = sub.add_parser("analyze", help="profile and fits of finished run folders")
-    ana.add_argument("run_dirs", nargs="+", help="run folders (holding statepoint.json and layers_*.txt)")
+    ana = sub.add_parser("analyze", help="profile and fits of dumps (any LAMMPS/LIGGGHTS dump, MDAnalysis formats) "
+                         "or of finished run folders")
+    ana.add_argument("paths", nargs="+", metavar="DUMP|RUN_DIR",
+                     help="dump files or glob patterns (one trajectory, in order), a trajectory MDAnalysis reads "
+                          "(.dcd, .xtc, .h5md …), or lmpgran run folders (their live profiles)")
+    ana.add_argument("--axis", choices=("x", "y", "z"), default=None,
+                     help="vertical axis (default y for 2D dumps and lmpgran runs, else z)")
+    ana.add_argument("--layer-width", type=float, default=None,
+                     help="layer width D (default the particle diameter from a radius/diameter column)")
+    ana.add_argument("--columns", type=int, default=None, help="number of columns Ω (default 1, or the run's)")
+    ana.add_argument("--floor", default=None, metavar="POSITION|lowest",
+                     help="height zero: a position along the axis, or 'lowest' (lowest centre at D/2; the default "
+                          "for foreign dumps; lmpgran runs default to the floor's mean position)")
+    ana.add_argument("--floor-series", default=None, metavar="FILE[:COL]",
+                     help="floor position over time: timestep in column 0, position in COL (default 1; "
+                          "an lmpgran com.txt has it in column 2)")
+    ana.add_argument("--skip-frames", type=int, default=None, help="leading frames to leave out as transient")
+    ana.add_argument("--skip-steps", type=int, default=None,
+                     help="leave out frames at or before this timestep (default the run's transient)")
+    ana.add_argument("--block-frames", type=int, default=None, help="frames per block for the error bars")
+    ana.add_argument("--blocks", type=int, default=None, help="number of blocks instead (default 10)")
+    ana.add_argument("--unwrap", action="store_true", help="heights from unwrapped positions")
+    ana.add_argument("--lenient", action="store_true", help="skip damaged frames with a warning instead of stopping")
+    ana.add_argument("--topology", default=None, help="topology file for MDAnalysis formats that need one")
     ana.add_argument("--reference", default="mean", choices=("mean", "floor", "lowest"),
-                     help="height reference (default: the floor's mean position)")
-    ana.add_argument("-o", "--output", default=None, help="write results.csv, profiles.png, fits here")
+                     help="run folders: height reference (default: the floor's mean position)")
+    ana.add_argument("-o", "--output", default=None,
+                     help="output folder (dumps: default ./analysis; run folders: results.csv, profiles.png, fits)")
     ana.set_defaults(func=_cmd_analyze)
     return parser
 

@@ -132,7 +132,7 @@ def from_heights(height_samples, diameter, columns, samples_per_block, reference
 
     Parameters
     ----------
-    height_samples : sequence of ndarray
+    height_samples : iterable of ndarray
         One 1-D array of disc-centre heights (cm, above the reference) per sample;
         the number of particles may change between samples.
     diameter : float
@@ -151,20 +151,22 @@ def from_heights(height_samples, diameter, columns, samples_per_block, reference
     -------
     Profile
     """
-    layers = [np.floor(np.asarray(h, dtype=float) / diameter).astype(np.int64) + 1 for h in height_samples]
-    if not layers:
+    counter = LayerCounter(diameter)
+    for h in height_samples:
+        counter.add(h)
+    if counter.n_samples == 0:
         raise ValueError("height_samples: no samples")
-    lo, hi = layer_range or (min(int(a.min()) for a in layers if a.size), max(int(a.max()) for a in layers if a.size))
-    n_blocks = len(layers) // samples_per_block
-    if n_blocks < 1:
-        raise ValueError(f"samples_per_block = {samples_per_block}: more than the {len(layers)} samples")
-    counts = np.zeros((n_blocks, hi - lo + 1))
-    for k in range(n_blocks):
-        for a in layers[k * samples_per_block : (k + 1) * samples_per_block]:
-            a = a[(a >= lo) & (a <= hi)]
-            counts[k] += np.bincount(a - lo, minlength=hi - lo + 1)
-    counts /= samples_per_block
-    return from_blocks(counts, np.arange(lo, hi + 1), diameter, columns, samples_per_block, reference, floor_top)
+    if counter.n_samples < samples_per_block:
+        raise ValueError(f"samples_per_block = {samples_per_block}: more than the {counter.n_samples} samples")
+    prof = counter.profile(columns, samples_per_block, reference=reference, floor_top=floor_top)
+    if layer_range is None:
+        return prof
+    lo, hi = layer_range
+    keep = np.arange(lo, hi + 1)
+    blocks = np.zeros((prof.n_blocks, keep.size))
+    inside = (prof.layer >= lo) & (prof.layer <= hi)
+    blocks[:, prof.layer[inside] - lo] = prof.occupancy_blocks[:, inside] * columns
+    return from_blocks(blocks, keep, diameter, columns, samples_per_block, reference, floor_top)
 
 
 def load_statepoint(run_dir):
@@ -234,3 +236,196 @@ def load_com(run_dir, skip_transient=True):
         steps, values = steps[keep], values[keep]
     relax = lammps_output.read_key_values(run_dir / "relax.txt")
     return CentreOfMass(steps, values[:, 0] - sp.floor_mean, float(relax["com_rest"]), values[:, 1])
+
+
+# --------------------------------------------------------------------------- profiles from frames
+
+
+@dataclass(frozen=True)
+class FloorSeries:
+    """The floor's position over time, interpolated linearly in timestep.
+
+    Attributes
+    ----------
+    steps : ndarray of int64, shape (n,)
+        Timesteps, increasing.
+    positions : ndarray of float64, shape (n,)
+        Floor position (lab coordinate along the vertical axis) at each step.
+    """
+
+    steps: np.ndarray
+    positions: np.ndarray
+
+    def at(self, step):
+        """Floor position at ``step``; a step outside the series is an error, not an extrapolation."""
+        if not self.steps[0] <= step <= self.steps[-1]:
+            raise ValueError(f"floor series: step {step} is outside its range {self.steps[0]}…{self.steps[-1]}")
+        return float(np.interp(step, self.steps, self.positions))
+
+
+def load_floor_series(path, column=1):
+    """A :class:`FloorSeries` from a text file: timestep in column 0, floor position in ``column``.
+
+    Lines starting with ``#`` are comments (LAMMPS ``fix ave/time`` files load as they are;
+    lmpgran's ``com.txt`` has the floor in column 2).
+    """
+    table = np.loadtxt(path, comments="#", ndmin=2)
+    if table.shape[1] <= column:
+        raise ValueError(f"floor series {path}: column {column} asked for, the file has {table.shape[1]}")
+    order = np.argsort(table[:, 0], kind="stable")
+    return FloorSeries(table[order, 0].astype(np.int64), table[order, column].astype(float))
+
+
+def heights_above(positions, floor, layer_width, step=None):
+    """Heights of particle centres above a floor reference.
+
+    Parameters
+    ----------
+    positions : ndarray of float64, shape (n,)
+        Lab coordinates along the vertical axis.
+    floor : float, "lowest" or FloorSeries
+        A fixed floor position; ``"lowest"``: the lowest centre is put at height
+        ``layer_width / 2`` (it rests on the floor); a series: the floor at ``step``.
+    layer_width : float
+    step : int or None
+        Timestep of the sample (needed for a series).
+
+    Returns
+    -------
+    ndarray of float64, shape (n,)
+    """
+    if isinstance(floor, str):
+        if floor != "lowest":
+            raise ValueError(f"floor = {floor!r}: a number, 'lowest' or a FloorSeries")
+        return positions - positions.min() + 0.5 * layer_width if positions.size else positions
+    if isinstance(floor, FloorSeries):
+        return positions - floor.at(step)
+    return positions - float(floor)
+
+
+class LayerCounter:
+    """Counts of particle centres per layer of width D, one row per sample.
+
+    Layer i holds heights in [(i − 1)·D, i·D), as in the live profile.  Memory: one small
+    integer vector per sample (the layers occupied), never the positions.
+
+    Parameters
+    ----------
+    layer_width : float
+        D, in the length unit of the heights.
+    """
+
+    def __init__(self, layer_width):
+        if not layer_width > 0:
+            raise ValueError(f"layer_width = {layer_width}: must be positive")
+        self.layer_width = float(layer_width)
+        self._samples = []  # (lowest layer, counts) per sample
+
+    @property
+    def n_samples(self):
+        """Samples added."""
+        return len(self._samples)
+
+    def add(self, heights):
+        """Count one sample's heights (ndarray, shape (n,))."""
+        layer = np.floor(np.asarray(heights, dtype=float) / self.layer_width).astype(np.int64) + 1
+        lo = int(layer.min()) if layer.size else 1
+        self._samples.append((lo, np.bincount(layer - lo).astype(np.int32)))
+
+    def counts(self):
+        """(layer indices, counts per sample), shapes (n_layers,) and (n_samples, n_layers)."""
+        if not self._samples:
+            raise ValueError("no samples: nothing was counted (all frames skipped?)")
+        lo = min(s[0] for s in self._samples)
+        hi = max(s[0] + s[1].size - 1 for s in self._samples)
+        table = np.zeros((len(self._samples), max(hi - lo + 1, 1)), dtype=np.int32)
+        for k, (first, c) in enumerate(self._samples):
+            table[k, first - lo:first - lo + c.size] = c
+        return np.arange(lo, lo + table.shape[1]), table
+
+    def profile(self, columns, samples_per_block=None, blocks=None, reference="floor", floor_top=0.0):
+        """The time-averaged :class:`Profile` with block error bars.
+
+        Parameters
+        ----------
+        columns : int
+            Ω (occupancy = count / Ω).
+        samples_per_block : int or None
+            Consecutive samples per block; a trailing incomplete block is dropped.
+        blocks : int or None
+            Alternatively, the number of equal blocks (default 10 when neither is given,
+            or fewer if there are fewer samples).
+        reference : str
+            Name of the height reference, for the record.
+        floor_top : float
+            Highest floor position above the reference (fits leave the layers below it out).
+        """
+        layer, table = self.counts()
+        n = table.shape[0]
+        if samples_per_block is None:
+            samples_per_block = max(1, n // min(blocks or 10, n))
+        if samples_per_block < 1 or samples_per_block > n:
+            raise ValueError(f"samples_per_block = {samples_per_block}: must be between 1 and the {n} samples")
+        n_blocks = n // samples_per_block
+        used = table[: n_blocks * samples_per_block].reshape(n_blocks, samples_per_block, -1)
+        return from_blocks(used.mean(axis=1), layer, self.layer_width, columns, samples_per_block, reference,
+                           floor_top)
+
+
+@dataclass(frozen=True)
+class FramesRead:
+    """What a profile from frames was built from.
+
+    Attributes
+    ----------
+    frames_read, frames_used : int
+        Frames seen, and frames counted after the skipped transient.
+    first_step, last_step : int or None
+        Timesteps of the first and last frame counted.
+    atoms_min, atoms_max : int
+        Fewest and most particles in a counted frame.
+    """
+
+    frames_read: int
+    frames_used: int
+    first_step: int | None
+    last_step: int | None
+    atoms_min: int
+    atoms_max: int
+
+
+def count_frames(frames, axis, layer_width, floor, skip_frames=0, skip_steps=None, unwrap=False):
+    """Count the particle heights of frames into a :class:`LayerCounter`.
+
+    Parameters
+    ----------
+    frames : iterable of lmpgran.dump.Frame (or anything with ``step`` and ``position(axis)``)
+    axis : {"x", "y", "z"}
+        The vertical axis.
+    layer_width : float
+    floor : float, "lowest" or FloorSeries
+        See :func:`heights_above`.
+    skip_frames : int
+        Leading frames left out (transient).
+    skip_steps : int or None
+        Also leave out frames with ``step <= skip_steps``.
+    unwrap : bool
+        Use unwrapped positions (for a vertical axis that is periodic).
+
+    Returns
+    -------
+    (LayerCounter, FramesRead)
+    """
+    counter = LayerCounter(layer_width)
+    read = 0
+    first = last = None
+    atoms = []
+    for frame in frames:
+        read += 1
+        if read <= skip_frames or (skip_steps is not None and frame.step <= skip_steps):
+            continue
+        counter.add(heights_above(frame.position(axis, unwrap=unwrap), floor, layer_width, frame.step))
+        first = frame.step if first is None else first
+        last = frame.step
+        atoms.append(frame.n_atoms)
+    return counter, FramesRead(read, counter.n_samples, first, last, min(atoms, default=0), max(atoms, default=0))

@@ -203,3 +203,262 @@ def plot_profiles(analyses, path, title=None):
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+# --------------------------------------------------------------------------- dumps
+
+
+#: File suffixes read through MDAnalysis rather than lmpgran's dump reader.
+MDANALYSIS_SUFFIXES = frozenset({".dcd", ".xtc", ".trr", ".h5md", ".nc", ".ncdf", ".gro", ".pdb", ".xyz", ".trj",
+                                 ".gsd", ".tng", ".netcdf"})
+
+
+@dataclass(frozen=True)
+class DumpAnalysis:
+    """A trajectory (dump files, or a format MDAnalysis reads) analysed into a profile and fits.
+
+    Attributes
+    ----------
+    sources : tuple of str
+        The files, in reading order.
+    settings : dict
+        Every setting used and where it came from (``"option"``, ``"statepoint.json"``, ``"dump"``, ``"default"``).
+    frames : lmpgran.profiles.FramesRead
+    profile : lmpgran.profiles.Profile
+    fermi, boltzmann : lmpgran.fits.FitResult or None
+    fit_error : str
+    length_unit : str
+        ``cm`` for lmpgran's own runs, else the dump's own length unit.
+    """
+
+    sources: tuple
+    settings: dict
+    frames: profiles.FramesRead
+    profile: profiles.Profile
+    fermi: fits.FitResult | None
+    boltzmann: fits.FitResult | None
+    fit_error: str = ""
+    length_unit: str = "length units of the dump"
+
+
+def _run_folder_defaults(first_file):
+    """Defaults from a lmpgran run folder holding the dump (statepoint.json, manifest.json), else {}."""
+    folder = Path(first_file).parent
+    if not (folder / "statepoint.json").is_file():
+        return {}
+    sp = profiles.load_statepoint(folder)
+    manifest = json.loads((folder / "manifest.json").read_text()) if (folder / "manifest.json").is_file() else {}
+    out = {"axis": "y", "layer_width": sp.diameter, "columns": sp.columns, "floor": sp.floor_mean,
+           "skip_steps": sp.transient_blocks * sp.block_steps, "floor_top": sp.amplitude, "reference": "mean"}
+    if manifest.get("dump_every"):
+        out["samples_per_block"] = sp.block_steps // manifest["dump_every"]
+    return out
+
+
+def _first_frame_defaults(frame):
+    """Axis and layer width from a dump's first frame: 2D dumps use y, 3D z; D from radius/diameter."""
+    out = {"axis": "y" if frame.axes == ("x", "y") else "z"}
+    for name, factor in (("diameter", 1.0), ("radius", 2.0)):
+        if name in frame.columns and frame.n_atoms:
+            out["layer_width"] = float(np.median(frame[name])) * factor
+            break
+    return out
+
+
+def analyse_dump(paths, *, axis=None, layer_width=None, columns=None, floor=None, skip_frames=0, skip_steps=None,
+                 samples_per_block=None, blocks=None, strict=True, unwrap=False, topology=None):
+    """Density profile and fits of a trajectory.
+
+    Parameters
+    ----------
+    paths : str, Path or sequence of them
+        Dump files or glob patterns (one trajectory, read in order), or one trajectory in a
+        format MDAnalysis reads (see :data:`MDANALYSIS_SUFFIXES`, or any file with ``topology``).
+    axis : {"x", "y", "z"} or None
+        Vertical axis; default y for a 2D dump (no z column) or a lmpgran run, else z.
+    layer_width : float or None
+        D; default the median particle diameter of the first frame (from ``diameter`` or
+        ``2·radius``), or the run's diameter.
+    columns : int or None
+        Ω; default 1 (occupancy = particles per layer) or the run's Ω.
+    floor : float, "lowest", FloorSeries or None
+        Height reference; default the run's floor mean position, else ``"lowest"``.
+    skip_frames : int
+        Leading frames left out as transient.
+    skip_steps : int or None
+        Frames at or before this timestep left out; default the run's transient.
+    samples_per_block, blocks : int or None
+        Block averaging for the error bars; default the run's block length, else 10 blocks.
+    strict : bool
+        False: damaged frames are skipped with a warning instead of stopping the analysis.
+    unwrap : bool
+        Heights from unwrapped positions.
+    topology : str or None
+        Topology file for MDAnalysis formats that need one.
+
+    Returns
+    -------
+    DumpAnalysis
+    """
+    from lmpgran import dump
+
+    names = [paths] if isinstance(paths, (str, Path)) else list(paths)
+    files = dump.expand_paths(names)
+    given = {"axis": axis, "layer_width": layer_width, "columns": columns, "floor": floor, "skip_steps": skip_steps,
+             "samples_per_block": samples_per_block}
+    settings = {k: (v, "option") for k, v in given.items() if v is not None}
+    run_defaults = _run_folder_defaults(files[0])
+    for key, value in run_defaults.items():
+        settings.setdefault(key, (value, "statepoint.json"))
+    use_mda = topology is not None or Path(files[0]).suffix.lower() in MDANALYSIS_SUFFIXES
+    if use_mda:
+        return _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks)
+    first = next((f for f in dump.read(files, strict=strict) if f.n_atoms), None)  # pouring starts empty
+    if first is None:
+        raise ValueError(f"{files[0]}: no frame with particles in the dump")
+    for key, value in _first_frame_defaults(first).items():
+        settings.setdefault(key, (value, "dump"))
+    if "layer_width" not in settings:
+        raise ValueError("layer_width: the dump has no radius or diameter column; give the layer width (--layer-width)")
+    settings.setdefault("columns", (1, "default"))
+    settings.setdefault("floor", ("lowest", "default"))
+    value = {k: v for k, (v, _src) in settings.items()}
+    frames = dump.read(files, columns=[value["axis"], "radius", "diameter"], strict=strict)
+    counter, read = profiles.count_frames(frames, value["axis"], value["layer_width"], value["floor"], skip_frames,
+                                          value.get("skip_steps"), unwrap)
+    return _finish(files, settings, counter, read, blocks, run_defaults)
+
+
+def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
+    import MDAnalysis as mda
+
+    from lmpgran import mdanalysis
+
+    universe = mda.Universe(topology, *files) if topology else mda.Universe(*files)
+    settings.setdefault("axis", ("z", "default"))
+    settings.setdefault("columns", (1, "default"))
+    settings.setdefault("floor", ("lowest", "default"))
+    if "layer_width" not in settings:
+        radii = getattr(universe.atoms, "radii", None)
+        if radii is None or not np.any(radii):
+            raise ValueError("layer_width: the trajectory has no particle radii; give the layer width (--layer-width)")
+        settings["layer_width"] = (float(np.median(radii)) * 2, "topology")
+    value = {k: v for k, (v, _src) in settings.items()}
+    analysis = mdanalysis.DensityProfile(universe.atoms, value["axis"], value["layer_width"], value["columns"],
+                                         value["floor"], value.get("samples_per_block"), blocks)
+    analysis.run(start=skip_frames)
+    prof = analysis.results.profile
+    n_frames = len(universe.trajectory)
+    read = profiles.FramesRead(n_frames, analysis.results.frames_used, None, None, universe.atoms.n_atoms,
+                               universe.atoms.n_atoms)
+    return _fit(files, settings, read, prof, "length units of the trajectory")
+
+
+def _finish(files, settings, counter, read, blocks, run_defaults):
+    value = {k: v for k, (v, _src) in settings.items()}
+    floor = value["floor"]
+    reference = value.get("reference") or (floor if isinstance(floor, str) else "floor")
+    prof = counter.profile(value["columns"], value.get("samples_per_block"), blocks, reference,
+                           value.get("floor_top", 0.0))
+    return _fit(files, settings, read, prof, "cm" if run_defaults else "length units of the dump")
+
+
+def _fit(files, settings, read, prof, unit):
+    fermi = boltz = None
+    error = ""
+    try:
+        fermi = fits.fit_fermi(prof)
+        boltz = fits.fit_boltzmann(prof)
+    except fits.FitError as err:
+        error = str(err)
+    return DumpAnalysis(tuple(map(str, files)), settings, read, prof, fermi, boltz, error, unit)
+
+
+def _jsonable(value):
+    if isinstance(value, profiles.FloorSeries):
+        return f"series of {value.steps.size} points"
+    return value
+
+
+def write_dump_analysis(analysis: DumpAnalysis, out_dir):
+    """Write ``profile.csv``, ``fit.json`` and ``profile.png`` into ``out_dir``.
+
+    Each file is written under a temporary name and renamed, so none looks finished half-way.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    frame = analysis.profile.to_frame().rename(columns=lambda c: c.replace("[cm]", f"[{_unit_tag(analysis)}]"))
+    tmp = out / ".profile.csv.tmp"
+    frame.to_csv(tmp, index=False)
+    tmp.replace(out / "profile.csv")
+    payload = {
+        "sources": list(analysis.sources),
+        "settings": {k: {"value": _jsonable(v), "from": s} for k, (v, s) in analysis.settings.items()},
+        "frames": {"read": analysis.frames.frames_read, "used": analysis.frames.frames_used,
+                   "first_step": analysis.frames.first_step, "last_step": analysis.frames.last_step,
+                   "atoms_min": analysis.frames.atoms_min, "atoms_max": analysis.frames.atoms_max},
+        "length_unit": analysis.length_unit,
+        "fermi": analysis.fermi.to_dict() if analysis.fermi else None,
+        "boltzmann": analysis.boltzmann.to_dict() if analysis.boltzmann else None,
+        "fit_error": analysis.fit_error,
+    }
+    tmp = out / ".fit.json.tmp"
+    tmp.write_text(json.dumps(payload, indent=2) + "\n")
+    tmp.replace(out / "fit.json")
+    tmp = out / ".profile.png.tmp"
+    plot_dump_profile(analysis, tmp)
+    tmp.replace(out / "profile.png")
+
+
+def _unit_tag(analysis):
+    return "cm" if analysis.length_unit == "cm" else "L"
+
+
+def plot_dump_profile(analysis: DumpAnalysis, path):
+    """PNG: occupancy against z/D with error bars, the Fermi and Boltzmann fits drawn."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    p = analysis.profile
+    fig, ax = plt.subplots(figsize=(7, 5))
+    shown = p.occupancy > 0
+    ax.errorbar(p.z[shown] / p.diameter, p.occupancy[shown], yerr=p.error[shown], fmt="o", ms=3, color="k",
+                label=f"{analysis.frames.frames_used} frames")
+    for fit, style in ((analysis.fermi, "-"), (analysis.boltzmann, "--")):
+        if fit is not None:
+            zz = np.linspace(fit.z_range[0], fit.z_range[1] + 2 * p.diameter, 300)
+            ax.plot(zz / p.diameter, fit.predict(zz), style,
+                    label=f"{fit.model}: T_f = {fit.params['T_f'] / p.diameter:.3g} D, χ²ν = {fit.chi2_reduced:.3g}")
+    ax.set_xlabel(f"height above the floor ({p.reference}), z/D   (D = {p.diameter:.4g} {_unit_tag(analysis)})")
+    ax.set_ylabel(f"occupancy ρ(z) (particles per layer / Ω, Ω = {p.columns})")
+    ax.set_title(Path(analysis.sources[0]).name + (f" … ({len(analysis.sources)} files)" if len(analysis.sources) > 1
+                                                   else ""))
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120, format="png")
+    plt.close(fig)
+
+
+def format_dump_summary(analysis: DumpAnalysis):
+    """A few lines for the terminal: what was read, with which settings, and the fits."""
+    f, p = analysis.frames, analysis.profile
+    unit = _unit_tag(analysis)
+    lines = [f"{len(analysis.sources)} file(s), {f.frames_read} frames read, {f.frames_used} counted"
+             + (f" (steps {f.first_step}…{f.last_step})" if f.first_step is not None else "")
+             + f", {f.atoms_min}–{f.atoms_max} particles per frame"]
+    lines.append("settings: " + ", ".join(f"{k} = {_jsonable(v)!s} ({s})" for k, (v, s) in analysis.settings.items()))
+    lines.append(f"profile: {p.layer.size} layers of D = {p.diameter:.4g} {unit}, {p.n_blocks} blocks of "
+                 f"{p.samples_per_block} frames, {p.particles:.4g} particles counted per frame")
+    if analysis.fermi is not None:
+        fe, bo = analysis.fermi, analysis.boltzmann
+        lines.append(f"Fermi: T_f = {fe.params['T_f']:.4g} ± {fe.errors['T_f']:.2g} {unit}, "
+                     f"μ = {fe.params['mu']:.4g} ± {fe.errors['mu']:.2g} {unit}, ρ_c = {fe.params['rho_c']:.3g}, "
+                     f"χ²ν = {fe.chi2_reduced:.3g}, R² = {fe.r_squared:.4f}")
+        lines.append(f"Boltzmann: T_f = {bo.params['T_f']:.4g} ± {bo.errors['T_f']:.2g} {unit}, "
+                     f"χ²ν = {bo.chi2_reduced:.3g} → {'Fermi' if fe.chi2_reduced < bo.chi2_reduced else 'Boltzmann'}"
+                     " fits better")
+    else:
+        lines.append(f"fits: {analysis.fit_error}")
+    return "\n".join(lines)

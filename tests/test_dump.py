@@ -1,0 +1,339 @@
+"""The dump reader over real dumps written by LAMMPS and LIGGGHTS (tests/data, see its README).
+
+Values are checked against what LAMMPS or LIGGGHTS printed during the run (expected.json),
+against the input's lattice, against a second reader (MDAnalysis), and between variants of
+the same run (binary against text, compressed against plain, scaled against lab).
+"""
+
+import bz2
+import gzip
+import io
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmpgran import dump
+
+DATA = Path(__file__).parent / "data"
+EXPECTED = json.loads((DATA / "expected.json").read_text())["files"]
+#: Text dumps print %g (6 significant digits): tolerance relative to the box length.
+TEXT_RTOL = 1e-5
+
+
+def _box_length(frame):
+    return float(np.max(frame.box.bounds[:, 1] - frame.box.bounds[:, 0]))
+
+
+def _expected_atoms(entry, frame_record):
+    return frame_record.get("atoms") or frame_record.get("atoms_restricted_frame") or []
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_frames_match_what_the_program_printed(name):
+    entry = EXPECTED[name]
+    frames = dump.read_frames(DATA / name if "*" not in name else str(DATA / name), sort=True)
+    assert [f.step for f in frames] == [r["timestep"] for r in entry["frames"]]
+    assert [f.n_atoms for f in frames] == [r["natoms"] for r in entry["frames"]]
+    expected_columns = [c if entry["columns"].index(c) == k else f"{c}#2" for k, c in enumerate(entry["columns"])]
+    for frame, record in zip(frames, entry["frames"]):
+        assert list(frame.names) == expected_columns
+        assert all(frame[c].shape == (frame.n_atoms,) for c in frame.names)
+        assert frame["id"].dtype == np.int64 and frame[frame.axes[0] if frame.axes[0] in frame else frame.names[2]].dtype == np.float64
+        if entry["time_item"]:
+            assert frame.time == pytest.approx(record["time"], rel=1e-15)
+            assert frame.units == "lj"
+        else:
+            assert frame.time is None and frame.units is None
+        box = record.get("restricted_box") if "abc" in name or "general" in name and "restricted" not in name else None
+        box = record.get("box") if box is None else box
+        if box and "triclinic_general.lammpstrj" != name:
+            lo, hi = frame.box.lo, frame.box.hi
+            for k, a in enumerate("xyz"):
+                assert lo[k] == pytest.approx(box[f"{a}lo"], abs=1e-12)
+                assert hi[k] == pytest.approx(box[f"{a}hi"], abs=1e-12)
+            if "xy" in box:
+                np.testing.assert_allclose(frame.box.tilt, [box["xy"], box["xz"], box["yz"]], atol=1e-12)
+        if "general" in name and "restricted" not in name:
+            continue  # positions are in the rotated frame; see test_general_triclinic
+        ids = frame["id"].tolist()
+        positions = frame.positions()
+        tol = TEXT_RTOL * _box_length(frame) if entry["format"] == "text" else 1e-12 * _box_length(frame)
+        for atom in _expected_atoms(entry, record):
+            got = positions[ids.index(atom["id"])]
+            want = [atom[a] for a in frame.axes]
+            np.testing.assert_allclose(got, want, atol=tol, err_msg=f"{name} step {frame.step} id {atom['id']}")
+
+
+def test_scaled_atom_dump_sits_on_the_input_lattice():
+    """dump atom writes xs ys zs; lab = lo + xs·L recovers create_atoms' fcc sites (a = 1.6795962)."""
+    frame = dump.read_frames(DATA / "atom_scaled.lammpstrj", sort=True)[0]
+    a = (4 / 0.8442) ** (1 / 3)
+    basis = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    n = np.arange(108)
+    cell = n // 4
+    sites = a * (np.stack([cell % 3, (cell // 3) % 3, cell // 9], axis=1) + basis[n % 4])
+    assert frame.box.lo.tolist() == [0, 0, 0]
+    np.testing.assert_allclose(frame.positions(), sites, atol=1e-5 * 3 * a)
+
+
+def test_unwrapped_forms_agree():
+    """x + image·L = xu; xsu → lab = xu; xs → lab = x (orthogonal and triclinic)."""
+    for name in ("custom_unwrapped.lammpstrj", "triclinic.lammpstrj"):
+        for frame in dump.read(DATA / name):
+            tol = 2 * TEXT_RTOL * _box_length(frame)
+            xu = np.stack([frame[a + "u"] for a in "xyz"], axis=1)
+            x = np.stack([frame[a] for a in "xyz"], axis=1)
+            np.testing.assert_allclose(frame.positions(unwrap=True), xu, atol=tol)  # returns xu itself
+            np.testing.assert_array_equal(frame.positions(), x)
+            images = {k: v for k, v in frame.columns.items() if k not in ("xu", "yu", "zu")}
+            no_xu = dump.Frame(frame.step, None, frame.box, images, n_atoms=frame.n_atoms)
+            np.testing.assert_allclose(no_xu.positions(unwrap=True), xu, atol=tol)  # x + image flags
+            only_xu = dump.Frame(frame.step, None, frame.box, {k: frame[k] for k in ("xu", "yu", "zu")},
+                                 n_atoms=frame.n_atoms)
+            wrapped = only_xu.positions()  # xu wrapped back into the box: x up to a whole period
+            length = frame.box.hi - frame.box.lo  # (LAMMPS's stored x may lie just outside until reneighboring)
+            assert np.all((wrapped >= frame.box.lo - tol) & (wrapped < frame.box.hi + tol)) or frame.box.triclinic
+            if not frame.box.triclinic:
+                off = wrapped - x
+                np.testing.assert_allclose(off - np.round(off / length) * length, 0, atol=tol)
+            if "xs" in frame:
+                scaled = dump.Frame(frame.step, None, frame.box, {k: frame[k] for k in ("xs", "ys", "zs")},
+                                    n_atoms=frame.n_atoms)
+                np.testing.assert_allclose(scaled.positions(), x, atol=tol)
+    for frame in dump.read(DATA / "custom_scaled_unwrapped.lammpstrj"):
+        tol = 2 * TEXT_RTOL * _box_length(frame)
+        xu = np.stack([frame[a + "u"] for a in "xyz"], axis=1)
+        xsu = dump.Frame(frame.step, None, frame.box, {k: frame[k] for k in ("xsu", "ysu", "zsu")},
+                         n_atoms=frame.n_atoms)
+        np.testing.assert_allclose(xsu.positions(unwrap=True), xu, atol=tol)
+    last = dump.read_frames(DATA / "atom_image.lammpstrj")[-1]
+    assert np.abs(np.stack([last[f"i{a}"] for a in "xyz"])).max() >= 1  # the atoms did cross boundaries
+
+
+def test_general_triclinic():
+    """abc-origin header: edge vectors and origin; xs → origin + s·[a; b; c] equals the dumped x."""
+    for frame in dump.read(DATA / "triclinic_general.lammpstrj"):
+        assert frame.box.vectors is not None and frame.box.triclinic
+        scaled = dump.Frame(frame.step, None, frame.box, {k: frame[k] for k in ("xs", "ys", "zs")},
+                            n_atoms=frame.n_atoms)
+        x = np.stack([frame[a] for a in "xyz"], axis=1)
+        np.testing.assert_allclose(scaled.positions(), x, atol=TEXT_RTOL * 10)
+    restricted = dump.read_frames(DATA / "triclinic_general_restricted.lammpstrj", sort=True)
+    general = dump.read_frames(DATA / "triclinic_general.lammpstrj", sort=True)
+    for r, g in zip(restricted, general):  # a rotation keeps distances
+        d_r = np.linalg.norm(r.positions() - r.positions()[0], axis=1)
+        d_g = np.linalg.norm(g.positions() - g.positions()[0], axis=1)
+        np.testing.assert_allclose(d_r, d_g, atol=1e-4)
+
+
+def test_binary_equals_text_and_compressed_equals_plain():
+    text = dump.read_frames(DATA / "atom_binary.txt.lammpstrj", sort=True)
+    binary = dump.read_frames(DATA / "atom_binary.bin", sort=True)
+    assert len(text) == len(binary) == 3
+    for t, b in zip(text, binary):
+        assert t.step == b.step and t.names == b.names and t.box.boundary == b.box.boundary == ("pp",) * 3
+        np.testing.assert_array_equal(t["id"], b["id"])
+        np.testing.assert_allclose(t.positions(), b.positions(), atol=TEXT_RTOL * _box_length(t))
+    pour_text, pour_bin = dump.read_frames(DATA / "pour.lammpstrj"), dump.read_frames(DATA / "pour.bin")
+    assert [f.n_atoms for f in pour_bin] == [f.n_atoms for f in pour_text] == [0, 40, 40, 40, 80, 80, 80, 120, 120]
+    for t, b in zip(pour_text, pour_bin):
+        np.testing.assert_allclose(t.positions(), b.positions(), atol=TEXT_RTOL * 20)
+    plain = dump.read_frames(DATA / "custom_units_time.lammpstrj")
+    for suffix in (".gz", ".bz2", ".xz"):
+        packed = dump.read_frames(DATA / f"custom_units_time.lammpstrj{suffix}")
+        assert len(packed) == len(plain)
+        for p, q in zip(plain, packed):
+            assert p.step == q.step and p.time == q.time and p.units == q.units
+            for c in p.names:
+                np.testing.assert_array_equal(p[c], q[c])
+
+
+def test_zstd_without_the_package_names_it(tmp_path):
+    path = tmp_path / "d.zst"
+    path.write_bytes(b"\x28\xb5\x2f\xfd" + b"\0" * 16)
+    try:
+        import zstandard  # noqa: F401
+    except ModuleNotFoundError:
+        with pytest.raises(ModuleNotFoundError, match="pip install zstandard"):
+            dump.read_frames(path)
+    else:  # pragma: no cover - zstandard is not installed here
+        pytest.skip("zstandard is installed")
+
+
+def test_series_glob_in_numeric_order_and_several_paths():
+    frames = dump.read_frames(str(DATA / "series" / "dump.*.txt"))
+    assert [f.step for f in frames] == [0, 50, 100, 1000]  # a string sort would put 1000 before 50
+    assert [Path(f.source).name for f in frames] == ["dump.0.txt", "dump.50.txt", "dump.100.txt", "dump.1000.txt"]
+    both = dump.read_frames([DATA / "atom_scaled.lammpstrj", str(DATA / "series" / "dump.*.txt")])
+    assert len(both) == 3 + 4
+    with pytest.raises(FileNotFoundError, match="matches nothing"):
+        dump.read_frames(str(DATA / "series" / "nothing.*.txt"))
+
+
+def test_unsorted_ids_sorted_on_request():
+    raw = dump.read_frames(DATA / "unsorted.lammpstrj")
+    assert all(np.any(np.diff(f["id"]) < 0) for f in raw)
+    for r, s in zip(raw, dump.read_frames(DATA / "unsorted.lammpstrj", sort=True)):
+        assert np.all(np.diff(s["id"]) > 0)
+        order = np.argsort(r["id"])
+        for c in r.names:
+            np.testing.assert_array_equal(s[c], r[c][order])
+
+
+def test_2d_dump_has_no_z():
+    frames = dump.read_frames(DATA / "bed2d.lammpstrj")
+    assert frames[0].axes == ("x", "y") and frames[0].positions().shape == (40, 2)
+    with pytest.raises(ValueError, match="axis = 'z'"):
+        frames[0].position("z")
+    assert frames[0].position("y") is frames[0]["y"]  # the dump's own column, no arithmetic
+
+
+def test_liggghts_header_variants():
+    """LIGGGHTS: %g bounds, mm boundaries, trailing spaces, a repeated 'type' column."""
+    frames = dump.read_frames(DATA / "liggghts_custom.liggghts")
+    assert frames[0].box.boundary == ("mm", "mm", "mm")
+    assert frames[0].box.bounds.tolist() == [[-0.05, 0.05], [-0.05, 0.05], [0.0, 0.15]]
+    np.testing.assert_array_equal(frames[0]["type"], frames[0]["type#2"])
+
+
+def test_columns_subset():
+    full = dump.read_frames(DATA / "custom_unwrapped.lammpstrj")
+    part = dump.read_frames(DATA / "custom_unwrapped.lammpstrj", columns=["id", "z"])
+    assert set(part[0].names) == {"id", "z", "zu", "iz"}  # an axis brings all its coordinate forms
+    for f, p in zip(full, part):
+        np.testing.assert_array_equal(f["z"], p["z"])
+
+
+def test_numpy_path_equals_pandas_path():
+    blob = (DATA / "custom_unwrapped.lammpstrj").read_bytes()
+    frame = dump.read_frames(DATA / "custom_unwrapped.lammpstrj")[0]
+    start = blob.index(b"ITEM: ATOMS")
+    lines = blob[blob.index(b"\n", start) + 1:].split(b"ITEM:")[0]
+    import pandas as pd
+
+    names = frame.names
+    fast = dump._parse_block_pandas(pd, lines, names, list(names), frame.n_atoms)
+    slow = dump._parse_block_numpy(lines, names, list(names))
+    for n in names:
+        np.testing.assert_array_equal(fast[n], slow[n])
+        np.testing.assert_array_equal(fast[n], frame[n])
+        assert fast[n].dtype == slow[n].dtype
+
+
+# --------------------------------------------------------------------------- damaged files
+
+
+def _text(name="custom_units_time.lammpstrj"):
+    return (DATA / name).read_bytes()
+
+
+def test_truncated_last_frame_strict_and_lenient(tmp_path):
+    blob = _text()
+    cut = blob[: blob.rindex(b"\n", 0, len(blob) - 200)]  # last frame loses a few lines
+    path = tmp_path / "cut.lammpstrj"
+    path.write_bytes(cut)
+    with pytest.raises(dump.DumpFormatError) as err:
+        dump.read_frames(path)
+    assert err.value.frames_complete == 2 and err.value.path == str(path) and err.value.line > 200
+    assert "truncated" in str(err.value) and str(path) in str(err.value) and f"line {err.value.line}" in str(err.value)
+    with pytest.warns(dump.DumpFormatWarning, match="keeping the 2 complete frames"):
+        frames = dump.read_frames(path, strict=False)
+    assert [f.step for f in frames] == [0, 250]
+
+
+def test_malformed_line_names_it_and_lenient_skips_only_that_frame(tmp_path):
+    lines = _text().split(b"\n")
+    atom_lines = [k for k, line in enumerate(lines) if line[:1].isdigit() and len(line.split()) == 8]
+    bad = atom_lines[120]  # inside the second frame
+    lines[bad] = lines[bad].replace(b" ", b" 1.5e ", 1)
+    path = tmp_path / "bad.lammpstrj"
+    path.write_bytes(b"\n".join(lines))
+    with pytest.raises(dump.DumpFormatError) as err:
+        dump.read_frames(path)
+    assert err.value.line == bad + 1 and err.value.frames_complete == 1
+    with pytest.warns(dump.DumpFormatWarning, match="skipping the frame at step 250"):
+        frames = dump.read_frames(path, strict=False)
+    assert [f.step for f in frames] == [0, 500]
+
+
+def test_truncated_binary_names_byte_offset(tmp_path):
+    blob = (DATA / "pour.bin").read_bytes()
+    path = tmp_path / "cut.bin"
+    path.write_bytes(blob[:-100])
+    with pytest.raises(dump.DumpFormatError) as err:
+        dump.read_frames(path)
+    assert err.value.offset is not None and err.value.frames_complete == 8 and "byte" in str(err.value)
+    with pytest.warns(dump.DumpFormatWarning):
+        assert len(dump.read_frames(path, strict=False)) == 8
+
+
+def test_wrong_atom_count_and_unknown_item(tmp_path):
+    blob = _text().replace(b"NUMBER OF ATOMS\n108", b"NUMBER OF ATOMS\n107", 1)
+    (tmp_path / "n.lammpstrj").write_bytes(blob)
+    with pytest.raises(dump.DumpFormatError, match="declares 107 atoms but has 108"):
+        dump.read_frames(tmp_path / "n.lammpstrj")
+    (tmp_path / "local.txt").write_bytes(b"ITEM: TIMESTEP\n0\nITEM: NUMBER OF ENTRIES\n1\nITEM: ENTRIES c_1\n1\n")
+    with pytest.raises(dump.DumpFormatError, match="unknown header item"):
+        dump.read_frames(tmp_path / "local.txt")
+
+
+def test_streaming_memory_is_bounded_by_the_chunk(tmp_path):
+    """Many frames through a tiny chunk: same frames as one big read."""
+    frames_small = dump.read_frames(DATA / "pour.lammpstrj", chunk_bytes=1024)
+    frames_big = dump.read_frames(DATA / "pour.lammpstrj")
+    assert [f.step for f in frames_small] == [f.step for f in frames_big]
+    for a, b in zip(frames_small, frames_big):
+        np.testing.assert_array_equal(a.positions(), b.positions())
+    gz = tmp_path / "p.gz"
+    with gzip.open(gz, "wb") as f:
+        f.write((DATA / "pour.lammpstrj").read_bytes())
+    assert [f.n_atoms for f in dump.read(gz, chunk_bytes=1024)] == [f.n_atoms for f in frames_big]
+    bz = tmp_path / "p.bz2"
+    bz.write_bytes(bz2.compress((DATA / "pour.bin").read_bytes()))
+    assert [f.n_atoms for f in dump.read(bz, chunk_bytes=1024)] == [f.n_atoms for f in frames_big]
+
+
+# --------------------------------------------------------------------------- MDAnalysis as a second reader
+
+#: Why MDAnalysis's LAMMPS dump reader cannot read some of these files.
+MDA_CANNOT = {
+    "bed2d.lammpstrj": "2D dump: no z column, MDAnalysis needs x, y and z",
+    "pour.lammpstrj": "the atom count changes between frames (pouring)",
+    "triclinic_general.lammpstrj": "general-triclinic 'abc origin' box header",
+    "custom_units_time.lammpstrj": "the ITEM: UNITS and ITEM: TIME header items ('No id column found')",
+}
+
+
+def _mda_files():
+    return sorted(n for n, e in EXPECTED.items() if e["format"] == "text" and "*" not in n
+                  and not n.endswith((".gz", ".bz2", ".xz")))
+
+
+@pytest.mark.parametrize("name", _mda_files())
+def test_positions_equal_mdanalysis(name):
+    mda = pytest.importorskip("MDAnalysis")
+    path = DATA / name
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            u = mda.Universe(str(path), format="LAMMPSDUMP")
+            positions = [u.atoms.positions.copy() for _ts in u.trajectory]  # MDAnalysis sorts each frame by id
+    except Exception as err:  # noqa: BLE001 - the reason is checked below
+        assert name in MDA_CANNOT, f"MDAnalysis failed on {name}: {err}"
+        return
+    assert name not in MDA_CANNOT or name == "triclinic_general.lammpstrj", f"MDAnalysis read {name}"
+    ours = dump.read_frames(path, sort=True)
+    assert len(ours) == len(positions)
+    for frame, xyz in zip(ours, positions):
+        assert xyz.dtype == np.float32  # MDAnalysis casts; lmpgran keeps float64
+        shifted = frame.positions(unwrap=False) - frame.box.lo  # MDAnalysis subtracts the box origin
+        if "x" not in frame and "xs" in frame:
+            # For scaled columns MDAnalysis computes s·L and then subtracts the origin as well, so its
+            # positions are s·L − lo = lab − 2·lo (seen with LIGGGHTS's box from −0.05 to 0.05).
+            shifted = shifted - frame.box.lo
+        if "xu" in frame and "x" not in frame or name == "custom_scaled_unwrapped.lammpstrj":
+            continue  # MDAnalysis picks unwrapped columns first; covered by test_unwrapped_forms_agree
+        np.testing.assert_allclose(xyz, shifted, rtol=2e-6, atol=2e-6 * _box_length(frame))
