@@ -43,6 +43,7 @@ import os
 import re
 import struct
 import warnings
+import zlib
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -429,22 +430,31 @@ def _expand_wanted(wanted, names):
 
 
 class _Peek:
-    """A stream with its first bytes already read."""
+    """A stream with its first bytes already read, whose decompression errors end it.
+
+    A damaged gzip/bz2/xz stream reads as the end of the file, and ``damage`` says why, so
+    the readers report it like a truncation (error, or a warning in lenient mode).
+    """
 
     def __init__(self, stream, data):
-        self.stream, self.data = stream, data
+        self.stream, self.data, self.damage = stream, data, None
 
     def read(self, n):
-        if self.data:
-            out, self.data = self.data, b""
+        if self.damage:
+            return b""
+        out, self.data = self.data, b""
+        try:
             if len(out) < n:
                 out += self.stream.read(n - len(out))
-            return out
-        return self.stream.read(n)
+        except (OSError, EOFError, ValueError, lzma.LZMAError, zlib.error) as err:
+            self.damage = f"the compressed data is damaged after {getattr(self.stream, 'tell', lambda: '?')()} bytes: {err}"
+        return out
 
 
 def _peek(stream, n):
-    return _Peek(stream, stream.read(n))
+    peek = _Peek(stream, b"")
+    peek.data = peek.read(n)
+    return peek
 
 
 # --------------------------------------------------------------------------- text dumps
@@ -804,6 +814,8 @@ class _TextReader:
                 if batch:
                     return batch
                 if not self.fill():
+                    if self.stream.damage:
+                        self.truncated(self.stream.damage, self.line)
                     return None
                 continue
             if hit.start() != self.pos:
@@ -875,6 +887,8 @@ class _TextReader:
 
     def truncated(self, reason, line):
         """Raise, or (lenient) warn and stop with the complete frames."""
+        if self.stream.damage and self.stream.damage != reason:
+            reason = f"{reason} ({self.stream.damage})"
         if self.strict:
             raise self.error(reason, line)
         self.warn(reason, line, f"keeping the {self.frames} complete frames")
@@ -1003,13 +1017,15 @@ class _BinaryReader:
         while True:
             start = self.offset + self.pos
             if not self.need(8):
-                if len(self.buf) - self.pos:
-                    self.fail(f"{len(self.buf) - self.pos} stray bytes at the end of the file", start, truncated=True)
+                if len(self.buf) - self.pos or self.stream.damage:
+                    self.fail(self.stream.damage or f"{len(self.buf) - self.pos} stray bytes at the end of the file",
+                              start, truncated=True)
                 return
             try:
                 frame = self.frame()
             except EOFError:
-                self.fail("the last frame is truncated", start, truncated=True)
+                self.fail("the last frame is truncated" + (f" ({self.stream.damage})" if self.stream.damage else ""),
+                          start, truncated=True)
                 return
             except _Bad as bad:
                 self.fail(bad.reason, start + bad.pos, truncated=True)
@@ -1085,7 +1101,11 @@ class _BinaryReader:
         cols = {}
         for name in _expand_wanted(self.wanted, names):
             values = table[:, names.index(name)]
-            cols[name] = values.astype(np.int64) if _is_int(name) else values.copy()
+            if _is_int(name):
+                if not np.all(np.isfinite(values) & (values == np.round(values))):
+                    raise _Bad(f"column {name} of the frame at step {step} holds values that are not integers", 0)
+                values = values.astype(np.int64)
+            cols[name] = values.copy() if values.base is not None else values
         return Frame(step, time, Box(bounds, tilt, boundary, bool(triclinic)), MappingProxyType(cols), self.units,
                      self.path, self.frames, int(n_atoms))
 

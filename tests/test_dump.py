@@ -7,7 +7,6 @@ the same run (binary against text, compressed against plain, scaled against lab)
 
 import bz2
 import gzip
-import io
 import json
 import warnings
 from pathlib import Path

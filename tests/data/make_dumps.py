@@ -23,7 +23,6 @@ import bz2
 import gzip
 import json
 import lzma
-import os
 import re
 import shutil
 import subprocess
@@ -60,7 +59,7 @@ LIGGGHTS_VERSION = "LIGGGHTS-PUBLIC 3.8.0 (Debian package liggghts 3.8.0+repack1
 
 def run(cmd, cwd):
     print("+", " ".join(cmd), f"(cwd={cwd})", flush=True)
-    res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    res = subprocess.run(cmd, check=False, cwd=cwd, capture_output=True, text=True)
     if res.returncode != 0:
         sys.stderr.write(res.stdout[-3000:] + res.stderr[-3000:])
         raise SystemExit(f"command failed with rc={res.returncode}: {' '.join(cmd)}")
@@ -162,9 +161,9 @@ def run_liggghts():
 
 def compress():
     raw = (HERE / COMPRESSED_SRC).read_bytes()
-    with open(HERE / (COMPRESSED_SRC + ".gz"), "wb") as fh:
-        with gzip.GzipFile(filename="", mode="wb", fileobj=fh, mtime=0) as gz:
-            gz.write(raw)
+    with open(HERE / (COMPRESSED_SRC + ".gz"), "wb") as fh, gzip.GzipFile(filename="", mode="wb", fileobj=fh,
+                                                                       mtime=0) as gz:
+        gz.write(raw)
     (HERE / (COMPRESSED_SRC + ".bz2")).write_bytes(bz2.compress(raw))
     (HERE / (COMPRESSED_SRC + ".xz")).write_bytes(lzma.compress(raw, format=lzma.FORMAT_XZ))
 
