@@ -333,11 +333,15 @@ class LayerCounter:
         self._samples.append((lo, np.bincount(layer - lo).astype(np.int32)))
 
     def counts(self):
-        """(layer indices, counts per sample), shapes (n_layers,) and (n_samples, n_layers)."""
+        """(layer indices, counts per sample), shapes (n_layers,) and (n_samples, n_layers).
+
+        The layers run from the lowest occupied one to one above the highest (empty: the fits
+        use it to see where the bed ends).
+        """
         if not self._samples:
             raise ValueError("no samples: nothing was counted (all frames skipped?)")
         lo = min(s[0] for s in self._samples)
-        hi = max(s[0] + s[1].size - 1 for s in self._samples)
+        hi = max(s[0] + s[1].size - 1 for s in self._samples) + 1  # and the empty layer above the top
         table = np.zeros((len(self._samples), max(hi - lo + 1, 1)), dtype=np.int32)
         for k, (first, c) in enumerate(self._samples):
             table[k, first - lo:first - lo + c.size] = c

@@ -334,7 +334,7 @@ def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
 
     from lmpgran import mdanalysis
 
-    universe = mda.Universe(topology, *files) if topology else mda.Universe(*files)
+    universe = mda.Universe(topology, *files) if topology else _universe_without_topology(mda, files)
     settings.setdefault("axis", ("z", "default"))
     settings.setdefault("columns", (1, "default"))
     settings.setdefault("floor", ("lowest", "default"))
@@ -352,6 +352,19 @@ def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
     read = profiles.FramesRead(n_frames, analysis.results.frames_used, None, None, universe.atoms.n_atoms,
                                universe.atoms.n_atoms)
     return _fit(files, settings, read, prof, "length units of the trajectory")
+
+
+def _universe_without_topology(mda, files):
+    """A Universe from trajectory files alone: formats that need no topology, else bare atoms."""
+    try:
+        return mda.Universe(*files)
+    except (ValueError, TypeError, OSError):
+        reader = mda.coordinates.core.get_reader_for(files[0])(files[0])
+        n_atoms = reader.n_atoms
+        reader.close()
+        universe = mda.Universe.empty(n_atoms, trajectory=False)
+        universe.load_new(files if len(files) > 1 else files[0])
+        return universe
 
 
 def _finish(files, settings, counter, read, blocks, run_defaults):

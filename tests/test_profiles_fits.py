@@ -57,9 +57,10 @@ def test_uniform_bed_is_flat():
     samples = [rng.uniform(0, n_layers * D, n) for _ in range(2000)]
     prof = profiles.from_heights(samples, D, OMEGA, samples_per_block=100)
     expected = n / n_layers / OMEGA
-    assert prof.occupancy.mean() == pytest.approx(expected)
-    assert np.all(np.abs(prof.occupancy - expected) < 4 * prof.error + 1e-12)
-    assert prof.layer[0] == 1 and prof.layer[-1] == n_layers
+    assert prof.layer[0] == 1 and prof.layer[-1] == n_layers + 1 and prof.occupancy[-1] == 0  # empty layer above
+    bed = prof.occupancy[:-1]
+    assert bed.mean() == pytest.approx(expected)
+    assert np.all(np.abs(bed - expected) < 4 * prof.error[:-1] + 1e-12)
 
 
 def test_heights_are_measured_from_the_floor():
@@ -67,9 +68,9 @@ def test_heights_are_measured_from_the_floor():
     mu0 = 25
     heights = np.repeat((np.arange(mu0) + 0.5) * D, OMEGA)
     prof = profiles.from_heights([heights] * 10, D, OMEGA, samples_per_block=5)
-    assert list(prof.layer) == list(range(1, mu0 + 1))
-    assert np.allclose(prof.occupancy, 1.0)
-    assert np.allclose(prof.z, (np.arange(1, mu0 + 1) - 0.5) * D)
+    assert list(prof.layer) == list(range(1, mu0 + 2))  # μ0 layers and the empty one above
+    assert np.allclose(prof.occupancy, [1.0] * mu0 + [0.0])
+    assert np.allclose(prof.z, (np.arange(1, mu0 + 2) - 0.5) * D)
     assert prof.particles == pytest.approx(OMEGA * mu0)
 
 

@@ -1,0 +1,144 @@
+"""`analyze` on dumps: the same profile as the live run, on foreign dumps, through MDAnalysis, and bad input."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmpgran import dump, profiles, report
+
+DATA = Path(__file__).parent / "data"
+
+
+def _counts(profile):
+    """Integer counts per block and layer (occupancy × Ω × samples per block)."""
+    return dict(zip(profile.layer.tolist(), np.rint(profile.occupancy_blocks * profile.columns
+                                                    * profile.samples_per_block).astype(int).T.tolist()))
+
+
+def _nonzero(counts):
+    return {k: v for k, v in counts.items() if any(v)}
+
+
+def test_dump_profile_equals_live_profile_bin_for_bin(sine_run):
+    """A run with a dump every sample: analyze on the dump gives LAMMPS's live histogram exactly."""
+    sp, run_dir = sine_run
+    live = profiles.load_run(run_dir, "mean")
+    analysis = report.analyse_dump(run_dir / "dump.lammpstrj")
+    ours = analysis.profile
+    assert analysis.settings["floor"] == (sp.floor_mean, "statepoint.json")
+    assert ours.samples_per_block == live.samples_per_block and ours.n_blocks == live.n_blocks
+    assert _nonzero(_counts(ours)) == _nonzero(_counts(live))
+    np.testing.assert_allclose(analysis.fermi.params["T_f"], report.analyse_run(run_dir).fermi.params["T_f"],
+                               rtol=1e-6)  # the live counts are printed with 15 digits
+
+
+def test_floor_series_equals_live_floor_reference(sine_run):
+    """Heights from the instantaneous floor (com.txt column 2) reproduce layers_floor.txt."""
+    _sp, run_dir = sine_run
+    live = profiles.load_run(run_dir, "floor")
+    series = profiles.load_floor_series(run_dir / "com.txt", column=2)
+    ours = report.analyse_dump(run_dir / "dump.lammpstrj", floor=series).profile
+    a, b = _nonzero(_counts(ours)), _nonzero(_counts(live))
+    assert a.keys() == b.keys()
+    moved = sum(abs(x - y) for k in a for x, y in zip(a[k], b[k]))
+    assert moved <= 2, "com.txt prints the floor with 15 digits; at most a disc on a layer edge may move"
+
+
+def test_uniform_lattice_is_flat():
+    """The fcc lattice of atom_scaled at step 0: 6 layers of a/2, 18 atoms each, from the floor at −a/4."""
+    a = (4 / 0.8442) ** (1 / 3)
+    first = dump.read_frames(DATA / "atom_scaled.lammpstrj")[:1]
+    counter, read = profiles.count_frames(first, "z", a / 2, -a / 4)
+    prof = counter.profile(columns=18, samples_per_block=1)
+    np.testing.assert_array_equal(prof.layer, np.arange(1, 8))  # and the empty layer above the top
+    np.testing.assert_array_equal(prof.occupancy, [1, 1, 1, 1, 1, 1, 0])
+    assert read.frames_used == 1 and read.atoms_max == 108
+
+
+def test_heights_are_measured_from_the_floor():
+    positions = np.array([3.0, 3.5, 4.2])
+    np.testing.assert_allclose(profiles.heights_above(positions, 2.0, 0.2), [1.0, 1.5, 2.2])
+    np.testing.assert_allclose(profiles.heights_above(positions, "lowest", 0.2), [0.1, 0.6, 1.3])
+    series = profiles.FloorSeries(np.array([0, 100]), np.array([0.0, 1.0]))
+    np.testing.assert_allclose(profiles.heights_above(positions, series, 0.2, step=50), positions - 0.5)
+    with pytest.raises(ValueError, match="outside its range"):
+        series.at(200)
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "lmpgran", "analyze", *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd, check=False)
+
+
+def test_cli_on_lammps_pour_example(tmp_path):
+    """LAMMPS's examples/pour (atom count 0 → 120): profile.csv, fit.json, profile.png and a summary."""
+    out = tmp_path / "pour"
+    res = _cli(DATA / "pour.lammpstrj", "--skip-frames", "1", "-o", out)
+    assert res.returncode == 0, res.stderr
+    assert "9 frames read, 8 counted" in res.stdout and "40–120 particles" in res.stdout
+    assert "layer_width = 1.0 (dump)" in res.stdout  # from the radius column: diameter 1
+    table = np.genfromtxt(out / "profile.csv", delimiter=",", names=True)
+    assert table["occupancy"].sum() == pytest.approx((40 * 3 + 80 * 3 + 120 * 2) / 8)
+    fit = json.loads((out / "fit.json").read_text())
+    assert fit["frames"]["used"] == 8 and fit["settings"]["floor"] == {"value": "lowest", "from": "default"}
+    assert (out / "profile.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*tmp"))
+
+
+def test_cli_on_liggghts_tutorial(tmp_path):
+    res = _cli(DATA / "liggghts_custom.liggghts", "--floor", "0", "--blocks", "3", "-o", tmp_path / "l")
+    assert res.returncode == 0, res.stderr
+    assert "68–68 particles" in res.stdout and "floor = 0.0 (option)" in res.stdout
+
+
+def test_cli_bad_input_names_the_parameter(tmp_path):
+    res = _cli(DATA / "pour.lammpstrj", "--layer-width", "-1", "-o", tmp_path / "x")
+    assert res.returncode == 2 and "layer-width" in res.stderr and not (tmp_path / "x").exists()
+    res = _cli(DATA / "pour.lammpstrj", "--floor", "bottom", "-o", tmp_path / "x")
+    assert res.returncode == 2 and "floor" in res.stderr
+    res = _cli(tmp_path / "missing.lammpstrj", "-o", tmp_path / "x")
+    assert res.returncode == 1 and "missing.lammpstrj" in res.stderr
+    res = _cli(DATA / "custom_units_time.lammpstrj", "-o", tmp_path / "x")  # no radius column
+    assert res.returncode == 2 and "layer_width" in res.stderr and "--layer-width" in res.stderr
+    assert not (tmp_path / "x").exists()
+
+
+def test_cli_damaged_dump_strict_and_lenient(tmp_path):
+    blob = (DATA / "pour.lammpstrj").read_bytes()
+    cut = tmp_path / "cut.lammpstrj"
+    cut.write_bytes(blob[:-300])
+    res = _cli(cut, "-o", tmp_path / "x")
+    assert res.returncode == 1 and "truncated" in res.stderr and "line" in res.stderr and not (tmp_path / "x").exists()
+    res = _cli(cut, "--lenient", "-o", tmp_path / "y")
+    assert res.returncode == 0 and "DumpFormatWarning" in res.stderr and "8 frames read" in res.stdout
+
+
+def test_mdanalysis_formats_give_the_same_profile(tmp_path, sine_run):
+    """The run's dump written as DCD by MDAnalysis, analysed through DensityProfile, equals the dump's profile."""
+    mda = pytest.importorskip("MDAnalysis")
+    sp, run_dir = sine_run
+    frames = dump.read_frames(run_dir / "dump.lammpstrj")
+    u = mda.Universe.empty(frames[0].n_atoms, trajectory=True)
+    dcd = tmp_path / "bed.dcd"
+    with mda.Writer(str(dcd), n_atoms=u.atoms.n_atoms) as w:
+        for f in frames:
+            xyz = np.zeros((f.n_atoms, 3))
+            xyz[:, :2] = f.positions()
+            u.atoms.positions = xyz
+            u.trajectory.ts.dimensions = [10, 10, 10, 90, 90, 90]
+            w.write(u.atoms)
+    skip = sum(f.step <= sp.transient_blocks * sp.block_steps for f in frames)
+    via_mda = report.analyse_dump(dcd, axis="y", layer_width=sp.diameter, columns=sp.columns, floor=sp.floor_mean,
+                                  skip_frames=skip, samples_per_block=sp.block_steps // sp.sample_every)
+    ours = report.analyse_dump(run_dir / "dump.lammpstrj").profile
+    a, b = _nonzero(_counts(via_mda.profile)), _nonzero(_counts(ours))
+    assert a.keys() == b.keys()
+    moved = sum(abs(x - y) for k in a for x, y in zip(a[k], b[k]))
+    assert moved <= 4, "DCD stores float32 positions: only discs within ~1e-7 cm of a layer edge may move"
+    res = _cli(dcd, "--axis", "y", "--layer-width", sp.diameter, "--columns", sp.columns, "-o", tmp_path / "d")
+    assert res.returncode == 0, res.stderr
+    assert f"{len(frames)} frames read" in res.stdout
