@@ -34,6 +34,7 @@ Apart from that optional accelerator this module needs nothing but numpy.
 from __future__ import annotations
 
 import bz2
+import functools
 import glob
 import gzip
 import io
@@ -49,7 +50,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-CHUNK_BYTES = 32 << 20
+CHUNK_BYTES = 8 << 20
 INTEGER_COLUMNS = frozenset({"id", "type", "mol", "ix", "iy", "iz", "proc", "procp1"})
 AXES = ("x", "y", "z")
 _BOUNDARY_CODES = {0: "p", 1: "f", 2: "s", 3: "m"}
@@ -195,7 +196,7 @@ class Frame:
     @property
     def axes(self):
         """Axes (among x, y, z) for which the frame has a coordinate column."""
-        return tuple(a for a in AXES if any(k in self.columns for k in (a, a + "s", a + "u", a + "su")))
+        return _axes(tuple(self.columns))
 
     def positions(self, unwrap=False):
         """Lab coordinates, shape (n_atoms, len(axes)), float64, not shifted by the box origin.
@@ -236,9 +237,28 @@ class Frame:
 # --------------------------------------------------------------------------- coordinates
 
 
+@functools.lru_cache(maxsize=64)
+def _axes(names):
+    return tuple(a for a in AXES if any(k in names for k in (a, a + "s", a + "u", a + "su")))
+
+
+@functools.lru_cache(maxsize=256)
+def _plain_columns(names, unwrap):
+    """The columns that already hold the positions asked for, or None when arithmetic is needed."""
+    axes = _axes(names)
+    if unwrap and all(a + "u" in names for a in axes):
+        return tuple(a + "u" for a in axes)
+    if all(a in names for a in axes) and (not unwrap or not any(f"i{a}" in names for a in AXES)):
+        return axes
+    return None
+
+
 def _lab_positions(frame, unwrap):
     """Lab coordinates of a frame (see :meth:`Frame.positions`)."""
     cols, box = frame.columns, frame.box
+    plain = _plain_columns(tuple(cols), unwrap)
+    if plain:
+        return np.column_stack([cols[c] for c in plain])  # the dump's own lab columns
     axes = frame.axes
     if not axes:
         raise ValueError(f"{frame.source}: frame at step {frame.step} has no x, xs, xu or xsu column")
@@ -563,11 +583,14 @@ def _parse_header(buf, pos, line, previous_box):
             box = _parse_box(box_text, ln + 4)
         units = m.group("units")
         time = m.group("time")
-        names = _unique_names(m.group("names").decode("ascii", "replace").split())
+        names = _names(m.group("names"))
+        n_atoms = _int(m.group("natoms"), "number of atoms", ln + 3)
+        if n_atoms < 0:
+            raise _Bad(f"number of atoms: {n_atoms} is negative", ln + 3)
         return _Header(_int(m.group("step"), "timestep", ln + 1),
                        None if time is None else _float(time, "time", line + 1),
                        None if units is None else units.decode("ascii", "replace").strip(),
-                       _int(m.group("natoms"), "number of atoms", ln + 3), box, names, m.end(), ln + 9 - line), box_text
+                       n_atoms, box, names, m.end(), ln + 9 - line), box_text
     return _parse_header_slow(buf, pos, line)
 
 
@@ -636,6 +659,12 @@ def _unique_names(names):
 def _is_int(name):
     """Whether a column holds integers (``id``, ``type``, image flags …; ``type#2`` too)."""
     return name.split("#")[0] in INTEGER_COLUMNS
+
+
+@functools.lru_cache(maxsize=64)
+def _names(raw):
+    """Column names from the bytes after ``ITEM: ATOMS`` (cached: every frame repeats them)."""
+    return _unique_names(raw.decode("ascii", "replace").split())
 
 
 def _column_dtypes(names):
@@ -1010,6 +1039,28 @@ class _BinaryReader:
         self.pos += n
         return out
 
+    def take_doubles(self, n):
+        """``n`` little-endian doubles; a large block is read straight into its array, without copies."""
+        if n > 1 << 37:
+            raise EOFError
+        have = len(self.buf) - self.pos
+        if 8 * n <= have or 8 * n < self.chunk:
+            return np.frombuffer(self.take_bytes(8 * n), dtype="<f8")
+        out = np.empty(n, dtype="<f8")
+        view = memoryview(out).cast("B")
+        view[:have] = self.buf[self.pos:]
+        self.offset += len(self.buf)
+        self.buf, self.pos = memoryview(b""), 0
+        got = have
+        while got < 8 * n:
+            chunk = self.stream.read(min(8 * n - got, 1 << 24))
+            if not chunk:
+                raise EOFError
+            view[got:got + len(chunk)] = chunk
+            got += len(chunk)
+        self.offset += got - have
+        return out
+
     def error(self, reason, offset):
         return DumpFormatError(self.path, reason, offset=offset, frames_complete=self.frames)
 
@@ -1088,7 +1139,7 @@ class _BinaryReader:
             if n < 0 or n % size_one:
                 raise _Bad(f"a chunk of {n} values is not a whole number of {size_one}-value atoms",
                            self.pos - start - 4)
-            parts.append(np.frombuffer(self.take_bytes(8 * n), dtype="<f8"))
+            parts.append(self.take_doubles(n))
             total += n
         if total != n_atoms * size_one:
             raise _Bad(f"frame at step {step} declares {n_atoms} atoms but holds {total // size_one}", 0)
