@@ -130,7 +130,7 @@ def _lmp():
 def write_dumps(folder, target_mb):
     """Run LAMMPS to write the bed and big dumps (text and binary) of about ``target_mb`` MB each."""
     folder.mkdir(parents=True, exist_ok=True)
-    for name, template, bytes_per_step in (("bed", BED_INPUT, 5600), ("big", BIG_INPUT, 6.9e6)):
+    for name, template, bytes_per_step in (("bed", BED_INPUT, 5000), ("big", BIG_INPUT, 6.0e6)):
         prefix = folder / name
         if (folder / f"{name}.txt").exists() and (folder / f"{name}.bin").exists():
             continue
