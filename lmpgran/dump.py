@@ -54,6 +54,7 @@ CHUNK_BYTES = 8 << 20
 INTEGER_COLUMNS = frozenset({"id", "type", "mol", "ix", "iy", "iz", "proc", "procp1"})
 AXES = ("x", "y", "z")
 _BOUNDARY_CODES = {0: "p", 1: "f", 2: "s", 3: "m"}
+_STRUCTS = {}
 _DUMP_ATOM_BINARY_COLUMNS = ("id", "type", "xs", "ys", "zs")
 
 
@@ -762,6 +763,8 @@ _BLOCK = 1 << 16
 def _count_byte(codes, byte, start=0, end=None):
     """Occurrences of ``byte`` in ``codes[start:end]`` (uint8 array), counted in cache-sized blocks."""
     end = codes.size if end is None else end
+    if end - start <= _BLOCK:  # small frames: one C call, no numpy overhead
+        return codes[start:end].tobytes().count(bytes((byte,)))
     total = 0
     for lo in range(start, end, _BLOCK):
         total += int(np.count_nonzero(codes[lo:min(lo + _BLOCK, end)] == byte))
@@ -1008,6 +1011,7 @@ class _BinaryReader:
         self.eof = False
         self.frames = 0
         self.units = None
+        self.box_cache = None
 
     def need(self, n):
         """Make sure ``n`` bytes are buffered from ``pos``; False at end of file."""
@@ -1025,11 +1029,11 @@ class _BinaryReader:
         return len(self.buf) >= n
 
     def take(self, fmt):
-        size = struct.calcsize(fmt)
-        if not self.need(size):
+        unpacker = _STRUCTS.get(fmt) or _STRUCTS.setdefault(fmt, struct.Struct(fmt))
+        if not self.need(unpacker.size):
             raise EOFError
-        values = struct.unpack_from(fmt, self.buf, self.pos)
-        self.pos += size
+        values = unpacker.unpack_from(self.buf, self.pos)
+        self.pos += unpacker.size
         return values
 
     def take_bytes(self, n):
@@ -1107,9 +1111,16 @@ class _BinaryReader:
         n_atoms, triclinic = self.take("<qi")
         if n_atoms < 0 or n_atoms > 1 << 40:
             raise _Bad(f"number of atoms {n_atoms} is implausible (not a LAMMPS binary dump?)", self.pos - start - 12)
+        box_at = self.pos
         boundary_codes = self.take("<6i")
-        bounds = np.array(self.take("<6d")).reshape(3, 2)
-        tilt = np.array(self.take("<3d")) if triclinic else np.zeros(3)
+        bounds = self.take("<6d")
+        tilt = self.take("<3d") if triclinic else None
+        box_bytes = bytes(self.buf[box_at:self.pos])
+        if self.box_cache is None or self.box_cache[0] != box_bytes:  # most dumps keep one box: build it once
+            boundary = tuple(_BOUNDARY_CODES.get(a, "?") + _BOUNDARY_CODES.get(b, "?")
+                             for a, b in zip(boundary_codes[::2], boundary_codes[1::2]))
+            self.box_cache = (box_bytes, Box(np.array(bounds).reshape(3, 2),
+                                             np.array(tilt) if triclinic else np.zeros(3), boundary, bool(triclinic)))
         (size_one,) = self.take("<i")
         if not 0 < size_one < 10000:
             raise _Bad(f"{size_one} values per atom is implausible", self.pos - start - 4)
@@ -1147,8 +1158,6 @@ class _BinaryReader:
             n_atoms, size_one)
         if units is not None:
             self.units = units
-        boundary = tuple(_BOUNDARY_CODES.get(a, "?") + _BOUNDARY_CODES.get(b, "?")
-                         for a, b in zip(boundary_codes[::2], boundary_codes[1::2]))
         cols = {}
         for name in _expand_wanted(self.wanted, names):
             values = table[:, names.index(name)]
@@ -1157,8 +1166,8 @@ class _BinaryReader:
                     raise _Bad(f"column {name} of the frame at step {step} holds values that are not integers", 0)
                 values = values.astype(np.int64)
             cols[name] = values.copy() if values.base is not None else values
-        return Frame(step, time, Box(bounds, tilt, boundary, bool(triclinic)), MappingProxyType(cols), self.units,
-                     self.path, self.frames, int(n_atoms))
+        return Frame(step, time, self.box_cache[1], MappingProxyType(cols), self.units, self.path, self.frames,
+                     int(n_atoms))
 
 
 def _binary_frames(stream, path, wanted, strict, names, chunk_bytes):
