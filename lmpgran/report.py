@@ -62,14 +62,17 @@ def analyse_run(run_dir, reference="mean"):
     run_dir = Path(run_dir)
     sp = profiles.load_statepoint(run_dir)
     prof = profiles.load_run(run_dir, reference)
-    fermi = boltz = None
-    error = ""
+    return RunAnalysis(run_dir, sp, prof, *fit_both(prof))
+
+
+def fit_both(prof):
+    """(Fermi fit, Boltzmann fit, error text) of a profile; a fit that fails is None and the text says why."""
+    fermi = None
     try:
         fermi = fits.fit_fermi(prof)
-        boltz = fits.fit_boltzmann(prof)
+        return fermi, fits.fit_boltzmann(prof), ""
     except fits.FitError as err:
-        error = str(err)
-    return RunAnalysis(run_dir, sp, prof, fermi, boltz, error)
+        return fermi, None, str(err)
 
 
 def table_row(analysis: RunAnalysis):
@@ -377,14 +380,7 @@ def _finish(files, settings, counter, read, blocks, run_defaults):
 
 
 def _fit(files, settings, read, prof, unit):
-    fermi = boltz = None
-    error = ""
-    try:
-        fermi = fits.fit_fermi(prof)
-        boltz = fits.fit_boltzmann(prof)
-    except fits.FitError as err:
-        error = str(err)
-    return DumpAnalysis(tuple(map(str, files)), settings, read, prof, fermi, boltz, error, unit)
+    return DumpAnalysis(tuple(map(str, files)), settings, read, prof, *fit_both(prof), unit)
 
 
 def _jsonable(value):
