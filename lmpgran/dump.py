@@ -733,9 +733,10 @@ def _parse_block_numpy(blob, names, use):
 
 def _diagnose_block(blob, names, first_line):
     """Find the first bad atom line of a block; returns (reason, line) or None if all are fine."""
-    for k, text in enumerate(blob.split(b"\n")):
-        if k == blob.count(b"\n") and not text.strip():
-            break
+    lines = blob.split(b"\n")
+    for k, text in enumerate(lines):
+        if k == len(lines) - 1 and not text.strip():
+            break  # after the last newline
         tokens = text.split()
         if len(tokens) != len(names):
             return f"atom line has {len(tokens)} values, the header names {len(names)} columns", first_line + k
