@@ -240,7 +240,7 @@ def _cmd_analyze(args):
                                        floor=_floor_option(args), skip_frames=args.skip_frames or 0,
                                        skip_steps=args.skip_steps, samples_per_block=args.block_frames,
                                        blocks=args.blocks, strict=not args.lenient, unwrap=args.unwrap,
-                                       topology=args.topology)
+                                       topology=args.topology, progress=not args.quiet)
     except (FileNotFoundError, dump.DumpFormatError) as err:
         print(f"lmpgran: error: {err}", file=sys.stderr)
         return 1
@@ -330,6 +330,7 @@ def build_parser():
     ana.add_argument("--unwrap", action="store_true", help="heights from unwrapped positions")
     ana.add_argument("--lenient", action="store_true", help="skip damaged frames with a warning instead of stopping")
     ana.add_argument("--topology", default=None, help="topology file for MDAnalysis formats that need one")
+    ana.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     ana.add_argument("--reference", default="mean", choices=("mean", "floor", "lowest"),
                      help="run folders: height reference (default: the floor's mean position)")
     ana.add_argument("-o", "--output", default=None,

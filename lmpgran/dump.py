@@ -696,7 +696,7 @@ def _parse_block_pandas(pd, blob, names, use, n_lines):
     # line short, no line can be long either.
     eol = blob.find(b"\n")
     trailing = eol > 0 and blob[eol - 1] == 32
-    if _count_byte(np.frombuffer(blob, dtype=np.uint8), 32) != n_lines * (len(names) - 1 + trailing) or blob[0] <= 32:
+    if _count_byte(blob, np.frombuffer(blob, dtype=np.uint8), 32) != n_lines * (len(names) - 1 + trailing) or blob[0] <= 32:
         return None
     read_names = [*names, "\x00trailing"] if trailing else list(names)
     usecols = list(dict.fromkeys([*use, names[-1]]))
@@ -761,11 +761,15 @@ def _parse_block_slow(blob, names, use):
 _BLOCK = 1 << 16
 
 
-def _count_byte(codes, byte, start=0, end=None):
-    """Occurrences of ``byte`` in ``codes[start:end]`` (uint8 array), counted in cache-sized blocks."""
-    end = codes.size if end is None else end
-    if end - start <= _BLOCK:  # small frames: one C call, no numpy overhead
-        return codes[start:end].tobytes().count(bytes((byte,)))
+def _count_byte(buf, codes, byte, start=0, end=None):
+    """Occurrences of ``byte`` in ``buf[start:end]``; ``codes`` is the same buffer as a uint8 array.
+
+    Large ranges are counted by numpy in cache-sized blocks (about 3× ``bytes.count``), small
+    ones by ``bytes.count`` (no per-call numpy overhead).
+    """
+    end = len(buf) if end is None else end
+    if end - start <= _BLOCK:
+        return buf.count(bytes((byte,)), start, end)
     total = 0
     for lo in range(start, end, _BLOCK):
         total += int(np.count_nonzero(codes[lo:min(lo + _BLOCK, end)] == byte))
@@ -880,7 +884,7 @@ class _TextReader:
                 continue
             first_line = self.line + (header.lines or self.buf.count(b"\n", self.pos, start))
             end = len(self.buf) if nxt < 0 else nxt
-            block_lines = _count_byte(self.codes, 10, start, end)
+            block_lines = _count_byte(self.buf, self.codes, 10, start, end)
             if end > start and self.buf[end - 1] != 10:
                 block_lines += 1  # a last line without its newline
             if block_lines != header.n_atoms:

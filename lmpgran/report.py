@@ -259,8 +259,10 @@ def _run_folder_defaults(first_file):
 
 
 def _first_frame_defaults(frame):
-    """Axis and layer width from a dump's first frame: 2D dumps use y, 3D z; D from radius/diameter."""
-    out = {"axis": "y" if frame.axes == ("x", "y") else "z"}
+    """Axis and layer width from a dump's first frame: 2D dumps (no z, or every z equal) use y, 3D z; D from
+    radius/diameter."""
+    flat_z = "z" in frame.axes and frame.n_atoms > 1 and np.ptp(frame.position("z")) == 0  # a 2D run's z = 0
+    out = {"axis": "y" if frame.axes == ("x", "y") or flat_z else "z"}
     for name, factor in (("diameter", 1.0), ("radius", 2.0)):
         if name in frame.columns and frame.n_atoms:
             out["layer_width"] = float(np.median(frame[name])) * factor
@@ -269,7 +271,7 @@ def _first_frame_defaults(frame):
 
 
 def analyse_dump(paths, *, axis=None, layer_width=None, columns=None, floor=None, skip_frames=0, skip_steps=None,
-                 samples_per_block=None, blocks=None, strict=True, unwrap=False, topology=None):
+                 samples_per_block=None, blocks=None, strict=True, unwrap=False, topology=None, progress=False):
     """Density profile and fits of a trajectory.
 
     Parameters
@@ -298,6 +300,8 @@ def analyse_dump(paths, *, axis=None, layer_width=None, columns=None, floor=None
         Heights from unwrapped positions.
     topology : str or None
         Topology file for MDAnalysis formats that need one.
+    progress : bool
+        Show a progress bar of the frames read (on stderr, when it is a terminal).
 
     Returns
     -------
@@ -327,6 +331,10 @@ def analyse_dump(paths, *, axis=None, layer_width=None, columns=None, floor=None
     settings.setdefault("floor", ("lowest", "default"))
     value = {k: v for k, (v, _src) in settings.items()}
     frames = dump.read(files, columns=[value["axis"], "radius", "diameter"], strict=strict)
+    if progress:
+        from tqdm import tqdm
+
+        frames = tqdm(frames, unit=" frames", desc="reading", disable=None, leave=False)
     counter, read = profiles.count_frames(frames, value["axis"], value["layer_width"], value["floor"], skip_frames,
                                           value.get("skip_steps"), unwrap)
     return _finish(files, settings, counter, read, blocks, run_defaults)

@@ -142,3 +142,15 @@ def test_mdanalysis_formats_give_the_same_profile(tmp_path, sine_run):
     res = _cli(dcd, "--axis", "y", "--layer-width", sp.diameter, "--columns", sp.columns, "-o", tmp_path / "d")
     assert res.returncode == 0, res.stderr
     assert f"{len(frames)} frames read" in res.stdout
+
+
+def test_default_axis_is_y_for_2d_dumps():
+    """A 2D run dumps z = 0 (or no z at all): heights go along y; a 3D dump uses z."""
+    box = dump.Box(np.array([[0, 1], [0, 5], [-0.1, 0.1]]), np.zeros(3))
+    xy = {"id": np.arange(1, 4), "x": np.array([0.1, 0.5, 0.9]), "y": np.array([0.1, 0.3, 0.5]),
+          "radius": np.full(3, 0.1)}
+    flat = dump.Frame(0, None, box, {**xy, "z": np.zeros(3)}, n_atoms=3)
+    assert report._first_frame_defaults(flat) == {"axis": "y", "layer_width": 0.2}
+    assert report._first_frame_defaults(dump.Frame(0, None, box, xy, n_atoms=3))["axis"] == "y"
+    deep = dump.Frame(0, None, box, {**xy, "z": np.array([0.0, 0.05, -0.05])}, n_atoms=3)
+    assert report._first_frame_defaults(deep)["axis"] == "z"
