@@ -336,3 +336,13 @@ def test_positions_equal_mdanalysis(name):
         if "xu" in frame and "x" not in frame or name == "custom_scaled_unwrapped.lammpstrj":
             continue  # MDAnalysis picks unwrapped columns first; covered by test_unwrapped_forms_agree
         np.testing.assert_allclose(xyz, shifted, rtol=2e-6, atol=2e-6 * _box_length(frame))
+
+
+def test_zstd_equals_plain_where_zstandard_is_installed(tmp_path):
+    zstandard = pytest.importorskip("zstandard", reason="zstandard is optional; without it the error names it")
+    path = tmp_path / "d.lammpstrj.zst"
+    path.write_bytes(zstandard.ZstdCompressor().compress((DATA / "custom_units_time.lammpstrj").read_bytes()))
+    plain, packed = dump.read_frames(DATA / "custom_units_time.lammpstrj"), dump.read_frames(path, chunk_bytes=1024)
+    assert [f.step for f in packed] == [f.step for f in plain]
+    for p, q in zip(plain, packed):
+        np.testing.assert_array_equal(p.positions(), q.positions())
