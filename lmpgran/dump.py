@@ -43,9 +43,10 @@ import math
 import os
 import re
 import struct
+import typing
 import warnings
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from types import MappingProxyType
 
 import numpy as np
@@ -182,6 +183,7 @@ class Frame:
     source: str = ""
     index: int = 0
     n_atoms: int = 0
+    lab: np.ndarray | None = field(default=None, repr=False, compare=False)  # positions() precomputed, (n, d)
 
     def __getitem__(self, name):
         return self.columns[name]
@@ -215,6 +217,8 @@ class Frame:
         ValueError
             If the frame has no coordinate column.
         """
+        if not unwrap and self.lab is not None:
+            return self.lab
         return _lab_positions(self, unwrap)
 
     def position(self, axis, unwrap=False):
@@ -481,8 +485,7 @@ def _peek(stream, n):
 # --------------------------------------------------------------------------- text dumps
 
 
-@dataclass(frozen=True)
-class _Header:
+class _Header(typing.NamedTuple):
     step: int
     time: float | None
     units: str | None
@@ -785,8 +788,7 @@ def _next_item(buf, start):
         start = i + 1
 
 
-@dataclass
-class _Pending:
+class _Pending(typing.NamedTuple):
     header: _Header
     start: int  # offset of the atom lines in the buffer
     end: int
@@ -975,12 +977,16 @@ class _TextReader:
                 return
             table = _parse_block_slow(blob, names, use)  # valid, e.g. 'nan' values or odd spacing
         offsets = np.cumsum([0, *counts])
+        plain = _plain_columns(tuple(use), False)
+        lab = np.column_stack([table[c] for c in plain]) if plain else None  # positions() once for the batch
         for n, p in enumerate(group):
             h = p.header
             if h.units is not None:
                 self.units = h.units
-            cols = MappingProxyType({name: table[name][offsets[n]:offsets[n + 1]] for name in use})
-            frame = Frame(h.step, h.time, h.box, cols, self.units, self.path, self.frames, h.n_atoms)
+            a, b = offsets[n], offsets[n + 1]
+            cols = MappingProxyType({name: table[name][a:b] for name in use})
+            frame = Frame(h.step, h.time, h.box, cols, self.units, self.path, self.frames, h.n_atoms,
+                          None if lab is None else lab[a:b])
             self.frames += 1
             yield frame
 
