@@ -13,12 +13,17 @@ by name, because the paper does not settle which one ``H0`` means:
 ``"plate_mean"``
     apex above the plate's mean position, ``H0 = (Γ² + 1)/2``.
 
-Both assume one flight per cycle, which holds for Γ ≲ 3.3 only.
+Both assume one flight per cycle, which holds for Γ ≲ 3.3 only.  For a triangle plate
+(constant speed 2Γ/π in units of g/ω, reversing at the turning points) the ball leaves at
+the top with the plate's upward speed: ``H0 = 2Γ²/π²`` above the take-off point and
+``Γ + 2Γ²/π²`` above the plate's mean.  :func:`integrated_jump` integrates the ball's motion
+over many cycles instead, which stays right where the one-flight-per-cycle orbit is lost.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -50,31 +55,157 @@ def amplitude(gamma, frequency, gravity):
     return gamma * gravity / omega**2
 
 
-def jump_height(gamma, reference="takeoff"):
+def amplitude_over_diameter(gamma, diameter, frequency, gravity):
+    """A/D = Γ g / (ω² D), the plate amplitude in particle diameters."""
+    return amplitude(gamma, frequency, gravity) / diameter
+
+
+def jump_height(gamma, reference="takeoff", waveform="sine"):
     """Closed-form jump height H0(Γ) of a completely inelastic ball, in units of g/ω².
 
     Parameters
     ----------
     gamma : float or array
-        Γ ≥ 1 (below 1 the ball never leaves the plate and H0 = 0).
+        Γ (below 1 a ball on a sine plate never leaves it and H0 = 0).
     reference : {"takeoff", "plate_mean"}
         Height measured above the take-off point, or above the plate's mean.
+    waveform : {"sine", "triangle"}
+        Sine: take-off where Γ sin φ = 1 with speed sqrt(Γ² − 1), so (Γ² ∓ 1)/2.
+        Triangle: take-off at the top (height Γ) with speed 2Γ/π, so 2Γ²/π² (+ Γ).
     """
     if reference not in JUMP_REFERENCES:
         raise ValueError(f"reference = {reference!r}: must be one of {JUMP_REFERENCES}")
-    g2 = np.asarray(gamma, dtype=float) ** 2
-    flying = g2 > 1.0
-    if reference == "takeoff":
-        h = np.where(flying, (g2 - 1.0) / 2.0, 0.0)
+    if waveform not in ("sine", "triangle"):
+        raise ValueError(f"waveform = {waveform!r}: must be 'sine' or 'triangle'")
+    gam = np.asarray(gamma, dtype=float)
+    if waveform == "triangle":
+        rise = 2.0 * gam**2 / math.pi**2
+        h = rise if reference == "takeoff" else rise + gam
     else:
-        h = np.where(flying, (g2 + 1.0) / 2.0, 0.0)
+        g2 = gam**2
+        flying = g2 > 1.0
+        h = np.where(flying, (g2 - 1.0) / 2.0 if reference == "takeoff" else (g2 + 1.0) / 2.0, 0.0)
     return float(h) if np.ndim(gamma) == 0 else h
 
 
-def jump_height_cm(gamma, frequency, gravity, reference="takeoff"):
+@dataclass(frozen=True)
+class JumpApexes:
+    """Apexes of a completely inelastic ball on a vibrating plate, from integrating its motion.
+
+    Heights are in units of g/ω² (multiply by g/ω² for cm).
+
+    Attributes
+    ----------
+    gamma : float
+    waveform : str
+    max_above_mean, mean_above_mean : float
+        Largest and mean apex above the plate's mean position.
+    max_above_takeoff, mean_above_takeoff : float
+        Largest and mean rise above the point of take-off.
+    flights_per_cycle : float
+        Flights per plate cycle (1 on the one-flight-per-cycle orbit).
+    flights : int
+        Flights counted (after the transient).
+    """
+
+    gamma: float
+    waveform: str
+    max_above_mean: float
+    mean_above_mean: float
+    max_above_takeoff: float
+    mean_above_takeoff: float
+    flights_per_cycle: float
+    flights: int
+
+
+def _plate(tau, gamma, waveform):
+    """Plate position and velocity at phase τ (units g/ω², g/ω)."""
+    if waveform == "sine":
+        return gamma * np.sin(tau), gamma * np.cos(tau)
+    return gamma * (2 / math.pi) * np.arcsin(np.sin(tau)), gamma * (2 / math.pi) * np.sign(np.cos(tau))
+
+
+def _next_takeoff(tau, gamma, waveform):
+    """Earliest phase ≥ τ at which a ball riding the plate leaves it."""
+    if waveform == "sine":  # plate acceleration −Γ sin φ < −g  ⇔  Γ sin φ > 1
+        start = math.asin(1.0 / gamma)
+        if gamma * math.sin(tau) > 1.0:
+            return tau
+    else:  # the plate's acceleration is −∞ only where it turns at the top
+        start = 0.5 * math.pi
+    return start + 2 * math.pi * math.ceil((tau - start) / (2 * math.pi) - 1e-12)
+
+
+def _landing(tau0, z0, v0, gamma, waveform, step=2e-3):
+    """Phase at which a ball thrown at τ0 from z0 with speed v0 meets the plate again."""
+    from scipy.optimize import brentq
+
+    def gap(s):
+        return z0 + v0 * s - 0.5 * s * s - _plate(tau0 + s, gamma, waveform)[0]
+
+    horizon = v0 + math.sqrt(v0 * v0 + 2 * (z0 + gamma)) + 1.0  # by then it is below the plate's lowest point
+    s = np.arange(step, horizon + step, step)
+    g = gap(s)
+    below = np.flatnonzero(g <= 0.0)
+    if below.size == 0:
+        raise RuntimeError(f"no landing found for Γ = {gamma}")
+    k = below[0]
+    lo = s[k - 1] if k > 0 else 0.5 * step
+    return tau0 + brentq(gap, lo, s[k], xtol=1e-13)
+
+
+def integrated_jump(gamma, waveform="sine", flights=400, transient=100):
+    """Apexes of a completely inelastic ball on a sine or triangle plate, by integrating its motion.
+
+    The ball rides the plate until the plate accelerates downward faster than g (sine:
+    Γ sin φ > 1; triangle: at the top), flies freely, and sticks where it lands (taking the
+    plate's velocity); if the plate is then accelerating downward faster than g it leaves at
+    once.  Flight by flight, exactly (the landing is a root of the gap between parabola and
+    plate).  Below Γ ≈ 3.3 (sine) this gives the closed forms of :func:`jump_height`; above,
+    the orbit has several flights per cycle or flights longer than a cycle, and the largest
+    and mean apex differ.
+
+    Parameters
+    ----------
+    gamma : float
+        Γ = Aω²/g.
+    waveform : {"sine", "triangle"}
+    flights : int
+        Flights counted.
+    transient : int
+        Flights left out first.
+
+    Returns
+    -------
+    JumpApexes
+    """
+    if waveform not in ("sine", "triangle"):
+        raise ValueError(f"waveform = {waveform!r}: must be 'sine' or 'triangle'")
+    if waveform == "sine" and gamma <= 1.0:
+        return JumpApexes(float(gamma), waveform, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
+    tau = _next_takeoff(0.0, gamma, waveform)
+    first, apex_mean, apex_rise = None, [], []
+    for n in range(transient + flights):
+        if n == transient:
+            first = tau
+        z0, v0 = _plate(tau, gamma, waveform)
+        if waveform == "triangle" and abs(math.cos(tau)) < 1e-9:
+            v0 = gamma * 2 / math.pi  # leaving the top, the ball keeps the upward speed
+        rise = 0.5 * v0 * v0 if v0 > 0 else 0.0
+        if n >= transient:
+            apex_mean.append(z0 + rise)
+            apex_rise.append(rise)
+        landed = _landing(tau, z0, v0, gamma, waveform)
+        tau = _next_takeoff(landed, gamma, waveform)
+    cycles = (tau - first) / (2 * math.pi)
+    return JumpApexes(float(gamma), waveform, float(max(apex_mean)), float(np.mean(apex_mean)), float(max(apex_rise)),
+                      float(np.mean(apex_rise)), flights / cycles, flights)
+
+
+def jump_height_cm(gamma, frequency, gravity, reference="takeoff", waveform="sine"):
     """Closed-form jump height in cm: (g/ω²)·H0(Γ); see :func:`jump_height`."""
     omega = angular_frequency(frequency)
-    return gravity / omega**2 * jump_height(gamma, reference)
+    return gravity / omega**2 * jump_height(gamma, reference, waveform)
 
 
 def fermi_temperature_eq1a(gamma, diameter, frequency, gravity, reference="takeoff", alpha=1.0):
