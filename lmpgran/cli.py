@@ -3,6 +3,7 @@
     generate [parameters] -o in.lammps     render a LAMMPS input
     run [parameters] -o DIR                run one StatePoint in-process
     sweep [SPEC.toml] [--root runs]        run a sweep (default: the built-in quickstart)
+    jump [--gamma Γ…] [--waveform …]       single-ball MD jump heights h̄0(Γ)
     status runs/<sweep>                    every point of a sweep and its state
     analyze DUMP…|RUN_DIR… [options]        profile, fits and a figure of dumps or of finished run folders
 """
@@ -171,6 +172,31 @@ def _cmd_sweep(args):
     return 1 if failed else 0
 
 
+def _cmd_jump(args):
+    from lmpgran import jump, sweep
+
+    if args.cycles < 2:
+        raise params.ParameterError("cycles", args.cycles, "must be ≥ 2")
+    gammas = args.gamma or jump.DEFAULT_GAMMAS
+    transient = min(20, args.cycles // 3)
+    spec = jump.jump_spec(gammas, args.waveform, {"cycles": args.cycles, "transient_cycles": transient,
+                                                  "block_cycles": max(1, min(20, (args.cycles - transient) // 2))})
+    print(f"jump: {len(spec.statepoints())} single-ball runs → {Path(args.root) / spec.name}")
+    outcomes = sweep.run_sweep(spec, root=args.root, workers=args.workers, progress=not args.quiet)
+    done = [o.run_dir for o in outcomes if o.done]
+    failed = [o for o in outcomes if not o.done]
+    for o in failed:
+        print(f"  failed {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.error}", file=sys.stderr)
+    if done:
+        table = jump.table(done)
+        out = Path(args.root) / spec.name / "jump_heights.csv"
+        table.to_csv(out, index=False)
+        shown = [c for c in table.columns if c != "run_id"]
+        print(table[shown].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+        print(f"\nwrote {out}")
+    return 1 if failed else 0
+
+
 def _cmd_status(args):
     from lmpgran import rundir, sweep
 
@@ -301,6 +327,16 @@ def build_parser():
     swp.add_argument("--run-bars", action="store_true", help="also show a progress bar per run")
     swp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     swp.set_defaults(func=_cmd_sweep)
+
+    jmp = sub.add_parser("jump", help="single-ball MD: jump heights h̄0(Γ) on sine and triangle floors (for eq. 1b)")
+    jmp.add_argument("--gamma", nargs="+", type=float, default=None,
+                     help="values of Γ (default 1.2 1.6 … 4.0)")
+    jmp.add_argument("--waveform", nargs="+", choices=("sine", "triangle"), default=["sine", "triangle"])
+    jmp.add_argument("--cycles", type=int, default=200, help="vibration cycles per run (default 200)")
+    jmp.add_argument("--root", default="runs", help="results folder (default runs/; the sweep is runs/jump)")
+    jmp.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
+    jmp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    jmp.set_defaults(func=_cmd_jump)
 
     sts = sub.add_parser("status", help="every point of a sweep and its state")
     sts.add_argument("sweep_dir", help="a sweep folder, e.g. runs/quickstart")

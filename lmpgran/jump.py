@@ -1,0 +1,141 @@
+"""Single-ball MD: one disc on the vibrating floor, its jump heights h̄0(Γ) for eq. 1b.
+
+The ball is the bed of the same StatePoint with N = Ω = 1 (the same contact model, floor
+motion and walls), sampled every 10 steps (about 400 samples per cycle) so that each flight's
+apex is resolved.  A flight is a run of samples in which the ball's lowest point is above the
+floor surface; its apex is measured above the floor's mean position (the reference of the
+closed form ``H0 = (Γ² + 1)/2`` of a sine plate) and above the height it left the floor at.
+
+``python -m lmpgran jump`` runs a grid of Γ for sine and triangle floors as a sweep (resumable,
+in parallel, like any sweep) and writes ``jump_heights.csv`` beside it, with the closed forms
+and the integrated jump of a completely inelastic ball (:mod:`lmpgran.theory`) for comparison.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lmpgran import lammps_output, profiles, sweep, theory
+
+#: The single-ball StatePoint: one disc in one column, finely sampled.
+JUMP_BASE = {"n_particles": 1, "columns": 1, "sample_every": 10, "cycles": 200, "transient_cycles": 20,
+             "block_cycles": 20}
+#: Default grid: the paper's Γ range.
+DEFAULT_GAMMAS = (1.2, 1.6, 2.0, 2.4, 2.8, 3.2, 3.6, 4.0)
+
+
+@dataclass(frozen=True)
+class JumpHeights:
+    """Measured flights of one single-ball run.
+
+    Attributes
+    ----------
+    gamma : float
+    waveform : str
+    max_above_mean, mean_above_mean : float
+        Largest and mean apex of the ball's lowest point above the floor's mean position, cm.
+    max_rise, mean_rise : float
+        Largest and mean rise of the apex above the take-off height, cm.
+    flights : int
+        Flights counted.
+    flights_per_cycle : float
+    """
+
+    gamma: float
+    waveform: str
+    max_above_mean: float
+    mean_above_mean: float
+    max_rise: float
+    mean_rise: float
+    flights: int
+    flights_per_cycle: float
+
+
+def jump_spec(gammas=DEFAULT_GAMMAS, waveforms=("sine", "triangle"), base=None, name="jump"):
+    """The sweep of single-ball runs: ``JUMP_BASE`` (updated by ``base``) over Γ and waveform."""
+    values = {**JUMP_BASE, **(base or {})}
+    values.pop("gamma", None)
+    values.pop("waveform", None)
+    return sweep.SweepSpec(name, values, {"waveform": list(waveforms), "gamma": [float(g) for g in gammas]})
+
+
+def flights(gap, height, min_samples=3):
+    """Apexes of the flights in a sampled series.
+
+    Parameters
+    ----------
+    gap : ndarray, shape (n,)
+        Ball's lowest point above the floor surface (cm); > 0 in flight.
+    height : ndarray, shape (n,)
+        Ball's lowest point above the reference (cm).
+    min_samples : int
+        Shorter runs of samples above the floor are contact chatter, not flights.
+
+    Returns
+    -------
+    (apex, rise) : ndarrays, shape (n_flights,)
+        Apex height above the reference and rise above the take-off height, of every
+        complete flight (one that begins and ends inside the series).
+    """
+    flying = np.concatenate([[False], gap > 0.0, [False]])
+    edges = np.flatnonzero(np.diff(flying.astype(np.int8)))
+    starts, ends = edges[::2], edges[1::2]  # flight k: samples starts[k] … ends[k] − 1
+    keep = (ends - starts >= min_samples) & (starts > 0) & (ends < gap.size)
+    apex = np.array([height[a:b].max() for a, b in zip(starts[keep], ends[keep])])
+    takeoff = height[starts[keep] - 1] if keep.any() else np.empty(0)
+    return apex, apex - takeoff
+
+
+def measure(run_dir):
+    """The flights of a finished single-ball run folder (``com.txt``, ``statepoint.json``)."""
+    run_dir = Path(run_dir)
+    sp = profiles.load_statepoint(run_dir)
+    if sp.n_particles != 1:
+        raise ValueError(f"{run_dir}: n_particles = {sp.n_particles}: a jump run has one ball")
+    steps, values, _names = lammps_output.read_ave_time(run_dir / "com.txt")
+    centre, floor = values[:, 0], values[:, 1]
+    gap = centre - sp.radius - floor
+    height = centre - sp.radius - sp.floor_mean
+    apex, rise = flights(gap, height)
+    cycles = (steps[-1] - steps[0]) / sp.steps_per_cycle if steps.size > 1 else 0.0
+    if apex.size == 0:
+        return JumpHeights(sp.gamma, sp.waveform, 0.0, 0.0, 0.0, 0.0, 0, 0.0)
+    return JumpHeights(sp.gamma, sp.waveform, float(apex.max()), float(apex.mean()), float(rise.max()),
+                       float(rise.mean()), int(apex.size), apex.size / cycles if cycles else 0.0)
+
+
+def table(run_dirs):
+    """Measured jump heights against the closed forms and the integrated inelastic ball, in cm.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run, sorted by waveform and Γ, units in the column names.
+    """
+    import pandas as pd
+
+    rows = []
+    for run_dir in run_dirs:
+        m = measure(run_dir)
+        sp = profiles.load_statepoint(run_dir)
+        unit = sp.gravity / sp.omega**2  # g/ω² in cm
+        exact = theory.integrated_jump(m.gamma, m.waveform)
+        rows.append({
+            "waveform": m.waveform,
+            "Gamma": m.gamma,
+            "h0 max above mean [cm]": m.max_above_mean,
+            "h0 mean above mean [cm]": m.mean_above_mean,
+            "rise max [cm]": m.max_rise,
+            "rise mean [cm]": m.mean_rise,
+            "flights": m.flights,
+            "flights/cycle": m.flights_per_cycle,
+            "H0 closed plate-mean [cm]": unit * theory.jump_height(m.gamma, "plate_mean", m.waveform),
+            "H0 closed takeoff [cm]": unit * theory.jump_height(m.gamma, "takeoff", m.waveform),
+            "H0 inelastic max above mean [cm]": unit * exact.max_above_mean,
+            "H0 inelastic mean above mean [cm]": unit * exact.mean_above_mean,
+            "run_id": sp.run_id,
+        })
+    return pd.DataFrame(rows).sort_values(["waveform", "Gamma"]).reset_index(drop=True)

@@ -1,0 +1,42 @@
+"""Single-ball MD (`lmpgran jump`): flights found in a sampled series, and real runs against theory."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lmpgran import jump, theory
+
+
+def test_flights_of_a_sampled_parabola():
+    """Two flights of known apex and take-off height, with contact samples around them."""
+    t = np.linspace(0, 1, 101)
+    parabola = 0.3 + 2.0 * t - 0.5 * 9.0 * t**2  # leaves at 0.3, apex 0.3 + 2²/(2·9)
+    height = np.concatenate([np.full(5, 0.3), parabola[1:45], np.full(5, 0.1), 0.1 + parabola[1:45] - 0.3,
+                             np.full(5, 0.1)])
+    floor = np.concatenate([np.full(5, 0.3), np.full(44, 0.25), np.full(5, 0.1), np.full(44, 0.05), np.full(5, 0.1)])
+    apex, rise = jump.flights(height - floor, height)
+    np.testing.assert_allclose(apex, [0.3 + 4 / 18, 0.1 + 4 / 18], atol=2e-4)
+    np.testing.assert_allclose(rise, [4 / 18, 4 / 18], atol=2e-4)
+
+
+def test_a_flight_cut_by_the_series_end_is_not_counted():
+    gap = np.array([1.0, 2.0, 1.0, -1.0, 1.0, 2.0, 3.0])
+    apex, _ = jump.flights(gap, gap)
+    assert apex.size == 0
+
+
+def test_single_ball_at_low_gamma_jumps_like_the_inelastic_ball(tmp_path):
+    """At Γ = 1.2 the disc (e ≈ 0.4 against the floor) barely rebounds: its largest apex above the
+    floor's mean is the completely inelastic ball's (Γ² + 1)/2 · g/ω² within 2 %."""
+    res = subprocess.run([sys.executable, "-m", "lmpgran", "jump", "--gamma", "1.2", "--waveform", "sine",
+                          "--cycles", "30", "--root", str(tmp_path), "-q"], capture_output=True, text=True, check=False)
+    assert res.returncode == 0, res.stderr
+    table = pd.read_csv(tmp_path / "jump" / "jump_heights.csv")
+    row = table.iloc[0]
+    closed = 981.0 / (40 * np.pi) ** 2 * theory.jump_height(1.2, "plate_mean")
+    assert row["h0 max above mean [cm]"] == pytest.approx(closed, rel=0.02)
+    assert row["H0 closed plate-mean [cm]"] == pytest.approx(closed)
+    assert row["flights"] >= 10 and row["waveform"] == "sine"
