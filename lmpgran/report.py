@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran import fits, profiles, theory
+from lmpgran import fits, observables, profiles, theory
 
 #: Columns printed by :func:`format_table` (all are in the CSV).
 TABLE_COLUMNS = [
@@ -47,6 +47,8 @@ class RunAnalysis:
     fermi, boltzmann : lmpgran.fits.FitResult or None
         None when the fit failed (``fit_error`` says why).
     fit_error : str
+    observables : lmpgran.observables.RunObservables or None
+        Centre of mass, Δz, ⟨(Δz)²⟩ and jackknife errors (None when the fits failed).
     """
 
     run_dir: Path
@@ -55,6 +57,7 @@ class RunAnalysis:
     fermi: fits.FitResult | None
     boltzmann: fits.FitResult | None
     fit_error: str = ""
+    observables: observables.RunObservables | None = None
 
 
 def analyse_run(run_dir, reference="mean"):
@@ -62,7 +65,14 @@ def analyse_run(run_dir, reference="mean"):
     run_dir = Path(run_dir)
     sp = profiles.load_statepoint(run_dir)
     prof = profiles.load_run(run_dir, reference)
-    return RunAnalysis(run_dir, sp, prof, *fit_both(prof))
+    fermi, boltz, error = fit_both(prof)
+    obs = None
+    if fermi is not None and boltz is not None and prof.n_blocks >= 3:
+        try:
+            obs = observables.run_observables(run_dir, reference)
+        except (fits.FitError, ValueError):
+            obs = None
+    return RunAnalysis(run_dir, sp, prof, fermi, boltz, error, obs)
 
 
 def fit_both(prof):
@@ -117,6 +127,23 @@ def table_row(analysis: RunAnalysis):
         )
     if b is not None:
         row.update({"T_f Boltzmann [cm]": b.params["T_f"], "R2 Boltzmann": b.r_squared, "chi2r Boltzmann": b.chi2_reduced})
+    o = analysis.observables
+    if o is not None:
+        row.update({
+            "T_f jackknife err [cm]": o.t_f.error,
+            "mu jackknife err [cm]": o.mu.error,
+            "z [cm]": o.z_mean.value,
+            "z err [cm]": o.z_mean.error,
+            "z inefficiency": o.z_mean.inefficiency,
+            "z(0) [cm]": o.z_rest,
+            "dz [cm]": o.delta_z.value,
+            "dz err [cm]": o.delta_z.error,
+            "dz2 [cm2]": o.delta_z2.value,
+            "dz2 err [cm2]": o.delta_z2.error,
+            "dz eq2a [cm]": o.delta_z_eq2a,
+            "dz2 eq2b [cm2]": o.delta_z2_eq2b,
+            "better fit": o.better_fit,
+        })
     return row
 
 

@@ -1,0 +1,196 @@
+"""Observables of a run with error bars that account for autocorrelation.
+
+Two estimators, both documented here because the paper gives its numbers without saying how:
+
+*Blocking* (Flyvbjerg & Petersen, J. Chem. Phys. 91, 461 (1989)) for means of a time series:
+the series is averaged in pairs again and again; at each level the standard error of the mean
+is computed as if the block means were independent.  It grows with the block length until the
+blocks are longer than the correlation time and then levels off.  lmpgran takes the largest
+estimate over the levels that still have at least ``MIN_BLOCKS`` blocks, a conservative reading
+of the plateau, and reports the statistical inefficiency s = (error / naive error)² (the number
+of samples per independent one).
+
+*Jackknife over the profile's blocks* for fitted quantities (μ, T_f): the profile is refitted
+with each block left out in turn; the spread of those fits gives the error.  The blocks are many
+vibration cycles long, longer than the bed's correlation time, so they are close to independent.
+
+Heights are those of :mod:`lmpgran.profiles`: the centre of mass above the floor's mean
+position while vibrating, and ``z(0)`` above its rest position (the bed at rest), so
+Δz = ⟨z⟩ − z(0) is the expansion of the bed relative to the floor it stands on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lmpgran import fits, profiles, theory
+
+#: Fewest blocks a blocking level may have and still count.
+MIN_BLOCKS = 16
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A value with its one-sigma error.
+
+    Attributes
+    ----------
+    value, error : float
+    inefficiency : float
+        Statistical inefficiency s (samples per independent sample; 1 for uncorrelated data),
+        NaN for jackknife estimates.
+    method : str
+        ``"blocking"``, ``"jackknife"`` or ``"derived"``.
+    """
+
+    value: float
+    error: float
+    inefficiency: float = float("nan")
+    method: str = "blocking"
+
+
+def blocking(series, min_blocks=MIN_BLOCKS):
+    """Mean of a correlated series and its error by blocking.
+
+    Parameters
+    ----------
+    series : array_like, shape (n,)
+    min_blocks : int
+        Levels with fewer blocks are not used.
+
+    Returns
+    -------
+    Estimate
+
+    Raises
+    ------
+    ValueError
+        With fewer than ``2·min_blocks`` samples.
+    """
+    x = np.asarray(series, dtype=float)
+    if x.size < 2 * min_blocks:
+        raise ValueError(f"series of {x.size} samples: blocking needs at least {2 * min_blocks}")
+    naive = x.std(ddof=1) / np.sqrt(x.size)
+    errors = []
+    blocks = x
+    while blocks.size >= min_blocks:
+        errors.append(blocks.std(ddof=1) / np.sqrt(blocks.size))
+        n = blocks.size // 2 * 2
+        blocks = 0.5 * (blocks[0:n:2] + blocks[1:n:2])
+    error = float(max(errors))
+    return Estimate(float(x.mean()), error, float((error / naive) ** 2) if naive > 0 else 1.0, "blocking")
+
+
+def jackknife_fit(profile: profiles.Profile, model="fermi"):
+    """Jackknife errors of a fit's parameters over the profile's blocks.
+
+    Parameters
+    ----------
+    profile : lmpgran.profiles.Profile
+        With at least 3 blocks.
+    model : {"fermi", "boltzmann"}
+
+    Returns
+    -------
+    (FitResult, dict of str to Estimate)
+        The fit to all blocks, and its parameters (``mu``, ``T_f``, ``rho_c`` or ``rho_0``)
+        with jackknife errors.
+    """
+    fit = fits.fit_fermi if model == "fermi" else fits.fit_boltzmann
+    full = fit(profile)
+    k = profile.n_blocks
+    if k < 3:
+        raise ValueError(f"profile has {k} blocks: the jackknife needs at least 3")
+    counts = profile.occupancy_blocks * profile.columns
+    leave_one_out = []
+    for j in range(k):
+        rest = np.delete(counts, j, axis=0)
+        sub = profiles.from_blocks(rest, profile.layer, profile.diameter, profile.columns, profile.samples_per_block,
+                                   profile.reference, profile.floor_top)
+        leave_one_out.append(fit(sub).params)
+    out = {}
+    for name, value in full.params.items():
+        values = np.array([p[name] for p in leave_one_out])
+        error = np.sqrt((k - 1) / k * np.sum((values - values.mean()) ** 2))
+        out[name] = Estimate(float(value), float(error), method="jackknife")
+    return full, out
+
+
+@dataclass(frozen=True)
+class RunObservables:
+    """The observables of one run, each with its error.
+
+    Attributes
+    ----------
+    z_mean : Estimate
+        ⟨z⟩, centre of mass above the floor's mean (cm).
+    z_rest : float
+        z(0), the still bed's centre of mass above the floor's rest position (cm).
+    delta_z : Estimate
+        Δz = ⟨z⟩ − z(0) (cm).
+    delta_z2 : Estimate
+        ⟨(Δz)²⟩, the variance of the centre of mass (cm²).
+    mu, t_f : Estimate
+        Fermi fit μ and T_f (cm), jackknife errors over the profile's blocks.
+    t_f_boltzmann : Estimate
+    chi2_fermi, chi2_boltzmann : float
+        Reduced χ² of the two fits; the smaller says which describes the profile better.
+    delta_z_eq2a, delta_z2_eq2b : float
+        Eqs. 2a and 2b from the fitted T_f (cm, cm²).
+    """
+
+    z_mean: Estimate
+    z_rest: float
+    delta_z: Estimate
+    delta_z2: Estimate
+    mu: Estimate
+    t_f: Estimate
+    t_f_boltzmann: Estimate
+    chi2_fermi: float
+    chi2_boltzmann: float
+    delta_z_eq2a: float
+    delta_z2_eq2b: float
+
+    @property
+    def better_fit(self):
+        """``"fermi"`` or ``"boltzmann"``, by reduced χ²."""
+        return "fermi" if self.chi2_fermi <= self.chi2_boltzmann else "boltzmann"
+
+
+def centre_of_mass(com: profiles.CentreOfMass):
+    """⟨z⟩, Δz and ⟨(Δz)²⟩ of a centre-of-mass series, with blocking errors.
+
+    Returns
+    -------
+    (z_mean, delta_z, delta_z2) : Estimates
+    """
+    z_mean = blocking(com.z)
+    delta_z = Estimate(z_mean.value - com.z_rest, z_mean.error, z_mean.inefficiency, "blocking")
+    squared = (com.z - com.z.mean()) ** 2
+    var = blocking(squared)
+    n = com.z.size
+    delta_z2 = Estimate(var.value * n / (n - 1), var.error * n / (n - 1), var.inefficiency, "blocking")
+    return z_mean, delta_z, delta_z2
+
+
+def run_observables(run_dir, reference="mean"):
+    """All observables of a finished run folder.
+
+    Raises
+    ------
+    lmpgran.fits.FitError
+        When the profile cannot be fitted.
+    """
+    sp = profiles.load_statepoint(run_dir)
+    prof = profiles.load_run(run_dir, reference)
+    com = profiles.load_com(run_dir)
+    z_mean, delta_z, delta_z2 = centre_of_mass(com)
+    fermi_fit, fermi = jackknife_fit(prof, "fermi")
+    boltz_fit, boltz = jackknife_fit(prof, "boltzmann")
+    t_f = fermi["T_f"].value
+    return RunObservables(z_mean, com.z_rest, delta_z, delta_z2, fermi["mu"], fermi["T_f"], boltz["T_f"],
+                          fermi_fit.chi2_reduced, boltz_fit.chi2_reduced,
+                          float(theory.com_rise_eq2a(t_f, sp.diameter, sp.mu0)),
+                          float(theory.com_fluctuation_eq2b(t_f, sp.diameter, sp.mu0)))
