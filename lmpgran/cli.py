@@ -142,7 +142,7 @@ def _cmd_sweep(args):
 
     from lmpgran import report, sweep
 
-    spec = sweep.load_spec(args.spec) if args.spec else sweep.builtin_spec()
+    spec = sweep.find_spec(args.spec)
     points = spec.statepoints()
     where = f" on Dask ({args.dask})" if args.dask else ""
     print(f"sweep {spec.name!r}: {len(points)} runs → {Path(args.root) / spec.name}{where}")
@@ -315,7 +315,9 @@ def build_parser():
     run.set_defaults(func=_cmd_run)
 
     swp = sub.add_parser("sweep", help="run a sweep (default: the built-in quickstart)")
-    swp.add_argument("spec", nargs="?", default=None, help="sweep spec (TOML); default the built-in quickstart")
+    swp.add_argument("spec", nargs="?", default=None,
+                     help="sweep spec (a TOML file, or a preset name such as paper_sine_n100_w4_quick); "
+                          "default the built-in quickstart")
     swp.add_argument("--root", default="runs", help="results folder (default runs/)")
     swp.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
     swp.add_argument("--dump-every", type=int, default=None, help="also write dumps every N steps")

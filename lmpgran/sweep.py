@@ -113,6 +113,24 @@ def load_spec(path):
     return parse_spec(data, source=str(path))
 
 
+def preset_names():
+    """Names of the sweep specs shipped with lmpgran (``runs/*.toml``)."""
+    return sorted(f.name[:-5] for f in resources.files("lmpgran.presets").iterdir() if f.name.endswith(".toml"))
+
+
+def find_spec(name_or_path):
+    """A spec from a TOML file, or a shipped preset by name (``paper_fig1_quick``)."""
+    if name_or_path is None:
+        return builtin_spec()
+    if Path(name_or_path).exists() or name_or_path.endswith(".toml"):
+        if not Path(name_or_path).exists():
+            raise ParameterError("spec", name_or_path, "no such file")
+        return load_spec(name_or_path)
+    if name_or_path in preset_names():
+        return builtin_spec(name_or_path)
+    raise ParameterError("spec", name_or_path, f"neither a file nor a preset; presets: {', '.join(preset_names())}")
+
+
 def builtin_spec(name=BUILTIN):
     """A spec shipped with lmpgran (``runs/<name>.toml`` of the source tree)."""
     text = (resources.files("lmpgran.presets") / f"{name}.toml").read_text()

@@ -113,3 +113,24 @@ def test_bad_sweeps_fail_before_any_run(tmp_path):
         lines = done.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith(f"lmpgran: error: {key} = "), lines
         assert not (tmp_path / "runs").exists()
+
+
+def test_paper_presets_parse_and_pair_up():
+    """Every preset validates; each paper sweep has a quick variant over the same grid."""
+    from lmpgran import sweep
+
+    names = sweep.preset_names()
+    paper = [n for n in names if n.startswith("paper_") and not n.endswith("_quick")]
+    assert {"paper_fig1", "paper_sine_n100_w4", "paper_sine_n200_w4", "paper_sine_n200_w8", "paper_triangle_n100_w4",
+            "paper_triangle_n200_w4", "paper_frequency", "paper_gravity", "paper_diameter"} <= set(paper)
+    for name in paper:
+        full, quick = sweep.find_spec(name), sweep.find_spec(f"{name}_quick")
+        assert full.grid == quick.grid and full.base["cycles"] >= 2000 and quick.base["cycles"] < 500
+        assert all(sp.mass == 4.188e-3 for sp in full.statepoints())  # fixed mass, also when D changes
+    assert sweep.find_spec("paper_frequency").grid["frequency"][0] == 5.0  # f in Hz (see the preset's note)
+
+
+def test_unknown_spec_name_lists_the_presets(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", "no_such_sweep", "--root", str(tmp_path)],
+                         capture_output=True, text=True, check=False)
+    assert res.returncode == 2 and "paper_fig1_quick" in res.stderr and not list(tmp_path.iterdir())
