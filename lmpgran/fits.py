@@ -104,10 +104,16 @@ def fit_window(profile: Profile):
 
 
 def _sigma(profile: Profile, mask):
+    """Error bars for the fit: the block errors, floored at one particle in all samples.
+
+    A layer with the same count in every block (a crystalline layer at low Γ) has a block error
+    of zero, or of rounding noise (1e-17) in the live files; either would give it an infinite
+    weight.  The mean occupancy is counted in steps of 1 / (Ω · samples), so no error bar is
+    taken smaller than that step.
+    """
     err = profile.error[mask]
-    positive = err[err > 0]
-    floor = 0.5 * positive.min() if positive.size else 1.0 / (profile.columns * profile.samples_per_block * max(profile.n_blocks, 1))
-    return np.maximum(err, floor)
+    quantum = 1.0 / (profile.columns * profile.samples_per_block * max(profile.n_blocks, 1))
+    return np.maximum(err, quantum)
 
 
 def _crossing(z, rho, level):
