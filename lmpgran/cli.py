@@ -4,6 +4,7 @@
     run [parameters] -o DIR                run one StatePoint in-process
     sweep [SPEC.toml] [--root runs]        run a sweep (default: the built-in quickstart)
     jump [--gamma Γ…] [--waveform …]       single-ball MD jump heights h̄0(Γ)
+    report [--full] [--no-run]             the paper's sweeps, figures 1–6 and report.md
     status runs/<sweep>                    every point of a sweep and its state
     analyze DUMP…|RUN_DIR… [options]        profile, fits and a figure of dumps or of finished run folders
 """
@@ -197,6 +198,24 @@ def _cmd_jump(args):
     return 1 if failed else 0
 
 
+def _cmd_report(args):
+    import time
+
+    from lmpgran import paper
+
+    t0 = time.perf_counter()
+    if not args.no_run:
+        outcomes = paper.run_all(args.root, quick=not args.full, workers=args.workers, progress=not args.quiet)
+        failed = [o for o in outcomes if not o.done]
+        for o in failed:
+            print(f"  failed {o.statepoint.run_id}: {o.error}", file=sys.stderr)
+        print(f"{len(outcomes)} runs ({len(failed)} failed) in {time.perf_counter() - t0:.0f} s")
+    written = paper.write(args.root, args.output, quick=not args.full)
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
 def _cmd_status(args):
     from lmpgran import rundir, sweep
 
@@ -339,6 +358,16 @@ def build_parser():
     jmp.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
     jmp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     jmp.set_defaults(func=_cmd_jump)
+
+    rep = sub.add_parser("report", help="run the paper's sweeps (quick variants by default) and write figures 1–6 "
+                         "and report.md")
+    rep.add_argument("--full", action="store_true", help="the paper's length (2000 cycles) instead of the quick variants")
+    rep.add_argument("--no-run", action="store_true", help="only write the report from the runs already finished")
+    rep.add_argument("--root", default="runs", help="results folder (default runs/)")
+    rep.add_argument("-o", "--output", default=None, help="report folder (default <root>/report_quick or report)")
+    rep.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
+    rep.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    rep.set_defaults(func=_cmd_report)
 
     sts = sub.add_parser("status", help="every point of a sweep and its state")
     sts.add_argument("sweep_dir", help="a sweep folder, e.g. runs/quickstart")

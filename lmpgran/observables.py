@@ -194,3 +194,75 @@ def run_observables(run_dir, reference="mean"):
                           fermi_fit.chi2_reduced, boltz_fit.chi2_reduced,
                           float(theory.com_rise_eq2a(t_f, sp.diameter, sp.mu0)),
                           float(theory.com_fluctuation_eq2b(t_f, sp.diameter, sp.mu0)))
+
+
+@dataclass(frozen=True)
+class LineFit:
+    """A straight-line fit with a 95 % interval on its slope.
+
+    Attributes
+    ----------
+    slope, slope_error : float
+        Slope and its standard error.
+    low, high : float
+        95 % interval of the slope (Student t with n − p degrees of freedom).
+    intercept : float
+        0 for a fit through the origin.
+    n : int
+        Points used.
+    """
+
+    slope: float
+    slope_error: float
+    low: float
+    high: float
+    intercept: float
+    n: int
+
+
+def _t95(dof):
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, max(dof, 1)))
+
+
+def _line(x, y, sigma, through_origin):
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    w = np.ones_like(x) if sigma is None else 1.0 / np.asarray(sigma, dtype=float) ** 2
+    keep = np.isfinite(x) & np.isfinite(y) & np.isfinite(w) & (w > 0)
+    x, y, w = x[keep], y[keep], w[keep]
+    p = 1 if through_origin else 2
+    if x.size < p + 1:
+        raise ValueError(f"{x.size} usable points: a line fit needs at least {p + 1}")
+    if through_origin:
+        slope = float(np.sum(w * x * y) / np.sum(w * x * x))
+        intercept = 0.0
+        resid = y - slope * x
+        cov = 1.0 / np.sum(w * x * x)
+    else:
+        design = np.stack([x, np.ones_like(x)], axis=1)
+        a = design.T @ (w[:, None] * design)
+        slope, intercept = np.linalg.solve(a, design.T @ (w * y))
+        resid = y - slope * x - intercept
+        cov = np.linalg.inv(a)[0, 0]
+    dof = x.size - p
+    chi2 = float(np.sum(w * resid**2) / dof)
+    error = float(np.sqrt(cov * max(chi2, 1.0 if sigma is not None else chi2)))
+    half = _t95(dof) * error
+    return LineFit(float(slope), error, float(slope - half), float(slope + half), float(intercept), int(x.size))
+
+
+def power_law_fit(x, y, y_error=None):
+    """Exponent m of y ∝ x^m: a weighted line through (log x, log y), with its 95 % interval.
+
+    ``y_error`` (absolute) becomes the error of log y, y_error / y.  Points with y ≤ 0 are left out.
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ok = (x > 0) & (y > 0)
+    sigma = None if y_error is None else (np.asarray(y_error, dtype=float) / np.where(y > 0, y, np.nan))[ok]
+    return _line(np.log(x[ok]), np.log(y[ok]), sigma, through_origin=False)
+
+
+def slope_through_origin(x, y, y_error=None):
+    """Slope C of y = C·x (e.g. Δz against T_f²), weighted by ``y_error``, with its 95 % interval."""
+    return _line(x, y, y_error, through_origin=True)

@@ -506,3 +506,324 @@ def format_dump_summary(analysis: DumpAnalysis):
     else:
         lines.append(f"fits: {analysis.fit_error}")
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- the paper's report
+
+#: The paper's Γ sweeps: preset stem → label.
+GAMMA_SETS = {
+    "paper_sine_n100_w4": "sine, N = 100, Ω = 4",
+    "paper_sine_n200_w4": "sine, N = 200, Ω = 4",
+    "paper_sine_n200_w8": "sine, N = 200, Ω = 8",
+    "paper_triangle_n100_w4": "triangle, N = 100, Ω = 4",
+    "paper_triangle_n200_w4": "triangle, N = 200, Ω = 4",
+}
+#: Scaling sweeps: preset stem → (swept column, |exponent| the paper measured, exponent of T_f by eq. 1a, label).
+#: The paper quotes magnitudes (its signs for g and D disagree with its own eq. 1a, T_f ∝ ω⁻¹ g^½ D^½).
+SCALING_SETS = {
+    "paper_frequency": ("f [Hz]", 1.167, -1.0, "frequency f (Hz)"),
+    "paper_gravity": ("g [cm/s2]", 0.48, 0.5, "gravity g (cm/s²)"),
+    "paper_diameter": ("D [cm]", 0.528, 0.5, "diameter D (cm)"),
+}
+PAPER_C = {"sine": 3.0, "triangle": 5.6}
+
+
+def finished_runs(sweep_dir):
+    """Run folders of a sweep whose manifest says finished, in name order."""
+    out = []
+    for manifest in sorted(Path(sweep_dir).glob("*/manifest.json")):
+        try:
+            if json.loads(manifest.read_text()).get("status") == "finished":
+                out.append(manifest.parent)
+        except (OSError, json.JSONDecodeError):
+            continue
+    return out
+
+
+def paper_tables(root, suffix=""):
+    """results tables of the paper's sweeps found under ``root`` (``suffix`` "_quick" for the quick ones).
+
+    Returns
+    -------
+    dict of str to (pandas.DataFrame, list of RunAnalysis)
+        Keyed by preset stem; sweeps with no finished run are absent.
+    """
+    out = {}
+    for stem in ["paper_fig1", *GAMMA_SETS, *SCALING_SETS]:
+        runs = finished_runs(Path(root) / f"{stem}{suffix}")
+        if runs:
+            out[stem] = summarize(runs)
+    return out
+
+
+def _jump_h0(jump_table, waveform, gammas):
+    """Measured largest single-ball apex h̄0 (cm) at ``gammas``, interpolated in Γ; NaN without a table."""
+    if jump_table is None:
+        return np.full(len(gammas), np.nan)
+    t = jump_table[jump_table["waveform"] == waveform].sort_values("Gamma")
+    if t.empty:
+        return np.full(len(gammas), np.nan)
+    return np.interp(gammas, t["Gamma"], t["h0 max above mean [cm]"], left=np.nan, right=np.nan)
+
+
+def _tf_error(t):
+    """T_f error bars of a results table: the larger of the jackknife and the fit's (cm).
+
+    The jackknife is the honest one for correlated blocks, but a crystalline profile whose
+    blocks are identical gives it zero; the fit's error (with its floor) is then the bound.
+    """
+    fit_err = t["T_f err [cm]"]
+    if "T_f jackknife err [cm]" not in t:
+        return fit_err
+    return np.fmax(t["T_f jackknife err [cm]"].fillna(0.0), fit_err)
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def figure1(tables, path):
+    """Fig. 1: profiles at Γ = 2 and Γ = 20 (log scale) with the Fermi and Boltzmann fits."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for a, marker in zip(tables["paper_fig1"][1], ("o", "s")):
+        p = a.profile
+        shown = p.occupancy > 0
+        ax.errorbar(p.z[shown] / p.diameter, p.occupancy[shown], yerr=p.error[shown], fmt=marker, ms=4, mfc="none",
+                    label=f"Γ = {a.statepoint.gamma:g}")
+        for fit, style in ((a.fermi, "-"), (a.boltzmann, "--")):
+            if fit is not None:
+                zz = np.linspace(fit.z_range[0], fit.z_range[1] + 2 * p.diameter, 300)
+                ax.plot(zz / p.diameter, fit.predict(zz), style, lw=1,
+                        label=f"  {fit.model} (χ²ν = {fit.chi2_reduced:.3g})")
+    ax.set_yscale("log")
+    ax.set_xlabel("height above the floor's mean, z/D")
+    ax.set_ylabel("occupancy ρ(z) (particles per layer / Ω)")
+    ax.set_title("Fig. 1: N = 100, Ω = 4, sine floor")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def figure3(tables, jump_table, path):
+    """Fig. 3: T_f/D against Γ for the sine (a) and triangle (b) sweeps, with eqs. 1a and 1b."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=True)
+    for ax, waveform in zip(axes, ("sine", "triangle")):
+        sp0 = None
+        for stem, label in GAMMA_SETS.items():
+            if not stem.startswith(f"paper_{waveform}") or stem not in tables:
+                continue
+            t = tables[stem][0]
+            sp0 = tables[stem][1][0].statepoint
+            err = _tf_error(t)
+            ax.errorbar(t["Gamma"], t["T_f [cm]"] / sp0.diameter, yerr=err / sp0.diameter, fmt="o", ms=4, capsize=2,
+                        label=label)
+        if sp0 is not None:
+            gg = np.linspace(1.1, 4.1, 200)
+            unit = sp0.gravity / sp0.omega**2
+            for ref, style in (("takeoff", "--"), ("plate_mean", ":")):
+                h0 = unit * theory.jump_height(gg, ref, waveform)
+                ax.plot(gg, theory.fermi_temperature_eq1b(h0, sp0.diameter, alpha=1.0) / sp0.diameter, style,
+                        label=f"eq. 1a, α = 1, H0 above {ref.replace('_', ' ')}")
+            h_md = _jump_h0(jump_table, waveform, gg)
+            if np.isfinite(h_md).any():
+                ax.plot(gg, theory.fermi_temperature_eq1b(h_md, sp0.diameter) / sp0.diameter, "-",
+                        label="eq. 1b, α = 64/5, single-ball MD h̄0")
+        ax.set_xlabel("Γ = Aω²/g")
+        ax.set_title(f"Fig. 3{'ab'[waveform == 'triangle']}: {waveform} floor")
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("T_f / D")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def scaling_fits(tables):
+    """Exponents of T_f against f, g and D with 95 % intervals: {stem: (LineFit, table)}."""
+    out = {}
+    for stem, (column, _paper, _theory, _label) in SCALING_SETS.items():
+        if stem in tables:
+            t = tables[stem][0].dropna(subset=["T_f [cm]"])
+            err = _tf_error(t)
+            try:
+                out[stem] = (observables.power_law_fit(t[column], t["T_f [cm]"], err), t)
+            except ValueError:
+                continue
+    return out
+
+
+def figure4(tables, path):
+    """Fig. 4: T_f against f, g and D (log–log) with the fitted power laws."""
+    plt = _plt()
+    fits_ = scaling_fits(tables)
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
+    for ax, (stem, (column, paper, th, label)) in zip(axes, SCALING_SETS.items()):
+        if stem in fits_:
+            fit, t = fits_[stem]
+            err = _tf_error(t)
+            ax.errorbar(t[column], t["T_f [cm]"], yerr=err, fmt="o", ms=4, capsize=2, label="measured")
+            xx = np.geomspace(t[column].min(), t[column].max(), 100)
+            ax.plot(xx, np.exp(fit.intercept) * xx**fit.slope, "-",
+                    label=f"T ∝ x^{fit.slope:.2f} [{fit.low:.2f}, {fit.high:.2f}]")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(label)
+        ax.set_ylabel("T_f (cm)")
+        ax.set_title(f"Fig. 4{'abc'[list(SCALING_SETS).index(stem)]}: paper |m| = {paper:.3g}, eq. 1a {th:+.2g}")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def com_fits(tables):
+    """Per Γ set: slope C of Δz against T_f² and of ⟨(Δz)²⟩ against T_f³, and the log–log exponents."""
+    out = {}
+    for stem in GAMMA_SETS:
+        if stem not in tables:
+            continue
+        t = tables[stem][0].dropna(subset=["T_f [cm]", "dz [cm]", "dz2 [cm2]"])
+        sp0 = tables[stem][1][0].statepoint
+        row = {"table": t, "statepoint": sp0}
+        for key, fn, args in (
+            ("C", observables.slope_through_origin, (t["T_f [cm]"] ** 2, t["dz [cm]"], t["dz err [cm]"])),
+            ("K", observables.slope_through_origin, (t["T_f [cm]"] ** 3, t["dz2 [cm2]"], t["dz2 err [cm2]"])),
+            ("dz exponent", observables.power_law_fit, (t["T_f [cm]"], t["dz [cm]"], t["dz err [cm]"])),
+            ("dz2 exponent", observables.power_law_fit, (t["T_f [cm]"], t["dz2 [cm2]"], t["dz2 err [cm2]"])),
+        ):
+            try:
+                row[key] = fn(*args)
+            except ValueError:
+                row[key] = None
+        out[stem] = row
+    return out
+
+
+def figure5_6(tables, path5, path6):
+    """Fig. 5: Δz against T_f²; Fig. 6: ⟨(Δz)²⟩ against T_f³, each set with its fitted slope."""
+    plt = _plt()
+    fits_ = com_fits(tables)
+    for path, key, ycol, ecol, power, ylabel, number in (
+        (path5, "C", "dz [cm]", "dz err [cm]", 2, "Δz = ⟨z⟩ − z(0) (cm)", 5),
+        (path6, "K", "dz2 [cm2]", "dz2 err [cm2]", 3, "⟨(Δz)²⟩ (cm²)", 6),
+    ):
+        fig, ax = plt.subplots(figsize=(7, 5))
+        for stem, row in fits_.items():
+            t = row["table"]
+            x = t["T_f [cm]"] ** power
+            line = ax.errorbar(x, t[ycol], yerr=t[ecol], fmt="o", ms=4, capsize=2, label=GAMMA_SETS[stem])
+            fit = row[key]
+            if fit is not None:
+                xx = np.linspace(0, x.max(), 50)
+                ax.plot(xx, fit.slope * xx, "-", color=line[0].get_color(), lw=1,
+                        label=f"  slope {fit.slope:.3g} [{fit.low:.3g}, {fit.high:.3g}]")
+        ax.set_xlabel(f"T_f^{power} (cm^{power})")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"Fig. {number}")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+
+
+def _fmt_fit(fit, digits=3):
+    return "–" if fit is None else f"{fit.slope:.{digits}g} [{fit.low:.{digits}g}, {fit.high:.{digits}g}]"
+
+
+def paper_markdown(tables, jump_table, figures):
+    """The report as Markdown: what was run, every claim of the paper as a row, and the figures."""
+    lines = ["# lmpgran: Quinn & Hong, Fermi statistics of weakly excited granular materials — reproduced", ""]
+    runs = sum(len(t) for t, _a in tables.values())
+    lines += [(f"{runs} runs in {len(tables)} sweeps. Error bars: jackknife over blocks (μ, T_f) and blocking "
+               "(centre of mass); intervals are 95 % (Student t)."), ""]
+    lines += ["## Fermi against Boltzmann (reduced χ²)", "", "| sweep | Γ | χ²ν Fermi | χ²ν Boltzmann | better |",
+              "|---|---|---|---|---|"]
+    for stem in ["paper_fig1", *GAMMA_SETS]:
+        if stem in tables:
+            for _, r in tables[stem][0].iterrows():
+                better = "Fermi" if r.get("chi2r Fermi", np.nan) <= r.get("chi2r Boltzmann", np.nan) else "Boltzmann"
+                lines.append(f"| {stem} | {r['Gamma']:g} | {r.get('chi2r Fermi', np.nan):.3g} | "
+                             f"{r.get('chi2r Boltzmann', np.nan):.3g} | {better} |")
+    lines += ["", "## T_f against eqs. 1a and 1b", "",
+              "| sweep | Γ | T_f (cm) | eq. 1a take-off | eq. 1a plate mean | eq. 1b (α = 64/5, MD h̄0) |",
+              "|---|---|---|---|---|---|"]
+    for stem in GAMMA_SETS:
+        if stem in tables:
+            t, analyses = tables[stem]
+            sp0 = analyses[0].statepoint
+            h0 = _jump_h0(jump_table, sp0.waveform, t["Gamma"].to_numpy())
+            eq1b = theory.fermi_temperature_eq1b(h0, sp0.diameter)
+            unit = sp0.gravity / sp0.omega**2
+            for (_, r), e1b in zip(t.iterrows(), eq1b):
+                a1 = [float(theory.fermi_temperature_eq1b(unit * theory.jump_height(r["Gamma"], ref, sp0.waveform),
+                                                          sp0.diameter, alpha=1.0)) for ref in ("takeoff", "plate_mean")]
+                err = max(r.get("T_f jackknife err [cm]", 0.0) or 0.0, r.get("T_f err [cm]", np.nan))
+                lines.append(f"| {stem} | {r['Gamma']:g} | {r.get('T_f [cm]', np.nan):.3g} ± {err:.2g} | {a1[0]:.3g} | "
+                             f"{a1[1]:.3g} | {e1b:.3g} |")
+    lines += ["", "## Scaling of T_f (Fig. 4)", "",
+              "| against | measured exponent [95 %] | paper (magnitude) | eq. 1a |", "|---|---|---|---|"]
+    for stem, (fit, _t) in scaling_fits(tables).items():
+        _column, paper, th, label = SCALING_SETS[stem]
+        lines.append(f"| {label} | {_fmt_fit(fit)} | {paper:.3g} | {th:+.2g} |")
+    lines += ["", "## Centre of mass (Figs. 5 and 6)", "",
+              ("| sweep | C = Δz/T_f² (1/cm) | paper C | theory π²/(6μ0D) | ⟨(Δz)²⟩/T_f³ (1/cm) | theory "
+               "π²/(3μ0²D) | exponent of Δz in T_f | exponent of ⟨(Δz)²⟩ in T_f |"), "|---|---|---|---|---|---|---|---|"]
+    for stem, row in com_fits(tables).items():
+        sp0 = row["statepoint"]
+        c_theory = np.pi**2 / (6 * sp0.mu0 * sp0.diameter)
+        k_theory = np.pi**2 / (3 * sp0.mu0**2 * sp0.diameter)
+        lines.append(f"| {stem} | {_fmt_fit(row['C'])} | {PAPER_C[sp0.waveform]:g} | {c_theory:.3g} | "
+                     f"{_fmt_fit(row['K'])} | {k_theory:.3g} | {_fmt_fit(row['dz exponent'])} | "
+                     f"{_fmt_fit(row['dz2 exponent'])} |")
+    lines += ["", "## Figures", ""] + [f"![{name}]({name})" for name in figures] + [""]
+    return "\n".join(lines)
+
+
+def write_paper_report(root, out_dir, suffix="", jump_table=None):
+    """Figures 1–6 (PNG) and report.md from the paper's sweeps under ``root``.
+
+    Returns
+    -------
+    list of Path
+        The files written (each renamed into place when complete).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tables = paper_tables(root, suffix)
+    written = []
+
+    def _save(name, draw, *args):
+        tmp = out / f".{name}.tmp.png"
+        draw(*args, tmp)
+        tmp.replace(out / name)
+        written.append(out / name)
+
+    if "paper_fig1" in tables:
+        _save("fig1.png", figure1, tables)
+    if "paper_sine_n100_w4" in tables:
+        _save("fig2.png", lambda t, p: plot_profiles(t["paper_sine_n100_w4"][1], p,
+                                                     title="Fig. 2: N = 100, Ω = 4, sine floor"), tables)
+    if any(s in tables for s in GAMMA_SETS):
+        _save("fig3.png", lambda t, p: figure3(t, jump_table, p), tables)
+        tmp5, tmp6 = out / ".fig5.tmp.png", out / ".fig6.tmp.png"
+        figure5_6(tables, tmp5, tmp6)
+        for tmp, name in ((tmp5, "fig5.png"), (tmp6, "fig6.png")):
+            tmp.replace(out / name)
+            written.append(out / name)
+    if any(s in tables for s in SCALING_SETS):
+        _save("fig4.png", figure4, tables)
+    text = paper_markdown(tables, jump_table, sorted(p.name for p in written))
+    tmp = out / ".report.md.tmp"
+    tmp.write_text(text)
+    tmp.replace(out / "report.md")
+    written.append(out / "report.md")
+    for stem, (t, _a) in tables.items():
+        t.to_csv(out / f"{stem}{suffix}.csv", index=False)
+    return written

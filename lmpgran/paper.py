@@ -1,0 +1,45 @@
+"""The whole paper from one call: run its sweeps and the single-ball jumps, then write the report.
+
+``python -m lmpgran report`` runs every preset of :data:`lmpgran.report.GAMMA_SETS`,
+:data:`lmpgran.report.SCALING_SETS` and Fig. 1 (the ``_quick`` variants with ``--quick``), as
+resumable sweeps under the results root, reusing finished runs; runs ``lmpgran jump`` for h̄0(Γ)
+of eq. 1b; and writes figures 1–6 and ``report.md`` (:func:`lmpgran.report.write_paper_report`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from lmpgran import jump, report, sweep
+
+PRESETS = ["paper_fig1", *report.GAMMA_SETS, *report.SCALING_SETS]
+
+
+def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=None):
+    """Run (or reuse) every sweep of the paper and the single-ball jumps.
+
+    Returns
+    -------
+    list of RunOutcome
+        Every run, sweep by sweep.
+    """
+    suffix = "_quick" if quick else ""
+    outcomes = []
+    for stem in PRESETS:
+        spec = sweep.builtin_spec(stem + suffix)
+        outcomes += sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
+    cycles = 100 if quick else 400
+    spec = jump.jump_spec(base={"cycles": cycles})
+    outcomes += sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
+    return outcomes
+
+
+def write(root="runs", out_dir=None, quick=True):
+    """Figures 1–6 and report.md from the finished sweeps under ``root`` (default ``root/report[_quick]``)."""
+    suffix = "_quick" if quick else ""
+    out = Path(out_dir) if out_dir else Path(root) / f"report{suffix}"
+    jump_dirs = report.finished_runs(Path(root) / "jump")
+    jump_table = jump.table(jump_dirs) if jump_dirs else None
+    if jump_table is not None:
+        jump_table.to_csv(Path(root) / "jump" / "jump_heights.csv", index=False)
+    return report.write_paper_report(root, out, suffix, jump_table)

@@ -1,0 +1,54 @@
+"""`lmpgran report`: figures 1–6 and report.md from the paper's sweeps (tiny real runs)."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lmpgran import observables, paper, sweep
+
+TINY = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
+
+
+@pytest.fixture(scope="module")
+def paper_root(tmp_path_factory):
+    """Two of the paper's sweeps, shortened: Fig. 1's and the N = 100 sine Γ sweep (5 runs)."""
+    root = tmp_path_factory.mktemp("paper")
+    for name, base, grid in (
+        ("paper_fig1_quick", {"n_particles": 100, "columns": 4, "waveform": "sine"}, {"gamma": [2.0, 4.0]}),
+        ("paper_sine_n100_w4_quick", {"n_particles": 100, "columns": 4, "waveform": "sine"},
+         {"gamma": [2.0, 3.0, 4.0]}),
+    ):
+        outcomes = sweep.run_sweep(sweep.SweepSpec(name, {**base, **TINY}, grid), root=root, workers=2, progress=False)
+        assert all(o.done for o in outcomes)
+    return root
+
+
+def test_report_writes_the_figures_and_the_tables(paper_root):
+    res = subprocess.run([sys.executable, "-m", "lmpgran", "report", "--no-run", "--root", str(paper_root), "-q"],
+                         capture_output=True, text=True, check=False)
+    assert res.returncode == 0, res.stderr
+    out = paper_root / "report_quick"
+    for name in ("fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png"):
+        assert (out / name).read_bytes()[:4] == b"\x89PNG", name
+    text = (out / "report.md").read_text()
+    assert "## Fermi against Boltzmann" in text and "## T_f against eqs. 1a and 1b" in text
+    assert text.count("| paper_sine_n100_w4 |") >= 3 + 1  # three Γ rows in each table, and the C row
+    assert "![fig3.png](fig3.png)" in text
+    assert not list(out.glob(".*tmp*"))
+
+
+def test_line_fits_recover_known_slopes_with_intervals():
+    x = np.array([5.0, 10, 15, 20, 25, 30, 35])
+    rng = np.random.default_rng(2)
+    y = 0.3 * x**-1.0 * (1 + 0.02 * rng.normal(size=x.size))
+    fit = observables.power_law_fit(x, y, 0.02 * y)
+    assert fit.low < -1.0 < fit.high and fit.high - fit.low < 0.2
+    c = observables.slope_through_origin([0.01, 0.04, 0.09], [0.03, 0.12, 0.27], [0.001, 0.001, 0.001])
+    assert c.slope == pytest.approx(3.0) and c.low <= 3.0 <= c.high
+
+
+def test_presets_of_the_report_exist():
+    names = set(sweep.preset_names())
+    assert all(stem in names and f"{stem}_quick" in names for stem in paper.PRESETS)
