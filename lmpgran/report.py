@@ -702,8 +702,29 @@ def com_fits(tables):
                 row[key] = fn(*args)
             except ValueError:
                 row[key] = None
+        row.update(mu_sensitivity(t))
         out[stem] = row
     return out
+
+
+def mu_sensitivity(t):
+    """The paper's check of C (section III.3): Δz of the fitted Fermi profiles themselves.
+
+    Centre of mass of ρ(z) = ρ_c/(1 + e^{(z−μ)/T_f}) for each run's T_f, minus that of the step
+    at the sweep's mean μ, against T_f²: with the mean μ for every run (``C const mu``, which is
+    eq. 2a's π²/(6μ)) and with each run's fitted μ (``C fitted mu``).  The difference is how much
+    of the measured C a few per cent of drift in μ explains.
+    """
+    t = t.dropna(subset=["T_f [cm]", "mu [cm]"])
+    if len(t) < 2:
+        return {"C const mu": None, "C fitted mu": None, "mu range [cm]": (np.nan, np.nan)}
+    mu_bar = float(t["mu [cm]"].mean())
+    tf2 = t["T_f [cm]"] ** 2
+    const = [theory.fermi_centre_of_mass(mu_bar, tf) - 0.5 * mu_bar for tf in t["T_f [cm]"]]
+    fitted = [theory.fermi_centre_of_mass(mu, tf) - 0.5 * mu_bar for mu, tf in zip(t["mu [cm]"], t["T_f [cm]"])]
+    return {"C const mu": observables.slope_through_origin(tf2, const),
+            "C fitted mu": observables.slope_through_origin(tf2, fitted),
+            "mu range [cm]": (float(t["mu [cm]"].min()), float(t["mu [cm]"].max()))}
 
 
 def figure5_6(tables, path5, path6):
@@ -782,6 +803,14 @@ def paper_markdown(tables, jump_table, figures):
         lines.append(f"| {stem} | {_fmt_fit(row['C'])} | {PAPER_C[sp0.waveform]:g} | {c_theory:.3g} | "
                      f"{_fmt_fit(row['K'])} | {k_theory:.3g} | {_fmt_fit(row['dz exponent'])} | "
                      f"{_fmt_fit(row['dz2 exponent'])} |")
+    lines += ["", "## μ-sensitivity of C (the paper's check of eq. 2a)", "",
+              ("Δz of the fitted Fermi profiles themselves, against T_f²: with the sweep's mean μ for every run, "
+               "and with each run's fitted μ."), "",
+              "| sweep | fitted μ range (cm) | C, constant μ | C, fitted μ | C measured |", "|---|---|---|---|---|"]
+    for stem, row in com_fits(tables).items():
+        lo, hi = row["mu range [cm]"]
+        lines.append(f"| {stem} | {lo:.3f} … {hi:.3f} | {_fmt_fit(row['C const mu'])} | {_fmt_fit(row['C fitted mu'])} | "
+                     f"{_fmt_fit(row['C'])} |")
     lines += ["", "## Figures", ""] + [f"![{name}]({name})" for name in figures] + [""]
     return "\n".join(lines)
 

@@ -246,3 +246,25 @@ def com_fluctuation_eq2b(t_f, diameter, mu0):
 def fermi_criterion(mu0, diameter, gamma, amplitude_cm):
     """The validity criterion R = μ0·D/(Γ·A) (Fermi statistics need R ≫ 1)."""
     return mu0 * diameter / (gamma * amplitude_cm)
+
+
+def fermi_centre_of_mass(mu, t_f):
+    """Centre of mass of a Fermi profile ρ(z) ∝ 1/(1 + exp((z − μ)/T_f)) over z ≥ 0, in cm.
+
+    The paper's check of eq. 2a (section III.3): Δz computed from the Fermi profile itself,
+    with a constant μ or with each run's fitted μ.  Closed form with the dilogarithm,
+    ∫z f dz = −T² Li₂(−e^{μ/T}) and ∫f dz = T ln(1 + e^{μ/T}); at T_f = 0 it is μ/2.
+    """
+    from scipy.integrate import quad
+
+    mu, t_f = float(mu), float(t_f)
+    if t_f <= 0:
+        return 0.5 * mu
+    upper = mu + 60.0 * t_f  # beyond, the occupancy is below e⁻⁶⁰
+
+    def occupancy(z):
+        return 0.5 * (1.0 - math.tanh(0.5 * (z - mu) / t_f))  # = 1/(1 + e^{(z−μ)/T}), overflow-free
+
+    mass = quad(occupancy, 0.0, upper, points=[mu], limit=200)[0]
+    moment = quad(lambda z: z * occupancy(z), 0.0, upper, points=[mu], limit=200)[0]
+    return moment / mass

@@ -36,6 +36,7 @@ def test_report_writes_the_figures_and_the_tables(paper_root):
     assert "## Fermi against Boltzmann" in text and "## T_f against eqs. 1a and 1b" in text
     assert text.count("| paper_sine_n100_w4 |") >= 3 + 1  # three Γ rows in each table, and the C row
     assert "![fig3.png](fig3.png)" in text
+    assert "## μ-sensitivity of C" in text and "| paper_sine_n100_w4 | " in text.split("μ-sensitivity")[1]
     assert not list(out.glob(".*tmp*"))
 
 

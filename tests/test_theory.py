@@ -74,3 +74,12 @@ def test_integrated_jump_leaves_the_closed_form_above_3_3_on_a_sine_plate():
     at_4 = theory.integrated_jump(4.0, "sine", flights=200, transient=100)
     assert at_4.mean_above_mean < 0.9 * at_4.max_above_mean  # flights of unequal height
     assert theory.integrated_jump(0.9, "sine").flights == 0
+
+
+def test_fermi_centre_of_mass_rises_as_eq2a():
+    """With μ fixed, the Fermi profile's centre of mass is μ/2 + (π²/6μ)·T_f² (Sommerfeld), eq. 2a."""
+    mu = 10.0
+    for t_f in (0.1, 0.3, 0.5):
+        rise = theory.fermi_centre_of_mass(mu, t_f) - mu / 2
+        assert rise == pytest.approx(math.pi**2 / (6 * mu) * t_f**2, rel=1e-6)
+    assert theory.fermi_centre_of_mass(mu, 0.0) == mu / 2
