@@ -96,6 +96,8 @@ def table_row(analysis: RunAnalysis):
         "f [Hz]": sp.frequency,
         "g [cm/s2]": sp.gravity,
         "D [cm]": sp.diameter,
+        "m [g]": sp.mass,
+        "K [dyn/cm1.5]": sp.stiffness,
         "A [cm]": sp.amplitude,
         "A/D": sp.amplitude / sp.diameter,
         "R": theory.fermi_criterion(sp.mu0, sp.diameter, sp.gamma, sp.amplitude),
@@ -526,6 +528,8 @@ SCALING_SETS = {
     "paper_diameter": ("D [cm]", 0.528, 0.5, "diameter D (cm)"),
 }
 PAPER_C = {"sine": 3.0, "triangle": 5.6}
+#: Beyond the paper: T_f and C against the contact stiffness K, for several masses.
+BEYOND_STIFFNESS = "beyond_stiffness"
 
 
 def finished_runs(sweep_dir):
@@ -549,7 +553,7 @@ def paper_tables(root, suffix=""):
         Keyed by preset stem; sweeps with no finished run are absent.
     """
     out = {}
-    for stem in ["paper_fig1", *GAMMA_SETS, *SCALING_SETS]:
+    for stem in ["paper_fig1", *GAMMA_SETS, *SCALING_SETS, BEYOND_STIFFNESS]:
         runs = finished_runs(Path(root) / f"{stem}{suffix}")
         if runs:
             out[stem] = summarize(runs)
@@ -754,6 +758,46 @@ def figure5_6(tables, path5, path6):
         plt.close(fig)
 
 
+def stiffness_fits(tables):
+    """Per mass: the stiffness sweep's rows and the exponent of T_f in K, {mass: (table, LineFit or None)}."""
+    if BEYOND_STIFFNESS not in tables:
+        return {}
+    t = tables[BEYOND_STIFFNESS][0].copy()
+    t["C run [1/cm]"] = t["dz [cm]"] / t["T_f [cm]"] ** 2
+    out = {}
+    for mass, rows in t.groupby("m [g]"):
+        rows = rows.sort_values("K [dyn/cm1.5]")
+        try:
+            fit = observables.power_law_fit(rows["K [dyn/cm1.5]"], rows["T_f [cm]"], _tf_error(rows))
+        except ValueError:
+            fit = None
+        out[float(mass)] = (rows, fit)
+    return out
+
+
+def figure7(tables, path):
+    """Beyond the paper: T_f/D and C = Δz/T_f² against the stiffness K, one line per mass."""
+    plt = _plt()
+    fig, (ax_t, ax_c) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for mass, (rows, fit) in stiffness_fits(tables).items():
+        d = tables[BEYOND_STIFFNESS][1][0].statepoint.diameter
+        label = f"m = {mass:.4g} g" + (f", T_f ∝ K^{fit.slope:.2f} [{fit.low:.2f}, {fit.high:.2f}]" if fit else "")
+        ax_t.errorbar(rows["K [dyn/cm1.5]"], rows["T_f [cm]"] / d, yerr=_tf_error(rows) / d, fmt="o-", ms=4,
+                      capsize=2, label=label)
+        ax_c.plot(rows["K [dyn/cm1.5]"], rows["C run [1/cm]"], "o-", ms=4, label=f"m = {mass:.4g} g")
+    for ax in (ax_t, ax_c):
+        ax.set_xscale("log")
+        ax.set_xlabel("Hertz stiffness K (dyn/cm^1.5)")
+        ax.legend(fontsize=8)
+    ax_t.set_ylabel("T_f / D")
+    ax_c.set_ylabel("C = Δz / T_f² (1/cm)")
+    ax_t.set_title("Beyond the paper: toward hard spheres (Γ = 2.5, N = 100, Ω = 4)")
+    ax_c.set_title("the centre-of-mass amplitude against K")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def _fmt_fit(fit, digits=3):
     return "–" if fit is None else f"{fit.slope:.{digits}g} [{fit.low:.{digits}g}, {fit.high:.{digits}g}]"
 
@@ -811,6 +855,17 @@ def paper_markdown(tables, jump_table, figures):
         lo, hi = row["mu range [cm]"]
         lines.append(f"| {stem} | {lo:.3f} … {hi:.3f} | {_fmt_fit(row['C const mu'])} | {_fmt_fit(row['C fitted mu'])} | "
                      f"{_fmt_fit(row['C'])} |")
+    fits_k = stiffness_fits(tables)
+    if fits_k:
+        lines += ["", "## Beyond the paper: stiffness toward hard spheres, and mass", "",
+                  "| m (g) | K (dyn/cm^1.5) | T_f (cm) | μ/(μ0 D) | Δz (cm) | C = Δz/T_f² (1/cm) |", "|---|---|---|---|---|---|"]
+        for mass, (rows, fit) in fits_k.items():
+            for (_, r), err in zip(rows.iterrows(), _tf_error(rows)):
+                lines.append(f"| {mass:.4g} | {r['K [dyn/cm1.5]']:.3g} | {r['T_f [cm]']:.3g} ± {err:.2g} | "
+                             f"{r['mu/(mu0 D)']:.3f} | {r['dz [cm]']:.3g} ± {r['dz err [cm]']:.2g} | "
+                             f"{r['C run [1/cm]']:.3g} |")
+        lines += ["", "| m (g) | exponent of T_f in K [95 %] |", "|---|---|"]
+        lines += [f"| {mass:.4g} | {_fmt_fit(fit)} |" for mass, (_rows, fit) in fits_k.items()]
     lines += ["", "## Figures", ""] + [f"![{name}]({name})" for name in figures] + [""]
     return "\n".join(lines)
 
@@ -848,6 +903,8 @@ def write_paper_report(root, out_dir, suffix="", jump_table=None):
             written.append(out / name)
     if any(s in tables for s in SCALING_SETS):
         _save("fig4.png", figure4, tables)
+    if BEYOND_STIFFNESS in tables:
+        _save("fig7_stiffness.png", figure7, tables)
     text = paper_markdown(tables, jump_table, sorted(p.name for p in written))
     tmp = out / ".report.md.tmp"
     tmp.write_text(text)

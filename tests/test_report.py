@@ -13,12 +13,14 @@ TINY = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
 
 @pytest.fixture(scope="module")
 def paper_root(tmp_path_factory):
-    """Two of the paper's sweeps, shortened: Fig. 1's and the N = 100 sine Γ sweep (5 runs)."""
+    """Three of the report's sweeps, shortened: Fig. 1's, the N = 100 sine Γ sweep and the stiffness sweep (7 runs)."""
     root = tmp_path_factory.mktemp("paper")
     for name, base, grid in (
         ("paper_fig1_quick", {"n_particles": 100, "columns": 4, "waveform": "sine"}, {"gamma": [2.0, 4.0]}),
         ("paper_sine_n100_w4_quick", {"n_particles": 100, "columns": 4, "waveform": "sine"},
          {"gamma": [2.0, 3.0, 4.0]}),
+        ("beyond_stiffness_quick", {"n_particles": 100, "columns": 4, "waveform": "sine", "gamma": 2.5},
+         {"stiffness": [1e6, 1e7], "mass": [4.188e-3]}),
     ):
         outcomes = sweep.run_sweep(sweep.SweepSpec(name, {**base, **TINY}, grid), root=root, workers=2, progress=False)
         assert all(o.done for o in outcomes)
@@ -30,12 +32,14 @@ def test_report_writes_the_figures_and_the_tables(paper_root):
                          capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stderr
     out = paper_root / "report_quick"
-    for name in ("fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png"):
+    for name in ("fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png", "fig7_stiffness.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG", name
     text = (out / "report.md").read_text()
     assert "## Fermi against Boltzmann" in text and "## T_f against eqs. 1a and 1b" in text
     assert text.count("| paper_sine_n100_w4 |") >= 3 + 1  # three Γ rows in each table, and the C row
     assert "![fig3.png](fig3.png)" in text
+    beyond = text.split("## Beyond the paper")[1]
+    assert "| 0.004188 | 1e+06 |" in beyond and "| 0.004188 | 1e+07 |" in beyond
     assert "## μ-sensitivity of C" in text and "| paper_sine_n100_w4 | " in text.split("μ-sensitivity")[1]
     assert not list(out.glob(".*tmp*"))
 
