@@ -204,6 +204,7 @@ def _cmd_report(args):
     from lmpgran import paper
 
     t0 = time.perf_counter()
+    failed = []
     if not args.no_run:
         outcomes = paper.run_all(args.root, quick=not args.full, workers=args.workers, progress=not args.quiet)
         failed = [o for o in outcomes if not o.done]
@@ -213,7 +214,7 @@ def _cmd_report(args):
     written = paper.write(args.root, args.output, quick=not args.full)
     for path in written:
         print(f"wrote {path}")
-    return 0
+    return 1 if failed else 0
 
 
 def _cmd_status(args):

@@ -592,7 +592,7 @@ def _parse_header(buf, pos, line, previous_box):
         if n_atoms < 0:
             raise _Bad(f"number of atoms: {n_atoms} is negative", ln + 3)
         return _Header(_int(m.group("step"), "timestep", ln + 1),
-                       None if time is None else _float(time, "time", line + 1),
+                       None if time is None else _float(time, "time", ln - 1),
                        None if units is None else units.decode("ascii", "replace").strip(),
                        n_atoms, box, names, m.end(), ln + 9 - line), box_text
     return _parse_header_slow(buf, pos, line)
@@ -617,7 +617,7 @@ def _parse_header_slow(buf, pos, line):
         if name.startswith("ATOMS"):
             names = _unique_names(name[5:].split())
             break
-        key = next((k for k in _ITEM_LINES if name.startswith(k)), None)
+        key = "BOX BOUNDS" if name.startswith("BOX BOUNDS") else name if name in _ITEM_LINES else None
         if key is None:
             hint = " (a dump local or other non-atom dump?)" if name.startswith("ENTRIES") else ""
             raise _Bad(f"unknown header item 'ITEM: {name}'{hint}", line)
@@ -934,9 +934,15 @@ class _TextReader:
         self.buf, self.pos = b"", 0
 
     def skip_to_next_frame(self):
-        """Move to the next line that starts a frame header (after the current position)."""
+        """Move to the line that starts the next frame's header (not the current frame's own TIMESTEP)."""
+        own_timestep = self.buf.startswith((b"ITEM: UNITS", b"ITEM: TIME\n", b"ITEM: TIME\r"), self.pos)
         while True:
             hit = _FRAME_START.search(self.buf, self.pos + 1)
+            if hit is not None and own_timestep:
+                own_timestep = not self.buf.startswith(b"ITEM: TIMESTEP", hit.start())
+                self.line += self.buf.count(b"\n", self.pos, hit.start())
+                self.pos = hit.start()
+                continue
             if hit is not None:
                 self.line += self.buf.count(b"\n", self.pos, hit.start())
                 self.pos = hit.start()
@@ -979,6 +985,8 @@ class _TextReader:
         offsets = np.cumsum([0, *counts])
         plain = _plain_columns(tuple(use), False)
         lab = np.column_stack([table[c] for c in plain]) if plain else None  # positions() once for the batch
+        if lab is not None:
+            lab.flags.writeable = False  # shared by the batch's frames: positions() must not be changed in place
         for n, p in enumerate(group):
             h = p.header
             if h.units is not None:
@@ -1019,7 +1027,6 @@ class _BinaryReader:
         self.buf = memoryview(b"")
         self.pos = 0
         self.offset = 0  # file offset of buf[0]
-        self.eof = False
         self.frames = 0
         self.units = None
         self.box_cache = None
@@ -1081,32 +1088,36 @@ class _BinaryReader:
 
     def frames_iter(self):
         while True:
-            start = self.offset + self.pos
+            start = self.here()
             if not self.need(8):
                 if len(self.buf) - self.pos or self.stream.damage:
                     self.fail(self.stream.damage or f"{len(self.buf) - self.pos} stray bytes at the end of the file",
-                              start, truncated=True)
+                              start)
                 return
             try:
                 frame = self.frame()
             except EOFError:
                 self.fail("the last frame is truncated" + (f" ({self.stream.damage})" if self.stream.damage else ""),
-                          start, truncated=True)
+                          start)
                 return
             except _Bad as bad:
-                self.fail(bad.reason, start + bad.pos, truncated=True)
+                self.fail(bad.reason, start + bad.pos)
                 return
             self.frames += 1
             yield frame
 
-    def fail(self, reason, offset, truncated):
+    def fail(self, reason, offset):
         if self.strict:
             raise self.error(reason, offset)
         warnings.warn(f"{self.error(reason, offset)}; keeping the {self.frames} complete frames", DumpFormatWarning,
                       stacklevel=4)
 
+    def here(self):
+        """File offset of the next byte to read."""
+        return self.offset + self.pos
+
     def frame(self):
-        start = self.pos
+        start = self.here()
         (step,) = self.take("<q")
         magic, revision = None, 1
         if step < 0:
@@ -1121,20 +1132,17 @@ class _BinaryReader:
             (step,) = self.take("<q")
         n_atoms, triclinic = self.take("<qi")
         if n_atoms < 0 or n_atoms > 1 << 40:
-            raise _Bad(f"number of atoms {n_atoms} is implausible (not a LAMMPS binary dump?)", self.pos - start - 12)
-        box_at = self.pos
+            raise _Bad(f"number of atoms {n_atoms} is implausible (not a LAMMPS binary dump?)", self.here() - start - 12)
+        if triclinic not in (0, 1, 2):
+            raise _Bad(f"triclinic flag {triclinic} is not 0, 1 or 2", self.here() - start - 4)
         boundary_codes = self.take("<6i")
-        bounds = self.take("<6d")
-        tilt = self.take("<3d") if triclinic else None
-        box_bytes = bytes(self.buf[box_at:self.pos])
-        if self.box_cache is None or self.box_cache[0] != box_bytes:  # most dumps keep one box: build it once
-            boundary = tuple(_BOUNDARY_CODES.get(a, "?") + _BOUNDARY_CODES.get(b, "?")
-                             for a, b in zip(boundary_codes[::2], boundary_codes[1::2]))
-            self.box_cache = (box_bytes, Box(np.array(bounds).reshape(3, 2),
-                                             np.array(tilt) if triclinic else np.zeros(3), boundary, bool(triclinic)))
+        numbers = self.take(("<6d", "<9d", "<12d")[triclinic])  # bounds; + tilt; or a, b, c and origin
+        key = (boundary_codes, numbers)
+        if self.box_cache is None or self.box_cache[0] != key:  # most dumps keep one box: build it once
+            self.box_cache = (key, _binary_box(boundary_codes, numbers, triclinic))
         (size_one,) = self.take("<i")
         if not 0 < size_one < 10000:
-            raise _Bad(f"{size_one} values per atom is implausible", self.pos - start - 4)
+            raise _Bad(f"{size_one} values per atom is implausible", self.here() - start - 4)
         units, time, names = None, None, self.names
         if magic is not None and revision > 1:
             (length,) = self.take("<i")
@@ -1154,13 +1162,13 @@ class _BinaryReader:
             raise _Bad(f"{len(names)} column names for {size_one} values per atom", 0)
         (n_chunks,) = self.take("<i")
         if n_chunks < 0:
-            raise _Bad(f"{n_chunks} processor chunks", self.pos - start - 4)
+            raise _Bad(f"{n_chunks} processor chunks", self.here() - start - 4)
         parts, total = [], 0
         for _ in range(n_chunks):
             (n,) = self.take("<i")
             if n < 0 or n % size_one:
                 raise _Bad(f"a chunk of {n} values is not a whole number of {size_one}-value atoms",
-                           self.pos - start - 4)
+                           self.here() - start - 4)
             parts.append(self.take_doubles(n))
             total += n
         if total != n_atoms * size_one:
@@ -1179,6 +1187,20 @@ class _BinaryReader:
             cols[name] = values.copy() if values.base is not None else values
         return Frame(step, time, self.box_cache[1], MappingProxyType(cols), self.units, self.path, self.frames,
                      int(n_atoms))
+
+
+def _binary_box(boundary_codes, numbers, triclinic):
+    """Box of a binary header: 6 bounds (orthogonal), + 3 tilts (triclinic), or a, b, c, origin (general)."""
+    boundary = tuple(_BOUNDARY_CODES.get(a, "?") + _BOUNDARY_CODES.get(b, "?")
+                     for a, b in zip(boundary_codes[::2], boundary_codes[1::2]))
+    if triclinic == 2:
+        m = np.array(numbers).reshape(4, 3)
+        vectors, origin = m[:3].copy(), m[3].copy()
+        corners = origin + np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)]) @ vectors
+        bounds = np.stack([corners.min(axis=0), corners.max(axis=0)], axis=1)
+        return Box(bounds, np.zeros(3), boundary, True, vectors, origin)
+    bounds = np.array(numbers[:6]).reshape(3, 2)
+    return Box(bounds, np.array(numbers[6:9]) if triclinic else np.zeros(3), boundary, bool(triclinic))
 
 
 def _binary_frames(stream, path, wanted, strict, names, chunk_bytes):

@@ -175,8 +175,8 @@ def centre_of_mass(com: profiles.CentreOfMass):
     return z_mean, delta_z, delta_z2
 
 
-def run_observables(run_dir, reference="mean"):
-    """All observables of a finished run folder.
+def run_observables(run_dir, reference="mean", profile=None):
+    """All observables of a finished run folder (``profile``: its profile, if already loaded).
 
     Raises
     ------
@@ -184,7 +184,7 @@ def run_observables(run_dir, reference="mean"):
         When the profile cannot be fitted.
     """
     sp = profiles.load_statepoint(run_dir)
-    prof = profiles.load_run(run_dir, reference)
+    prof = profile if profile is not None else profiles.load_run(run_dir, reference)
     com = profiles.load_com(run_dir)
     z_mean, delta_z, delta_z2 = centre_of_mass(com)
     fermi_fit, fermi = jackknife_fit(prof, "fermi")

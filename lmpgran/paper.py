@@ -2,8 +2,8 @@
 
 ``python -m lmpgran report`` runs every preset of :data:`lmpgran.report.GAMMA_SETS`,
 :data:`lmpgran.report.SCALING_SETS` and Fig. 1 (the ``_quick`` variants with ``--quick``), as
-resumable sweeps under the results root, reusing finished runs; runs ``lmpgran jump`` for h̄0(Γ)
-of eq. 1b; and writes figures 1–6 and ``report.md`` (:func:`lmpgran.report.write_paper_report`).
+resumable sweeps under the results root, reusing finished runs; runs the single-ball jumps for
+h̄0(Γ) of eq. 1b (under ``paper_jump_quick/`` or ``paper_jump/``); and writes figures 1–6 and ``report.md`` (:func:`lmpgran.report.write_paper_report`).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=Non
         spec = sweep.builtin_spec(stem + suffix)
         outcomes += sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
     cycles = 100 if quick else 400
-    spec = jump.jump_spec(base={"cycles": cycles})
+    spec = jump.jump_spec(base={"cycles": cycles}, name=f"paper_jump{suffix}")
     outcomes += sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
     return outcomes
 
@@ -38,8 +38,9 @@ def write(root="runs", out_dir=None, quick=True):
     """Figures 1–6 and report.md from the finished sweeps under ``root`` (default ``root/report[_quick]``)."""
     suffix = "_quick" if quick else ""
     out = Path(out_dir) if out_dir else Path(root) / f"report{suffix}"
-    jump_dirs = report.finished_runs(Path(root) / "jump")
+    jump_dir = Path(root) / f"paper_jump{suffix}"
+    jump_dirs = report.finished_runs(jump_dir)
     jump_table = jump.table(jump_dirs) if jump_dirs else None
     if jump_table is not None:
-        jump_table.to_csv(Path(root) / "jump" / "jump_heights.csv", index=False)
+        jump_table.to_csv(jump_dir / "jump_heights.csv", index=False)
     return report.write_paper_report(root, out, suffix, jump_table)

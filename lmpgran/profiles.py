@@ -328,7 +328,11 @@ class LayerCounter:
 
     def add(self, heights):
         """Count one sample's heights (ndarray, shape (n,))."""
-        layer = np.floor(np.asarray(heights, dtype=float) / self.layer_width).astype(np.int64) + 1
+        heights = np.asarray(heights, dtype=float)
+        if not np.all(np.isfinite(heights)):
+            raise ValueError(f"heights: {np.count_nonzero(~np.isfinite(heights))} of {heights.size} are not finite "
+                             "(nan or inf positions in the dump?)")
+        layer = np.floor(heights / self.layer_width).astype(np.int64) + 1
         lo = int(layer.min()) if layer.size else 1
         self._samples.append((lo, np.bincount(layer - lo).astype(np.int32)))
 

@@ -69,7 +69,7 @@ def analyse_run(run_dir, reference="mean"):
     obs = None
     if fermi is not None and boltz is not None and prof.n_blocks >= 3:
         try:
-            obs = observables.run_observables(run_dir, reference)
+            obs = observables.run_observables(run_dir, reference, prof)
         except (fits.FitError, ValueError):
             obs = None
     return RunAnalysis(run_dir, sp, prof, fermi, boltz, error, obs)
@@ -344,10 +344,17 @@ def analyse_dump(paths, *, axis=None, layer_width=None, columns=None, floor=None
              "samples_per_block": samples_per_block}
     settings = {k: (v, "option") for k, v in given.items() if v is not None}
     run_defaults = _run_folder_defaults(files[0])
+    if "floor" in settings:  # the run's reference and floor reach belong to its own floor only
+        run_defaults = {k: v for k, v in run_defaults.items() if k not in ("reference", "floor_top")}
     for key, value in run_defaults.items():
         settings.setdefault(key, (value, "statepoint.json"))
     use_mda = topology is not None or Path(files[0]).suffix.lower() in MDANALYSIS_SUFFIXES
     if use_mda:
+        for name, value in (("skip_steps", skip_steps), ("unwrap", unwrap or None)):
+            if value is not None:
+                raise ValueError(f"{name}: not available for trajectories read through MDAnalysis "
+                                 "(use skip_frames; MDAnalysis formats carry no image flags here)")
+        settings.pop("skip_steps", None)
         return _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks)
     first = next((f for f in dump.read(files, strict=strict) if f.n_atoms), None)  # pouring starts empty
     if first is None:
@@ -385,7 +392,8 @@ def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
         settings["layer_width"] = (float(np.median(radii)) * 2, "topology")
     value = {k: v for k, (v, _src) in settings.items()}
     analysis = mdanalysis.DensityProfile(universe.atoms, value["axis"], value["layer_width"], value["columns"],
-                                         value["floor"], value.get("samples_per_block"), blocks)
+                                         value["floor"], value.get("samples_per_block"), blocks,
+                                         value.get("floor_top", 0.0))
     analysis.run(start=skip_frames)
     prof = analysis.results.profile
     n_frames = len(universe.trajectory)
@@ -693,6 +701,8 @@ def com_fits(tables):
     for stem in GAMMA_SETS:
         if stem not in tables:
             continue
+        if not {"T_f [cm]", "dz [cm]", "dz2 [cm2]"} <= set(tables[stem][0]):
+            continue  # no run of the set has observables (too few blocks, or the fits failed)
         t = tables[stem][0].dropna(subset=["T_f [cm]", "dz [cm]", "dz2 [cm2]"])
         sp0 = tables[stem][1][0].statepoint
         row = {"table": t, "statepoint": sp0}
@@ -760,7 +770,7 @@ def figure5_6(tables, path5, path6):
 
 def stiffness_fits(tables):
     """Per mass: the stiffness sweep's rows and the exponent of T_f in K, {mass: (table, LineFit or None)}."""
-    if BEYOND_STIFFNESS not in tables:
+    if BEYOND_STIFFNESS not in tables or not {"T_f [cm]", "dz [cm]"} <= set(tables[BEYOND_STIFFNESS][0]):
         return {}
     t = tables[BEYOND_STIFFNESS][0].copy()
     t["C run [1/cm]"] = t["dz [cm]"] / t["T_f [cm]"] ** 2
@@ -813,7 +823,8 @@ def paper_markdown(tables, jump_table, figures):
     for stem in ["paper_fig1", *GAMMA_SETS]:
         if stem in tables:
             for _, r in tables[stem][0].iterrows():
-                better = "Fermi" if r.get("chi2r Fermi", np.nan) <= r.get("chi2r Boltzmann", np.nan) else "Boltzmann"
+                chi_f, chi_b = r.get("chi2r Fermi", np.nan), r.get("chi2r Boltzmann", np.nan)
+                better = "–" if not (np.isfinite(chi_f) and np.isfinite(chi_b)) else "Fermi" if chi_f <= chi_b else "Boltzmann"
                 lines.append(f"| {stem} | {r['Gamma']:g} | {r.get('chi2r Fermi', np.nan):.3g} | "
                              f"{r.get('chi2r Boltzmann', np.nan):.3g} | {better} |")
     lines += ["", "## T_f against eqs. 1a and 1b", "",
@@ -829,7 +840,7 @@ def paper_markdown(tables, jump_table, figures):
             for (_, r), e1b in zip(t.iterrows(), eq1b):
                 a1 = [float(theory.fermi_temperature_eq1b(unit * theory.jump_height(r["Gamma"], ref, sp0.waveform),
                                                           sp0.diameter, alpha=1.0)) for ref in ("takeoff", "plate_mean")]
-                err = max(r.get("T_f jackknife err [cm]", 0.0) or 0.0, r.get("T_f err [cm]", np.nan))
+                err = float(np.fmax(np.nan_to_num(r.get("T_f jackknife err [cm]", np.nan)), r.get("T_f err [cm]", np.nan)))
                 lines.append(f"| {stem} | {r['Gamma']:g} | {r.get('T_f [cm]', np.nan):.3g} ± {err:.2g} | {a1[0]:.3g} | "
                              f"{a1[1]:.3g} | {e1b:.3g} |")
     lines += ["", "## Scaling of T_f (Fig. 4)", "",

@@ -260,11 +260,12 @@ def fermi_centre_of_mass(mu, t_f):
     mu, t_f = float(mu), float(t_f)
     if t_f <= 0:
         return 0.5 * mu
-    upper = mu + 60.0 * t_f  # beyond, the occupancy is below e⁻⁶⁰
+    upper = max(mu, 0.0) + 60.0 * t_f  # beyond, the occupancy is below e⁻⁶⁰
 
     def occupancy(z):
         return 0.5 * (1.0 - math.tanh(0.5 * (z - mu) / t_f))  # = 1/(1 + e^{(z−μ)/T}), overflow-free
 
-    mass = quad(occupancy, 0.0, upper, points=[mu], limit=200)[0]
-    moment = quad(lambda z: z * occupancy(z), 0.0, upper, points=[mu], limit=200)[0]
-    return moment / mass
+    points = [mu] if 0.0 < mu < upper else None
+    mass = quad(occupancy, 0.0, upper, points=points, limit=200)[0]
+    moment = quad(lambda z: z * occupancy(z), 0.0, upper, points=points, limit=200)[0]
+    return moment / mass if mass > 0 else t_f  # μ far below the floor: a Boltzmann tail, mean height T_f

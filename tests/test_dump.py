@@ -46,9 +46,8 @@ def test_frames_match_what_the_program_printed(name):
             assert frame.units == "lj"
         else:
             assert frame.time is None and frame.units is None
-        box = record.get("restricted_box") if "abc" in name or "general" in name and "restricted" not in name else None
-        box = record.get("box") if box is None else box
-        if box and "triclinic_general.lammpstrj" != name:
+        box = record.get("box")
+        if box and frame.box.vectors is None:  # general-triclinic boxes: see test_general_triclinic
             lo, hi = frame.box.lo, frame.box.hi
             for k, a in enumerate("xyz"):
                 assert lo[k] == pytest.approx(box[f"{a}lo"], abs=1e-12)
@@ -126,6 +125,64 @@ def test_general_triclinic():
         d_r = np.linalg.norm(r.positions() - r.positions()[0], axis=1)
         d_g = np.linalg.norm(g.positions() - g.positions()[0], axis=1)
         np.testing.assert_allclose(d_r, d_g, atol=1e-4)
+
+
+def test_general_triclinic_binary_equals_text():
+    """The binary header's flag 2 carries a, b, c and the origin (12 doubles) instead of bounds and tilts."""
+    text = dump.read_frames(DATA / "triclinic_general.lammpstrj", sort=True)
+    binary = dump.read_frames(DATA / "triclinic_general.bin", sort=True)
+    assert len(text) == len(binary) == 3
+    for t, b in zip(text, binary):
+        np.testing.assert_allclose(b.box.vectors, t.box.vectors, atol=1e-12)
+        np.testing.assert_allclose(b.box.origin, t.box.origin, atol=1e-12)
+        np.testing.assert_allclose(b.positions(), t.positions(), atol=TEXT_RTOL * 10)
+
+
+def test_binary_box_changing_between_frames_across_chunk_edges(tmp_path):
+    """Each frame keeps its own box, however the buffer is cut (a cached box is keyed by its numbers)."""
+    import struct
+
+    frames = []
+    for i in range(40):
+        length = 1.0 + i
+        head = struct.pack("<q", -10) + b"DUMPCUSTOM" + struct.pack("<ii", 1, 2) + struct.pack("<qqi", i, 2, 0)
+        head += struct.pack("<6i", 0, 0, 0, 0, 1, 1) + struct.pack("<6d", 0, length, 0, length, 0, length)
+        head += struct.pack("<i", 3) + struct.pack("<i", 0) + struct.pack("<b", 0) + struct.pack("<i", 6) + b"id x y"
+        head += struct.pack("<i", 1) + struct.pack("<i", 6) + struct.pack("<6d", 1, 0.5, 0.5, 2, 0.25, 0.75)
+        frames.append(head)
+    (tmp_path / "boxes.bin").write_bytes(b"".join(frames))
+    for chunk in (1024, 1025, 1031, 4096):
+        got = dump.read_frames(tmp_path / "boxes.bin", chunk_bytes=chunk)
+        assert [f.box.hi[0] for f in got] == [1.0 + i for i in range(40)]
+        assert [f.step for f in got] == list(range(40)) and got[0].box.boundary == ("pp", "pp", "ff")
+
+
+def test_binary_offsets_are_file_offsets(tmp_path):
+    blob = (DATA / "pour.bin").read_bytes()
+    damaged = bytearray(blob)
+    second = blob.index(b"DUMPCUSTOM", 20) - 8  # start of frame 2
+    damaged[second + 8 + 10 + 8 + 8:second + 8 + 10 + 8 + 16] = (-5).to_bytes(8, "little", signed=True)  # atom count
+    (tmp_path / "bad.bin").write_bytes(bytes(damaged))
+    for chunk in (1024, 4096, 1 << 20):
+        with pytest.raises(dump.DumpFormatError) as err:
+            dump.read_frames(tmp_path / "bad.bin", chunk_bytes=chunk)
+        assert err.value.offset == second + 8 + 10 + 8 + 8 and err.value.frames_complete == 1
+
+
+def test_slow_header_path_reads_valid_headers():
+    """Headers the fast pattern does not cover (CR line ends, reordered items) still read, through the slow path."""
+    blob = (DATA / "custom_units_time.lammpstrj").read_bytes()
+    crlf = blob.replace(b"\n", b"\r\n")
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = f"{tmp}/crlf.lammpstrj"
+        with open(path, "wb") as f:
+            f.write(crlf)
+        frames = dump.read_frames(path)
+    plain = dump.read_frames(DATA / "custom_units_time.lammpstrj")
+    assert [f.step for f in frames] == [f.step for f in plain] and frames[1].time == plain[1].time
+    np.testing.assert_array_equal(frames[2].positions(), plain[2].positions())
 
 
 def test_binary_equals_text_and_compressed_equals_plain():
@@ -346,3 +403,17 @@ def test_zstd_equals_plain_where_zstandard_is_installed(tmp_path):
     assert [f.step for f in packed] == [f.step for f in plain]
     for p, q in zip(plain, packed):
         np.testing.assert_array_equal(p.positions(), q.positions())
+
+
+def test_damaged_time_item_names_its_line_and_lenient_drops_the_whole_frame(tmp_path):
+    lines = _text().split(b"\n")
+    assert lines[121] == b"ITEM: TIME" and lines[122] == b"1.25"
+    lines[122] = b"one point two five"
+    path = tmp_path / "t.lammpstrj"
+    path.write_bytes(b"\n".join(lines))
+    with pytest.raises(dump.DumpFormatError) as err:
+        dump.read_frames(path)
+    assert err.value.line == 123 and "time" in err.value.reason and err.value.frames_complete == 1
+    with pytest.warns(dump.DumpFormatWarning) as record:
+        frames = dump.read_frames(path, strict=False)
+    assert [f.step for f in frames] == [0, 500] and len(record) == 1

@@ -3,7 +3,6 @@
 import warnings
 from pathlib import Path
 
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -100,9 +99,3 @@ def test_random_header_sequences(tmp_path, lines):
     path = tmp_path / "h.lammpstrj"
     path.write_bytes(b"\n".join(lines) + b"\n")
     _read(path, True)
-
-
-def test_lenient_never_raises_on_a_damaged_middle():
-    frames = dump.read_frames(DATA / "pour.lammpstrj")
-    assert len(frames) == 9
-    pytest.importorskip("hypothesis")

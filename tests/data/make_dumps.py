@@ -41,7 +41,7 @@ LAMMPS_CASES = {
     "custom_unwrapped": ["custom_unwrapped.lammpstrj"],
     "custom_scaled_unwrapped": ["custom_scaled_unwrapped.lammpstrj"],
     "triclinic": ["triclinic.lammpstrj"],
-    "triclinic_general": ["triclinic_general.lammpstrj", "triclinic_general_restricted.lammpstrj"],
+    "triclinic_general": ["triclinic_general.lammpstrj", "triclinic_general_restricted.lammpstrj", "triclinic_general.bin"],
     "unsorted": ["unsorted.lammpstrj"],
     "atom_binary": ["atom_binary.bin", "atom_binary.txt.lammpstrj"],
     "custom_binary_units_time": ["custom_binary_units_time.bin"],
@@ -229,7 +229,7 @@ def build_expected(refs: Path, liggghts_refs):
             if fname == "triclinic_general_restricted.lammpstrj":
                 # the companion restricted-frame dump: ordinary "xy xz yz" header
                 entry["frames"] = [{k: v for k, v in f.items() if k != "general_triclinic"} for f in frames]
-            elif fname == "triclinic_general.lammpstrj":
+            elif fname in ("triclinic_general.lammpstrj", "triclinic_general.bin"):
                 # header is "ITEM: BOX BOUNDS abc origin": rows (avec, origin_x), (bvec, origin_y),
                 # (cvec, origin_z); LAMMPS's internal restricted box is kept as restricted_box.
                 entry["frames"] = []
