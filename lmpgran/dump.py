@@ -230,12 +230,9 @@ class Frame:
         axes = self.axes
         if axis not in axes:
             raise ValueError(f"axis = {axis!r}: the dump has coordinates for {', '.join(axes) or 'no axis'}")
-        cols = self.columns
-        if unwrap and axis + "u" in cols:
-            return cols[axis + "u"]
-        has_images = any(f"i{a}" in cols for a in AXES)
-        if axis in cols and (not unwrap or not has_images):
-            return cols[axis]
+        plain = _plain_columns(tuple(self.columns), unwrap)
+        if plain:
+            return self.columns[plain[axes.index(axis)]]
         return self.positions(unwrap)[:, axes.index(axis)]
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lmpgran import lammps_output, profiles, sweep, theory
+from lmpgran import profiles, sweep, theory
 
 #: The single-ball StatePoint: one disc in one column, finely sampled.
 JUMP_BASE = {"n_particles": 1, "columns": 1, "sample_every": 10, "cycles": 200, "transient_cycles": 20,
@@ -95,11 +95,11 @@ def measure(run_dir):
     sp = profiles.load_statepoint(run_dir)
     if sp.n_particles != 1:
         raise ValueError(f"{run_dir}: n_particles = {sp.n_particles}: a jump run has one ball")
-    steps, values, _names = lammps_output.read_ave_time(run_dir / "com.txt")
-    centre, floor = values[:, 0], values[:, 1]
-    gap = centre - sp.radius - floor
-    height = centre - sp.radius - sp.floor_mean
+    com = profiles.load_com(run_dir)  # the ball's centre above the floor's mean, and the floor
+    height = com.z - sp.radius
+    gap = height + sp.floor_mean - com.floor
     apex, rise = flights(gap, height)
+    steps = com.steps
     cycles = (steps[-1] - steps[0]) / sp.steps_per_cycle if steps.size > 1 else 0.0
     if apex.size == 0:
         return JumpHeights(sp.gamma, sp.waveform, 0.0, 0.0, 0.0, 0.0, 0, 0.0)

@@ -417,3 +417,14 @@ def test_damaged_time_item_names_its_line_and_lenient_drops_the_whole_frame(tmp_
     with pytest.warns(dump.DumpFormatWarning) as record:
         frames = dump.read_frames(path, strict=False)
     assert [f.step for f in frames] == [0, 500] and len(record) == 1
+
+
+def test_triclinic_wrap_of_unwrapped_positions():
+    """xu wrapped back into a tilted periodic box differs from x by whole box vectors only."""
+    for frame in dump.read(DATA / "triclinic.lammpstrj"):
+        only_xu = dump.Frame(frame.step, None, frame.box, {k: frame[k] for k in ("xu", "yu", "zu")},
+                             n_atoms=frame.n_atoms)
+        x = np.stack([frame[a] for a in "xyz"], axis=1)
+        shift = (only_xu.positions() - x) @ np.linalg.inv(frame.box.matrix)
+        np.testing.assert_allclose(shift, np.round(shift), atol=1e-4)
+        assert np.abs(np.round(shift)).max() <= 3
