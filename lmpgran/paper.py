@@ -12,7 +12,7 @@ from pathlib import Path
 
 from lmpgran import jump, report, sweep
 
-PRESETS = ["paper_fig1", *report.GAMMA_SETS, *report.SCALING_SETS, report.BEYOND_STIFFNESS]
+PRESETS = ["paper_fig1", *report.GAMMA_SETS, *report.SCALING_SETS, report.BEYOND_STIFFNESS, report.BEYOND_DAMPING]
 
 
 def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=None):

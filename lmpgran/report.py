@@ -538,6 +538,8 @@ SCALING_SETS = {
 PAPER_C = {"sine": 3.0, "triangle": 5.6}
 #: Beyond the paper: T_f and C against the contact stiffness K, for several masses.
 BEYOND_STIFFNESS = "beyond_stiffness"
+#: Beyond the paper: T_f against the contact damping γ_n, for two bed depths.
+BEYOND_DAMPING = "beyond_damping"
 
 
 def finished_runs(sweep_dir):
@@ -561,7 +563,7 @@ def paper_tables(root, suffix=""):
         Keyed by preset stem; sweeps with no finished run are absent.
     """
     out = {}
-    for stem in ["paper_fig1", *GAMMA_SETS, *SCALING_SETS, BEYOND_STIFFNESS]:
+    for stem in ["paper_fig1", *GAMMA_SETS, *SCALING_SETS, BEYOND_STIFFNESS, BEYOND_DAMPING]:
         runs = finished_runs(Path(root) / f"{stem}{suffix}")
         if runs:
             out[stem] = summarize(runs)
@@ -877,6 +879,18 @@ def paper_markdown(tables, jump_table, figures):
                              f"{r['C run [1/cm]']:.3g} |")
         lines += ["", "| m (g) | exponent of T_f in K [95 %] |", "|---|---|"]
         lines += [f"| {mass:.4g} | {_fmt_fit(fit)} |" for mass, (_rows, fit) in fits_k.items()]
+    if BEYOND_DAMPING in tables:
+        t = tables[BEYOND_DAMPING][0]
+        lines += ["", "## Beyond the paper: the contact damping", "",
+                  "| N | γ_n (1/s) | Γ | T_f (cm) | eq. 1a take-off (cm) | T_f / eq. 1a | μ/(μ0 D) | χ²ν Fermi |",
+                  "|---|---|---|---|---|---|---|---|"]
+        damping = {a.statepoint.run_id: a.statepoint.damping for a in tables[BEYOND_DAMPING][1]}
+        rows = t.assign(damping=t["run_id"].map(damping)).sort_values(["N", "damping", "Gamma"])
+        for (_, r), err in zip(rows.iterrows(), _tf_error(rows)):
+            ratio = r["T_f [cm]"] / r["T_f eq1a takeoff [cm]"]
+            lines.append(f"| {r['N']:g} | {r['damping']:g} | {r['Gamma']:g} | {r['T_f [cm]']:.3g} ± {err:.2g} | "
+                         f"{r['T_f eq1a takeoff [cm]']:.3g} | {ratio:.2f} | {r['mu/(mu0 D)']:.3f} | "
+                         f"{r['chi2r Fermi']:.3g} |")
     lines += ["", "## Figures", ""] + [f"![{name}]({name})" for name in figures] + [""]
     return "\n".join(lines)
 

@@ -13,7 +13,7 @@ TINY = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
 
 @pytest.fixture(scope="module")
 def paper_root(tmp_path_factory):
-    """Three of the report's sweeps, shortened: Fig. 1's, the N = 100 sine Γ sweep and the stiffness sweep (7 runs)."""
+    """Three of the report's sweeps, shortened: Fig. 1's, the N = 100 sine Γ sweep, the stiffness and the damping sweeps (9 runs)."""
     root = tmp_path_factory.mktemp("paper")
     for name, base, grid in (
         ("paper_fig1_quick", {"n_particles": 100, "columns": 4, "waveform": "sine"}, {"gamma": [2.0, 4.0]}),
@@ -21,6 +21,8 @@ def paper_root(tmp_path_factory):
          {"gamma": [2.0, 3.0, 4.0]}),
         ("beyond_stiffness_quick", {"n_particles": 100, "columns": 4, "waveform": "sine", "gamma": 2.5},
          {"stiffness": [1e6, 1e7], "mass": [4.188e-3]}),
+        ("beyond_damping_quick", {"n_particles": 100, "columns": 4, "waveform": "sine", "gamma": 2.0},
+         {"damping": [1000.0, 2500.0]}),
     ):
         outcomes = sweep.run_sweep(sweep.SweepSpec(name, {**base, **TINY}, grid), root=root, workers=2, progress=False)
         assert all(o.done for o in outcomes)
@@ -40,6 +42,8 @@ def test_report_writes_the_figures_and_the_tables(paper_root):
     assert "![fig3.png](fig3.png)" in text
     beyond = text.split("## Beyond the paper")[1]
     assert "| 0.004188 | 1e+06 |" in beyond and "| 0.004188 | 1e+07 |" in beyond
+    damping = text.split("## Beyond the paper: the contact damping")[1]
+    assert "| 100 | 1000 | 2 |" in damping and "| 100 | 2500 | 2 |" in damping
     assert "## μ-sensitivity of C" in text and "| paper_sine_n100_w4 | " in text.split("μ-sensitivity")[1]
     assert not list(out.glob(".*tmp*"))
 
