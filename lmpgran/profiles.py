@@ -427,7 +427,7 @@ def count_frames(frames, axis, layer_width, floor, skip_frames=0, skip_steps=Non
     counter = LayerCounter(layer_width)
     read = 0
     first = last = None
-    atoms = []
+    atoms_min, atoms_max = None, 0
     for frame in frames:
         read += 1
         if read <= skip_frames or (skip_steps is not None and frame.step <= skip_steps):
@@ -435,5 +435,6 @@ def count_frames(frames, axis, layer_width, floor, skip_frames=0, skip_steps=Non
         counter.add(heights_above(frame.position(axis, unwrap=unwrap), floor, layer_width, frame.step))
         first = frame.step if first is None else first
         last = frame.step
-        atoms.append(frame.n_atoms)
-    return counter, FramesRead(read, counter.n_samples, first, last, min(atoms, default=0), max(atoms, default=0))
+        atoms_min = frame.n_atoms if atoms_min is None else min(atoms_min, frame.n_atoms)
+        atoms_max = max(atoms_max, frame.n_atoms)
+    return counter, FramesRead(read, counter.n_samples, first, last, atoms_min or 0, atoms_max)

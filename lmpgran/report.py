@@ -232,9 +232,7 @@ def plot_profiles(analyses, path, title=None):
     ax_t.legend(fontsize=8)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_figure(plt, fig, path)
 
 
 # --------------------------------------------------------------------------- dumps
@@ -480,19 +478,14 @@ def plot_dump_profile(analysis: DumpAnalysis, path):
     shown = p.occupancy > 0
     ax.errorbar(p.z[shown] / p.diameter, p.occupancy[shown], yerr=p.error[shown], fmt="o", ms=3, color="k",
                 label=f"{analysis.frames.frames_used} frames")
-    for fit, style in ((analysis.fermi, "-"), (analysis.boltzmann, "--")):
-        if fit is not None:
-            zz = np.linspace(fit.z_range[0], fit.z_range[1] + 2 * p.diameter, 300)
-            ax.plot(zz / p.diameter, fit.predict(zz), style,
-                    label=f"{fit.model}: T_f = {fit.params['T_f'] / p.diameter:.3g} D, χ²ν = {fit.chi2_reduced:.3g}")
+    _draw_fits(ax, (analysis.fermi, analysis.boltzmann), p.diameter,
+               lambda f: f"{f.model}: T_f = {f.params['T_f'] / p.diameter:.3g} D, χ²ν = {f.chi2_reduced:.3g}")
     ax.set_xlabel(f"height above the floor ({p.reference}), z/D   (D = {p.diameter:.4g} {_unit_tag(analysis)})")
     ax.set_ylabel(f"occupancy ρ(z) (particles per layer / Ω, Ω = {p.columns})")
     ax.set_title(Path(analysis.sources[0]).name + (f" … ({len(analysis.sources)} files)" if len(analysis.sources) > 1
                                                    else ""))
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120, format="png")
-    plt.close(fig)
+    _save_figure(plt, fig, path)
 
 
 def format_dump_summary(analysis: DumpAnalysis):
@@ -592,6 +585,21 @@ def _tf_error(t):
     return np.fmax(t["T_f jackknife err [cm]"].fillna(0.0), fit_err)
 
 
+def _save_figure(plt, fig, path):
+    """Lay out, write as PNG at 120 dpi, and close."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=120, format="png")
+    plt.close(fig)
+
+
+def _draw_fits(ax, fits_, diameter, label, **style):
+    """The Fermi (solid) and Boltzmann (dashed) fits over their range plus two layers; ``label(fit)`` names each."""
+    for fit, line in zip(fits_, ("-", "--")):
+        if fit is not None:
+            zz = np.linspace(fit.z_range[0], fit.z_range[1] + 2 * diameter, 300)
+            ax.plot(zz / diameter, fit.predict(zz), line, label=label(fit), **style)
+
+
 def _plt():
     import matplotlib
 
@@ -610,19 +618,13 @@ def figure1(tables, path):
         shown = p.occupancy > 0
         ax.errorbar(p.z[shown] / p.diameter, p.occupancy[shown], yerr=p.error[shown], fmt=marker, ms=4, mfc="none",
                     label=f"Γ = {a.statepoint.gamma:g}")
-        for fit, style in ((a.fermi, "-"), (a.boltzmann, "--")):
-            if fit is not None:
-                zz = np.linspace(fit.z_range[0], fit.z_range[1] + 2 * p.diameter, 300)
-                ax.plot(zz / p.diameter, fit.predict(zz), style, lw=1,
-                        label=f"  {fit.model} (χ²ν = {fit.chi2_reduced:.3g})")
+        _draw_fits(ax, (a.fermi, a.boltzmann), p.diameter, lambda f: f"  {f.model} (χ²ν = {f.chi2_reduced:.3g})", lw=1)
     ax.set_yscale("log")
     ax.set_xlabel("height above the floor's mean, z/D")
     ax.set_ylabel("occupancy ρ(z) (particles per layer / Ω)")
     ax.set_title("Fig. 1: N = 100, Ω = 4, sine floor")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_figure(plt, fig, path)
 
 
 def figure3(tables, jump_table, path):
@@ -654,9 +656,7 @@ def figure3(tables, jump_table, path):
         ax.set_title(f"Fig. 3{'ab'[waveform == 'triangle']}: {waveform} floor")
         ax.legend(fontsize=7)
     axes[0].set_ylabel("T_f / D")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_figure(plt, fig, path)
 
 
 def scaling_fits(tables):
@@ -692,9 +692,7 @@ def figure4(tables, path):
         ax.set_ylabel("T_f (cm)")
         ax.set_title(f"Fig. 4{'abc'[list(SCALING_SETS).index(stem)]}: paper |m| = {paper:.3g}, eq. 1a {th:+.2g}")
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_figure(plt, fig, path)
 
 
 def com_fits(tables):
@@ -765,9 +763,7 @@ def figure5_6(tables, path5, path6):
         ax.set_ylabel(ylabel)
         ax.set_title(f"Fig. {number}")
         ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
+        _save_figure(plt, fig, path)
 
 
 def stiffness_fits(tables):
@@ -805,9 +801,7 @@ def figure7(tables, path):
     ax_c.set_ylabel("C = Δz / T_f² (1/cm)")
     ax_t.set_title("Beyond the paper: toward hard spheres (Γ = 2.5, N = 100, Ω = 4)")
     ax_c.set_title("the centre-of-mass amplitude against K")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save_figure(plt, fig, path)
 
 
 def _fmt_fit(fit, digits=3):
