@@ -19,9 +19,15 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from lmpgran import contact, theory
 
 WAVEFORMS = ("sine", "triangle")
+ENGINES = ("lammps", "liggghts")
+#: Parameters added after run ids were first published: left out of the canonical JSON
+#: (hence of the run id) while they hold these defaults, so earlier runs keep their ids.
+_ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3}
 
 
 class ParameterError(ValueError):
@@ -98,6 +104,13 @@ class StatePoint:
         Cap on relaxation in simulated s; reaching it fails the run.
     relax_drag : float
         Rate in s⁻¹ of a viscous drag (F = −m·rate·v) applied only while relaxing.
+    engine : {"lammps", "liggghts"}
+        Which program runs the bed: LAMMPS through its Python module, or LIGGGHTS 3.8
+        (the ``liggghts`` command) with the contact law in its material parameters
+        (:class:`lmpgran.contact.LiggghtsContact`).
+    poisson_ratio : float
+        ν of discs and walls, 0 ≤ ν < 0.5; only LIGGGHTS's ``hertz`` model uses it (it
+        sets the tangential damping there).
     """
 
     n_particles: int = 100
@@ -124,6 +137,8 @@ class StatePoint:
     relax_check_every: int = 1000
     relax_max_time: float = 2.0
     relax_drag: float = 100.0
+    engine: str = "lammps"
+    poisson_ratio: float = 0.3
 
     def __post_init__(self):
         _coerce_types(self)
@@ -171,6 +186,26 @@ class StatePoint:
     def floor_mean(self):
         """Mean height of the floor in cm, relative to its rest position (0)."""
         return self.amplitude if self.waveform == "sine" else 0.0
+
+    def floor_position(self, steps):
+        """Floor position in cm above its rest position after ``steps`` steps of vibration.
+
+        Sine: A − A·cos(ωt); triangle: A·(2/π)·asin(sin ωt), with t = steps·dt.
+
+        Parameters
+        ----------
+        steps : int or ndarray of int
+        """
+        phase = self.omega * np.asarray(steps, dtype=np.float64) * self.timestep
+        if self.waveform == "sine":
+            return self.amplitude - self.amplitude * np.cos(phase)
+        return self.amplitude * (2.0 / math.pi) * np.arcsin(np.sin(phase))
+
+    @property
+    def restitution_matching_speed(self):
+        """Impact speed in cm/s at which LIGGGHTS's constant restitution is matched to the
+        paper's velocity-dependent one: the floor's peak speed Γg/ω (= Aω for the sine)."""
+        return self.gamma * self.gravity / self.omega
 
     @property
     def contact(self):
@@ -242,8 +277,14 @@ class StatePoint:
         return {f.name: getattr(self, f.name) for f in _public_fields()}
 
     def canonical_json(self):
-        """Canonical JSON: sorted keys, numbers in their declared type, no whitespace."""
-        return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        """Canonical JSON: sorted keys, numbers in their declared type, no whitespace.
+
+        ``engine`` and ``poisson_ratio`` are left out while at their defaults (see
+        ``_ID_NEUTRAL_DEFAULTS``): a LAMMPS run has the id it had before they existed.
+        """
+        values = {k: v for k, v in self.to_dict().items()
+                  if not (k in _ID_NEUTRAL_DEFAULTS and v == _ID_NEUTRAL_DEFAULTS[k])}
+        return json.dumps(values, sort_keys=True, separators=(",", ":"))
 
     @property
     def run_id(self):
@@ -330,6 +371,8 @@ def _validate_ranges(sp):
     _require(sp, "columns", sp.columns >= 1, "must be ≥ 1")
     _require(sp, "n_particles", sp.n_particles >= sp.columns, f"must be ≥ columns ({sp.columns}): at least one full layer")
     _require(sp, "waveform", sp.waveform in WAVEFORMS, f"must be one of {', '.join(WAVEFORMS)}")
+    _require(sp, "engine", sp.engine in ENGINES, f"must be one of {', '.join(ENGINES)}")
+    _require(sp, "poisson_ratio", 0.0 <= sp.poisson_ratio < 0.5, "must be ≥ 0 and < 0.5")
     _require(sp, "contact_model", sp.contact_model in contact.MODELS, f"must be one of {', '.join(contact.MODELS)}")
     _require(sp, "cycles", sp.cycles >= 1, "must be ≥ 1")
     _require(sp, "transient_cycles", 0 <= sp.transient_cycles < sp.cycles, f"must be ≥ 0 and < cycles ({sp.cycles})")

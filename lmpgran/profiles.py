@@ -20,10 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from lmpgran import lammps_output
+from lmpgran import dump, lammps_output
 from lmpgran.params import StatePoint
 
 REFERENCES = ("mean", "floor", "lowest")
+#: The sampling dump of a LIGGGHTS run (id x y every ``sample_every`` steps).
+LIGGGHTS_SAMPLES = "samples.liggghts"
+_SAMPLES_CACHE = ".samples_counts.npz"
 
 
 @dataclass(frozen=True)
@@ -189,12 +192,75 @@ def load_run(run_dir, reference="mean"):
     if reference not in REFERENCES:
         raise ValueError(f"reference = {reference!r}: must be one of {', '.join(REFERENCES)}")
     sp = load_statepoint(run_dir)
-    blocks = lammps_output.read_ave_chunk(Path(run_dir) / f"layers_{reference}.txt")
-    layer = np.arange(1, blocks.counts.shape[1] + 1) - sp.layers_below
+    layer = np.arange(1, sp.n_layers + 1) - sp.layers_below
     floor_top = sp.amplitude if reference == "mean" else 0.0
-    counts = blocks.values[:, :, 0]  # v_one with norm none: mean count per sample, full precision
-    return from_blocks(counts, layer, sp.diameter, sp.columns, sp.block_steps // sp.sample_every, reference,
-                       floor_top)
+    samples_per_block = sp.block_steps // sp.sample_every
+    if sp.engine == "liggghts":
+        per_sample = liggghts_samples(run_dir)[reference]
+        n_blocks = per_sample.shape[0] // samples_per_block
+        counts = per_sample[:n_blocks * samples_per_block].reshape(n_blocks, samples_per_block, -1).mean(axis=1)
+    else:
+        blocks = lammps_output.read_ave_chunk(Path(run_dir) / f"layers_{reference}.txt")
+        layer = np.arange(1, blocks.counts.shape[1] + 1) - sp.layers_below
+        counts = blocks.values[:, :, 0]  # v_one with norm none: mean count per sample, full precision
+    return from_blocks(counts, layer, sp.diameter, sp.columns, samples_per_block, reference, floor_top)
+
+
+def _count_layers(heights, sp):
+    """Counts per layer bin of one sample, in the live profile's bins (chunk c = layer + layers_below)."""
+    chunk = np.floor(heights / sp.diameter).astype(np.int64) + sp.layers_below + 1
+    inside = (chunk >= 1) & (chunk <= sp.n_layers)
+    return np.bincount(chunk[inside] - 1, minlength=sp.n_layers)
+
+
+def liggghts_samples(run_dir):
+    """Per-sample layer counts and centre of mass of a LIGGGHTS run, from its sampling dump.
+
+    LIGGGHTS 3.8 has no ``fix ave/chunk``, so what the LAMMPS input accumulates live is
+    counted here from ``samples.liggghts`` (frames after the transient), with the same
+    bins and height references; the result is cached in the run folder, keyed by the
+    dump's size and modification time.
+
+    Returns
+    -------
+    dict
+        ``"steps"`` (n_samples,) int64; ``"mean"``, ``"floor"``, ``"lowest"``
+        (n_samples, n_layers) int32 counts; ``"com"`` and ``"lowest_y"`` (n_samples,)
+        float64 lab positions in cm; ``"floor_y"`` (n_samples,) the floor in cm.
+    """
+    run_dir = Path(run_dir)
+    sp = load_statepoint(run_dir)
+    path = run_dir / LIGGGHTS_SAMPLES
+    stat = path.stat()
+    key = np.array([stat.st_size, stat.st_mtime_ns], dtype=np.int64)
+    cache = run_dir / _SAMPLES_CACHE
+    if cache.exists():
+        with np.load(cache) as stored:
+            if np.array_equal(stored["key"], key):
+                return {name: stored[name] for name in stored.files if name != "key"}
+    transient = sp.transient_blocks * sp.block_steps
+    steps, tables, com, lowest = [], {ref: [] for ref in REFERENCES}, [], []
+    for frame in dump.read(path):
+        if frame.step <= transient:
+            continue
+        y = frame.position("y")
+        floor_y = float(sp.floor_position(frame.step))
+        steps.append(frame.step)
+        tables["mean"].append(_count_layers(y - sp.floor_mean, sp))
+        tables["floor"].append(_count_layers(y - floor_y, sp))
+        tables["lowest"].append(_count_layers(y - y.min() + sp.radius, sp))
+        com.append(y.mean())
+        lowest.append(y.min())
+    if not steps:
+        raise ValueError(f"{path}: no frames after the transient (step {transient})")
+    steps = np.asarray(steps, dtype=np.int64)
+    result = {"steps": steps, "com": np.asarray(com), "lowest_y": np.asarray(lowest),
+              "floor_y": np.asarray(sp.floor_position(steps), dtype=float),
+              **{ref: np.asarray(t, dtype=np.int32) for ref, t in tables.items()}}
+    partial = cache.with_name(cache.name + ".partial.npz")
+    np.savez_compressed(partial, key=key, **result)
+    partial.replace(cache)
+    return result
 
 
 @dataclass(frozen=True)
@@ -230,7 +296,11 @@ def load_com(run_dir, skip_transient=True):
     """
     run_dir = Path(run_dir)
     sp = load_statepoint(run_dir)
-    steps, values, _names = lammps_output.read_ave_time(run_dir / "com.txt")
+    if sp.engine == "liggghts":
+        samples = liggghts_samples(run_dir)  # the dump starts after the transient
+        steps, values = samples["steps"], np.column_stack([samples["com"], samples["floor_y"]])
+    else:
+        steps, values, _names = lammps_output.read_ave_time(run_dir / "com.txt")
     if skip_transient:
         keep = steps > sp.transient_blocks * sp.block_steps
         steps, values = steps[keep], values[keep]

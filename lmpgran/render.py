@@ -1,4 +1,8 @@
-"""StatePoint → LAMMPS input text, through the Jinja2 templates in ``templates/``.
+"""StatePoint → LAMMPS (or LIGGGHTS) input text, through the Jinja2 templates in ``templates/``.
+
+``bed2d.lmp.j2`` is the LAMMPS input; ``bed2d.liggghts.j2`` the same bed for LIGGGHTS
+3.8 (``engine = "liggghts"``), which also needs the floor mesh ``floor.stl``
+(:func:`floor_mesh`).
 
 Rendering is pure: the same StatePoint and options always give the same text.  The
 environment uses ``StrictUndefined``, so a template that names a missing value fails
@@ -25,11 +29,17 @@ from dataclasses import dataclass
 from importlib import resources
 
 import jinja2
+import numpy as np
 
-from lmpgran import __version__
+from lmpgran import __version__, contact
 from lmpgran.params import StatePoint
 
 BED_TEMPLATE = "bed2d.lmp.j2"
+LIGGGHTS_TEMPLATE = "bed2d.liggghts.j2"
+FLOOR_TEMPLATE = "floor.stl.j2"
+#: Half the periodic z extent of a LIGGGHTS bed, in diameters (its mesh neighbour lists fail
+#: with "assertion failed (region_neighbor_list_I.h)" when the box is one diameter thick).
+LIGGGHTS_HALF_THICKNESS = 2.5
 HEIGHT_REFERENCES = ("mean", "floor", "lowest")
 
 #: Speed of the random initial velocities, as a fraction of sqrt(g·D).
@@ -50,6 +60,11 @@ def _environment():
         trim_blocks=True,
         lstrip_blocks=True,
     )
+
+
+def template_name(sp: StatePoint):
+    """The template a StatePoint's engine renders."""
+    return LIGGGHTS_TEMPLATE if sp.engine == "liggghts" else BED_TEMPLATE
 
 
 def template_source(name=BED_TEMPLATE):
@@ -121,17 +136,53 @@ def segments(sp: StatePoint, checkpoint_every: int | None = None, resume_step: i
     return out
 
 
+def _check_options(sp, dump_every, checkpoint_every, resume_step):
+    if dump_every is not None and (not isinstance(dump_every, int) or dump_every < 1):
+        raise ValueError(f"dump_every = {dump_every!r}: must be a positive integer or None")
+    every = checkpoint_steps(sp, checkpoint_every)
+    if resume_step is not None and (not every or resume_step <= 0 or resume_step % every):
+        raise ValueError(f"resume_step = {resume_step!r}: not a checkpoint step of checkpoint_every = {checkpoint_every}")
+    return every
+
+
+def _bed_context(sp, template_name, dump_every, checkpoint_every, resume_step):
+    """What both engines' templates need: the bed, the box, the run's segments."""
+    every = _check_options(sp, dump_every, checkpoint_every, resume_step)
+    full_layers, extra = divmod(sp.n_particles, sp.columns)
+    return {
+        "sp": sp,
+        "version": __version__,
+        "run_id": sp.run_id,
+        "template_name": template_name,
+        "amplitude": sp.amplitude,
+        "full_layers": full_layers,
+        "extra_particles": extra,
+        "extra_sites": [((j + 0.5) * sp.diameter, (full_layers + 0.5) * sp.diameter) for j in range(extra)],
+        "box_lo": -(2.0 * sp.amplitude + sp.diameter),
+        "initial_speed": INITIAL_SPEED_FRACTION * math.sqrt(sp.gravity * sp.diameter),
+        "skin": 0.1 * sp.diameter,
+        "drag_coefficient": sp.mass * sp.relax_drag,
+        "transient_steps": sp.transient_blocks * sp.block_steps,
+        "sample_steps": sp.n_blocks * sp.block_steps,
+        "dump_every": dump_every,
+        "checkpoint_steps": every,
+        "resume_step": resume_step,
+        "restart_file": f"restart.{resume_step}.bin" if resume_step is not None else None,
+        "segments": segments(sp, checkpoint_every, resume_step or 0),
+    }
+
+
 def render(sp: StatePoint, dump_every: int | None = None, checkpoint_every: int | None = None,
            resume_step: int | None = None) -> str:
-    """Render the LAMMPS input of one run (complete, or continuing from a checkpoint).
+    """Render the input of one run for its engine (complete, or continuing from a checkpoint).
 
     Parameters
     ----------
     sp : StatePoint
-        The run's parameters.
+        The run's parameters; ``sp.engine`` picks the template (LAMMPS or LIGGGHTS).
     dump_every : int or None
-        Also write ``dump.lammpstrj`` (id x y vx vy radius, sorted by id) every so many
-        steps during vibration; None writes no dump.
+        Also write a dump (``dump.lammpstrj`` or ``dump.liggghts``: id x y vx vy radius,
+        sorted by id) every so many steps during vibration; None writes no dump.
     checkpoint_every : int or None
         Write a restart file every so many blocks of vibration; None writes none.
     resume_step : int or None
@@ -141,41 +192,87 @@ def render(sp: StatePoint, dump_every: int | None = None, checkpoint_every: int 
     Returns
     -------
     str
-        LAMMPS input text.
+        Input text (for LIGGGHTS, to run next to the mesh of :func:`floor_mesh`).
     """
-    if dump_every is not None and (not isinstance(dump_every, int) or dump_every < 1):
-        raise ValueError(f"dump_every = {dump_every!r}: must be a positive integer or None")
-    every = checkpoint_steps(sp, checkpoint_every)
-    if resume_step is not None and (not every or resume_step <= 0 or resume_step % every):
-        raise ValueError(f"resume_step = {resume_step!r}: not a checkpoint step of checkpoint_every = {checkpoint_every}")
-    full_layers, extra = divmod(sp.n_particles, sp.columns)
-    extra_sites = [((j + 0.5) * sp.diameter, (full_layers + 0.5) * sp.diameter) for j in range(extra)]
-    context = {
-        "sp": sp,
-        "version": __version__,
-        "run_id": sp.run_id,
-        "template_name": BED_TEMPLATE,
-        "amplitude": sp.amplitude,
-        "full_layers": full_layers,
-        "extra_particles": extra,
-        "extra_sites": extra_sites,
-        "box_lo": -(2.0 * sp.amplitude + sp.diameter),
+    if sp.engine == "liggghts":
+        return render_liggghts(sp, dump_every, checkpoint_every, resume_step)
+    context = _bed_context(sp, BED_TEMPLATE, dump_every, checkpoint_every, resume_step)
+    context.update({
         "half_thickness": sp.diameter / 2.0,
-        "initial_speed": INITIAL_SPEED_FRACTION * math.sqrt(sp.gravity * sp.diameter),
         "pair_coeffs": sp.contact.lammps_coeffs(sp.radius / 2.0),
         "wall_coeffs": sp.contact.lammps_coeffs(sp.radius),
-        "skin": 0.1 * sp.diameter,
-        "drag_coefficient": sp.mass * sp.relax_drag,
-        "transient_steps": sp.transient_blocks * sp.block_steps,
-        "sample_steps": sp.n_blocks * sp.block_steps,
         "samples_per_block": sp.block_steps // sp.sample_every,
         "references": HEIGHT_REFERENCES,
         "layers_below": sp.layers_below,
         "n_layers": sp.n_layers,
-        "dump_every": dump_every,
-        "checkpoint_steps": every,
-        "resume_step": resume_step,
-        "restart_file": f"restart.{resume_step}.bin" if resume_step is not None else None,
-        "segments": segments(sp, checkpoint_every, resume_step or 0),
-    }
+    })
     return _environment().get_template(BED_TEMPLATE).render(**context)
+
+
+# --------------------------------------------------------------------------- LIGGGHTS
+
+
+def is_prime(n):
+    """Whether the integer n is prime (trial division; n < 2**31 here)."""
+    if n < 2:
+        return False
+    if n % 2 == 0:
+        return n == 2
+    return all(n % k for k in range(3, math.isqrt(n) + 1, 2))
+
+
+def liggghts_seeds(seed):
+    """Two prime seeds above 10000 (LIGGGHTS refuses others) from a StatePoint seed.
+
+    The first prime ≥ max(seed, 10007), and the next prime after it.
+    """
+    first = max(seed, 10007)
+    while not is_prime(first):
+        first += 1
+    second = first + 1
+    while not is_prime(second):
+        second += 1
+    return first, second
+
+
+def floor_displacement(sp: StatePoint, steps):
+    """Where the LIGGGHTS floor is after ``steps`` steps of vibration, in cm above its rest position.
+
+    The input moves the mesh by v((k + ½)·dt)·dt at step k (``move/mesh linear/variable``);
+    this is that sum: for the sine A·(1 − cos nθ)·(θ/2)/sin(θ/2) with θ = ω·dt (the
+    continuous A − A·cos ωt to a relative 1e-7), for the triangle the count of steps
+    moving up less those moving down, times 4Af·dt.
+    """
+    theta = sp.omega * sp.timestep
+    if sp.waveform == "sine":
+        return sp.amplitude * (1.0 - math.cos(steps * theta)) * (theta / 2.0) / math.sin(theta / 2.0)
+    total, chunk = 0, 10_000_000
+    for start in range(0, steps, chunk):
+        k = np.arange(start, min(steps, start + chunk), dtype=np.float64)
+        up = np.cos(sp.omega * (k + 0.5) * sp.timestep) > 0
+        total += 2 * int(np.count_nonzero(up)) - k.size
+    return 4.0 * sp.amplitude * sp.frequency * sp.timestep * total
+
+
+def floor_mesh(sp: StatePoint) -> str:
+    """The floor of a LIGGGHTS bed as an ASCII STL (``floor.stl``): the plane y = 0 across the box."""
+    half = LIGGGHTS_HALF_THICKNESS * sp.diameter
+    return _environment().get_template(FLOOR_TEMPLATE).render(x_lo=0.0, x_hi=sp.width, z_lo=-0.8 * half,
+                                                                z_hi=0.8 * half)
+
+
+def render_liggghts(sp: StatePoint, dump_every=None, checkpoint_every=None, resume_step=None) -> str:
+    """The LIGGGHTS input of one run (see :func:`render`); needs ``floor.stl`` beside it."""
+    context = _bed_context(sp, LIGGGHTS_TEMPLATE, dump_every, checkpoint_every, resume_step)
+    materials = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, sp.poisson_ratio,
+                                         sp.restitution_matching_speed)
+    context.update({
+        "half_thickness": LIGGGHTS_HALF_THICKNESS * sp.diameter,
+        "box_top": sp.box_height + sp.diameter,
+        "materials": materials,
+        "tangential": contact.LIGGGHTS_TANGENTIAL,
+        "seeds": liggghts_seeds(sp.seed),
+        "relax_checks": sp.relax_max_steps // sp.relax_check_every,
+        "resume_floor_y": floor_displacement(sp, resume_step) if resume_step else 0.0,
+    })
+    return _environment().get_template(LIGGGHTS_TEMPLATE).render(**context)

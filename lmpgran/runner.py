@@ -33,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import json
+import mmap
 import os
 import platform
 import re
@@ -42,13 +43,22 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from lmpgran import __version__, lammps_env, lammps_output, render, rundir
+from lmpgran import __version__, lammps_env, lammps_output, liggghts_env, render, rundir
 from lmpgran.params import StatePoint
 
 #: Default checkpoint interval, in blocks of vibration.
 CHECKPOINT_EVERY = 5
 #: Files the run appends to while vibrating, with the resume rule of each.
 OUTPUTS = ("layers_mean.txt", "layers_floor.txt", "layers_lowest.txt", "com.txt", "dump.lammpstrj")
+#: The same for a LIGGGHTS run: dumps, cut back to before the checkpoint's frame.
+LIGGGHTS_OUTPUTS = ("samples.liggghts", "dump.liggghts")
+#: (input, resumed input, log) file names per engine.
+FILES = {"lammps": ("in.lammps", "in.resume.lammps", "log.lammps"),
+         "liggghts": ("in.liggghts", "in.resume.liggghts", "log.liggghts")}
+SCREEN = "screen.liggghts"
+_LIGGGHTS_CHECKPOINT = re.compile(r"^lmpgran: checkpoint (\d+)\s*$")
+_LIGGGHTS_THERMO = re.compile(r"^\s*(\d+)\s+\S+\s+\d+\s")
+_FRAME_MARK = b"ITEM: TIMESTEP\n"
 _PLAN = ".plan.json"
 _CHUNK_MARK = re.compile(r"^#\s*lmpgran:\s*chunked-run\s+(\d+)\s*$")
 _CHECKPOINT_MARK = re.compile(r"^#\s*lmpgran:\s*checkpoint\s+(\d+)\s*$")
@@ -167,12 +177,46 @@ def _offset_before_row(path, step):
     return size
 
 
-def _output_offsets(run_dir, step):
-    """Sizes (bytes) to cut each existing output file back to when resuming at ``step``."""
+def _offset_of_frames_from(path, step):
+    """Byte offset of the first dump frame with timestep ≥ ``step`` (the size if there is none).
+
+    Searches back from the end, so it costs the frames after ``step``, not the file.
+    """
+    size = path.stat().st_size
+    if size == 0:
+        return 0
+    with open(path, "rb") as handle, mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        offset, end = size, size
+        while (found := data.rfind(_FRAME_MARK, 0, end)) >= 0:
+            line_end = data.find(b"\n", found + len(_FRAME_MARK))
+            text = data[found + len(_FRAME_MARK):line_end if line_end >= 0 else size].strip()
+            if text.isdigit() and int(text) < step:
+                break
+            offset, end = found, found
+    return offset
+
+
+def outputs(sp):
+    """Output files a run of this engine appends to while vibrating."""
+    return LIGGGHTS_OUTPUTS if sp.engine == "liggghts" else OUTPUTS
+
+
+def _output_offsets(run_dir, step, sp=None):
+    """Sizes (bytes) to cut each existing output file back to when resuming at ``step``.
+
+    LAMMPS's outputs are complete up to the checkpoint when it is recorded (the runner
+    is in the same process); LIGGGHTS writes on while the runner reads its screen, so
+    its dumps are cut before the checkpoint's frame, which the resumed run writes again.
+    """
     offsets = {}
-    for name in OUTPUTS:
+    liggghts = sp is not None and sp.engine == "liggghts"
+    for name in outputs(sp) if sp is not None else OUTPUTS:
         path = run_dir / name
-        if path.exists():
+        if not path.exists():
+            continue
+        if liggghts:
+            offsets[name] = _offset_of_frames_from(path, step)
+        else:
             offsets[name] = _offset_before_row(path, step) if name == "com.txt" else path.stat().st_size
     return offsets
 
@@ -182,7 +226,8 @@ def _usable_checkpoint(run_dir, sp, dump_every, checkpoint_every):
     record = rundir.read_checkpoint(run_dir)
     if not record:
         return None
-    same = (record.get("run_id") == sp.run_id and record.get("template_sha256") == render.template_hash()
+    same = (record.get("run_id") == sp.run_id
+            and record.get("template_sha256") == render.template_hash(render.template_name(sp))
             and record.get("dump_every") == dump_every and record.get("checkpoint_every") == checkpoint_every)
     if not same:
         return None
@@ -193,9 +238,9 @@ def _usable_checkpoint(run_dir, sp, dump_every, checkpoint_every):
     return record
 
 
-def _cut_outputs_back(run_dir, record):
+def _cut_outputs_back(run_dir, record, sp):
     """Truncate output files to a checkpoint's offsets; remove those it did not have yet."""
-    for name in OUTPUTS:
+    for name in outputs(sp):
         path = run_dir / name
         if name in record["offsets"]:
             os.truncate(path, record["offsets"][name])
@@ -221,18 +266,20 @@ class _Plan:
 def _prepare(sp, run_dir, dump_every, checkpoint_every, resume):
     """Rank 0: decide fresh start or resume, set files up, return the plan."""
     record = _usable_checkpoint(run_dir, sp, dump_every, checkpoint_every) if resume else None
+    input_name, resume_name, log_name = FILES[sp.engine]
+    if sp.engine == "liggghts":
+        rundir.write_atomic(run_dir / "floor.stl", render.floor_mesh(sp))
     if record is None:
         rundir.clear_checkpoints(run_dir)
         text = render.render(sp, dump_every=dump_every, checkpoint_every=checkpoint_every)
-        rundir.write_atomic(run_dir / "in.lammps", text)
-        (run_dir / "log.lammps").unlink(missing_ok=True)
-        for name in (*OUTPUTS, "relax.txt"):
+        rundir.write_atomic(run_dir / input_name, text)
+        for name in (*outputs(sp), "relax.txt", log_name, SCREEN):
             (run_dir / name).unlink(missing_ok=True)
         return _Plan(text, 0)
-    _cut_outputs_back(run_dir, record)
+    _cut_outputs_back(run_dir, record, sp)
     text = render.render(sp, dump_every=dump_every, checkpoint_every=checkpoint_every,
                          resume_step=record["step"])
-    rundir.write_atomic(run_dir / "in.resume.lammps", text)
+    rundir.write_atomic(run_dir / resume_name, text)
     return _Plan(text, record["step"])
 
 
@@ -245,7 +292,8 @@ def _new_manifest(sp, run_dir, previous, plan, dump_every, checkpoint_every):
         "run_id": sp.run_id,
         "statepoint": sp.to_dict(),
         "lmpgran_version": __version__,
-        "template": {"name": render.BED_TEMPLATE, "sha256": render.template_hash()},
+        "engine": sp.engine,
+        "template": {"name": render.template_name(sp), "sha256": render.template_hash(render.template_name(sp))},
         "host": platform.node(),
         "pid": os.getpid(),
         "started": attempts[0]["started"],
@@ -297,7 +345,11 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None, che
         the manifest then says ``failed``.
     """
     run_dir = Path(run_dir).resolve()
-    rank = lammps_env.launcher_rank()
+    if sp.engine == "liggghts":
+        liggghts_env.executable()  # a missing command is an error before the folder is touched
+        rank = 0
+    else:
+        rank = lammps_env.launcher_rank()
     if rank != 0:
         return _run_follower(sp, run_dir)
     with rundir.run_lock(run_dir, wait=wait):
@@ -309,8 +361,9 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None, che
         rundir.write_atomic(run_dir / _PLAN, plan.to_json())
         manifest = _new_manifest(sp, run_dir, previous, plan, dump_every, checkpoint_every)
         rundir.write_manifest(run_dir, manifest)
+        execute = _run_liggghts if sp.engine == "liggghts" else _run_plan
         try:
-            _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progress, label, position)
+            execute(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progress, label, position)
         except LammpsRunError as failure:
             _close_attempt(manifest, rundir.FAILED, error=str(failure))
             rundir.write_manifest(run_dir, manifest)
@@ -347,12 +400,31 @@ def _run_follower(sp, run_dir):
             raise LammpsRunError(str(err)) from None
 
 
+def _record_checkpoint(sp, run_dir, step, dump_every, checkpoint_every):
+    """Write checkpoint.json for the restart file of vibration step ``step``."""
+    rundir.write_checkpoint(run_dir, {
+        "run_id": sp.run_id,
+        "step": step,
+        "cycles": step / sp.steps_per_cycle,
+        "restart": f"restart.{step}.bin",
+        "offsets": _output_offsets(run_dir, step, sp),
+        "template_sha256": render.template_hash(render.template_name(sp)),
+        "dump_every": dump_every,
+        "checkpoint_every": checkpoint_every,
+        "written": _now(),
+    })
+
+
+def _progress_bar(sp, plan, progress, label, position):
+    steps_total = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
+    return tqdm(total=round(steps_total / sp.steps_per_cycle), initial=round(plan.resume_step / sp.steps_per_cycle),
+                unit="cycle", desc=label or f"Γ={sp.gamma:g} {sp.waveform}", disable=not progress, leave=False,
+                position=position)
+
+
 def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progress, label, position):
     """Rank 0: execute the plan in LAMMPS, recording checkpoints; raises LammpsRunError."""
-    steps_total = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
-    bar = tqdm(total=round(steps_total / sp.steps_per_cycle), initial=round(plan.resume_step / sp.steps_per_cycle),
-               unit="cycle", desc=label or f"Γ={sp.gamma:g} {sp.waveform}", disable=not progress, leave=False,
-               position=position)
+    bar = _progress_bar(sp, plan, progress, label, position)
     steps_done = [plan.resume_step]
 
     def on_chunk(n_steps):
@@ -361,17 +433,7 @@ def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progres
         bar.refresh()
 
     def on_checkpoint(step):
-        rundir.write_checkpoint(run_dir, {
-            "run_id": sp.run_id,
-            "step": step,
-            "cycles": step / sp.steps_per_cycle,
-            "restart": f"restart.{step}.bin",
-            "offsets": _output_offsets(run_dir, step),
-            "template_sha256": render.template_hash(),
-            "dump_every": dump_every,
-            "checkpoint_every": checkpoint_every,
-            "written": _now(),
-        })
+        _record_checkpoint(sp, run_dir, step, dump_every, checkpoint_every)
 
     log_path = run_dir / "log.lammps"
     t_start = time.perf_counter()
@@ -395,6 +457,68 @@ def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progres
     blocks = lammps_output.read_ave_chunk(run_dir / "layers_mean.txt")
     if len(blocks.steps) != sp.n_blocks or len(set(blocks.steps.tolist())) != sp.n_blocks:
         raise LammpsRunError(f"expected {sp.n_blocks} blocks in layers_mean.txt, found {len(blocks.steps)}", log_path)
+
+
+def _liggghts_failure(rc, errors, finished, tail):
+    """The message of a failed LIGGGHTS run, or None if it succeeded."""
+    if errors:
+        return "; ".join(dict.fromkeys(errors))
+    if rc != 0:
+        return f"LIGGGHTS exited with code {rc}; its last lines: " + " | ".join(tail)
+    if not finished:
+        return "LIGGGHTS stopped before the end of the input; its last lines: " + " | ".join(tail)
+    return None
+
+
+def _run_liggghts(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progress, label, position):
+    """Run the plan with the ``liggghts`` command, following its screen; raises LammpsRunError.
+
+    The screen output is copied to ``screen.liggghts`` line by line (LIGGGHTS's own log
+    loses its last lines when it aborts); its ``ERROR`` lines become the exception's
+    message, and its ``lmpgran: checkpoint STEP`` lines are recorded as checkpoints.
+    """
+    input_name, resume_name, log_name = FILES["liggghts"]
+    bar = _progress_bar(sp, plan, progress, label, position)
+    screen_path = run_dir / SCREEN
+    errors, tail, finished, vibrating = [], [], False, False
+    t_start = time.perf_counter()
+    with open(screen_path, "a" if plan.resume_step else "w") as screen:
+        process = liggghts_env.start(resume_name if plan.resume_step else input_name, run_dir,
+                                     None if plan.resume_step else log_name)
+        try:
+            for line in process.stdout:
+                screen.write(line)
+                text = line.strip()
+                tail = [*tail[-4:], text] if text else tail
+                if "liggghts" not in manifest and (version := liggghts_env.version_from_banner(text)):
+                    manifest["liggghts"] = {"version": version, "executable": liggghts_env.executable()}
+                    rundir.write_manifest(run_dir, manifest)
+                if text.startswith(("ERROR", "lmpgran: ERROR")):
+                    errors.append(text)
+                elif text.startswith("lmpgran: vibration"):
+                    vibrating = True
+                elif mark := _LIGGGHTS_CHECKPOINT.match(text):
+                    _record_checkpoint(sp, run_dir, int(mark.group(1)), dump_every, checkpoint_every)
+                elif text == "lmpgran: finished":
+                    finished = True
+                elif vibrating and (thermo := _LIGGGHTS_THERMO.match(line)):
+                    bar.n = round(int(thermo.group(1)) / sp.steps_per_cycle)
+                    bar.refresh()
+            rc = process.wait()
+        finally:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+            bar.close()
+    manifest["attempts"][-1]["wall_s"] = time.perf_counter() - t_start
+    if (message := _liggghts_failure(rc, errors, finished, tail)) is not None:
+        kind = RelaxationError if "bed not still" in message else LammpsRunError
+        raise kind(message, screen_path)
+    expected = sp.n_blocks * sp.block_steps // sp.sample_every + 1
+    with open(run_dir / "samples.liggghts", "rb") as handle:
+        found = handle.read().count(_FRAME_MARK)
+    if found != expected:
+        raise LammpsRunError(f"expected {expected} frames in samples.liggghts, found {found}", screen_path)
 
 
 def _finish_manifest(sp, run_dir, manifest):

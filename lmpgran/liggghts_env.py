@@ -1,0 +1,86 @@
+"""The LIGGGHTS executable: where it is, which version, and how it is started.
+
+LIGGGHTS has no Python module here, so lmpgran runs the ``liggghts`` command as a
+child process.  Two facts of LIGGGHTS 3.8.0 (Debian) shape how:
+
+* ``-screen none`` makes it crash, so its screen output is read through a pipe;
+* on an error it calls ``MPI_Abort``, which loses whatever its stdout buffer held —
+  the ``ERROR:`` line included — when stdout is a pipe.  It is therefore started
+  under ``stdbuf -oL`` (line-buffered stdout), which keeps every line.
+
+The command is ``$LMPGRAN_LIGGGHTS`` if set, else ``liggghts`` on the PATH.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import re
+import shutil
+import signal
+import subprocess
+
+ENV_VARIABLE = "LMPGRAN_LIGGGHTS"
+INSTALL_HINT = ("install it with `sudo apt-get install liggghts` (Debian/Ubuntu: LIGGGHTS-PUBLIC 3.8.0), "
+                f"or point ${ENV_VARIABLE} at the executable")
+_VERSION = re.compile(r"LIGGGHTS \(Version (?P<version>[^,)]+)")
+
+
+class LiggghtsUnavailableError(FileNotFoundError):
+    """The ``liggghts`` command cannot be found or started."""
+
+
+def executable():
+    """Absolute path of the LIGGGHTS command.
+
+    Raises
+    ------
+    LiggghtsUnavailableError
+        Naming how to install it.
+    """
+    name = os.environ.get(ENV_VARIABLE) or "liggghts"
+    path = shutil.which(name)
+    if path is None:
+        where = f"${ENV_VARIABLE} = {name!r}" if os.environ.get(ENV_VARIABLE) else "`liggghts` on the PATH"
+        raise LiggghtsUnavailableError(f"engine = 'liggghts' needs the LIGGGHTS command, but there is no {where}; "
+                                       f"{INSTALL_HINT}")
+    return path
+
+
+def version_from_banner(line):
+    """The version in LIGGGHTS's first screen line, e.g. ``LIGGGHTS-PUBLIC 3.8.0``; None if it is not the banner."""
+    match = _VERSION.search(line)
+    return match.group("version").strip() if match else None
+
+
+def _die_with_parent():
+    """In the child: be killed when the parent dies (Linux), so no orphan keeps writing a run folder."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        pass
+
+
+def start(input_name, cwd, log_name=None):
+    """Start ``liggghts -in INPUT`` in ``cwd`` with its screen output on a line-buffered pipe.
+
+    Parameters
+    ----------
+    input_name : str
+        Input file name, relative to ``cwd``.
+    cwd : Path
+    log_name : str or None
+        LIGGGHTS's ``-log`` file (None: ``-log none``; the input opens its own).
+
+    Returns
+    -------
+    subprocess.Popen
+        With ``stdout`` a text stream of screen lines (stderr merged into it).
+    """
+    command = [executable(), "-in", input_name, "-log", log_name or "none", "-nocite"]
+    stdbuf = shutil.which("stdbuf")
+    if stdbuf:
+        command = [stdbuf, "-oL", "-eL", *command]
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    return subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            bufsize=1, env=env, preexec_fn=_die_with_parent)  # noqa: PLW1509 - one prctl call
