@@ -94,14 +94,24 @@ def _print_collisions(sp):
     for kind, c in sp.collisions().items():
         print(f"  {kind:8s} contact: t_c = {c.contact_time:.3e} s, e = {c.restitution:.3f}, "
               f"max overlap = {c.max_overlap / sp.diameter:.2%} of D at v = {c.impact_speed:.3g} cm/s")
+    if sp.engine == "liggghts":
+        from lmpgran import contact
+
+        materials = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, sp.poisson_ratio,
+                                             sp.restitution_matching_speed)
+        print(f"  LIGGGHTS model {materials.normal_model}: " + "; ".join(
+            f"{name} {', '.join(f'{v:.4g}' for v in values[:2])}" for name, _kind, values in materials.properties))
+        if materials.restitution:
+            print(f"  LIGGGHTS restitution (constant): discs {materials.restitution['particle']:.3f}, "
+                  f"walls {materials.restitution['wall']:.3f}, the paper's law's at v = {materials.matching_speed:.3g} cm/s")
 
 
 def _cmd_run(args):
-    from lmpgran import lammps_env, report, runner
+    from lmpgran import lammps_env, liggghts_env, report, runner
 
     sp = _statepoint_from_args(args)
     run_dir = Path(args.output) if args.output else Path("runs") / "single" / sp.run_id
-    if lammps_env.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
+    if sp.engine == "lammps" and lammps_env.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
         runner.run(sp, run_dir, dump_every=args.dump_every, progress=False)
         return 0
     print(f"run {sp.run_id}: Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, Ω = {sp.columns}, "
@@ -109,7 +119,7 @@ def _cmd_run(args):
     _print_collisions(sp)
     try:
         manifest = runner.run(sp, run_dir, dump_every=args.dump_every, progress=not args.quiet)
-    except runner.LammpsRunError as err:
+    except (runner.LammpsRunError, liggghts_env.LiggghtsUnavailableError) as err:
         print(f"lmpgran: error: {err}", file=sys.stderr)
         return 1
     relax = manifest["relaxation"]
@@ -126,6 +136,8 @@ def _headline(outcome):
 
     sp = outcome.statepoint
     text = f"{outcome.status:9s} {sp.run_id}  Γ = {sp.gamma:<5g} {sp.waveform:8s}"
+    if sp.engine != "lammps":
+        text += f" {sp.engine}"
     if not outcome.done:
         return f"{text} {outcome.error}"
     try:

@@ -90,6 +90,7 @@ def table_row(analysis: RunAnalysis):
     sp = analysis.statepoint
     row = {
         "Gamma": sp.gamma,
+        "engine": sp.engine,
         "waveform": sp.waveform,
         "N": sp.n_particles,
         "Omega": sp.columns,
@@ -169,8 +170,11 @@ def summarize(run_dirs, reference="mean"):
 
 
 def format_table(table: pd.DataFrame):
-    """The headline columns as text for a terminal."""
-    return table[TABLE_COLUMNS].to_string(index=False, float_format=lambda v: f"{v:.4g}")
+    """The headline columns as text for a terminal (with the engine when not all are LAMMPS)."""
+    columns = list(TABLE_COLUMNS)
+    if "engine" in table and set(table["engine"].dropna()) - {"lammps"}:
+        columns.insert(1, "engine")
+    return table[columns].to_string(index=False, float_format=lambda v: f"{v:.4g}")
 
 
 def write_fit_json(analysis: RunAnalysis, path):

@@ -1,0 +1,260 @@
+"""LIGGGHTS as a second engine: the parameter mapping, real LIGGGHTS beds, errors, resume.
+
+Every test that runs LIGGGHTS runs the real ``liggghts`` command (LIGGGHTS-PUBLIC 3.8.0,
+Debian); ``.ci/run`` installs it.
+"""
+
+import math
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import SHORT
+
+from lmpgran import contact, liggghts_env, profiles, render, rundir, runner
+from lmpgran.params import ParameterError, StatePoint
+
+needs_liggghts = pytest.mark.skipif(shutil.which("liggghts") is None,
+                                    reason="the liggghts command is not installed (apt-get install liggghts)")
+LIGGGHTS = {**SHORT, "engine": "liggghts"}
+
+
+# --------------------------------------------------------------------------- the mapping, on paper
+
+
+def test_hertz_mapping_gives_liggghts_the_papers_spring_for_discs_and_walls():
+    sp = StatePoint()
+    youngs = contact.hertz_youngs_moduli(sp.stiffness, sp.radius, 0.3)
+    discs, walls = contact.liggghts_effective_moduli(youngs, 0.3)
+    # LIGGGHTS: F = (4/3) Y* sqrt(R*) delta^1.5; the paper (and the LAMMPS input): K delta^1.5
+    assert 4 / 3 * discs * math.sqrt(sp.radius / 2) == pytest.approx(sp.stiffness, rel=1e-12)
+    assert 4 / 3 * walls * math.sqrt(sp.radius) == pytest.approx(sp.stiffness, rel=1e-12)
+    assert youngs[0] / youngs[1] == pytest.approx(2 * math.sqrt(2) - 1)
+    # by hand for D = 0.2 cm, K = 1e6: Y*_11 = 3e6 / (4 sqrt(0.05)) = 3.354e6, Y_1 = 2 (1 - 0.09) Y*_11
+    assert discs == pytest.approx(3.3541e6, rel=1e-4)
+    assert youngs[0] == pytest.approx(6.1045e6, rel=1e-4)
+
+
+def test_hertz_restitution_is_the_papers_at_the_matching_speed_and_constant_in_liggghts():
+    sp = StatePoint(gamma=2.0)
+    v = sp.restitution_matching_speed
+    assert v == pytest.approx(2.0 * 981.0 / (40 * math.pi))  # the floor's peak speed, 15.6 cm/s
+    mapped = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, v)
+    e_discs, e_walls = mapped.restitution["particle"], mapped.restitution["wall"]
+    assert e_discs == pytest.approx(sp.contact.collision(sp.mass / 2, v).restitution)
+    assert e_walls == pytest.approx(sp.contact.collision(sp.mass, v).restitution)
+    assert mapped.value("coefficientRestitution") == (e_discs, e_walls, e_walls, e_walls)
+    y_discs, _ = contact.liggghts_effective_moduli(mapped.value("youngsModulus"), 0.3)
+    for speed in (v / 3, v, 3 * v):
+        liggghts = contact.liggghts_hertz_collision(y_discs, e_discs, sp.mass / 2, sp.radius / 2, speed)
+        assert liggghts.restitution == pytest.approx(e_discs, rel=1e-6)  # LIGGGHTS: e at every speed
+    paper_slow = sp.contact.collision(sp.mass / 2, v / 3).restitution
+    paper_fast = sp.contact.collision(sp.mass / 2, 3 * v).restitution
+    assert paper_slow < e_discs < paper_fast  # the paper's law: e grows with speed (the model difference)
+    # same spring: at the matching speed the two laws squeeze the discs alike
+    same = contact.liggghts_hertz_collision(y_discs, e_discs, sp.mass / 2, sp.radius / 2, v)
+    assert same.max_overlap == pytest.approx(sp.contact.collision(sp.mass / 2, v).max_overlap, rel=0.02)
+
+
+def test_hooke_maps_exactly_to_hooke_stiffness():
+    sp = StatePoint(contact_model="hooke", damping=500.0)
+    mapped = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, 10.0)
+    assert mapped.normal_model == "hooke/stiffness" and mapped.restitution is None
+    assert mapped.value("kn") == (sp.stiffness,) * 4
+    assert mapped.value("gamman") == (500.0,) * 4
+    assert mapped.value("gammat") == (250.0,) * 4
+    assert mapped.value("kt") == (0.0,) * 4
+    assert "fix m_kn all property/global kn peratomtypepair 2 100000.0 100000.0 100000.0 100000.0" in mapped.commands()
+
+
+def test_engine_is_validated_and_leaves_lammps_run_ids_alone():
+    assert StatePoint().run_id == "9706b06e816ae35b"  # the id of this run before engines existed
+    assert StatePoint(engine="liggghts").run_id != StatePoint().run_id
+    assert "engine" not in StatePoint().canonical_json()
+    assert StatePoint.from_json(StatePoint(engine="liggghts").canonical_json()).engine == "liggghts"
+    with pytest.raises(ParameterError, match="engine") as err:
+        StatePoint(engine="gromacs")
+    assert err.value.parameter == "engine"
+    with pytest.raises(ParameterError, match="poisson_ratio"):
+        StatePoint(engine="liggghts", poisson_ratio=0.5)
+
+
+def test_liggghts_input_has_the_same_bed_and_floor():
+    sp = StatePoint(engine="liggghts", waveform="triangle", **SHORT)
+    text = render.render(sp, checkpoint_every=1)
+    assert "pair_style      gran model hertz tangential history" in text
+    assert "fix             floor_motion all move/mesh mesh floor_mesh linear/variable" in text
+    assert "create_atoms    1 region bed" in text and "soft_particles  yes" in text
+    assert text.count("write_restart   restart.") == sp.transient_blocks + sp.n_blocks - 1
+    assert render.liggghts_seeds(12345) == (12347, 12373)  # primes > 10000, as LIGGGHTS demands
+    assert all(render.is_prime(p) for p in render.liggghts_seeds(1))
+    resumed = render.render(sp, checkpoint_every=1, resume_step=3 * sp.block_steps)
+    assert "read_restart    restart." in resumed and "create_atoms" not in resumed and "append yes" in resumed
+    mesh = render.floor_mesh(sp)
+    assert mesh.count("facet normal 0 1 0") == 2 and f"vertex {sp.width} 0" in mesh
+
+
+@pytest.mark.parametrize("waveform", ["sine", "triangle"])
+def test_floor_displacement_of_the_liggghts_mover_is_the_lammps_floor(waveform):
+    sp = StatePoint(engine="liggghts", waveform=waveform)
+    for steps in (sp.steps_per_cycle // 8, sp.steps_per_cycle // 4, 3 * sp.steps_per_cycle // 5, 7 * sp.steps_per_cycle):
+        assert render.floor_displacement(sp, steps) == pytest.approx(float(sp.floor_position(steps)), abs=1e-6 * sp.amplitude)
+
+
+def test_missing_liggghts_command_names_how_to_install(tmp_path, monkeypatch):
+    monkeypatch.setenv(liggghts_env.ENV_VARIABLE, str(tmp_path / "no-such-liggghts"))
+    with pytest.raises(liggghts_env.LiggghtsUnavailableError, match="apt-get install liggghts"):
+        runner.run(StatePoint(**LIGGGHTS), tmp_path / "run", progress=False)
+    assert not (tmp_path / "run").exists()  # nothing written before the check
+
+
+# --------------------------------------------------------------------------- real LIGGGHTS
+
+
+COLLISION_INPUT = """units cgs
+atom_style granular
+atom_modify map array
+dimension 2
+boundary f f p
+newton off
+communicate single vel yes
+region box block -1 1 -1 1 -0.5 0.5 units box
+create_box 2 box
+create_atoms 1 single 0.0 {y1} 0.0 units box
+create_atoms 1 single 0.5 {y2} 0.0 units box
+create_atoms 1 single 0.5 {y3} 0.0 units box
+set type 1 diameter {diameter}
+set type 1 mass {mass}
+soft_particles yes
+{materials}
+pair_style gran model hertz tangential history
+pair_coeff * *
+neighbor 0.02 bin
+neigh_modify delay 0
+timestep 1e-6
+fix floor all wall/gran model hertz tangential history primitive type 2 yplane 0.0
+fix integrate all nve/sphere
+fix plane all enforce2d
+group one id 1
+group two id 2
+group three id 3
+velocity one set 0.0 -{speed} 0.0 units box
+velocity two set 0.0 -{half} 0.0 units box
+velocity three set 0.0 {half} 0.0 units box
+run 20000
+variable v1 equal vy[1]
+variable v2 equal vy[2]
+variable v3 equal vy[3]
+print "after ${{v1}} ${{v2}} ${{v3}}" file after.txt screen no
+"""
+
+
+@needs_liggghts
+def test_liggghts_collisions_have_the_mapped_restitution(tmp_path):
+    """A disc dropped on the floor at v, and two discs meeting at v: LIGGGHTS gives back the mapped e."""
+    sp = StatePoint(gamma=2.0)
+    v = sp.restitution_matching_speed
+    mapped = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, v)
+    text = COLLISION_INPUT.format(y1=sp.radius + 1e-4, y2=0.6, y3=0.6 - sp.diameter - 1e-4, diameter=sp.diameter,
+                                  mass=sp.mass, speed=v, half=v / 2, materials="\n".join(mapped.commands()))
+    (tmp_path / "in.collide").write_text(text)
+    process = liggghts_env.start("in.collide", tmp_path)
+    out = process.stdout.read()
+    assert process.wait() == 0, out[-2000:]
+    v1, v2, v3 = map(float, (tmp_path / "after.txt").read_text().split()[1:])
+    assert v1 / v == pytest.approx(mapped.restitution["wall"], rel=0.01)
+    assert (v2 - v3) / v == pytest.approx(mapped.restitution["particle"], rel=0.01)
+
+
+@pytest.fixture(scope="module")
+def liggghts_run(tmp_path_factory):
+    if shutil.which("liggghts") is None:
+        pytest.skip("the liggghts command is not installed")
+    sp = StatePoint(gamma=2.0, **LIGGGHTS)
+    run_dir = tmp_path_factory.mktemp("liggghts") / sp.run_id
+    manifest = runner.run(sp, run_dir, progress=False)
+    return sp, run_dir, manifest
+
+
+def test_liggghts_bed_runs_to_a_finished_folder(liggghts_run):
+    sp, run_dir, manifest = liggghts_run
+    assert manifest["status"] == "finished" and manifest["engine"] == "liggghts"
+    assert manifest["liggghts"]["version"] == "LIGGGHTS-PUBLIC 3.8.0"
+    assert manifest["template"]["name"] == render.LIGGGHTS_TEMPLATE
+    assert rundir.is_finished(run_dir, sp.run_id)
+    for name in ("in.liggghts", "floor.stl", "log.liggghts", "screen.liggghts", "samples.liggghts", "relax.txt"):
+        assert (run_dir / name).exists(), name
+    assert not list(run_dir.glob("restart.*.bin")) and not (run_dir / "checkpoint.json").exists()
+
+
+def test_liggghts_profile_comes_from_its_dump_with_heights_from_the_floor(liggghts_run, sine_run):
+    sp, run_dir, _ = liggghts_run
+    prof = profiles.load_run(run_dir)
+    assert prof.n_blocks == sp.n_blocks and prof.samples_per_block == sp.block_steps // sp.sample_every
+    # every disc counted in every sample: occupancy sums to N / Omega
+    assert prof.occupancy.sum() == pytest.approx(sp.n_particles / sp.columns)
+    # heights measured from the floor: nothing below the floor's lowest point, by the floor itself
+    floor = profiles.load_run(run_dir, "floor")
+    assert floor.occupancy[floor.layer < 1].sum() == 0
+    # the same still bed as LAMMPS's: same lattice, same spring, same rest centre of mass
+    com = profiles.load_com(run_dir)
+    lammps_com = profiles.load_com(sine_run[1])
+    assert com.z_rest == pytest.approx(lammps_com.z_rest, abs=2e-4)
+    assert com.steps[0] == sp.transient_blocks * sp.block_steps + sp.sample_every
+    np.testing.assert_allclose(com.floor, sp.floor_position(com.steps))
+    # and the same layer bins as the live LAMMPS profile
+    np.testing.assert_array_equal(prof.layer, profiles.load_run(sine_run[1]).layer)
+
+
+@needs_liggghts
+def test_liggghts_error_lines_are_surfaced(tmp_path, monkeypatch):
+    monkeypatch.setattr(render, "floor_mesh", lambda sp: "solid floor\n  facet normal 0 1 0\nendsolid\n")
+    with pytest.raises(runner.LammpsRunError, match="ERROR") as err:
+        runner.run(StatePoint(**LIGGGHTS), tmp_path / "bad", progress=False)
+    assert err.value.log_path == tmp_path / "bad" / "screen.liggghts"
+    assert rundir.read_manifest(tmp_path / "bad")["status"] == rundir.FAILED
+
+
+@needs_liggghts
+def test_liggghts_bed_that_never_settles_is_a_relaxation_error(tmp_path):
+    sp = StatePoint(relax_max_time=0.01, relax_check_every=100, **LIGGGHTS)
+    with pytest.raises(runner.RelaxationError, match="bed not still"):
+        runner.run(sp, tmp_path / "restless", progress=False)
+
+
+@needs_liggghts
+def test_killed_liggghts_run_resumes_from_its_checkpoint(tmp_path):
+    sp = StatePoint(**{**LIGGGHTS, "cycles": 40})
+    full = tmp_path / "full"
+    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    cut = tmp_path / "cut"
+    code = (f"from lmpgran import runner; from lmpgran.params import StatePoint; "
+            f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(cut)!r}, checkpoint_every=1, "
+            f"dump_every=500, progress=False)")
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        record = rundir.read_checkpoint(cut)
+        if record and record["step"] >= 3 * sp.block_steps:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)  # LIGGGHTS dies with it (PR_SET_PDEATHSIG)
+    proc.wait()
+    assert rundir.state(cut) == rundir.INTERRUPTED
+    step = rundir.read_checkpoint(cut)["step"]
+    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    assert manifest["status"] == "finished"
+    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    assert (cut / "in.resume.liggghts").exists()
+    frame_steps = lambda p: [int(b.split(b"\n", 2)[1]) for b in p.read_bytes().split(b"ITEM: TIMESTEP")[1:]]
+    for name in ("samples.liggghts", "dump.liggghts"):
+        assert frame_steps(full / name) == frame_steps(cut / name), name  # every frame once, in order
+    a, b = profiles.load_run(full), profiles.load_run(cut)
+    assert a.n_blocks == b.n_blocks == sp.n_blocks
+    # up to the checkpoint the two runs are the same run, frame for frame
+    before = lambda p: p.read_bytes().split(b"ITEM: TIMESTEP\n%d\n" % step)[0]
+    assert before(full / "samples.liggghts") == before(cut / "samples.liggghts")
