@@ -226,9 +226,11 @@ class LiggghtsContact:
     LIGGGHTS 3.8 takes contact laws from ``fix property/global`` per atom type (type 1
     the discs, type 2 the walls and the floor).  How each model maps:
 
-    ``hooke`` → ``model hooke/stiffness``, exactly: ``kn`` = K, ``gamman`` = γ_n and
-    ``gammat`` = x_γt·γ_n (LIGGGHTS multiplies both by m_eff, as LAMMPS's
-    ``mass_velocity`` does), ``kt`` = 0 (no tangential spring, as in LAMMPS).
+    ``hooke`` → ``model hooke/stiffness``: the normal law exactly (``kn`` = K,
+    ``gamman`` = γ_n, which LIGGGHTS multiplies by m_eff as LAMMPS's ``mass_velocity``
+    does); tangential ``gammat`` = x_γt·γ_n with ``kt`` = 0, no spring as in LAMMPS, but
+    ``tangential history`` applies the Coulomb cap to the spring only, so with kt = 0
+    the viscous force is never capped at μ·F_n (LAMMPS caps it).
 
     ``hertz`` → ``model hertz`` (material parameters: Young's modulus Y, Poisson ratio
     ν, restitution e, friction μ).  LIGGGHTS's Hertz force is (4/3)·Y*·sqrt(R*)·δ^{3/2}
@@ -247,13 +249,12 @@ class LiggghtsContact:
     (the floor's peak speed Γg/ω; see :attr:`lmpgran.params.StatePoint.restitution_matching_speed`).
 
     Tangential force: ``tangential history``, LIGGGHTS's standard: a spring
-    k_t = 8·G*·sqrt(R*·δ) on the accumulated tangential displacement (G* from Y and ν)
-    plus damping γ_t, capped at μ·F_n.  LAMMPS's input uses ``linear_nohistory``
-    (viscous only, x_γt·γ_n·m_eff, capped at μ·F_n); LIGGGHTS's ``no_history``, the
-    nearer law on paper, froze the bed here (T_f = 0.03 cm against LAMMPS's 0.10 at
-    Γ = 2, N = 100, while ``history`` gave 0.11), so ``history`` it is (see the README's
-    engine section).  For ``hooke`` the history spring is kt = 0, which leaves the
-    capped viscous force of LAMMPS.
+    k_t = 8·G*·sqrt(R*·δ) on the accumulated tangential displacement (G* from Y and
+    ν) plus damping γ_t while it sticks; μ·F_n (spring only) once the spring exceeds
+    it.  LAMMPS's input uses ``linear_nohistory`` (viscous only, x_γt·γ_n·m_eff,
+    capped at μ·F_n).  LIGGGHTS's ``no_history``, the nearer law on paper, froze the
+    bed here (T_f = 0.03 cm against LAMMPS's 0.10 at Γ = 2, N = 100, while
+    ``history`` gave 0.11), so ``history`` it is (see the README's engine section).
 
     Attributes
     ----------
