@@ -258,3 +258,17 @@ def test_killed_liggghts_run_resumes_from_its_checkpoint(tmp_path):
     # up to the checkpoint the two runs are the same run, frame for frame
     before = lambda p: p.read_bytes().split(b"ITEM: TIMESTEP\n%d\n" % step)[0]
     assert before(full / "samples.liggghts") == before(cut / "samples.liggghts")
+
+
+@needs_liggghts
+@pytest.mark.parametrize("waveform", ["sine", "triangle"])
+def test_liggghts_floor_moves_as_computed(tmp_path, waveform):
+    """One disc on the LIGGGHTS floor: it rests on (never sinks into) the floor lmpgran says is there."""
+    sp = StatePoint(n_particles=1, columns=1, gamma=1.5, waveform=waveform, **LIGGGHTS)
+    runner.run(sp, tmp_path / waveform, progress=False)
+    samples = profiles.liggghts_samples(tmp_path / waveform)
+    gap = samples["lowest_y"] - samples["floor_y"]  # centre above the floor surface
+    assert gap.min() > sp.radius * 0.97  # overlaps of a few % of R at most, never through the floor
+    assert gap.min() < sp.radius * 1.01  # and it does sit on it
+    # the samples (every 100 steps) catch the floor's turning points to within a few % of its travel
+    assert 0.95 * 2 * sp.amplitude < np.ptp(samples["floor_y"]) <= 2 * sp.amplitude
