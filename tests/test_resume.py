@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import SHORT
+from conftest import SHORT, kill_after_checkpoint
 
 from lmpgran import cli, profiles, render, rundir, runner, sweep
 from lmpgran.params import StatePoint
@@ -52,18 +52,7 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path, waveform):
     full = tmp_path / "full"
     runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
     cut = tmp_path / "cut"
-    code = (f"from lmpgran import runner; from lmpgran.params import StatePoint; "
-            f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(cut)!r}, checkpoint_every=1, "
-            f"dump_every=500, progress=False)")
-    proc = subprocess.Popen([sys.executable, "-c", code])
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        record = rundir.read_checkpoint(cut)
-        if record and record["step"] >= 3 * sp.block_steps:
-            break
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
     assert rundir.state(cut) == rundir.INTERRUPTED  # manifest says running, nobody holds the lock
     step = rundir.read_checkpoint(cut)["step"]
     manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
