@@ -82,5 +82,7 @@ def start(input_name, cwd, log_name=None):
     if stdbuf:
         command = [stdbuf, "-oL", "-eL", *command]
     env = dict(os.environ, OMP_NUM_THREADS="1")
+    # errors="replace": a damaged input file can make LIGGGHTS echo bytes that are not UTF-8
     return subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            encoding="utf-8", errors="replace",
                             bufsize=1, env=env, preexec_fn=_die_with_parent)  # noqa: PLW1509 - one prctl call
