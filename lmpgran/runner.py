@@ -65,21 +65,24 @@ _CHECKPOINT_MARK = re.compile(r"^#\s*lmpgran:\s*checkpoint\s+(\d+)\s*$")
 _RUN_LINE = re.compile(r"^run\s+(\d+)\s*$")
 
 class LammpsRunError(RuntimeError):
-    """LAMMPS stopped with an error.
+    """LAMMPS (or LIGGGHTS, for ``engine = "liggghts"``) stopped with an error.
 
     Attributes
     ----------
     lammps_message : str
-        LAMMPS's own error text.
+        The engine's own error text.
     log_path : Path or None
-        The run's ``log.lammps``.
+        The run's ``log.lammps`` (``screen.liggghts`` for LIGGGHTS).
+    engine : str
+        ``"LAMMPS"`` or ``"LIGGGHTS"``.
     """
 
-    def __init__(self, lammps_message, log_path=None):
+    def __init__(self, lammps_message, log_path=None, engine="LAMMPS"):
         self.lammps_message = str(lammps_message).strip()
         self.log_path = Path(log_path) if log_path else None
+        self.engine = engine
         where = f" (log: {self.log_path})" if self.log_path else ""
-        super().__init__(f"LAMMPS failed: {self.lammps_message}{where}")
+        super().__init__(f"{engine} failed: {self.lammps_message}{where}")
 
 
 class RelaxationError(LammpsRunError):
@@ -513,12 +516,13 @@ def _run_liggghts(sp, run_dir, plan, manifest, dump_every, checkpoint_every, pro
     manifest["attempts"][-1]["wall_s"] = time.perf_counter() - t_start
     if (message := _liggghts_failure(rc, errors, finished, tail)) is not None:
         kind = RelaxationError if "bed not still" in message else LammpsRunError
-        raise kind(message, screen_path)
+        raise kind(message, screen_path, engine="LIGGGHTS")
     expected = sp.n_blocks * sp.block_steps // sp.sample_every + 1
     with open(run_dir / "samples.liggghts", "rb") as handle:
         found = handle.read().count(_FRAME_MARK)
     if found != expected:
-        raise LammpsRunError(f"expected {expected} frames in samples.liggghts, found {found}", screen_path)
+        raise LammpsRunError(f"expected {expected} frames in samples.liggghts, found {found}", screen_path,
+                             engine="LIGGGHTS")
 
 
 def _finish_manifest(sp, run_dir, manifest):

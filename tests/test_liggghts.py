@@ -209,7 +209,7 @@ def test_liggghts_profile_comes_from_its_dump_with_heights_from_the_floor(ligggh
 @needs_liggghts
 def test_liggghts_error_lines_are_surfaced(tmp_path, monkeypatch):
     monkeypatch.setattr(render, "floor_mesh", lambda sp: "solid floor\n  facet normal 0 1 0\nendsolid\n")
-    with pytest.raises(runner.LammpsRunError, match="ERROR") as err:
+    with pytest.raises(runner.LammpsRunError, match="LIGGGHTS failed: ERROR: Mesh error") as err:
         runner.run(StatePoint(**LIGGGHTS), tmp_path / "bad", progress=False)
     assert err.value.log_path == tmp_path / "bad" / "screen.liggghts"
     assert rundir.read_manifest(tmp_path / "bad")["status"] == rundir.FAILED
