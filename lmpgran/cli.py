@@ -87,6 +87,10 @@ def _cmd_generate(args):
     else:
         Path(args.output).write_text(text)
         print(f"wrote {args.output} (run id {sp.run_id}, dt = {sp.timestep:.4g} s, {sp.steps_per_cycle} steps/cycle)")
+    if sp.engine == "liggghts":  # the input reads its floor mesh from the working directory
+        mesh = (Path(args.output).parent if args.output != "-" else Path(".")) / "floor.stl"
+        mesh.write_text(render.floor_mesh(sp))
+        print(f"wrote {mesh} (the floor mesh the LIGGGHTS input reads)", file=sys.stderr if args.output == "-" else sys.stdout)
     return 0
 
 

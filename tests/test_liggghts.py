@@ -257,3 +257,12 @@ def test_liggghts_floor_moves_as_computed(tmp_path, waveform):
     assert gap.min() < sp.radius * 1.01  # and it does sit on it
     # the samples (every 100 steps) catch the floor's turning points to within a few % of its travel
     assert 0.95 * 2 * sp.amplitude < np.ptp(samples["floor_y"]) <= 2 * sp.amplitude
+
+
+def test_generate_writes_the_liggghts_input_and_its_floor_mesh(tmp_path, capsys):
+    from lmpgran import cli
+
+    out = tmp_path / "in.liggghts"
+    assert cli.main(["generate", "--engine", "liggghts", "-o", str(out)]) == 0
+    assert "pair_style      gran model hertz" in out.read_text()
+    assert (tmp_path / "floor.stl").read_text() == render.floor_mesh(StatePoint(engine="liggghts"))
