@@ -206,11 +206,13 @@ def plot_profiles(analyses, path, title=None):
 
     fig, (ax, ax_t) = plt.subplots(1, 2, figsize=(12, 5), gridspec_kw={"width_ratios": [3, 2]})
     colours = plt.cm.viridis(np.linspace(0.0, 0.9, max(len(analyses), 1)))
+    engines = sorted({a.statepoint.engine for a in analyses})
+    mixed = len(engines) > 1
     for colour, a in zip(colours, analyses):
         p, sp = a.profile, a.statepoint
         shown = p.occupancy > 0
         ax.errorbar(p.z[shown] / p.diameter, p.occupancy[shown], yerr=p.error[shown], fmt="o", ms=3, color=colour,
-                    label=f"Γ = {sp.gamma:g}")
+                    label=f"Γ = {sp.gamma:g}" + (f", {sp.engine}" if mixed else ""))
         if a.fermi is not None:
             zz = np.linspace(a.fermi.z_range[0], a.fermi.z_range[1] + 2 * p.diameter, 300)
             ax.plot(zz / p.diameter, a.fermi.predict(zz), "-", color=colour, lw=1)
@@ -223,7 +225,10 @@ def plot_profiles(analyses, path, title=None):
     tf = np.array([a.fermi.params["T_f"] if a.fermi else np.nan for a in analyses])
     tf_err = np.array([a.fermi.errors["T_f"] if a.fermi else np.nan for a in analyses])
     d = analyses[0].statepoint.diameter if analyses else 1.0
-    ax_t.errorbar(gam, tf / d, yerr=tf_err / d, fmt="o", color="k", label="measured (Fermi fit)")
+    for engine, marker in zip(engines, "osD^"):
+        mine = np.array([a.statepoint.engine == engine for a in analyses], dtype=bool)
+        ax_t.errorbar(gam[mine], tf[mine] / d, yerr=tf_err[mine] / d, fmt=marker, color="k", mfc="none" if marker != "o" else "k",
+                      label="measured (Fermi fit)" + (f", {engine}" if mixed else ""))
     if analyses:
         sp0 = analyses[0].statepoint
         gg = np.linspace(max(1.0, gam.min() * 0.9), gam.max() * 1.05, 200)
