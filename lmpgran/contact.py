@@ -212,8 +212,6 @@ def reference_impact_speed(gamma, frequency, gravity, diameter):
 # --------------------------------------------------------------------------- LIGGGHTS
 
 
-#: LIGGGHTS's tangential model for every contact (see :class:`LiggghtsContact`).
-LIGGGHTS_TANGENTIAL = "history"
 #: Atom types of a LIGGGHTS bed: the discs, and the material of the walls and floor.
 LIGGGHTS_DISC_TYPE = 1
 LIGGGHTS_WALL_TYPE = 2
@@ -226,11 +224,11 @@ class LiggghtsContact:
     LIGGGHTS 3.8 takes contact laws from ``fix property/global`` per atom type (type 1
     the discs, type 2 the walls and the floor).  How each model maps:
 
-    ``hooke`` → ``model hooke/stiffness``: the normal law exactly (``kn`` = K,
-    ``gamman`` = γ_n, which LIGGGHTS multiplies by m_eff as LAMMPS's ``mass_velocity``
-    does); tangential ``gammat`` = x_γt·γ_n with ``kt`` = 0, no spring as in LAMMPS, but
-    ``tangential history`` applies the Coulomb cap to the spring only, so with kt = 0
-    the viscous force is never capped at μ·F_n (LAMMPS caps it).
+    ``hooke`` → ``model hooke/stiffness`` with ``tangential no_history``, exactly:
+    ``kn`` = K, ``gamman`` = γ_n and ``gammat`` = x_γt·γ_n (LIGGGHTS multiplies both by
+    m_eff, as LAMMPS's ``mass_velocity`` does), ``kt`` = 0; ``no_history`` is
+    min(μ·F_n, γ_t·|v_t|), LAMMPS's ``linear_nohistory``.  (``tangential history``
+    would cap only its spring, so with kt = 0 friction would never bind.)
 
     ``hertz`` → ``model hertz`` (material parameters: Young's modulus Y, Poisson ratio
     ν, restitution e, friction μ).  LIGGGHTS's Hertz force is (4/3)·Y*·sqrt(R*)·δ^{3/2}
@@ -259,6 +257,7 @@ class LiggghtsContact:
     Attributes
     ----------
     normal_model : {"hertz", "hooke/stiffness"}
+    tangential : {"history", "no_history"}
     properties : tuple of (str, str, tuple of float)
         (name, kind, values) of each ``fix property/global``: kind ``peratomtype``
         (values per type) or ``peratomtypepair`` (the 2×2 matrix, row by row).
@@ -269,6 +268,7 @@ class LiggghtsContact:
     """
 
     normal_model: str
+    tangential: str
     properties: tuple
     matching_speed: float | None = None
     restitution: dict | None = None
@@ -349,7 +349,7 @@ def liggghts_contact(model: ContactModel, mass, radius, poisson_ratio, matching_
     """
     friction = ("coefficientFriction", "peratomtypepair", _pair_matrix(model.friction, model.friction))
     if model.name == "hooke":
-        return LiggghtsContact("hooke/stiffness", (
+        return LiggghtsContact("hooke/stiffness", "no_history", (
             ("kn", "peratomtypepair", _pair_matrix(model.stiffness, model.stiffness)),
             ("kt", "peratomtypepair", _pair_matrix(0.0, 0.0)),
             ("gamman", "peratomtypepair", _pair_matrix(model.damping, model.damping)),
@@ -361,6 +361,7 @@ def liggghts_contact(model: ContactModel, mass, radius, poisson_ratio, matching_
     youngs = hertz_youngs_moduli(model.stiffness, radius, poisson_ratio)
     return LiggghtsContact(
         "hertz",
+        "history",
         (
             ("youngsModulus", "peratomtype", youngs),
             ("poissonsRatio", "peratomtype", (poisson_ratio, poisson_ratio)),

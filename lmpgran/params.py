@@ -429,7 +429,53 @@ def _required_box_height(sp):
     return layers * sp.diameter + 2.0 * a + jump + 2.0 * sp.diameter
 
 
+def is_prime(n):
+    """Whether the integer n is prime (trial division; n < 2**31 here)."""
+    if n < 2:
+        return False
+    if n % 2 == 0:
+        return n == 2
+    return all(n % k for k in range(3, math.isqrt(n) + 1, 2))
+
+
+#: Spacing of the LIGGGHTS seeds of consecutive StatePoint seeds: prime gaps below 2**31
+#: are at most 292, so the first primes after b and after b + 300 (b = 10007 + 600·seed)
+#: never meet those of another seed.
+_SEED_SPACING = 600
+#: Largest StatePoint seed a LIGGGHTS run can take (its seeds are C ints).
+LIGGGHTS_MAX_SEED = (2**31 - 1 - 10007 - _SEED_SPACING) // _SEED_SPACING
+
+
+def _next_prime(n):
+    while not is_prime(n):
+        n += 1
+    return n
+
+
+def liggghts_seeds(seed):
+    """Two prime seeds above 10000 (LIGGGHTS refuses others) for a StatePoint seed.
+
+    The first primes ≥ b and ≥ b + 300, with b = 10007 + 600·seed: different seeds give
+    different primes, and the two streams of one seed are not those of another.
+    """
+    base = 10007 + _SEED_SPACING * seed
+    return _next_prime(base), _next_prime(base + _SEED_SPACING // 2)
+
+
+def _validate_liggghts(sp):
+    """What only a LIGGGHTS run needs: a seed its C ints hold, restitutions at the matching speed."""
+    _require(sp, "seed", sp.seed <= LIGGGHTS_MAX_SEED, f"must be ≤ {LIGGGHTS_MAX_SEED} for engine = 'liggghts'")
+    try:
+        contact.liggghts_contact(sp.contact, sp.mass, sp.radius, sp.poisson_ratio, sp.restitution_matching_speed)
+    except ValueError as err:
+        raise ParameterError("damping", sp.damping,
+                             f"{str(err).split(': ', 1)[-1]} at the LIGGGHTS matching speed "
+                             f"{sp.restitution_matching_speed:.3g} cm/s") from None
+
+
 def _validate_derived(sp):
+    if sp.engine == "liggghts":
+        _validate_liggghts(sp)
     t_c = _shortest_contact_time(sp)
     limit = t_c / contact.MIN_STEPS_PER_CONTACT
     _require(sp, "timestep", sp.timestep <= limit, f"must be ≤ t_c/{contact.MIN_STEPS_PER_CONTACT} = {limit:.4g} s (contact time t_c = {t_c:.4g} s)")

@@ -15,6 +15,7 @@ Height references (``reference``):
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +28,8 @@ REFERENCES = ("mean", "floor", "lowest")
 #: The sampling dump of a LIGGGHTS run (id x y every ``sample_every`` steps).
 LIGGGHTS_SAMPLES = "samples.liggghts"
 _SAMPLES_CACHE = ".samples_counts.npz"
+#: Bump when what liggghts_samples computes changes, so older caches are recomputed.
+_SAMPLES_CACHE_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -232,12 +235,14 @@ def liggghts_samples(run_dir):
     sp = load_statepoint(run_dir)
     path = run_dir / LIGGGHTS_SAMPLES
     stat = path.stat()
-    key = np.array([stat.st_size, stat.st_mtime_ns], dtype=np.int64)
+    key = np.array([_SAMPLES_CACHE_VERSION, stat.st_size, stat.st_mtime_ns], dtype=np.int64)
     cache = run_dir / _SAMPLES_CACHE
-    if cache.exists():
+    try:
         with np.load(cache) as stored:
             if np.array_equal(stored["key"], key):
                 return {name: stored[name] for name in stored.files if name != "key"}
+    except (OSError, ValueError, KeyError, EOFError):  # none yet, or unreadable: compute it again
+        pass
     transient = sp.transient_blocks * sp.block_steps
     steps, tables, com, lowest = [], {ref: [] for ref in REFERENCES}, [], []
     for frame in dump.read(path):
@@ -257,7 +262,7 @@ def liggghts_samples(run_dir):
     result = {"steps": steps, "com": np.asarray(com), "lowest_y": np.asarray(lowest),
               "floor_y": np.asarray(sp.floor_position(steps), dtype=float),
               **{ref: np.asarray(t, dtype=np.int32) for ref, t in tables.items()}}
-    partial = cache.with_name(cache.name + ".partial.npz")
+    partial = cache.with_name(f"{cache.name}.{os.getpid()}.partial.npz")  # one per process: readers may race
     np.savez_compressed(partial, key=key, **result)
     partial.replace(cache)
     return result

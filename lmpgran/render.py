@@ -31,7 +31,7 @@ from importlib import resources
 import jinja2
 import numpy as np
 
-from lmpgran import __version__, contact
+from lmpgran import __version__, contact, params
 from lmpgran.params import StatePoint
 
 BED_TEMPLATE = "bed2d.lmp.j2"
@@ -212,29 +212,6 @@ def render(sp: StatePoint, dump_every: int | None = None, checkpoint_every: int 
 # --------------------------------------------------------------------------- LIGGGHTS
 
 
-def is_prime(n):
-    """Whether the integer n is prime (trial division; n < 2**31 here)."""
-    if n < 2:
-        return False
-    if n % 2 == 0:
-        return n == 2
-    return all(n % k for k in range(3, math.isqrt(n) + 1, 2))
-
-
-def liggghts_seeds(seed):
-    """Two prime seeds above 10000 (LIGGGHTS refuses others) from a StatePoint seed.
-
-    The first prime ≥ max(seed, 10007), and the next prime after it.
-    """
-    first = max(seed, 10007)
-    while not is_prime(first):
-        first += 1
-    second = first + 1
-    while not is_prime(second):
-        second += 1
-    return first, second
-
-
 def floor_displacement(sp: StatePoint, steps):
     """Where the LIGGGHTS floor is after ``steps`` steps of vibration, in cm above its rest position.
 
@@ -270,8 +247,8 @@ def render_liggghts(sp: StatePoint, dump_every=None, checkpoint_every=None, resu
         "half_thickness": LIGGGHTS_HALF_THICKNESS * sp.diameter,
         "box_top": sp.box_height + sp.diameter,
         "materials": materials,
-        "tangential": contact.LIGGGHTS_TANGENTIAL,
-        "seeds": liggghts_seeds(sp.seed),
+        "tangential": materials.tangential,
+        "seeds": params.liggghts_seeds(sp.seed),
         "relax_checks": sp.relax_max_steps // sp.relax_check_every,
         "resume_floor_y": floor_displacement(sp, resume_step) if resume_step else 0.0,
     })

@@ -188,11 +188,16 @@ def read_checkpoint(run_dir):
 
 
 def write_checkpoint(run_dir, record):
-    """Record a complete checkpoint, then delete older restart files."""
+    """Record a complete checkpoint, then delete the restart files of earlier steps.
+
+    Later ones are kept: a LIGGGHTS child process may have written them already while
+    the runner was still reading the screen line of this one.
+    """
     run_dir = Path(run_dir)
     write_atomic(run_dir / CHECKPOINT, json.dumps(record, indent=2) + "\n")
     for old in run_dir.glob("restart.*.bin"):
-        if old.name != record["restart"]:
+        step = old.name.split(".")[1]
+        if step.isdigit() and int(step) < record["step"]:
             old.unlink(missing_ok=True)
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import SHORT, kill_after_checkpoint
 
-from lmpgran import contact, liggghts_env, profiles, render, rundir, runner
+from lmpgran import contact, liggghts_env, params, profiles, render, rundir, runner
 from lmpgran.params import ParameterError, StatePoint
 
 needs_liggghts = pytest.mark.skipif(shutil.which("liggghts") is None,
@@ -60,6 +60,9 @@ def test_hooke_maps_exactly_to_hooke_stiffness():
     sp = StatePoint(contact_model="hooke", damping=500.0)
     mapped = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, 10.0)
     assert mapped.normal_model == "hooke/stiffness" and mapped.restitution is None
+    assert mapped.tangential == "no_history"  # capped viscous friction, LAMMPS's linear_nohistory
+    text = render.render(StatePoint(engine="liggghts", contact_model="hooke", damping=500.0))
+    assert "pair_style      gran model hooke/stiffness tangential no_history" in text
     assert mapped.value("kn") == (sp.stiffness,) * 4
     assert mapped.value("gamman") == (500.0,) * 4
     assert mapped.value("gammat") == (250.0,) * 4
@@ -77,6 +80,22 @@ def test_engine_is_validated_and_leaves_lammps_run_ids_alone():
     assert err.value.parameter == "engine"
     with pytest.raises(ParameterError, match="poisson_ratio"):
         StatePoint(engine="liggghts", poisson_ratio=0.5)
+    # overdamped at the slower matching speed: refused up front, not a traceback in the runner
+    StatePoint(damping=5000.0)
+    with pytest.raises(ParameterError, match="matching speed") as err:
+        StatePoint(engine="liggghts", damping=5000.0)
+    assert err.value.parameter == "damping"
+    with pytest.raises(ParameterError, match="seed"):
+        StatePoint(engine="liggghts", seed=params.LIGGGHTS_MAX_SEED + 1)
+
+
+def test_checkpoint_keeps_later_restart_files(tmp_path):
+    """LIGGGHTS may be restarts ahead of the runner: recording one must not delete the newer ones."""
+    for step in (100, 200, 300):
+        (tmp_path / f"restart.{step}.bin").write_bytes(b"x")
+    rundir.write_checkpoint(tmp_path, {"step": 200, "restart": "restart.200.bin"})
+    assert sorted(p.name for p in tmp_path.glob("restart.*.bin")) == ["restart.200.bin", "restart.300.bin"]
+    assert rundir.read_checkpoint(tmp_path)["step"] == 200
 
 
 def test_liggghts_input_has_the_same_bed_and_floor():
@@ -86,8 +105,10 @@ def test_liggghts_input_has_the_same_bed_and_floor():
     assert "fix             floor_motion all move/mesh mesh floor_mesh linear/variable" in text
     assert "create_atoms    1 region bed" in text and "soft_particles  yes" in text
     assert text.count("write_restart   restart.") == sp.transient_blocks + sp.n_blocks - 1
-    assert render.liggghts_seeds(12345) == (12347, 12373)  # primes > 10000, as LIGGGHTS demands
-    assert all(render.is_prime(p) for p in render.liggghts_seeds(1))
+    assert params.liggghts_seeds(12345) == (7417009, 7417307)  # primes > 10000, as LIGGGHTS demands
+    seeds = [s for seed in range(1, 2001) for s in params.liggghts_seeds(seed)]
+    assert len(set(seeds)) == len(seeds) and all(params.is_prime(p) and p > 10000 for p in seeds[:50])
+    assert max(params.liggghts_seeds(params.LIGGGHTS_MAX_SEED)) < 2**31
     resumed = render.render(sp, checkpoint_every=1, resume_step=3 * sp.block_steps)
     assert "read_restart    restart." in resumed and "create_atoms" not in resumed and "append yes" in resumed
     mesh = render.floor_mesh(sp)
