@@ -199,12 +199,23 @@ def _offset_of_frames_from(path, step):
     return offset
 
 
+def _count_frames(path, chunk_bytes=8 << 20):
+    """Frames in a text dump (``ITEM: TIMESTEP`` lines), read in chunks: memory does not grow with the file."""
+    found, carry = 0, b""
+    with open(path, "rb") as handle:
+        while block := handle.read(chunk_bytes):
+            data = carry + block
+            found += data.count(_FRAME_MARK)
+            carry = data[-(len(_FRAME_MARK) - 1):]  # a mark cut by the chunk edge is counted in the next
+    return found
+
+
 def outputs(sp):
     """Output files a run of this engine appends to while vibrating."""
     return LIGGGHTS_OUTPUTS if sp.engine == "liggghts" else OUTPUTS
 
 
-def _output_offsets(run_dir, step, sp=None):
+def _output_offsets(run_dir, step, sp):
     """Sizes (bytes) to cut each existing output file back to when resuming at ``step``.
 
     LAMMPS's outputs are complete up to the checkpoint when it is recorded (the runner
@@ -212,8 +223,8 @@ def _output_offsets(run_dir, step, sp=None):
     its dumps are cut before the checkpoint's frame, which the resumed run writes again.
     """
     offsets = {}
-    liggghts = sp is not None and sp.engine == "liggghts"
-    for name in outputs(sp) if sp is not None else OUTPUTS:
+    liggghts = sp.engine == "liggghts"
+    for name in outputs(sp):
         path = run_dir / name
         if not path.exists():
             continue
@@ -518,8 +529,7 @@ def _run_liggghts(sp, run_dir, plan, manifest, dump_every, checkpoint_every, pro
         kind = RelaxationError if "bed not still" in message else LammpsRunError
         raise kind(message, screen_path, engine="LIGGGHTS")
     expected = sp.n_blocks * sp.block_steps // sp.sample_every + 1
-    with open(run_dir / "samples.liggghts", "rb") as handle:
-        found = handle.read().count(_FRAME_MARK)
+    found = _count_frames(run_dir / "samples.liggghts")
     if found != expected:
         raise LammpsRunError(f"expected {expected} frames in samples.liggghts, found {found}", screen_path,
                              engine="LIGGGHTS")
