@@ -12,6 +12,10 @@ from pathlib import Path
 
 from lmpgran import jump, report, sweep
 
+#: Contact damping γ_n (s⁻¹) of every paper sweep (``damping`` in runs/paper_*.toml) and of the
+#: single-ball jumps that feed their eq. 1b: one contact for all five beds, as in the paper.
+PAPER_DAMPING = 500.0
+
 PRESETS = ["paper_fig1", *report.GAMMA_SETS, *report.SCALING_SETS, report.BEYOND_STIFFNESS, report.BEYOND_DAMPING]
 
 
@@ -28,10 +32,14 @@ def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=Non
     for stem in PRESETS:
         spec = sweep.builtin_spec(stem + suffix)
         outcomes += sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
-    cycles = 100 if quick else 400
-    spec = jump.jump_spec(base={"cycles": cycles}, name=f"paper_jump{suffix}")
-    outcomes += sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
+    outcomes += sweep.run_sweep(jump_spec(quick), root=root, workers=workers, progress=progress, on_outcome=on_outcome)
     return outcomes
+
+
+def jump_spec(quick=True):
+    """The single-ball jumps of eq. 1b: the paper's contact, 100 cycles (``quick``) or 400."""
+    suffix = "_quick" if quick else ""
+    return jump.jump_spec(base={"cycles": 100 if quick else 400, "damping": PAPER_DAMPING}, name=f"paper_jump{suffix}")
 
 
 def write(root="runs", out_dir=None, quick=True):

@@ -61,3 +61,13 @@ def test_line_fits_recover_known_slopes_with_intervals():
 def test_presets_of_the_report_exist():
     names = set(sweep.preset_names())
     assert all(stem in names and f"{stem}_quick" in names for stem in paper.PRESETS)
+
+
+def test_every_paper_sweep_and_its_jumps_share_one_contact_damping():
+    stems = [s for s in paper.PRESETS if s.startswith("paper_")]
+    assert len(stems) == 9
+    for stem in stems:
+        for name in (stem, f"{stem}_quick"):
+            assert {sp.damping for sp in sweep.builtin_spec(name).statepoints()} == {paper.PAPER_DAMPING}, name
+    for quick in (True, False):
+        assert {sp.damping for sp in paper.jump_spec(quick).statepoints()} == {paper.PAPER_DAMPING}
