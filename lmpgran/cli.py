@@ -246,7 +246,7 @@ def _cmd_status(args):
         counts[state] = counts.get(state, 0) + 1
         manifest = rundir.read_manifest(run_dir) or {}
         values = manifest.get("statepoint", {})
-        swept = " ".join(f"{k}={values.get(k)!r}" for k in record["grid"])
+        swept = " ".join(f"{k}={values.get(k)!r}" for k in [*record["grid"], *record.get("zip", {})])
         detail = ""
         if state == rundir.FAILED:
             detail = manifest.get("error", "")

@@ -27,10 +27,11 @@ integrated numerically.  Hertzian contacts are velocity dependent: t_c ∝ v^{�
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 MODELS = ("hertz", "hooke")
 
@@ -208,6 +209,45 @@ def reference_impact_speed(gamma, frequency, gravity, diameter):
     omega = 2.0 * math.pi * frequency
     return max(2.0 * gamma * gravity / omega, math.sqrt(2.0 * gravity * diameter))
 
+
+
+def damping_for_restitution(model: ContactModel, effective_mass, impact_speed, restitution):
+    """The damping γ_n (s⁻¹) that gives ``model`` the restitution e at one impact speed.
+
+    For a stiffness sweep at fixed restitution: at fixed γ_n a stiffer contact is shorter and
+    so more elastic; this γ_n keeps e of a head-on collision at ``impact_speed`` equal to
+    ``restitution`` (e falls monotonically with γ_n; root found by brentq to 1e-10 in e).
+
+    Parameters
+    ----------
+    model : ContactModel
+        Its ``damping`` is ignored.
+    effective_mass : float
+        m_eff in g (m/2 for two equal discs).
+    impact_speed : float
+        Normal approach speed in cm/s.
+    restitution : float
+        Target e, 0 < e < 1.
+
+    Returns
+    -------
+    float
+        γ_n in s⁻¹.
+    """
+    if not 0.0 < restitution < 1.0:
+        raise ValueError(f"restitution = {restitution!r}: must lie strictly between 0 and 1")
+
+    def excess(damping):
+        try:
+            e = replace(model, damping=damping).collision(effective_mass, impact_speed).restitution
+        except ValueError:  # overdamped: the discs stick
+            e = 0.0
+        return e - restitution
+
+    high = 1.0 / model.elastic_contact_time(effective_mass, impact_speed)
+    while excess(high) > 0.0:
+        high *= 2.0
+    return float(brentq(excess, 0.0, high, xtol=1e-12 * high, rtol=1e-12))
 
 # --------------------------------------------------------------------------- LIGGGHTS
 

@@ -16,7 +16,7 @@ from lmpgran import jump, report, sweep
 #: single-ball jumps that feed their eq. 1b: one contact for all five beds, as in the paper.
 PAPER_DAMPING = 500.0
 
-PRESETS = ["paper_fig1", *report.GAMMA_SETS, *report.SCALING_SETS, report.BEYOND_STIFFNESS, report.BEYOND_DAMPING]
+PRESETS = ["paper_fig1", *report.GAMMA_SETS, *report.SCALING_SETS, *report.STIFFNESS_SETS, report.BEYOND_DAMPING]
 
 
 def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=None):

@@ -540,6 +540,10 @@ SCALING_SETS = {
 PAPER_C = {"sine": 3.0, "triangle": 5.6}
 #: Beyond the paper: T_f and C against the contact stiffness K, for several masses.
 BEYOND_STIFFNESS = "beyond_stiffness"
+#: Beyond the paper: the same stiffness sweep with γ_n chosen per (K, m) to keep e = 0.86.
+BEYOND_STIFFNESS_E = "beyond_stiffness_restitution"
+#: The two stiffness sweeps and how each holds the dissipation.
+STIFFNESS_SETS = {BEYOND_STIFFNESS: "at fixed damping γ_n", BEYOND_STIFFNESS_E: "at fixed restitution e = 0.86"}
 #: Beyond the paper: T_f against the contact damping γ_n, for two bed depths.
 BEYOND_DAMPING = "beyond_damping"
 
@@ -565,7 +569,7 @@ def paper_tables(root, suffix=""):
         Keyed by preset stem; sweeps with no finished run are absent.
     """
     out = {}
-    for stem in ["paper_fig1", *GAMMA_SETS, *SCALING_SETS, BEYOND_STIFFNESS, BEYOND_DAMPING]:
+    for stem in ["paper_fig1", *GAMMA_SETS, *SCALING_SETS, *STIFFNESS_SETS, BEYOND_DAMPING]:
         runs = finished_runs(Path(root) / f"{stem}{suffix}")
         if runs:
             out[stem] = summarize(runs)
@@ -775,11 +779,11 @@ def figure5_6(tables, path5, path6):
         _save_figure(plt, fig, path)
 
 
-def stiffness_fits(tables):
-    """Per mass: the stiffness sweep's rows and the exponent of T_f in K, {mass: (table, LineFit or None)}."""
-    if BEYOND_STIFFNESS not in tables or not {"T_f [cm]", "dz [cm]"} <= set(tables[BEYOND_STIFFNESS][0]):
+def stiffness_fits(tables, stem=BEYOND_STIFFNESS):
+    """Per mass: a stiffness sweep's rows and the exponent of T_f in K, {mass: (table, LineFit or None)}."""
+    if stem not in tables or not {"T_f [cm]", "dz [cm]"} <= set(tables[stem][0]):
         return {}
-    t = tables[BEYOND_STIFFNESS][0].copy()
+    t = tables[stem][0].copy()
     t["C run [1/cm]"] = t["dz [cm]"] / t["T_f [cm]"] ** 2
     out = {}
     for mass, rows in t.groupby("m [g]"):
@@ -793,23 +797,25 @@ def stiffness_fits(tables):
 
 
 def figure7(tables, path):
-    """Beyond the paper: T_f/D and C = Δz/T_f² against the stiffness K, one line per mass."""
+    """Beyond the paper: T_f/D and C = Δz/T_f² against the stiffness K, one line per mass; a row per stiffness sweep."""
     plt = _plt()
-    fig, (ax_t, ax_c) = plt.subplots(1, 2, figsize=(12, 4.5))
-    for mass, (rows, fit) in stiffness_fits(tables).items():
-        d = tables[BEYOND_STIFFNESS][1][0].statepoint.diameter
-        label = f"m = {mass:.4g} g" + (f", T_f ∝ K^{fit.slope:.2f} [{fit.low:.2f}, {fit.high:.2f}]" if fit else "")
-        ax_t.errorbar(rows["K [dyn/cm1.5]"], rows["T_f [cm]"] / d, yerr=_tf_error(rows) / d, fmt="o-", ms=4,
-                      capsize=2, label=label)
-        ax_c.plot(rows["K [dyn/cm1.5]"], rows["C run [1/cm]"], "o-", ms=4, label=f"m = {mass:.4g} g")
-    for ax in (ax_t, ax_c):
-        ax.set_xscale("log")
-        ax.set_xlabel("Hertz stiffness K (dyn/cm^1.5)")
-        ax.legend(fontsize=8)
-    ax_t.set_ylabel("T_f / D")
-    ax_c.set_ylabel("C = Δz / T_f² (1/cm)")
-    ax_t.set_title("Beyond the paper: toward hard spheres (Γ = 2.5, N = 100, Ω = 4)")
-    ax_c.set_title("the centre-of-mass amplitude against K")
+    stems = [stem for stem in STIFFNESS_SETS if stiffness_fits(tables, stem)]
+    fig, axes = plt.subplots(len(stems), 2, figsize=(12, 4.5 * len(stems)), squeeze=False)
+    for (ax_t, ax_c), stem in zip(axes, stems):
+        d = tables[stem][1][0].statepoint.diameter
+        for mass, (rows, fit) in stiffness_fits(tables, stem).items():
+            label = f"m = {mass:.4g} g" + (f", T_f ∝ K^{fit.slope:.2f} [{fit.low:.2f}, {fit.high:.2f}]" if fit else "")
+            ax_t.errorbar(rows["K [dyn/cm1.5]"], rows["T_f [cm]"] / d, yerr=_tf_error(rows) / d, fmt="o-", ms=4,
+                          capsize=2, label=label)
+            ax_c.plot(rows["K [dyn/cm1.5]"], rows["C run [1/cm]"], "o-", ms=4, label=f"m = {mass:.4g} g")
+        for ax in (ax_t, ax_c):
+            ax.set_xscale("log")
+            ax.set_xlabel("Hertz stiffness K (dyn/cm^1.5)")
+            ax.legend(fontsize=8)
+        ax_t.set_ylabel("T_f / D")
+        ax_c.set_ylabel("C = Δz / T_f² (1/cm)")
+        ax_t.set_title(f"toward hard spheres {STIFFNESS_SETS[stem]} (Γ = 2.5, N = 100, Ω = 4)", fontsize=10)
+        ax_c.set_title(f"centre-of-mass amplitude against K, {STIFFNESS_SETS[stem]}", fontsize=10)
     _save_figure(plt, fig, path)
 
 
@@ -871,15 +877,19 @@ def paper_markdown(tables, jump_table, figures):
         lo, hi = row["mu range [cm]"]
         lines.append(f"| {stem} | {lo:.3f} … {hi:.3f} | {_fmt_fit(row['C const mu'])} | {_fmt_fit(row['C fitted mu'])} | "
                      f"{_fmt_fit(row['C'])} |")
-    fits_k = stiffness_fits(tables)
-    if fits_k:
-        lines += ["", "## Beyond the paper: stiffness toward hard spheres, and mass", "",
-                  "| m (g) | K (dyn/cm^1.5) | T_f (cm) | μ/(μ0 D) | Δz (cm) | C = Δz/T_f² (1/cm) |", "|---|---|---|---|---|---|"]
+    for stem, how in STIFFNESS_SETS.items():
+        fits_k = stiffness_fits(tables, stem)
+        if not fits_k:
+            continue
+        lines += ["", f"## Beyond the paper: stiffness toward hard spheres, and mass, {how} ({stem})", "",
+                  "| m (g) | K (dyn/cm^1.5) | γ_n (1/s) | T_f (cm) | μ/(μ0 D) | Δz (cm) | C = Δz/T_f² (1/cm) |",
+                  "|---|---|---|---|---|---|---|"]
+        damping = {a.statepoint.run_id: a.statepoint.damping for a in tables[stem][1]}
         for mass, (rows, fit) in fits_k.items():
             for (_, r), err in zip(rows.iterrows(), _tf_error(rows)):
-                lines.append(f"| {mass:.4g} | {r['K [dyn/cm1.5]']:.3g} | {r['T_f [cm]']:.3g} ± {err:.2g} | "
-                             f"{r['mu/(mu0 D)']:.3f} | {r['dz [cm]']:.3g} ± {r['dz err [cm]']:.2g} | "
-                             f"{r['C run [1/cm]']:.3g} |")
+                lines.append(f"| {mass:.4g} | {r['K [dyn/cm1.5]']:.3g} | {damping[r['run_id']]:.4g} | "
+                             f"{r['T_f [cm]']:.3g} ± {err:.2g} | {r['mu/(mu0 D)']:.3f} | "
+                             f"{r['dz [cm]']:.3g} ± {r['dz err [cm]']:.2g} | {r['C run [1/cm]']:.3g} |")
         lines += ["", "| m (g) | exponent of T_f in K [95 %] |", "|---|---|"]
         lines += [f"| {mass:.4g} | {_fmt_fit(fit)} |" for mass, (_rows, fit) in fits_k.items()]
     if BEYOND_DAMPING in tables:
@@ -931,7 +941,7 @@ def write_paper_report(root, out_dir, suffix="", jump_table=None):
             written.append(out / name)
     if any(s in tables for s in SCALING_SETS):
         _save("fig4.png", figure4, tables)
-    if BEYOND_STIFFNESS in tables:
+    if any(stiffness_fits(tables, stem) for stem in STIFFNESS_SETS):
         _save("fig7_stiffness.png", figure7, tables)
     text = paper_markdown(tables, jump_table, sorted(p.name for p in written))
     tmp = out / ".report.md.tmp"

@@ -9,7 +9,10 @@ A spec is a base StatePoint plus a grid::
     gamma = [1.2, 1.5, 2.0]
 
 Every combination of the grid's values (outer product, in the order written) is one
-StatePoint; its folder is ``<root>/<name>/<run-id>/``.  The whole spec is validated —
+StatePoint.  A ``[zip]`` table holds lists of one length that change together (row i of
+each, like Python's ``zip``), crossed with the grid: for parameters that are not
+independent, such as the damping that keeps the restitution fixed as the stiffness
+changes.  Each StatePoint's folder is ``<root>/<name>/<run-id>/``.  The whole spec is validated —
 every StatePoint made — and the folder checked writable before any run starts.
 
 A sweep writes ``sweep.json`` (the spec and its run ids, in grid order) and a
@@ -43,7 +46,7 @@ from lmpgran.params import ParameterError, StatePoint
 
 BUILTIN = "quickstart"
 SWEEP_FILE = "sweep.json"
-_SPEC_KEYS = {"name", "base", "grid"}
+_SPEC_KEYS = {"name", "base", "grid", "zip"}
 
 
 @dataclass(frozen=True)
@@ -57,21 +60,26 @@ class SweepSpec:
     base : dict
         Parameters shared by every point.
     grid : dict of str → list
-        Values per swept parameter.
+        Values per swept parameter; every combination is a point.
+    zipped : dict of str → list
+        Lists of one length varied together (the spec's ``[zip]`` table): row i of every
+        list is one set of values, crossed with the grid (the innermost loop).
     """
 
     name: str
     base: dict = field(default_factory=dict)
     grid: dict = field(default_factory=dict)
+    zipped: dict = field(default_factory=dict)
 
     def statepoints(self):
-        """All StatePoints of the grid (validated), in grid order."""
+        """All StatePoints of the grid times the zipped rows (validated), in grid order."""
         keys = list(self.grid)
+        rows = [dict(zip(self.zipped, row)) for row in zip(*self.zipped.values())] or [{}]
         points = []
         for combo in itertools.product(*(self.grid[k] for k in keys)):
-            values = dict(self.base)
-            values.update(zip(keys, combo))
-            points.append(StatePoint.from_dict(values))
+            for row in rows:
+                values = {**self.base, **dict(zip(keys, combo)), **row}
+                points.append(StatePoint.from_dict(values))
         return points
 
 
@@ -86,19 +94,29 @@ def parse_spec(data, source="spec"):
     """
     unknown = sorted(set(data) - _SPEC_KEYS)
     if unknown:
-        raise ParameterError(unknown[0], data[unknown[0]], f"unknown key in {source}; allowed: name, base, grid")
+        raise ParameterError(unknown[0], data[unknown[0]], f"unknown key in {source}; allowed: name, base, grid, zip")
     name = data.get("name")
     if not isinstance(name, str) or not name or "/" in name:
         raise ParameterError("name", name, f"{source} needs a sweep name (a string without '/')")
-    base, grid = data.get("base", {}), data.get("grid", {})
+    base, grid, zipped = data.get("base", {}), data.get("grid", {}), data.get("zip", {})
     if not isinstance(base, dict):
         raise ParameterError("base", base, "must be a table of parameters")
     if not isinstance(grid, dict):
         raise ParameterError("grid", grid, "must be a table of lists")
-    for key, values in grid.items():
-        if not isinstance(values, list) or not values:
-            raise ParameterError(f"grid.{key}", values, "must be a non-empty list of values")
-    spec = SweepSpec(name, dict(base), dict(grid))
+    if not isinstance(zipped, dict):
+        raise ParameterError("zip", zipped, "must be a table of lists of one length")
+    for table, entries in (("grid", grid), ("zip", zipped)):
+        for key, values in entries.items():
+            if not isinstance(values, list) or not values:
+                raise ParameterError(f"{table}.{key}", values, "must be a non-empty list of values")
+    lengths = {len(v) for v in zipped.values()}
+    if len(lengths) > 1:
+        key = next(k for k, v in zipped.items() if len(v) != len(next(iter(zipped.values()))))
+        raise ParameterError(f"zip.{key}", zipped[key], f"every zip list needs the same length; got lengths {sorted(lengths)}")
+    both = sorted(set(grid) & set(zipped))
+    if both:
+        raise ParameterError(f"zip.{both[0]}", zipped[both[0]], "is also in the grid; a parameter goes in one of them")
+    spec = SweepSpec(name, dict(base), dict(grid), dict(zipped))
     spec.statepoints()  # validate every point before anything runs
     return spec
 
@@ -210,7 +228,7 @@ def check_writable(folder):
 def _record_sweep(spec, points, sweep_dir):
     """Write sweep.json and a pending manifest for every point that has none."""
     rundir.write_atomic(sweep_dir / SWEEP_FILE, json.dumps(
-        {"name": spec.name, "base": spec.base, "grid": spec.grid, "run_ids": [sp.run_id for sp in points]},
+        {"name": spec.name, "base": spec.base, "grid": spec.grid, "zip": spec.zipped, "run_ids": [sp.run_id for sp in points]},
         indent=2) + "\n")
     for sp in points:
         run_dir = sweep_dir / sp.run_id

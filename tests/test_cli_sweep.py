@@ -79,12 +79,23 @@ def test_sweep_cli_writes_table_and_figure(tmp_path):
         ({"name": "x", "base": {"cycles": "many"}}, "cycles"),
         ({"name": "x", "extra": 1}, "extra"),
         ({"grid": {"gamma": [1]}}, "name"),
+        ({"name": "x", "zip": {"stiffness": [1e6, 1e7], "damping": [500.0]}}, "zip.damping"),
+        ({"name": "x", "zip": {"stiffness": []}}, "zip.stiffness"),
+        ({"name": "x", "grid": {"gamma": [2.0]}, "zip": {"gamma": [2.0]}}, "zip.gamma"),
+        ({"name": "x", "zip": [1]}, "zip"),
     ],
 )
 def test_bad_spec_names_the_key(data, key):
     with pytest.raises(ParameterError) as info:
         sweep.parse_spec(data)
     assert info.value.parameter == key
+
+
+def test_zip_rows_change_together_inside_the_grid():
+    spec = sweep.parse_spec({"name": "z", "grid": {"gamma": [2.0, 3.0]},
+                             "zip": {"stiffness": [1e6, 1e7, 1e8], "damping": [500.0, 900.0, 1600.0]}})
+    got = [(p.gamma, p.stiffness, p.damping) for p in spec.statepoints()]
+    assert got == [(g, k, d) for g in (2.0, 3.0) for k, d in ((1e6, 500.0), (1e7, 900.0), (1e8, 1600.0))]
 
 
 def test_builtin_quickstart_spec():

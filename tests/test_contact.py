@@ -105,3 +105,17 @@ def test_lammps_coefficients_scale_hertz_by_effective_radius():
     assert m.lammps_normal_stiffness(R / 2) == pytest.approx(m.stiffness / math.sqrt(R / 2))
     assert model("hooke").lammps_normal_stiffness(R) == DEFAULT_STIFFNESS["hooke"]
     assert np.isclose(m.elastic_force(1e-3), m.stiffness * 1e-3**1.5)
+
+
+@pytest.mark.parametrize("name, stiffness", [("hooke", 2e5), ("hertz", 1e6), ("hertz", 1e8)])
+def test_damping_for_restitution_gives_that_restitution(name, stiffness):
+    from lmpgran.contact import damping_for_restitution
+
+    model = ContactModel(name, stiffness, 0.0, 0.5, 0.5)
+    gamma_n = damping_for_restitution(model, 2.094e-3, 40.0, 0.7)
+    assert ContactModel(name, stiffness, gamma_n, 0.5, 0.5).collision(2.094e-3, 40.0).restitution == pytest.approx(0.7, abs=1e-8)
+    if name == "hooke":  # e = exp(−γ_n·t_c/2) with t_c = π/sqrt(K/m − γ_n²/4): solved for γ_n
+        ln_e = math.log(0.7)
+        assert gamma_n == pytest.approx(2 * abs(ln_e) * math.sqrt(stiffness / 2.094e-3) / math.sqrt(math.pi**2 + ln_e**2))
+    with pytest.raises(ValueError, match="restitution"):
+        damping_for_restitution(model, 2.094e-3, 40.0, 1.0)

@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from lmpgran import observables, paper, sweep
+from lmpgran import observables, paper, report, sweep
 
 TINY = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
 
@@ -71,3 +71,15 @@ def test_every_paper_sweep_and_its_jumps_share_one_contact_damping():
             assert {sp.damping for sp in sweep.builtin_spec(name).statepoints()} == {paper.PAPER_DAMPING}, name
     for quick in (True, False):
         assert {sp.damping for sp in paper.jump_spec(quick).statepoints()} == {paper.PAPER_DAMPING}
+
+
+def test_fixed_restitution_stiffness_sweep_keeps_e_fixed():
+    """Each (K, m, γ_n) row of the preset gives e = 0.86 head-on at the reference impact speed."""
+    from lmpgran import contact
+
+    for name in (report.BEYOND_STIFFNESS_E, f"{report.BEYOND_STIFFNESS_E}_quick"):
+        points = sweep.builtin_spec(name).statepoints()
+        assert len({(sp.stiffness, sp.mass) for sp in points}) == len(points) == 15
+        for sp in points:
+            v = contact.reference_impact_speed(sp.gamma, sp.frequency, sp.gravity, sp.diameter)
+            assert sp.contact.collision(sp.mass / 2, v).restitution == pytest.approx(0.86, abs=2e-4)
