@@ -829,15 +829,20 @@ def paper_markdown(tables, jump_table, figures):
     runs = sum(len(t) for t, _a in tables.values())
     lines += [(f"{runs} runs in {len(tables)} sweeps. Error bars: jackknife over blocks (μ, T_f) and blocking "
                "(centre of mass); intervals are 95 % (Student t)."), ""]
-    lines += ["## Fermi against Boltzmann (reduced χ²)", "", "| sweep | Γ | χ²ν Fermi | χ²ν Boltzmann | better |",
-              "|---|---|---|---|---|"]
+    lines += ["## Fermi against Boltzmann (reduced χ²)", "",
+              ("The Fermi function contains the Boltzmann one as its limit μ → −∞ (with ρ_c·exp(μ/T_f) fixed), so "
+               "with μ fitted its χ² cannot be much worse than Boltzmann's. A profile near the dilute gas shows as a "
+               "Fermi fit that is no longer degenerate (μ/T_f of order one) and a Boltzmann χ²ν close to the "
+               "Fermi one; a dense bed has μ/T_f ≫ 1 and a Boltzmann χ²ν far above."), "",
+              "| sweep | Γ | μ/T_f | χ²ν Fermi | χ²ν Boltzmann | χ²ν Boltzmann / Fermi | better |",
+              "|---|---|---|---|---|---|---|"]
     for stem in ["paper_fig1", *GAMMA_SETS]:
         if stem in tables:
             for _, r in tables[stem][0].iterrows():
                 chi_f, chi_b = r.get("chi2r Fermi", np.nan), r.get("chi2r Boltzmann", np.nan)
                 better = "–" if not (np.isfinite(chi_f) and np.isfinite(chi_b)) else "Fermi" if chi_f <= chi_b else "Boltzmann"
-                lines.append(f"| {stem} | {r['Gamma']:g} | {r.get('chi2r Fermi', np.nan):.3g} | "
-                             f"{r.get('chi2r Boltzmann', np.nan):.3g} | {better} |")
+                lines.append(f"| {stem} | {r['Gamma']:g} | {r.get('mu [cm]', np.nan) / r.get('T_f [cm]', np.nan):.3g} | "
+                             f"{chi_f:.3g} | {chi_b:.3g} | {chi_b / chi_f:.3g} | {better} |")
     lines += ["", "## T_f against eqs. 1a and 1b", "",
               "| sweep | Γ | T_f (cm) | eq. 1a take-off | eq. 1a plate mean | eq. 1b (α = 64/5, MD h̄0) |",
               "|---|---|---|---|---|---|"]
