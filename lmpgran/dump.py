@@ -1027,6 +1027,8 @@ class _BinaryReader:
         self.frames = 0
         self.units = None
         self.box_cache = None
+        self.layout = None  # of the last frame read alone, for batch()
+        self.fixed = None  # (offsets, bytes) that repeat in every record of that layout
 
     def need(self, n):
         """Make sure ``n`` bytes are buffered from ``pos``; False at end of file."""
@@ -1091,6 +1093,10 @@ class _BinaryReader:
                     self.fail(self.stream.damage or f"{len(self.buf) - self.pos} stray bytes at the end of the file",
                               start)
                 return
+            batch = self.batch()
+            if batch:
+                yield from batch
+                continue
             try:
                 frame = self.frame()
             except EOFError:
@@ -1116,6 +1122,7 @@ class _BinaryReader:
     def frame(self):
         start = self.here()
         (step,) = self.take("<q")
+        step_at = 0
         magic, revision = None, 1
         if step < 0:
             if -step > 64:
@@ -1126,6 +1133,7 @@ class _BinaryReader:
             endian, revision = self.take("<ii")
             if endian != 1:
                 raise _Bad(f"endian flag {endian:#x}: the dump was written on a big-endian machine", 8 - step)
+            step_at = self.here() - start
             (step,) = self.take("<q")
         n_atoms, triclinic = self.take("<qi")
         if n_atoms < 0 or n_atoms > 1 << 40:
@@ -1133,6 +1141,7 @@ class _BinaryReader:
         if triclinic not in (0, 1, 2):
             raise _Bad(f"triclinic flag {triclinic} is not 0, 1 or 2", self.here() - start - 4)
         boundary_codes = self.take("<6i")
+        box_at = self.here() - start
         numbers = self.take(("<6d", "<9d", "<12d")[triclinic])  # bounds; + tilt; or a, b, c and origin
         key = (boundary_codes, numbers)
         if self.box_cache is None or self.box_cache[0] != key:  # most dumps keep one box: build it once
@@ -1140,13 +1149,14 @@ class _BinaryReader:
         (size_one,) = self.take("<i")
         if not 0 < size_one < 10000:
             raise _Bad(f"{size_one} values per atom is implausible", self.here() - start - 4)
-        units, time, names = None, None, self.names
+        units, time, names, time_at = None, None, self.names, None
         if magic is not None and revision > 1:
             (length,) = self.take("<i")
             if length:
                 units = bytes(self.take_bytes(length)).decode("ascii", "replace")
             (has_time,) = self.take("<b")
             if has_time:
+                time_at = self.here() - start
                 (time,) = self.take("<d")
             (length,) = self.take("<i")
             names = _unique_names(bytes(self.take_bytes(length)).decode("ascii", "replace").split())
@@ -1160,12 +1170,13 @@ class _BinaryReader:
         (n_chunks,) = self.take("<i")
         if n_chunks < 0:
             raise _Bad(f"{n_chunks} processor chunks", self.here() - start - 4)
-        parts, total = [], 0
+        parts, total, segments = [], 0, []
         for _ in range(n_chunks):
             (n,) = self.take("<i")
             if n < 0 or n % size_one:
                 raise _Bad(f"a chunk of {n} values is not a whole number of {size_one}-value atoms",
                            self.here() - start - 4)
+            segments.append((self.here() - start, n // size_one))
             parts.append(self.take_doubles(n))
             total += n
         if total != n_atoms * size_one:
@@ -1182,8 +1193,104 @@ class _BinaryReader:
                     raise _Bad(f"column {name} of the frame at step {step} holds values that are not integers", 0)
                 values = values.astype(np.int64)
             cols[name] = values.copy() if values.base is not None else values
+        layout = _BinaryLayout(self.here() - start, step_at, time_at, box_at, len(numbers), triclinic, boundary_codes,
+                               tuple(segments), names, size_one, int(n_atoms))
+        self.layout = None
+        if start >= self.offset and n_atoms and layout.size <= self.chunk // 4:  # the record is in the buffer
+            self.layout = layout
+            self.fixed = layout.fixed_bytes(np.frombuffer(self.buf, np.uint8, count=layout.size,
+                                                          offset=start - self.offset))
         return Frame(step, time, self.box_cache[1], MappingProxyType(cols), self.units, self.path, self.frames,
                      int(n_atoms))
+
+    def batch(self):
+        """Frames laid out byte for byte like the last one, parsed together from the buffer.
+
+        A serial LAMMPS run writes every frame of a dump with the same layout: only the
+        step, the time and the box numbers change.  When the buffer holds several such
+        records after the last frame read one by one (:meth:`frame`), their bytes are
+        compared with that frame's (everything but the step, time and box) in one numpy
+        operation, and their columns are cut out of the buffer for all of them at once.
+        Returns the frames (possibly none: the caller then reads the next frame alone).
+        """
+        layout = self.layout
+        if layout is None:
+            return []
+        count = (len(self.buf) - self.pos) // layout.size
+        if count < 2:
+            return []
+        raw = np.frombuffer(self.buf, np.uint8, count=count * layout.size, offset=self.pos).reshape(count, layout.size)
+        same = np.all(raw[:, self.fixed[0]] == self.fixed[1], axis=1)
+        count = count if same.all() else int(np.argmin(same))
+        if count < 2:
+            return []
+        table = layout.values(self.buf, self.pos, count)  # (count, n_atoms, size_one), a view of the buffer
+        use = _expand_wanted(self.wanted, layout.names)
+        cols = {}
+        for name in use:
+            values = np.ascontiguousarray(table[:, :, layout.names.index(name)])
+            if _is_int(name):
+                if not np.all(np.isfinite(values) & (values == np.round(values))):
+                    return []  # frame() reads them one by one and names the bad one
+                values = values.astype(np.int64)
+            cols[name] = values
+        steps = layout.field(self.buf, self.pos, count, layout.step_at, "<i8").tolist()
+        times = ([None] * count if layout.time_at is None else
+                 layout.field(self.buf, self.pos, count, layout.time_at, "<f8").tolist())
+        numbers = layout.field(self.buf, self.pos, count, layout.box_at, "<f8", layout.box_len).tolist()
+        plain = _plain_columns(tuple(use), False)
+        lab = np.stack([cols[c] for c in plain], axis=-1) if plain else None
+        if lab is not None:
+            lab.flags.writeable = False
+        self.pos += count * layout.size
+        frames = []
+        for i in range(count):
+            key = (layout.boundary_codes, tuple(numbers[i]))
+            if self.box_cache[0] != key:
+                self.box_cache = (key, _binary_box(layout.boundary_codes, key[1], layout.triclinic))
+            frames.append(Frame(steps[i], times[i], self.box_cache[1], MappingProxyType({n: cols[n][i] for n in use}),
+                                self.units, self.path, self.frames + i, layout.n_atoms, None if lab is None else lab[i]))
+        self.frames += count
+        return frames
+
+
+class _BinaryLayout(typing.NamedTuple):
+    """Where the parts of one binary frame record lie, in bytes from its start."""
+
+    size: int
+    step_at: int
+    time_at: int | None
+    box_at: int
+    box_len: int  # doubles
+    triclinic: int
+    boundary_codes: tuple
+    segments: tuple  # (offset of the doubles, atoms) per processor chunk
+    names: tuple
+    size_one: int
+    n_atoms: int
+
+    def fixed_bytes(self, template):
+        """(byte offsets, their values) of the record that must repeat exactly: all but step, time, box, values."""
+        varying = np.zeros(self.size, dtype=bool)
+        for at, length in ((self.step_at, 8), (self.time_at, 8), (self.box_at, 8 * self.box_len)):
+            if at is not None:
+                varying[at:at + length] = True
+        for at, atoms in self.segments:
+            varying[at:at + 8 * atoms * self.size_one] = True
+        where = np.flatnonzero(~varying)
+        return where, template[where]
+
+    def field(self, buf, offset, count, at, dtype, n=1):
+        """One 8-byte field (or ``n`` of them) of the ``count`` records at ``buf[offset:]``: (count,) or (count, n)."""
+        if n == 1:
+            return np.ndarray((count,), dtype, buf, offset + at, (self.size,))
+        return np.ndarray((count, n), dtype, buf, offset + at, (self.size, 8))
+
+    def values(self, buf, offset, count):
+        """The per-atom doubles of the ``count`` records at ``buf[offset:]``, a view of shape (count, n_atoms, size_one)."""
+        parts = [np.ndarray((count, atoms, self.size_one), "<f8", buf, offset + at, (self.size, 8 * self.size_one, 8))
+                 for at, atoms in self.segments]
+        return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
 
 
 def _binary_box(boundary_codes, numbers, triclinic):

@@ -157,6 +157,51 @@ def test_binary_box_changing_between_frames_across_chunk_edges(tmp_path):
         assert [f.step for f in got] == list(range(40)) and got[0].box.boundary == ("pp", "pp", "ff")
 
 
+def _same_frames(a, b):
+    assert len(a) == len(b)
+    for fa, fb in zip(a, b):
+        assert (fa.step, fa.time, fa.index, fa.n_atoms, fa.units, fa.names) == (fb.step, fb.time, fb.index, fb.n_atoms,
+                                                                              fb.units, fb.names)
+        np.testing.assert_array_equal(fa.box.bounds, fb.box.bounds)
+        for name in fa.names:
+            assert fa[name].dtype == fb[name].dtype
+            np.testing.assert_array_equal(fa[name], fb[name])
+        np.testing.assert_array_equal(fa.positions(), fb.positions())
+
+
+def test_binary_frames_read_together_equal_frames_read_one_by_one(tmp_path):
+    """Records laid out alike are parsed as a batch; a 1 KiB chunk forces the frame-by-frame path."""
+    repeated = tmp_path / "repeated.bin"
+    repeated.write_bytes((DATA / "custom_binary_units_time.bin").read_bytes() * 20)  # 60 frames, units and time
+    for path in (repeated, DATA / "pour.bin", DATA / "triclinic_general.bin", DATA / "atom_binary.bin"):
+        together = dump.read_frames(path)
+        _same_frames(together, dump.read_frames(path, chunk_bytes=1024))
+        _same_frames(dump.read_frames(path, columns=["id", "x"]), dump.read_frames(path, columns=["id", "x"],
+                                                                                   chunk_bytes=1024))
+    assert len(dump.read_frames(repeated)) == 60
+
+
+def test_binary_damage_inside_a_batch_is_named(tmp_path):
+    """A frame that breaks the batch's layout, or holds a non-integer id, ends the batch and is reported."""
+    import struct
+
+    def frame(i, ident=1.0, size_one=3):
+        head = struct.pack("<q", -10) + b"DUMPCUSTOM" + struct.pack("<ii", 1, 2) + struct.pack("<qqi", i, 2, 0)
+        head += struct.pack("<6i", 0, 0, 0, 0, 1, 1) + struct.pack("<6d", 0, 1, 0, 1, 0, 1)
+        head += struct.pack("<i", size_one) + struct.pack("<i", 0) + struct.pack("<b", 0) + struct.pack("<i", 6) + b"id x y"
+        return head + struct.pack("<i", 1) + struct.pack("<i", 6) + struct.pack("<6d", ident, 0.5, 0.5, 2, 0.25, 0.75)
+
+    good = [frame(i) for i in range(40)]
+    for bad, reason in ((frame(30, ident=1.5), "column id"), (frame(30, size_one=4), "column names for 4 values")):
+        path = tmp_path / "bad.bin"
+        path.write_bytes(b"".join(good[:30] + [bad] + good[31:]))
+        with pytest.raises(dump.DumpFormatError, match=reason) as err:
+            dump.read_frames(path)
+        assert err.value.frames_complete == 30 and err.value.offset == 30 * len(good[0])
+        with pytest.warns(dump.DumpFormatWarning):
+            assert [f.step for f in dump.read_frames(path, strict=False)] == list(range(30))
+
+
 def test_binary_offsets_are_file_offsets(tmp_path):
     blob = (DATA / "pour.bin").read_bytes()
     damaged = bytearray(blob)
