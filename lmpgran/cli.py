@@ -222,7 +222,11 @@ def _cmd_report(args):
     t0 = time.perf_counter()
     failed = []
     if not args.no_run:
-        outcomes = paper.run_all(args.root, quick=not args.full, workers=args.workers, progress=not args.quiet)
+        def sweep_done(name, done, seconds):
+            print(f"{name}: {len(done)} runs ({sum(not o.done for o in done)} failed) in {seconds:.0f} s", flush=True)
+
+        outcomes = paper.run_all(args.root, quick=not args.full, workers=args.workers, progress=not args.quiet,
+                                 on_sweep=sweep_done)
         failed = [o for o in outcomes if not o.done]
         for o in failed:
             print(f"  failed {o.statepoint.run_id}: {o.error}", file=sys.stderr)

@@ -1,13 +1,16 @@
 """The whole paper from one call: run its sweeps and the single-ball jumps, then write the report.
 
-``python -m lmpgran report`` runs every preset of :data:`lmpgran.report.GAMMA_SETS`,
-:data:`lmpgran.report.SCALING_SETS` and Fig. 1 (the ``_quick`` variants with ``--quick``), as
-resumable sweeps under the results root, reusing finished runs; runs the single-ball jumps for
-h̄0(Γ) of eq. 1b (under ``paper_jump_quick/`` or ``paper_jump/``); and writes figures 1–6 and ``report.md`` (:func:`lmpgran.report.write_paper_report`).
+``python -m lmpgran report`` runs (or reuses) the presets of :data:`PAPER_PRESETS` (Fig. 1,
+:data:`lmpgran.report.GAMMA_SETS` and :data:`lmpgran.report.SCALING_SETS`), then the
+single-ball jumps for h̄0(Γ) of eq. 1b (under ``paper_jump_quick/`` or ``paper_jump/``), then
+the sweeps beyond the paper (:data:`BEYOND_PRESETS`): the ``_quick`` variants unless
+``--full``, as resumable sweeps under the results root.  It then writes the figures and
+``report.md`` (:func:`lmpgran.report.write_paper_report`).
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from lmpgran import jump, report, sweep
@@ -16,11 +19,20 @@ from lmpgran import jump, report, sweep
 #: single-ball jumps that feed their eq. 1b: one contact for all five beds, as in the paper.
 PAPER_DAMPING = 500.0
 
-PRESETS = ["paper_fig1", *report.GAMMA_SETS, *report.SCALING_SETS, *report.STIFFNESS_SETS, report.BEYOND_DAMPING]
+#: The paper's sweeps, run first, then the single-ball jumps, then the sweeps beyond the paper.
+PAPER_PRESETS = ["paper_fig1", *report.GAMMA_SETS, *report.SCALING_SETS]
+BEYOND_PRESETS = [*report.STIFFNESS_SETS, report.BEYOND_DAMPING]
+PRESETS = PAPER_PRESETS + BEYOND_PRESETS
 
 
-def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=None):
-    """Run (or reuse) every sweep of the paper and the single-ball jumps.
+def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=None, on_sweep=None):
+    """Run (or reuse) every sweep of the paper, the single-ball jumps, then the sweeps beyond the paper.
+
+    Parameters
+    ----------
+    on_sweep : callable or None
+        Called as ``on_sweep(name, outcomes, seconds)`` after each sweep (the wall time of
+        that sweep in this call, reused runs included).
 
     Returns
     -------
@@ -28,11 +40,15 @@ def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=Non
         Every run, sweep by sweep.
     """
     suffix = "_quick" if quick else ""
+    specs = [sweep.builtin_spec(stem + suffix) for stem in PAPER_PRESETS]
+    specs += [jump_spec(quick)] + [sweep.builtin_spec(stem + suffix) for stem in BEYOND_PRESETS]
     outcomes = []
-    for stem in PRESETS:
-        spec = sweep.builtin_spec(stem + suffix)
-        outcomes += sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
-    outcomes += sweep.run_sweep(jump_spec(quick), root=root, workers=workers, progress=progress, on_outcome=on_outcome)
+    for spec in specs:
+        t0 = time.perf_counter()
+        done = sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
+        if on_sweep is not None:
+            on_sweep(spec.name, done, time.perf_counter() - t0)
+        outcomes += done
     return outcomes
 
 
