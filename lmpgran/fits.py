@@ -172,11 +172,29 @@ def _result(model, names, popt, pcov, z, rho, sigma):
     )
 
 
-def fit_fermi(profile: Profile) -> FitResult:
-    """Fit ρ_c/(1 + exp((z − μ)/T_f)) to a profile; see the module docstring."""
+def fit_fermi(profile: Profile, mu=None) -> FitResult:
+    """Fit ρ_c/(1 + exp((z − μ)/T_f)) to a profile; see the module docstring.
+
+    Parameters
+    ----------
+    mu : float or None
+        None: μ is fitted (three parameters).  A number (cm): μ is held there and only ρ_c
+        and T_f are fitted, as the paper fits with μ = μ0·D; ``params["mu"]`` is then that
+        number with error 0, and χ²_ν counts two parameters.
+    """
     mask = fit_window(profile)
     z, rho, sigma = profile.z[mask], profile.occupancy[mask], _sigma(profile, mask)
     p0 = fermi_start(z, rho, profile.diameter)
+    if mu is not None:
+        def fermi_at_mu(z, rho_c, t_f):
+            return fermi(z, rho_c, mu, t_f)
+
+        popt, pcov = _fit(fermi_at_mu, z, rho, sigma, (p0[0], p0[2]), ([0.0, 1e-4 * profile.diameter], [np.inf, np.inf]))
+        r2, chi2 = _quality(rho, fermi_at_mu(z, *popt), sigma, 2)
+        errs = np.sqrt(np.clip(np.diag(pcov), 0, None)) * (math.sqrt(chi2) if chi2 > 1 else 1.0)
+        return FitResult("fermi", {"rho_c": float(popt[0]), "mu": float(mu), "T_f": float(popt[1])},
+                         {"rho_c": float(errs[0]), "mu": 0.0, "T_f": float(errs[1])}, r2, chi2, int(z.size),
+                         (float(z.min()), float(z.max())))
     bounds = ([0.0, z.min() - 10 * profile.diameter, 1e-4 * profile.diameter], [np.inf, z.max() + 10 * profile.diameter, np.inf])
     popt, pcov = _fit(fermi, z, rho, sigma, p0, bounds)
     return _result("fermi", ("rho_c", "mu", "T_f"), popt, pcov, z, rho, sigma)

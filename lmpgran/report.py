@@ -49,6 +49,8 @@ class RunAnalysis:
     fit_error : str
     observables : lmpgran.observables.RunObservables or None
         Centre of mass, Δz, ⟨(Δz)²⟩ and jackknife errors (None when the fits failed).
+    fermi_mu0 : lmpgran.fits.FitResult or None
+        The Fermi fit with μ held at μ0·D, as the paper fits (two parameters, like Boltzmann).
     """
 
     run_dir: Path
@@ -58,6 +60,7 @@ class RunAnalysis:
     boltzmann: fits.FitResult | None
     fit_error: str = ""
     observables: observables.RunObservables | None = None
+    fermi_mu0: fits.FitResult | None = None
 
 
 def analyse_run(run_dir, reference="mean"):
@@ -72,7 +75,13 @@ def analyse_run(run_dir, reference="mean"):
             obs = observables.run_observables(run_dir, reference, prof)
         except (fits.FitError, ValueError):
             obs = None
-    return RunAnalysis(run_dir, sp, prof, fermi, boltz, error, obs)
+    fermi_mu0 = None
+    if fermi is not None:
+        try:
+            fermi_mu0 = fits.fit_fermi(prof, mu=sp.mu0 * sp.diameter)
+        except fits.FitError:
+            fermi_mu0 = None
+    return RunAnalysis(run_dir, sp, prof, fermi, boltz, error, obs, fermi_mu0)
 
 
 def fit_both(prof):
@@ -130,6 +139,9 @@ def table_row(analysis: RunAnalysis):
         )
     if b is not None:
         row.update({"T_f Boltzmann [cm]": b.params["T_f"], "R2 Boltzmann": b.r_squared, "chi2r Boltzmann": b.chi2_reduced})
+    if analysis.fermi_mu0 is not None:
+        row.update({"T_f Fermi mu0 [cm]": analysis.fermi_mu0.params["T_f"],
+                    "chi2r Fermi mu0": analysis.fermi_mu0.chi2_reduced})
     o = analysis.observables
     if o is not None:
         row.update({
@@ -833,16 +845,20 @@ def paper_markdown(tables, jump_table, figures):
               ("The Fermi function contains the Boltzmann one as its limit μ → −∞ (with ρ_c·exp(μ/T_f) fixed), so "
                "with μ fitted its χ² cannot be much worse than Boltzmann's. A profile near the dilute gas shows as a "
                "Fermi fit that is no longer degenerate (μ/T_f of order one) and a Boltzmann χ²ν close to the "
-               "Fermi one; a dense bed has μ/T_f ≫ 1 and a Boltzmann χ²ν far above."), "",
-              "| sweep | Γ | μ/T_f | χ²ν Fermi | χ²ν Boltzmann | χ²ν Boltzmann / Fermi | better |",
-              "|---|---|---|---|---|---|---|"]
+               "Fermi one; a dense bed has μ/T_f ≫ 1 and a Boltzmann χ²ν far above. The paper fits the Fermi "
+               "function with μ held at μ0·D: that fit has two parameters, as Boltzmann's has, and is the column "
+               "\"Fermi, μ = μ0D\"; \"better\" compares it with Boltzmann."), "",
+              ("| sweep | Γ | μ/T_f | χ²ν Fermi | χ²ν Fermi, μ = μ0D | χ²ν Boltzmann | χ²ν Boltzmann / Fermi | "
+               "better |"),
+              "|---|---|---|---|---|---|---|---|"]
     for stem in ["paper_fig1", *GAMMA_SETS]:
         if stem in tables:
             for _, r in tables[stem][0].iterrows():
                 chi_f, chi_b = r.get("chi2r Fermi", np.nan), r.get("chi2r Boltzmann", np.nan)
-                better = "–" if not (np.isfinite(chi_f) and np.isfinite(chi_b)) else "Fermi" if chi_f <= chi_b else "Boltzmann"
+                chi_0 = r.get("chi2r Fermi mu0", np.nan)
+                better = "–" if not (np.isfinite(chi_0) and np.isfinite(chi_b)) else "Fermi" if chi_0 <= chi_b else "Boltzmann"
                 lines.append(f"| {stem} | {r['Gamma']:g} | {r.get('mu [cm]', np.nan) / r.get('T_f [cm]', np.nan):.3g} | "
-                             f"{chi_f:.3g} | {chi_b:.3g} | {chi_b / chi_f:.3g} | {better} |")
+                             f"{chi_f:.3g} | {chi_0:.3g} | {chi_b:.3g} | {chi_b / chi_f:.3g} | {better} |")
     lines += ["", "## T_f against eqs. 1a and 1b", "",
               "| sweep | Γ | T_f (cm) | eq. 1a take-off | eq. 1a plate mean | eq. 1b (α = 64/5, MD h̄0) |",
               "|---|---|---|---|---|---|"]

@@ -45,6 +45,17 @@ def test_boltzmann_fit_recovers_dilute_profile():
     assert b.chi2_reduced <= f.chi2_reduced * 1.05  # Boltzmann is at least as good for a dilute gas
 
 
+def test_fermi_fit_at_fixed_mu_recovers_the_rest():
+    prof, (rho_c, mu, t_f) = sampled_fermi_profile(0.97, 5.1, 0.25, seed=4)
+    fit = fits.fit_fermi(prof, mu=mu)
+    assert fit.params["mu"] == mu and fit.errors["mu"] == 0.0
+    for name, true in (("rho_c", rho_c), ("T_f", t_f)):
+        assert abs(fit.params[name] - true) < 3 * fit.errors[name], name
+    assert 0.3 < fit.chi2_reduced < 3.0
+    # held at the wrong height, the same profile is not a Fermi profile any more
+    assert fits.fit_fermi(prof, mu=mu + 0.5).chi2_reduced > 10 * fit.chi2_reduced
+
+
 def test_fermi_beats_boltzmann_on_dense_profile():
     prof, _ = sampled_fermi_profile(1.0, 5.0, 0.2)
     assert fits.fit_fermi(prof).chi2_reduced < fits.fit_boltzmann(prof).chi2_reduced / 10
