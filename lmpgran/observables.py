@@ -266,3 +266,12 @@ def power_law_fit(x, y, y_error=None):
 def slope_through_origin(x, y, y_error=None):
     """Slope C of y = C·x (e.g. Δz against T_f²), weighted by ``y_error``, with its 95 % interval."""
     return _line(x, y, y_error, through_origin=True)
+
+
+def line_fit(x, y, y_error=None):
+    """Slope and intercept of y = C·x + b, weighted by ``y_error``, with the 95 % interval of C.
+
+    For Δz against T_f² when the bed's T → 0 state is not the still bed it started from (a bed
+    that compacts while it is shaken): the intercept b absorbs the offset of z(0).
+    """
+    return _line(x, y, y_error, through_origin=False)

@@ -733,6 +733,7 @@ def com_fits(tables):
         row = {"table": t, "statepoint": sp0}
         for key, fn, args in (
             ("C", observables.slope_through_origin, (t["T_f [cm]"] ** 2, t["dz [cm]"], t["dz err [cm]"])),
+            ("C free z0", observables.line_fit, (t["T_f [cm]"] ** 2, t["dz [cm]"], t["dz err [cm]"])),
             ("K", observables.slope_through_origin, (t["T_f [cm]"] ** 3, t["dz2 [cm2]"], t["dz2 err [cm2]"])),
             ("dz exponent", observables.power_law_fit, (t["T_f [cm]"], t["dz [cm]"], t["dz err [cm]"])),
             ("dz2 exponent", observables.power_law_fit, (t["T_f [cm]"], t["dz2 [cm2]"], t["dz2 err [cm2]"])),
@@ -890,6 +891,13 @@ def paper_markdown(tables, jump_table, figures):
         lines.append(f"| {stem} | {_fmt_fit(row['C'])} | {PAPER_C[sp0.waveform]:g} | {c_theory:.3g} | "
                      f"{_fmt_fit(row['K'])} | {k_theory:.3g} | {_fmt_fit(row['dz exponent'])} | "
                      f"{_fmt_fit(row['dz2 exponent'])} |")
+    lines += ["", ("C above is the slope through the origin, as eq. 2a has it, with z(0) the still bed the run "
+                   "started from. A bed that compacts while it is shaken (the deep beds, from their square lattice) "
+                   "has a lower T → 0 state than that; a line with an intercept does not depend on z(0):"), "",
+              "| sweep | C, z(0) fitted (1/cm) | fitted z(0) − measured z(0) (cm) |", "|---|---|---|"]
+    for stem, row in com_fits(tables).items():
+        fit = row["C free z0"]
+        lines.append(f"| {stem} | {_fmt_fit(fit)} | {'–' if fit is None else f'{fit.intercept:.3g}'} |")
     lines += ["", "## μ-sensitivity of C (the paper's check of eq. 2a)", "",
               ("Δz of the fitted Fermi profiles themselves, against T_f²: with the sweep's mean μ for every run, "
                "and with each run's fitted μ."), "",

@@ -56,6 +56,8 @@ def test_line_fits_recover_known_slopes_with_intervals():
     assert fit.low < -1.0 < fit.high and fit.high - fit.low < 0.2
     c = observables.slope_through_origin([0.01, 0.04, 0.09], [0.03, 0.12, 0.27], [0.001, 0.001, 0.001])
     assert c.slope == pytest.approx(3.0) and c.low <= 3.0 <= c.high
+    shifted = observables.line_fit([0.01, 0.04, 0.09, 0.16], [-0.07, 0.02, 0.17, 0.38], [0.001] * 4)
+    assert shifted.slope == pytest.approx(3.0) and shifted.intercept == pytest.approx(-0.1)
 
 
 def test_presets_of_the_report_exist():
