@@ -11,6 +11,23 @@ from lmpgran import dump
 DATA = Path(__file__).parent / "data"
 TEXT = (DATA / "pour.lammpstrj").read_bytes()[:6000]
 BINARY = (DATA / "pour.bin").read_bytes()[:6000]
+
+
+def _small_binary_frames(count=30):
+    """LAMMPS binary records of two atoms each (revision 2, units, time): small enough to be read in batches."""
+    import struct
+
+    frames = []
+    for i in range(count):
+        head = struct.pack("<q", -10) + b"DUMPCUSTOM" + struct.pack("<ii", 1, 2) + struct.pack("<qqi", 10 * i, 2, 0)
+        head += struct.pack("<6i", 0, 0, 0, 0, 1, 1) + struct.pack("<6d", 0, 1, 0, 1, 0, 1 + (i > 20))
+        head += struct.pack("<i", 3) + struct.pack("<i", 2) + b"lj" + struct.pack("<b", 1) + struct.pack("<d", 0.5 * i)
+        head += struct.pack("<i", 6) + b"id x y" + struct.pack("<i", 1) + struct.pack("<i", 6)
+        frames.append(head + struct.pack("<6d", 1, 0.5, 0.5, 2, 0.25, 0.75))
+    return b"".join(frames)
+
+
+SMALL_BINARY = _small_binary_frames()
 HEADER_WORDS = [b"ITEM: TIMESTEP", b"ITEM: NUMBER OF ATOMS", b"ITEM: BOX BOUNDS pp pp ff", b"ITEM: BOX BOUNDS xy xz yz",
                 b"ITEM: BOX BOUNDS abc origin", b"ITEM: ATOMS id type x y z", b"ITEM: ATOMS", b"ITEM: TIME", b"ITEM: UNITS",
                 b"ITEM: ENTRIES", b"-1", b"1e400", b"nan", b"", b"  ", b"\r", b"0 0 0", b"x", b"99999999999999999999"]
@@ -83,6 +100,25 @@ def test_damaged_binary(tmp_path, edits, strict):
     path = tmp_path / "d.bin"
     path.write_bytes(_edit(BINARY, edits))
     _read(path, strict)
+
+
+@FUZZ
+@given(edits=_edits, strict=st.booleans())
+def test_damaged_binary_read_in_batches(tmp_path, edits, strict):
+    path = tmp_path / "d.bin"
+    path.write_bytes(_edit(SMALL_BINARY, edits))
+    _read(path, strict)
+
+
+def test_small_binary_frames_are_read_whole():
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "s.bin"
+        path.write_bytes(SMALL_BINARY)
+        frames = _read(path, True)
+    assert [f.step for f in frames] == [10 * i for i in range(30)] and frames[29].time == 14.5
+    assert frames[0].units == "lj" and frames[21].box.hi[2] == 2.0 and frames[20].box.hi[2] == 1.0
 
 
 @FUZZ
