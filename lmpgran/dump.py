@@ -458,19 +458,31 @@ class _Peek:
     the readers report it like a truncation (error, or a warning in lenient mode).
     """
 
+    #: Bytes asked of a decompressor at a time: a damaged stream loses at most this much
+    #: before the damage (the decompressor drops what it decoded in the call that fails).
+    PIECE = 1 << 16
+
     def __init__(self, stream, data):
         self.stream, self.data, self.damage = stream, data, None
+        self.piece = None if isinstance(stream, io.RawIOBase) else self.PIECE
 
     def read(self, n):
         if self.damage:
             return b""
         out, self.data = self.data, b""
+        if len(out) >= n:
+            return out
+        pieces, wanted = [out], n - len(out)
         try:
-            if len(out) < n:
-                out += self.stream.read(n - len(out))
+            while wanted > 0:
+                piece = self.stream.read(min(wanted, self.piece or wanted))
+                if not piece:
+                    break
+                pieces.append(piece)
+                wanted -= len(piece)
         except (OSError, EOFError, ValueError, lzma.LZMAError, zlib.error) as err:
             self.damage = f"the compressed data is damaged after {getattr(self.stream, 'tell', lambda: '?')()} bytes: {err}"
-        return out
+        return b"".join(pieces)
 
 
 def _peek(stream, n):
@@ -1029,6 +1041,7 @@ class _BinaryReader:
         self.box_cache = None
         self.layout = None  # of the last frame read alone, for batch()
         self.fixed = None  # (offsets, bytes) that repeat in every record of that layout
+        self.skip = self.backoff = 0  # frames to read alone before the next batch() try, and the current backoff
 
     def need(self, n):
         """Make sure ``n`` bytes are buffered from ``pos``; False at end of file."""
@@ -1189,7 +1202,7 @@ class _BinaryReader:
         for name in _expand_wanted(self.wanted, names):
             values = table[:, names.index(name)]
             if _is_int(name):
-                if not np.all(np.isfinite(values) & (values == np.round(values))):
+                if not np.all(_whole(values)):
                     raise _Bad(f"column {name} of the frame at step {step} holds values that are not integers", 0)
                 values = values.astype(np.int64)
             cols[name] = values.copy() if values.base is not None else values
@@ -1216,40 +1229,51 @@ class _BinaryReader:
         layout = self.layout
         if layout is None:
             return []
+        if self.skip:  # the layouts kept changing: try again only every few frames
+            self.skip -= 1
+            return []
         count = (len(self.buf) - self.pos) // layout.size
         if count < 2:
             return []
         raw = np.frombuffer(self.buf, np.uint8, count=count * layout.size, offset=self.pos).reshape(count, layout.size)
+        if not np.array_equal(raw[0, self.fixed[0]], self.fixed[1]):
+            # the layout changed (MPI chunk sizes, a pour): back off, up to 64 frames read alone between tries
+            self.layout, self.backoff = None, min(2 * self.backoff + 1, 64)
+            self.skip = self.backoff
+            return []
+        self.backoff = 0
         same = np.all(raw[:, self.fixed[0]] == self.fixed[1], axis=1)
         count = count if same.all() else int(np.argmin(same))
         if count < 2:
             return []
         table = layout.values(self.buf, self.pos, count)  # (count, n_atoms, size_one), a view of the buffer
         use = _expand_wanted(self.wanted, layout.names)
-        cols = {}
         for name in use:
-            values = np.ascontiguousarray(table[:, :, layout.names.index(name)])
-            if _is_int(name):
-                if not np.all(np.isfinite(values) & (values == np.round(values))):
-                    return []  # frame() reads them one by one and names the bad one
-                values = values.astype(np.int64)
-            cols[name] = values
+            if _is_int(name):  # stop before the first frame with a bad integer: frame() reads it and names it
+                values = table[:, :, layout.names.index(name)]
+                whole = np.all(_whole(values), axis=1)
+                if not whole.all():
+                    count = int(np.argmin(whole))
+                    if count < 2:
+                        self.layout = None
+                        return []
+                    table = table[:count]
+        cols = {name: table[:, :, layout.names.index(name)].astype(np.int64 if _is_int(name) else np.float64)
+                for name in use}  # (count, n_atoms) copies, C-contiguous
         steps = layout.field(self.buf, self.pos, count, layout.step_at, "<i8").tolist()
         times = ([None] * count if layout.time_at is None else
                  layout.field(self.buf, self.pos, count, layout.time_at, "<f8").tolist())
         numbers = layout.field(self.buf, self.pos, count, layout.box_at, "<f8", layout.box_len).tolist()
-        plain = _plain_columns(tuple(use), False)
-        lab = np.stack([cols[c] for c in plain], axis=-1) if plain else None
-        if lab is not None:
-            lab.flags.writeable = False
         self.pos += count * layout.size
         frames = []
         for i in range(count):
             key = (layout.boundary_codes, tuple(numbers[i]))
             if self.box_cache[0] != key:
                 self.box_cache = (key, _binary_box(layout.boundary_codes, key[1], layout.triclinic))
-            frames.append(Frame(steps[i], times[i], self.box_cache[1], MappingProxyType({n: cols[n][i] for n in use}),
-                                self.units, self.path, self.frames + i, layout.n_atoms, None if lab is None else lab[i]))
+            # each frame gets its own arrays, as from frame(): a frame kept does not keep its batch
+            frames.append(Frame(steps[i], times[i], self.box_cache[1],
+                                MappingProxyType({n: cols[n][i].copy() for n in use}), self.units, self.path,
+                                self.frames + i, layout.n_atoms))
         self.frames += count
         return frames
 
@@ -1271,13 +1295,7 @@ class _BinaryLayout(typing.NamedTuple):
 
     def fixed_bytes(self, template):
         """(byte offsets, their values) of the record that must repeat exactly: all but step, time, box, values."""
-        varying = np.zeros(self.size, dtype=bool)
-        for at, length in ((self.step_at, 8), (self.time_at, 8), (self.box_at, 8 * self.box_len)):
-            if at is not None:
-                varying[at:at + length] = True
-        for at, atoms in self.segments:
-            varying[at:at + 8 * atoms * self.size_one] = True
-        where = np.flatnonzero(~varying)
+        where = _fixed_offsets(self)
         return where, template[where]
 
     def field(self, buf, offset, count, at, dtype, n=1):
@@ -1291,6 +1309,25 @@ class _BinaryLayout(typing.NamedTuple):
         parts = [np.ndarray((count, atoms, self.size_one), "<f8", buf, offset + at, (self.size, 8 * self.size_one, 8))
                  for at, atoms in self.segments]
         return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+
+
+def _whole(values):
+    """Which doubles are integers that int64 holds (a binary dump stores integer columns as doubles)."""
+    return (np.abs(values) < 2.0**63) & (values == np.round(values))
+
+
+@functools.lru_cache(maxsize=64)
+def _fixed_offsets(layout):
+    """Byte offsets of a record of ``layout`` that are neither step, time, box nor per-atom values."""
+    varying = np.zeros(layout.size, dtype=bool)
+    for at, length in ((layout.step_at, 8), (layout.time_at, 8), (layout.box_at, 8 * layout.box_len)):
+        if at is not None:
+            varying[at:at + length] = True
+    for at, atoms in layout.segments:
+        varying[at:at + 8 * atoms * layout.size_one] = True
+    where = np.flatnonzero(~varying)
+    where.flags.writeable = False
+    return where
 
 
 def _binary_box(boundary_codes, numbers, triclinic):

@@ -181,6 +181,32 @@ def test_binary_frames_read_together_equal_frames_read_one_by_one(tmp_path):
     assert len(dump.read_frames(repeated)) == 60
 
 
+def test_frames_of_a_batch_own_their_arrays(tmp_path):
+    """A frame kept from a batch holds its own arrays, writeable, like a frame read alone."""
+    path = tmp_path / "repeated.bin"
+    path.write_bytes((DATA / "custom_binary_units_time.bin").read_bytes() * 20)
+    for frame in dump.read_frames(path)[:5]:
+        assert all(v.base is None and v.flags.writeable and v.flags.c_contiguous for v in frame.columns.values())
+        frame.positions()[:] += 1.0  # a fresh array, as for every frame
+
+
+def test_truncated_gzip_keeps_the_frames_before_the_damage(tmp_path):
+    import gzip
+
+    blob = (DATA / "custom_binary_units_time.bin").read_bytes() * 40  # 120 frames, about 850 KB
+    packed = gzip.compress(blob)
+    path = tmp_path / "cut.bin.gz"
+    path.write_bytes(packed[:len(packed) * 3 // 4])
+    with pytest.warns(dump.DumpFormatWarning, match="damaged"):
+        frames = dump.read_frames(path, strict=False)
+    import zlib
+
+    decodable = len(zlib.decompressobj(wbits=31).decompress(packed[:len(packed) * 3 // 4]))  # bytes before the cut
+    frame_bytes = len(blob) // 120
+    assert decodable > 2 * (1 << 16)
+    assert len(frames) >= (decodable - (1 << 17)) // frame_bytes  # at most the last 64 KiB piece is lost
+
+
 def test_binary_damage_inside_a_batch_is_named(tmp_path):
     """A frame that breaks the batch's layout, or holds a non-integer id, ends the batch and is reported."""
     import struct
@@ -192,7 +218,8 @@ def test_binary_damage_inside_a_batch_is_named(tmp_path):
         return head + struct.pack("<i", 1) + struct.pack("<i", 6) + struct.pack("<6d", ident, 0.5, 0.5, 2, 0.25, 0.75)
 
     good = [frame(i) for i in range(40)]
-    for bad, reason in ((frame(30, ident=1.5), "column id"), (frame(30, size_one=4), "column names for 4 values")):
+    for bad, reason in ((frame(30, ident=1.5), "column id"), (frame(30, ident=1e19), "column id"),
+                        (frame(30, size_one=4), "column names for 4 values")):
         path = tmp_path / "bad.bin"
         path.write_bytes(b"".join(good[:30] + [bad] + good[31:]))
         with pytest.raises(dump.DumpFormatError, match=reason) as err:
