@@ -195,7 +195,10 @@ def fit_fermi(profile: Profile, mu=None) -> FitResult:
         return FitResult("fermi", {"rho_c": float(popt[0]), "mu": float(mu), "T_f": float(popt[1])},
                          {"rho_c": float(errs[0]), "mu": 0.0, "T_f": float(errs[1])}, r2, chi2, int(z.size),
                          (float(z.min()), float(z.max())))
-    bounds = ([0.0, z.min() - 10 * profile.diameter, 1e-4 * profile.diameter], [np.inf, z.max() + 10 * profile.diameter, np.inf])
+    # μ may go far below the fitted layers, so that the fit can reach its Boltzmann limit (μ → −∞ with
+    # ρ_c·exp(μ/T_f) fixed) on a dilute profile: 20 times the fitted height range below them.
+    mu_low = z.min() - max(10 * profile.diameter, 20 * (z.max() - z.min()))
+    bounds = ([0.0, mu_low, 1e-4 * profile.diameter], [np.inf, z.max() + 10 * profile.diameter, np.inf])
     popt, pcov = _fit(fermi, z, rho, sigma, p0, bounds)
     return _result("fermi", ("rho_c", "mu", "T_f"), popt, pcov, z, rho, sigma)
 

@@ -552,18 +552,30 @@ SCALING_SETS = {
 PAPER_C = {"sine": 3.0, "triangle": 5.6}
 #: Beyond the paper: T_f and C against the contact stiffness K, for several masses.
 BEYOND_STIFFNESS = "beyond_stiffness"
-#: Beyond the paper: the same stiffness sweep with γ_n chosen per (K, m) to keep e = 0.86.
+#: Beyond the paper: the same stiffness sweep with γ_n chosen per (K, m) to keep e = 0.863, the paper contact's.
 BEYOND_STIFFNESS_E = "beyond_stiffness_restitution"
 #: The two stiffness sweeps and how each holds the dissipation.
-STIFFNESS_SETS = {BEYOND_STIFFNESS: "at fixed damping γ_n", BEYOND_STIFFNESS_E: "at fixed restitution e = 0.86"}
+STIFFNESS_SETS = {BEYOND_STIFFNESS: "at fixed damping γ_n", BEYOND_STIFFNESS_E: "at fixed restitution e = 0.863"}
 #: Beyond the paper: T_f against the contact damping γ_n, for two bed depths.
 BEYOND_DAMPING = "beyond_damping"
 
 
 def finished_runs(sweep_dir):
-    """Run folders of a sweep whose manifest says finished, in name order."""
+    """Run folders of a sweep whose manifest says finished, in name order.
+
+    Only the points of the sweep's spec as it last ran (the run ids in its ``sweep.json``)
+    count: folders left from an earlier version of the spec (other parameters, so other run
+    ids) stay on disk but are not mixed into its tables.
+    """
+    sweep_dir = Path(sweep_dir)
+    try:
+        listed = set(json.loads((sweep_dir / "sweep.json").read_text())["run_ids"])
+    except (OSError, ValueError, KeyError, TypeError):
+        listed = None  # not a sweep folder lmpgran wrote: every finished run in it
     out = []
-    for manifest in sorted(Path(sweep_dir).glob("*/manifest.json")):
+    for manifest in sorted(sweep_dir.glob("*/manifest.json")):
+        if listed is not None and manifest.parent.name not in listed:
+            continue
         try:
             if json.loads(manifest.read_text()).get("status") == "finished":
                 out.append(manifest.parent)

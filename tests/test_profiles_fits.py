@@ -45,6 +45,19 @@ def test_boltzmann_fit_recovers_dilute_profile():
     assert b.chi2_reduced <= f.chi2_reduced * 1.05  # Boltzmann is at least as good for a dilute gas
 
 
+@pytest.mark.parametrize("t_f", [1.5, 3.0, 5.0])
+def test_fermi_fit_reaches_its_boltzmann_limit_on_a_dilute_profile(t_f):
+    """Fermi contains Boltzmann (μ → −∞): on a dilute gas its χ²ν is Boltzmann's, up to the extra parameter."""
+    rng = np.random.default_rng(5)
+    layer = np.arange(1, 200)
+    p = fits.boltzmann((layer - 0.5) * D, 0.4, t_f)
+    counts = rng.binomial(OMEGA * 400, p, size=(16, layer.size)) / 400
+    prof = profiles.from_blocks(counts, layer, D, OMEGA, 400)
+    f, b = fits.fit_fermi(prof), fits.fit_boltzmann(prof)
+    assert f.chi2_reduced <= b.chi2_reduced * (f.n_points - 2) / (f.n_points - 3) + 1e-6
+    assert f.params["mu"] < -2 * t_f  # far into the non-degenerate side
+
+
 def test_fermi_fit_at_fixed_mu_recovers_the_rest():
     prof, (rho_c, mu, t_f) = sampled_fermi_profile(0.97, 5.1, 0.25, seed=4)
     fit = fits.fit_fermi(prof, mu=mu)

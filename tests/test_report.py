@@ -76,12 +76,30 @@ def test_every_paper_sweep_and_its_jumps_share_one_contact_damping():
 
 
 def test_fixed_restitution_stiffness_sweep_keeps_e_fixed():
-    """Each (K, m, γ_n) row of the preset gives e = 0.86 head-on at the reference impact speed."""
+    """Each (K, m, γ_n) row of the preset gives the paper contact's e head-on at the reference impact speed."""
     from lmpgran import contact
+    from lmpgran.params import StatePoint
 
+    paper_contact = StatePoint(gamma=2.5, damping=paper.PAPER_DAMPING)
+    v = contact.reference_impact_speed(2.5, paper_contact.frequency, paper_contact.gravity, paper_contact.diameter)
+    e_paper = paper_contact.contact.collision(paper_contact.mass / 2, v).restitution
+    assert e_paper == pytest.approx(0.863, abs=5e-4)
     for name in (report.BEYOND_STIFFNESS_E, f"{report.BEYOND_STIFFNESS_E}_quick"):
         points = sweep.builtin_spec(name).statepoints()
         assert len({(sp.stiffness, sp.mass) for sp in points}) == len(points) == 15
+        assert any(sp.damping == paper.PAPER_DAMPING and sp.stiffness == 1e6 and sp.mass == 4.188e-3 for sp in points)
         for sp in points:
-            v = contact.reference_impact_speed(sp.gamma, sp.frequency, sp.gravity, sp.diameter)
-            assert sp.contact.collision(sp.mass / 2, v).restitution == pytest.approx(0.86, abs=2e-4)
+            assert sp.contact.collision(sp.mass / 2, v).restitution == pytest.approx(e_paper, abs=2e-5)
+
+
+def test_runs_of_an_earlier_spec_are_left_out(paper_root, tmp_path):
+    """A finished folder the sweep's sweep.json does not list (an older version of the preset) is not reported."""
+    import shutil
+
+    sweep_dir = tmp_path / "paper_sine_n100_w4_quick"
+    shutil.copytree(paper_root / "paper_sine_n100_w4_quick", sweep_dir)
+    current = report.finished_runs(sweep_dir)
+    shutil.copytree(current[0], sweep_dir / "0000older000run0")
+    assert report.finished_runs(sweep_dir) == current and len(current) == 3
+    (sweep_dir / "sweep.json").unlink()  # not a sweep lmpgran wrote: every finished run counts
+    assert len(report.finished_runs(sweep_dir)) == 4
