@@ -822,6 +822,7 @@ class _TextReader:
         self.frames = 0  # frames complete (yielded or about to be)
         self.units = None
         self.box_cache = None
+        self.repeat = None  # (header bytes after the step line, the header they came with)
 
     def fill(self):
         """Drop consumed bytes and append another chunk; False at the end of the file."""
@@ -870,7 +871,7 @@ class _TextReader:
                 self.line += self.buf.count(b"\n", self.pos, hit.start())
                 self.pos = hit.start()
             try:
-                parsed = _parse_header(self.buf, self.pos, self.line, self.box_cache)
+                parsed = self.repeated_header() or _parse_header(self.buf, self.pos, self.line, self.box_cache)
             except _Bad as bad:
                 if batch:
                     return batch  # emit the complete frames first
@@ -886,6 +887,7 @@ class _TextReader:
             header, box_text = parsed
             if box_text is not None:
                 self.box_cache = (box_text, header.box)
+                self.remember_header(header)
             start = header.end
             nxt = _next_item(self.buf, start)
             if nxt < 0 and not self.eof:  # the atom lines may go on past the buffer
@@ -916,6 +918,32 @@ class _TextReader:
             self.pos = end
             if end - batch[0].start > self.chunk:
                 return batch
+
+    def remember_header(self, header):
+        """Keep the part of a plain header after its step line, which the next frames usually repeat."""
+        self.repeat = None
+        if header.time is None and header.units is None and self.buf.startswith(b"ITEM: TIMESTEP\n", self.pos):
+            step_end = self.buf.find(b"\n", self.pos + 15) + 1
+            if 0 < step_end < header.end:
+                self.repeat = (self.buf[step_end:header.end], header)
+
+    def repeated_header(self):
+        """The header at ``pos`` if it repeats the remembered one but for its step, else None.
+
+        Two byte comparisons and one int() instead of the header pattern: on dumps of small
+        frames the header costs about as much as the atoms.
+        """
+        if self.repeat is None or not self.buf.startswith(b"ITEM: TIMESTEP\n", self.pos):
+            return None
+        tail, header = self.repeat
+        step_end = self.buf.find(b"\n", self.pos + 15) + 1
+        if step_end <= 0 or not self.buf.startswith(tail, step_end):
+            return None
+        try:
+            step = int(self.buf[self.pos + 15:step_end])
+        except ValueError:
+            return None  # the pattern names the damage
+        return _Header(step, None, None, header.n_atoms, header.box, header.names, step_end + len(tail), header.lines), None
 
     def _nth_line_end(self, start, n):
         """Offset just past the n-th newline from ``start`` (or the buffer end)."""
