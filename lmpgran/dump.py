@@ -204,6 +204,9 @@ class Frame:
     def positions(self, unwrap=False):
         """Lab coordinates, shape (n_atoms, len(axes)), float64, not shifted by the box origin.
 
+        The array may be the frame's own, read-only (when the dump's columns already hold the
+        positions asked for); ``np.array(frame.positions())`` gives a copy to change.
+
         Parameters
         ----------
         unwrap : bool
@@ -482,6 +485,8 @@ class _Peek:
                 wanted -= len(piece)
         except (OSError, EOFError, ValueError, lzma.LZMAError, zlib.error) as err:
             self.damage = f"the compressed data is damaged after {getattr(self.stream, 'tell', lambda: '?')()} bytes: {err}"
+        if len(pieces) == 2 and not pieces[0]:
+            return pieces[1]  # a plain file's one read: no copy
         return b"".join(pieces)
 
 
@@ -1241,8 +1246,10 @@ class _BinaryReader:
             self.layout = layout
             self.fixed = layout.fixed_bytes(np.frombuffer(self.buf, np.uint8, count=layout.size,
                                                           offset=start - self.offset))
+        plain = _plain_columns(tuple(cols), False)
+        lab = _read_only(np.column_stack([cols[c] for c in plain])) if plain else None
         return Frame(step, time, self.box_cache[1], MappingProxyType(cols), self.units, self.path, self.frames,
-                     int(n_atoms))
+                     int(n_atoms), lab)
 
     def batch(self):
         """Frames laid out byte for byte like the last one, parsed together from the buffer.
@@ -1293,6 +1300,8 @@ class _BinaryReader:
                  layout.field(self.buf, self.pos, count, layout.time_at, "<f8").tolist())
         numbers = layout.field(self.buf, self.pos, count, layout.box_at, "<f8", layout.box_len).tolist()
         self.pos += count * layout.size
+        plain = _plain_columns(tuple(use), False)
+        lab = np.stack([cols[c] for c in plain], axis=-1) if plain else None  # positions(), for the whole batch
         frames = []
         for i in range(count):
             key = (layout.boundary_codes, tuple(numbers[i]))
@@ -1301,7 +1310,7 @@ class _BinaryReader:
             # each frame gets its own arrays, as from frame(): a frame kept does not keep its batch
             frames.append(Frame(steps[i], times[i], self.box_cache[1],
                                 MappingProxyType({n: cols[n][i].copy() for n in use}), self.units, self.path,
-                                self.frames + i, layout.n_atoms))
+                                self.frames + i, layout.n_atoms, None if lab is None else _read_only(lab[i].copy())))
         self.frames += count
         return frames
 
@@ -1337,6 +1346,12 @@ class _BinaryLayout(typing.NamedTuple):
         parts = [np.ndarray((count, atoms, self.size_one), "<f8", buf, offset + at, (self.size, 8 * self.size_one, 8))
                  for at, atoms in self.segments]
         return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)
+
+
+def _read_only(array):
+    """``array``, marked read-only (positions a frame hands out and keeps)."""
+    array.flags.writeable = False
+    return array
 
 
 def _whole(values):

@@ -187,7 +187,9 @@ def test_frames_of_a_batch_own_their_arrays(tmp_path):
     path.write_bytes((DATA / "custom_binary_units_time.bin").read_bytes() * 20)
     for frame in dump.read_frames(path)[:5]:
         assert all(v.base is None and v.flags.writeable and v.flags.c_contiguous for v in frame.columns.values())
-        frame.positions()[:] += 1.0  # a fresh array, as for every frame
+        positions = frame.positions()
+        assert not positions.flags.writeable and positions.base is None  # the frame's own, kept as read
+        np.array(positions)[:] += 1.0
 
 
 def test_truncated_gzip_keeps_the_frames_before_the_damage(tmp_path):
