@@ -1047,9 +1047,13 @@ class _TextReader:
         self.warn(reason, line, f"skipping the frame at step {group[0].header.step}")
 
     def _blob(self, group):
-        buf = self.buf
-        return b"".join(buf[p.start:p.end] if p.end == p.start or buf[p.end - 1] == 10 else buf[p.start:p.end] + b"\n"
-                        for p in group)
+        """The atom lines of a group of frames as one bytes object, each block ending in a newline."""
+        buf, view = self.buf, memoryview(self.buf)
+        pieces = [view[p.start:p.end] for p in group]  # views: join copies each block once
+        for k, p in enumerate(group):
+            if p.end > p.start and buf[p.end - 1] != 10:  # a last line without its newline (end of the file)
+                pieces[k] = bytes(pieces[k]) + b"\n"
+        return b"".join(pieces)
 
 
 def _text_frames(stream, path, wanted, strict, chunk_bytes):
