@@ -38,6 +38,10 @@ def test_report_writes_the_figures_and_the_tables(paper_root):
         assert (out / name).read_bytes()[:4] == b"\x89PNG", name
     text = (out / "report.md").read_text()
     assert "## Fermi against Boltzmann" in text and "## T_f against eqs. 1a and 1b" in text
+    assert "| χ²ν Fermi, μ = μ0D |" in text and "| C, z(0) fitted (1/cm) |" in text
+    fermi_rows = [r for r in text.split("## Fermi against Boltzmann")[1].split("##")[0].splitlines()
+                  if r.startswith("| paper_sine_n100_w4 |")]
+    assert len(fermi_rows) == 3 and all(r.endswith("| Fermi |") for r in fermi_rows)  # dense beds at Γ = 2, 3, 4
     assert text.count("| paper_sine_n100_w4 |") >= 3 + 1  # three Γ rows in each table, and the C row
     assert "![fig3.png](fig3.png)" in text
     beyond = text.split("## Beyond the paper")[1]
