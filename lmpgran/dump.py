@@ -1026,9 +1026,8 @@ class _TextReader:
             table = _parse_block_slow(blob, names, use)  # valid, e.g. 'nan' values or odd spacing
         offsets = np.cumsum([0, *counts])
         plain = _plain_columns(tuple(use), False)
-        lab = np.column_stack([table[c] for c in plain]) if plain else None  # positions() once for the batch
-        if lab is not None:
-            lab.flags.writeable = False  # shared by the batch's frames: positions() must not be changed in place
+        # positions() once for the batch, shared by its frames: read-only, so that none changes another's
+        lab = _read_only(np.column_stack([table[c] for c in plain])) if plain else None
         for n, p in enumerate(group):
             h = p.header
             if h.units is not None:

@@ -156,9 +156,9 @@ def _fit(func, z, rho, sigma, p0, bounds):
     return popt, pcov
 
 
-def _result(model, names, popt, pcov, z, rho, sigma):
+def _result(model, names, popt, pcov, z, rho, sigma, n_params=None):
     fitted = (fermi if model == "fermi" else boltzmann)(z, *popt)
-    r2, chi2 = _quality(rho, fitted, sigma, len(popt))
+    r2, chi2 = _quality(rho, fitted, sigma, n_params or len(popt))
     scale = math.sqrt(chi2) if chi2 > 1 else 1.0
     errs = np.sqrt(np.clip(np.diag(pcov), 0, None)) * scale
     return FitResult(
@@ -190,11 +190,9 @@ def fit_fermi(profile: Profile, mu=None) -> FitResult:
             return fermi(z, rho_c, mu, t_f)
 
         popt, pcov = _fit(fermi_at_mu, z, rho, sigma, (p0[0], p0[2]), ([0.0, 1e-4 * profile.diameter], [np.inf, np.inf]))
-        r2, chi2 = _quality(rho, fermi_at_mu(z, *popt), sigma, 2)
-        errs = np.sqrt(np.clip(np.diag(pcov), 0, None)) * (math.sqrt(chi2) if chi2 > 1 else 1.0)
-        return FitResult("fermi", {"rho_c": float(popt[0]), "mu": float(mu), "T_f": float(popt[1])},
-                         {"rho_c": float(errs[0]), "mu": 0.0, "T_f": float(errs[1])}, r2, chi2, int(z.size),
-                         (float(z.min()), float(z.max())))
+        full_cov = np.zeros((3, 3))
+        full_cov[np.ix_([0, 2], [0, 2])] = pcov  # μ is held: no variance
+        return _result("fermi", ("rho_c", "mu", "T_f"), (popt[0], mu, popt[1]), full_cov, z, rho, sigma, n_params=2)
     # μ may go far below the fitted layers, so that the fit can reach its Boltzmann limit (μ → −∞ with
     # ρ_c·exp(μ/T_f) fixed) on a dilute profile: 20 times the fitted height range below them.
     mu_low = z.min() - max(10 * profile.diameter, 20 * (z.max() - z.min()))
