@@ -489,6 +489,25 @@ class _Peek:
             return pieces[1]  # a plain file's one read: no copy
         return b"".join(pieces)
 
+    def readinto(self, view):
+        """Fill ``view`` (a writable byte memoryview) as far as the stream goes; returns the bytes filled.
+
+        Plain files are read straight into ``view``; decompressors in pieces of :attr:`PIECE`.
+        """
+        got = 0
+        if self.data:
+            got = min(len(self.data), len(view))
+            view[:got], self.data = self.data[:got], self.data[got:]
+        try:
+            while got < len(view) and not self.damage:
+                filled = self.stream.readinto(view[got:got + self.piece] if self.piece else view[got:])
+                if not filled:
+                    break
+                got += filled
+        except (OSError, EOFError, ValueError, lzma.LZMAError, zlib.error) as err:
+            self.damage = f"the compressed data is damaged after {getattr(self.stream, 'tell', lambda: '?')()} bytes: {err}"
+        return got
+
 
 def _peek(stream, n):
     peek = _Peek(stream, b"")
@@ -1069,7 +1088,10 @@ class _BinaryReader:
         self.stream, self.path, self.wanted, self.strict = stream, str(path), wanted, strict
         self.names = names
         self.chunk = chunk_bytes
-        self.buf = memoryview(b"")
+        self.buf = memoryview(b"")  # the buffered bytes: a view of ``store``
+        self.store = None
+        self.pinned = False  # views of the buffer are alive (frame() is reading): need() must not overwrite it
+        self.eof = False
         self.pos = 0
         self.offset = 0  # file offset of buf[0]
         self.frames = 0
@@ -1080,18 +1102,33 @@ class _BinaryReader:
         self.skip = self.backoff = 0  # frames to read alone before the next batch() try, and the current backoff
 
     def need(self, n):
-        """Make sure ``n`` bytes are buffered from ``pos``; False at end of file."""
-        if len(self.buf) - self.pos >= n:
+        """Make sure ``n`` bytes are buffered from ``pos``; False at end of file.
+
+        The buffer is one bytearray of ``chunk`` bytes refilled in place (no fresh pages to
+        fault in per chunk), except at the start of the file and for requests above a chunk
+        (read to the size of what is there), and while :meth:`frame` holds views of it
+        (``pinned``), when a new one is started.
+        """
+        have = len(self.buf) - self.pos
+        if have >= n:
             return True
-        rest = bytes(self.buf[self.pos:])
+        if self.eof:
+            return False
+        size = max(self.chunk, n)
+        store, rest = self.store, self.buf[self.pos:]
         self.offset += self.pos
-        data = self.stream.read(max(self.chunk, n - len(rest)))
-        while data and len(rest) + len(data) < n:
-            more = self.stream.read(n - len(rest) - len(data))
-            if not more:
-                break
-            data += more
-        self.buf, self.pos = memoryview(rest + data), 0
+        if self.pinned or self.offset == 0 or size > self.chunk:  # (a damaged size must not allocate what is not there)
+            data = self.stream.read(size - have)
+            self.eof = len(data) < size - have
+            self.store, self.buf, self.pos = None, memoryview(bytes(rest) + data), 0
+            return len(self.buf) >= n
+        if store is None or len(store) < size:
+            store = bytearray(size)
+        store[:have] = bytes(rest) if store is self.store and self.pos < have else rest  # the ranges may overlap
+        view = memoryview(store)
+        got = self.stream.readinto(view[have:])
+        self.eof = got < size - have
+        self.store, self.buf, self.pos = store, view[:have + got], 0
         return len(self.buf) >= n
 
     def take(self, fmt):
@@ -1121,13 +1158,9 @@ class _BinaryReader:
         view[:have] = self.buf[self.pos:]
         self.offset += len(self.buf)
         self.buf, self.pos = memoryview(b""), 0
-        got = have
-        while got < 8 * n:
-            chunk = self.stream.read(min(8 * n - got, 1 << 24))
-            if not chunk:
-                raise EOFError
-            view[got:got + len(chunk)] = chunk
-            got += len(chunk)
+        got = have + self.stream.readinto(view[have:])
+        if got < 8 * n:
+            raise EOFError
         self.offset += got - have
         return out
 
@@ -1169,6 +1202,13 @@ class _BinaryReader:
         return self.offset + self.pos
 
     def frame(self):
+        """The next frame, read on its own (its chunks may be views of the buffer until copied)."""
+        try:
+            return self._frame()
+        finally:
+            self.pinned = False
+
+    def _frame(self):
         start = self.here()
         (step,) = self.take("<q")
         step_at = 0
@@ -1227,6 +1267,7 @@ class _BinaryReader:
                            self.here() - start - 4)
             segments.append((self.here() - start, n // size_one))
             parts.append(self.take_doubles(n))
+            self.pinned = True  # parts may be views of the buffer: the next need() must not overwrite it
             total += n
         if total != n_atoms * size_one:
             raise _Bad(f"frame at step {step} declares {n_atoms} atoms but holds {total // size_one}", 0)

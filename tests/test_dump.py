@@ -157,6 +157,30 @@ def test_binary_box_changing_between_frames_across_chunk_edges(tmp_path):
         assert [f.step for f in got] == list(range(40)) and got[0].box.boundary == ("pp", "pp", "ff")
 
 
+def test_binary_frames_of_several_processor_chunks_across_buffer_refills(tmp_path):
+    """An MPI run writes a frame as one chunk per processor; a refill of the buffer between chunks keeps the earlier ones."""
+    import struct
+
+    frames, expected = [], []
+    for i in range(30):
+        head = struct.pack("<q", -10) + b"DUMPCUSTOM" + struct.pack("<ii", 1, 2) + struct.pack("<qqi", i, 90, 0)
+        head += struct.pack("<6i", 0, 0, 0, 0, 0, 0) + struct.pack("<6d", 0, 1, 0, 1, 0, 1)
+        head += struct.pack("<i", 2) + struct.pack("<i", 0) + struct.pack("<b", 0) + struct.pack("<i", 4) + b"id x"
+        head += struct.pack("<i", 3)
+        values = np.column_stack([np.arange(1, 91), 1000.0 * i + np.arange(90) / 7]).astype("<f8")
+        for part in np.split(values, [20 + i % 7, 61]):  # chunks of uneven size, changing between frames
+            head += struct.pack("<i", part.size) + part.tobytes()
+        frames.append(head)
+        expected.append(values)
+    (tmp_path / "mpi.bin").write_bytes(b"".join(frames))
+    for chunk in (1024, 1100, 1500, 2900, 1 << 20):
+        got = dump.read_frames(tmp_path / "mpi.bin", chunk_bytes=chunk)
+        assert [f.step for f in got] == list(range(30))
+        for f, values in zip(got, expected):
+            np.testing.assert_array_equal(f["id"], np.arange(1, 91))
+            np.testing.assert_array_equal(f["x"], values[:, 1])
+
+
 def _same_frames(a, b):
     assert len(a) == len(b)
     for fa, fb in zip(a, b):
