@@ -426,10 +426,11 @@ def read(paths, *, columns=None, sort=False, strict=True, names=None, chunk_byte
                 frames = _binary_frames(head, path, wanted, strict, names, chunk_bytes)
             else:
                 frames = _text_frames(head, path, wanted, strict, chunk_bytes)
+            if not sort:
+                yield from frames  # (delegated in C: no Python step per frame)
+                continue
             for frame in frames:
-                if sort and "id" in frame.columns:
-                    frame = _sorted(frame)
-                yield frame
+                yield _sorted(frame) if "id" in frame.columns else frame
 
 
 def read_frames(paths, **options):
@@ -442,7 +443,7 @@ def _sorted(frame):
     if ids.size < 2 or np.all(ids[1:] > ids[:-1]):
         return frame
     order = np.argsort(ids, kind="stable")
-    cols = MappingProxyType({k: v[order] for k, v in frame.columns.items()})
+    cols = MappingProxyType({k: _read_only(v[order]) for k, v in frame.columns.items()})
     return Frame(frame.step, frame.time, frame.box, cols, frame.units, frame.source, frame.index, frame.n_atoms)
 
 
@@ -1043,18 +1044,21 @@ class _TextReader:
                 self.frames_bad(group, *problem)
                 return
             table = _parse_block_slow(blob, names, use)  # valid, e.g. 'nan' values or odd spacing
-        offsets = np.cumsum([0, *counts])
-        plain = _plain_columns(tuple(use), False)
-        # positions() once for the batch, shared by its frames: read-only, so that none changes another's
+        offsets = np.cumsum([0, *counts]).tolist()
+        plain = _plain_columns(tuple(use), False) or ()
+        # positions() once for the batch, shared by its frames (and their x, y, z): read-only, so that none
+        # changes another's
         lab = _read_only(np.column_stack([table[c] for c in plain])) if plain else None
+        sources = [(name, None, plain.index(name)) if name in plain else (name, _read_only(table[name]), None)
+                   for name in use]
         for n, p in enumerate(group):
             h = p.header
             if h.units is not None:
                 self.units = h.units
             a, b = offsets[n], offsets[n + 1]
-            cols = MappingProxyType({name: table[name][a:b] for name in use})
-            frame = Frame(h.step, h.time, h.box, cols, self.units, self.path, self.frames, h.n_atoms,
-                          None if lab is None else lab[a:b])
+            own = None if lab is None else lab[a:b]
+            cols = MappingProxyType({name: own[:, k] if v is None else v[a:b] for name, v, k in sources})
+            frame = Frame(h.step, h.time, h.box, cols, self.units, self.path, self.frames, h.n_atoms, own)
             self.frames += 1
             yield frame
 
@@ -1075,7 +1079,7 @@ class _TextReader:
 
 
 def _text_frames(stream, path, wanted, strict, chunk_bytes):
-    yield from _TextReader(stream, path, wanted, strict, chunk_bytes).frames_iter()
+    return _TextReader(stream, path, wanted, strict, chunk_bytes).frames_iter()
 
 
 # --------------------------------------------------------------------------- binary dumps
@@ -1275,14 +1279,20 @@ class _BinaryReader:
             n_atoms, size_one)
         if units is not None:
             self.units = units
+        use = _expand_wanted(self.wanted, names)
+        plain = _plain_columns(tuple(use), False)
+        lab = _read_only(table[:, _index_or_slice([names.index(c) for c in plain])].copy()) if plain else None
         cols = {}
-        for name in _expand_wanted(self.wanted, names):
+        for name in use:
+            if plain and name in plain:
+                cols[name] = lab[:, plain.index(name)]  # a view of the frame's positions
+                continue
             values = table[:, names.index(name)]
             if _is_int(name):
-                if not np.all(_whole(values)):
+                values, whole = _as_int64(values)
+                if not whole.all():
                     raise _Bad(f"column {name} of the frame at step {step} holds values that are not integers", 0)
-                values = values.astype(np.int64)
-            cols[name] = values.copy() if values.base is not None else values
+            cols[name] = _read_only(values.copy() if values.base is not None else values)
         layout = _BinaryLayout(self.here() - start, step_at, time_at, box_at, len(numbers), triclinic, boundary_codes,
                                tuple(segments), names, size_one, int(n_atoms))
         self.layout = None
@@ -1290,8 +1300,6 @@ class _BinaryReader:
             self.layout = layout
             self.fixed = layout.fixed_bytes(np.frombuffer(self.buf, np.uint8, count=layout.size,
                                                           offset=start - self.offset))
-        plain = _plain_columns(tuple(cols), False)
-        lab = _read_only(np.column_stack([cols[c] for c in plain])) if plain else None
         return Frame(step, time, self.box_cache[1], MappingProxyType(cols), self.units, self.path, self.frames,
                      int(n_atoms), lab)
 
@@ -1327,36 +1335,51 @@ class _BinaryReader:
             return []
         table = layout.values(self.buf, self.pos, count)  # (count, n_atoms, size_one), a view of the buffer
         use = _expand_wanted(self.wanted, layout.names)
+        plain = _plain_columns(tuple(use), False) or ()
+        sources = []  # (name, its (count, n_atoms) values or None for a position, its index in positions())
         for name in use:
+            values = table[:, :, layout.names.index(name)]
             if _is_int(name):  # stop before the first frame with a bad integer: frame() reads it and names it
-                values = table[:, :, layout.names.index(name)]
-                whole = np.all(_whole(values), axis=1)
+                values, whole = _as_int64(values)
+                whole = whole.all(axis=1)
                 if not whole.all():
                     count = int(np.argmin(whole))
                     if count < 2:
                         self.layout = None
                         return []
                     table = table[:count]
-        cols = {name: table[:, :, layout.names.index(name)].astype(np.int64 if _is_int(name) else np.float64)
-                for name in use}  # (count, n_atoms) copies, C-contiguous
+            sources.append((name, None, plain.index(name)) if name in plain else (name, values, None))
+        lab = table[:, :, _index_or_slice([layout.names.index(c) for c in plain])] if plain else None
         steps = layout.field(self.buf, self.pos, count, layout.step_at, "<i8").tolist()
         times = ([None] * count if layout.time_at is None else
                  layout.field(self.buf, self.pos, count, layout.time_at, "<f8").tolist())
-        numbers = layout.field(self.buf, self.pos, count, layout.box_at, "<f8", layout.box_len).tolist()
+        numbers = layout.field(self.buf, self.pos, count, layout.box_at, "<f8", layout.box_len)
+        boxes = self.batch_boxes(layout, numbers)
         self.pos += count * layout.size
-        plain = _plain_columns(tuple(use), False)
-        lab = np.stack([cols[c] for c in plain], axis=-1) if plain else None  # positions(), for the whole batch
         frames = []
         for i in range(count):
-            key = (layout.boundary_codes, tuple(numbers[i]))
-            if self.box_cache[0] != key:
-                self.box_cache = (key, _binary_box(layout.boundary_codes, key[1], layout.triclinic))
-            # each frame gets its own arrays, as from frame(): a frame kept does not keep its batch
-            frames.append(Frame(steps[i], times[i], self.box_cache[1],
-                                MappingProxyType({n: cols[n][i].copy() for n in use}), self.units, self.path,
-                                self.frames + i, layout.n_atoms, None if lab is None else _read_only(lab[i].copy())))
+            # each frame gets its own arrays, as from frame(): a frame kept keeps neither its batch nor the buffer
+            own = None if lab is None else _read_only(lab[i].copy())
+            cols = {n: own[:, k] if v is None else _read_only(v[i].copy()) for n, v, k in sources}
+            frames.append(Frame(steps[i], times[i], boxes[i], MappingProxyType(cols), self.units, self.path,
+                                self.frames + i, layout.n_atoms, own))
         self.frames += count
         return frames
+
+    def batch_boxes(self, layout, numbers):
+        """The Box of each record of a batch from its box numbers, shape (count, box_len); one Box while they repeat."""
+        first = tuple(numbers[0].tolist())
+        if self.box_cache[0] != (layout.boundary_codes, first):
+            self.box_cache = ((layout.boundary_codes, first), _binary_box(layout.boundary_codes, first, layout.triclinic))
+        if (numbers == numbers[0]).all():
+            return [self.box_cache[1]] * len(numbers)
+        boxes = []
+        for row in numbers.tolist():
+            key = (layout.boundary_codes, tuple(row))
+            if self.box_cache[0] != key:
+                self.box_cache = (key, _binary_box(layout.boundary_codes, key[1], layout.triclinic))
+            boxes.append(self.box_cache[1])
+        return boxes
 
 
 class _BinaryLayout(typing.NamedTuple):
@@ -1393,14 +1416,37 @@ class _BinaryLayout(typing.NamedTuple):
 
 
 def _read_only(array):
-    """``array``, marked read-only (positions a frame hands out and keeps)."""
-    array.flags.writeable = False
+    """``array``, marked read-only (a frame's arrays are frozen values)."""
+    array.setflags(write=False)  # (half the time of ``array.flags.writeable = False``)
     return array
 
 
-def _whole(values):
-    """Which doubles are integers that int64 holds (a binary dump stores integer columns as doubles)."""
-    return (np.abs(values) < 2.0**63) & (values == np.round(values))
+def _as_int64(values):
+    """Doubles as int64, and which of them are integers that int64 holds (binary dumps store ids as doubles).
+
+    Returns
+    -------
+    ints : ndarray of int64, the shape of ``values``
+    whole : ndarray of bool, the shape of ``values``
+        False where the value is not an integer, is not finite or is beyond int64 (its cast
+        does not convert back to it).
+    """
+    with np.errstate(invalid="ignore"):
+        ints = values.astype(np.int64)
+    whole = ints == values
+    whole &= ints != _INT64_MIN  # a NaN or a value beyond int64 casts to INT64_MIN (x86) or saturates (ARM)
+    whole &= ints != _INT64_MAX
+    return ints, whole
+
+
+_INT64_MIN, _INT64_MAX = np.iinfo(np.int64).min, np.iinfo(np.int64).max
+
+
+def _index_or_slice(index):
+    """A list of column indices as a slice when they are consecutive (a view instead of a copy)."""
+    if index == list(range(index[0], index[0] + len(index))):
+        return slice(index[0], index[0] + len(index))
+    return index
 
 
 @functools.lru_cache(maxsize=64)
@@ -1432,7 +1478,7 @@ def _binary_box(boundary_codes, numbers, triclinic):
 
 
 def _binary_frames(stream, path, wanted, strict, names, chunk_bytes):
-    yield from _BinaryReader(stream, path, wanted, strict, names, chunk_bytes).frames_iter()
+    return _BinaryReader(stream, path, wanted, strict, names, chunk_bytes).frames_iter()
 
 
 __all__ = ["AXES", "Box", "DumpFormatError", "DumpFormatWarning", "Frame", "expand_paths", "open_stream", "read",

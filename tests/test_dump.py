@@ -206,14 +206,26 @@ def test_binary_frames_read_together_equal_frames_read_one_by_one(tmp_path):
 
 
 def test_frames_of_a_batch_own_their_arrays(tmp_path):
-    """A frame kept from a batch holds its own arrays, writeable, like a frame read alone."""
+    """A frame kept from a batch holds its own arrays, read-only, like a frame read alone; x, y, z are views of positions()."""
     path = tmp_path / "repeated.bin"
     path.write_bytes((DATA / "custom_binary_units_time.bin").read_bytes() * 20)
-    for frame in dump.read_frames(path)[:5]:
-        assert all(v.base is None and v.flags.writeable and v.flags.c_contiguous for v in frame.columns.values())
-        positions = frame.positions()
-        assert not positions.flags.writeable and positions.base is None  # the frame's own, kept as read
-        np.array(positions)[:] += 1.0
+    for frames in (dump.read_frames(path)[:5], dump.read_frames(path, chunk_bytes=1024)[:5]):  # batch, and alone
+        for frame in frames:
+            positions = frame.positions()
+            assert positions.base is None and positions.flags.c_contiguous  # the frame's own, kept as read
+            for name, values in frame.columns.items():
+                assert values.base is (positions if name in "xyz" else None) and not values.flags.writeable
+            with pytest.raises(ValueError, match="read-only"):
+                frame["x"][0] = 1.0
+            np.array(positions)[:] += 1.0  # a copy to change
+
+
+def test_text_frames_are_read_only(tmp_path):
+    frame = dump.read_frames(DATA / "custom_units_time.lammpstrj")[1]
+    assert all(not v.flags.writeable for v in frame.columns.values())
+    np.testing.assert_array_equal(frame.positions()[:, 2], frame["z"])
+    sorted_frame = next(dump.read(DATA / "unsorted.lammpstrj", sort=True))
+    assert all(not v.flags.writeable for v in sorted_frame.columns.values())
 
 
 def test_truncated_gzip_keeps_the_frames_before_the_damage(tmp_path):
