@@ -165,7 +165,9 @@ class Frame:
         Simulated time from ``ITEM: TIME`` (None when the dump has none).
     box : Box
     columns : mapping of str to ndarray, each shape (n_atoms,)
-        Per-atom values by the dump's column names, float64 or int64.
+        Per-atom values by the dump's column names, float64 or int64, read-only (a frame is
+        a frozen value; ``np.array(frame["x"])`` gives a copy to change).  When the dump has
+        ``x``, ``y`` (and ``z``), those columns are views of :meth:`positions`.
     units : str or None
         LAMMPS unit style from ``ITEM: UNITS`` (it is written once, so later frames of
         the same file carry it too).
@@ -205,7 +207,8 @@ class Frame:
         """Lab coordinates, shape (n_atoms, len(axes)), float64, not shifted by the box origin.
 
         The array may be the frame's own, read-only (when the dump's columns already hold the
-        positions asked for); ``np.array(frame.positions())`` gives a copy to change.
+        positions asked for: then ``x``, ``y``, ``z`` are its columns); ``np.array(frame.positions())``
+        gives a copy to change.
 
         Parameters
         ----------
