@@ -245,6 +245,43 @@ def test_truncated_gzip_keeps_the_frames_before_the_damage(tmp_path):
     assert len(frames) >= (decodable - (1 << 17)) // frame_bytes  # at most the last 64 KiB piece is lost
 
 
+def _random_binary_dump(n_frames, n_atoms, seed=5):
+    """A new-style binary dump (columns id x y z) of random positions: bytes that compress poorly."""
+    import struct
+
+    rng = np.random.default_rng(seed)
+    records = []
+    for step in range(n_frames):
+        head = struct.pack("<q", -10) + b"DUMPCUSTOM" + struct.pack("<ii", 1, 2) + struct.pack("<qqi", step, n_atoms, 0)
+        head += struct.pack("<6i", 0, 0, 0, 0, 0, 0) + struct.pack("<6d", 0, 1, 0, 1, 0, 1)
+        head += struct.pack("<i", 4) + struct.pack("<i", 0) + struct.pack("<b", 0) + struct.pack("<i", 8) + b"id x y z"
+        values = np.column_stack([np.arange(1, n_atoms + 1), rng.random((n_atoms, 3))]).astype("<f8")
+        records.append(head + struct.pack("<i", 1) + struct.pack("<i", values.size) + values.tobytes())
+    return b"".join(records)
+
+
+@pytest.mark.parametrize("chunk", [4096, 1 << 16])
+def test_compressed_binary_read_in_place_equals_plain(tmp_path, chunk):
+    """Refills of the reused buffer read straight from the decompressors (gzip, bz2, xz), damaged or not."""
+    import lzma
+
+    blob = _random_binary_dump(400, 50)  # 650 KB
+    plain = tmp_path / "plain.bin"
+    plain.write_bytes(blob)
+    expected = dump.read_frames(plain)
+    for name, pack in (("a.bin.gz", gzip.compress), ("a.bin.bz2", bz2.compress), ("a.bin.xz", lzma.compress)):
+        (tmp_path / name).write_bytes(pack(blob))
+        _same_frames(dump.read_frames(tmp_path / name, chunk_bytes=chunk), expected)
+    cut = tmp_path / "cut.bin.gz"
+    packed = gzip.compress(blob)
+    cut.write_bytes(packed[:len(packed) * 3 // 4])
+    with pytest.warns(dump.DumpFormatWarning, match="damaged"):
+        frames = dump.read_frames(cut, strict=False, chunk_bytes=chunk)
+    lost = max(chunk, 1 << 16) + len(blob) // 400  # at most a decompressor's piece and the frame it cuts
+    assert len(blob) * 3 // 4 - lost < len(frames) * (len(blob) // 400) < len(blob) * 3 // 4
+    _same_frames(frames, expected[:len(frames)])
+
+
 def test_binary_damage_inside_a_batch_is_named(tmp_path):
     """A frame that breaks the batch's layout, or holds a non-integer id, ends the batch and is reported."""
     import struct
