@@ -107,6 +107,8 @@ class Box:
         (``ITEM: BOX BOUNDS abc origin``); None otherwise.
     origin : ndarray of float64, shape (3,) or None
         Origin of a general-triclinic box.
+
+    The arrays are made read-only: a box is a frozen value, shared by the frames that have it.
     """
 
     bounds: np.ndarray
@@ -115,6 +117,11 @@ class Box:
     triclinic: bool = False
     vectors: np.ndarray | None = None
     origin: np.ndarray | None = None
+
+    def __post_init__(self):
+        for array in (self.bounds, self.tilt, self.vectors, self.origin):
+            if isinstance(array, np.ndarray):
+                array.setflags(write=False)
 
     @property
     def lo(self):
@@ -446,8 +453,11 @@ def _sorted(frame):
     if ids.size < 2 or np.all(ids[1:] > ids[:-1]):
         return frame
     order = np.argsort(ids, kind="stable")
-    cols = MappingProxyType({k: _read_only(v[order]) for k, v in frame.columns.items()})
-    return Frame(frame.step, frame.time, frame.box, cols, frame.units, frame.source, frame.index, frame.n_atoms)
+    lab = None if frame.lab is None else _read_only(frame.lab[order])
+    plain = _plain_columns(frame.names, False) if lab is not None else ()
+    cols = MappingProxyType({k: lab[:, plain.index(k)] if k in plain else _read_only(v[order])
+                             for k, v in frame.columns.items()})
+    return Frame(frame.step, frame.time, frame.box, cols, frame.units, frame.source, frame.index, frame.n_atoms, lab)
 
 
 def _expand_wanted(wanted, names):
@@ -482,7 +492,8 @@ class _Peek:
         pieces, wanted = [out], n - len(out)
         try:
             while wanted > 0:
-                piece = self.stream.read(min(wanted, self.piece or wanted))
+                # read1: a decompression error drops only what the failing call decoded, not the whole request
+                piece = self.stream.read1(min(wanted, self.piece)) if self.piece else self.stream.read(wanted)
                 if not piece:
                     break
                 pieces.append(piece)
@@ -504,7 +515,7 @@ class _Peek:
             view[:got], self.data = self.data[:got], self.data[got:]
         try:
             while got < len(view) and not self.damage:
-                filled = self.stream.readinto(view[got:got + self.piece] if self.piece else view[got:])
+                filled = self.stream.readinto1(view[got:got + self.piece]) if self.piece else self.stream.readinto(view[got:])
                 if not filled:
                     break
                 got += filled
@@ -764,9 +775,9 @@ def _parse_block_numpy(blob, names, use):
     for n, i in zip(use, idx):
         values = table[:, i]
         if _is_int(n):
-            if np.any(values != np.round(values)):
+            values, whole = _as_int64(values)
+            if not whole.all():
                 return None
-            values = values.astype(np.int64)
         out[n] = np.ascontiguousarray(values)
     return out
 
@@ -785,17 +796,41 @@ def _diagnose_block(blob, names, first_line):
                 value = float(tok)
             except ValueError:
                 return f"column {name}: {tok[:30].decode('ascii', 'replace')!r} is not a number", first_line + k
-            if _is_int(name) and not (math.isfinite(value) and value == int(value)):
-                return f"column {name}: {tok[:30].decode('ascii', 'replace')!r} is not an integer", first_line + k
+            if _is_int(name) and _int_token(tok) is None:
+                return (f"column {name}: {tok[:30].decode('ascii', 'replace')!r} is not an integer that int64 holds",
+                        first_line + k)
     return None
 
 
 def _parse_block_slow(blob, names, use):
-    """Token by token (for blocks the fast paths reject but that are valid, e.g. 'nan' values)."""
+    """Token by token (for blocks the fast paths reject but that are valid, e.g. 'nan' values or '1.0' ids).
+
+    Integer columns are converted from their tokens, exactly (not through float64).
+    """
     rows = [line.split() for line in blob.split(b"\n") if line.strip()]
-    table = np.array(rows, dtype=np.float64).reshape(len(rows), len(names))
-    return {n: (table[:, names.index(n)].astype(np.int64) if _is_int(n) else
-                np.ascontiguousarray(table[:, names.index(n)])) for n in use}
+    out = {}
+    for n in use:
+        i = names.index(n)
+        if _is_int(n):
+            out[n] = np.array([_int_token(r[i]) for r in rows], dtype=np.int64)
+        else:
+            out[n] = np.array([r[i] for r in rows], dtype=np.float64)
+    return out
+
+
+def _int_token(tok):
+    """The integer a token of an integer column holds ('12', '12.0', '1.2e1'), or None if int64 cannot hold one."""
+    try:
+        value = int(tok)
+    except ValueError:
+        try:
+            number = float(tok)
+        except ValueError:
+            return None
+        if not (math.isfinite(number) and number == int(number)):
+            return None
+        value = int(number)
+    return value if -(1 << 63) <= value < (1 << 63) else None
 
 
 _BLOCK = 1 << 16

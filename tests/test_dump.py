@@ -226,6 +226,28 @@ def test_text_frames_are_read_only(tmp_path):
     np.testing.assert_array_equal(frame.positions()[:, 2], frame["z"])
     sorted_frame = next(dump.read(DATA / "unsorted.lammpstrj", sort=True))
     assert all(not v.flags.writeable for v in sorted_frame.columns.values())
+    assert sorted_frame.positions() is sorted_frame.positions() and sorted_frame["x"].base is sorted_frame.positions()
+    assert np.all(np.diff(sorted_frame["id"]) > 0)
+    with pytest.raises(ValueError, match="read-only"):
+        frame.box.bounds[0, 0] = 1.0  # boxes are frozen too (frames share them)
+
+
+@pytest.mark.parametrize("token", [b"1e19", b"9223372036854775808", b"-9223372036854775809", b"inf", b"1.5"])
+def test_text_id_that_int64_cannot_hold_is_an_error(tmp_path, token):
+    path = tmp_path / "big.lammpstrj"
+    path.write_bytes(b"ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n"
+                     b"ITEM: ATOMS id type x y z\n1 1 0.5 0.5 0.5\n" + token + b" 1 0.5 0.5 0.5\n")
+    with pytest.raises(dump.DumpFormatError, match="line 11: column id"):
+        dump.read_frames(path)
+
+
+def test_text_ids_are_exact_up_to_int64(tmp_path):
+    path = tmp_path / "big.lammpstrj"
+    path.write_bytes(b"ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n3\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n"
+                     b"ITEM: ATOMS id type x y z\n9223372036854775807 1 0.5 0.5 0.5\n9007199254740993 1 0.5 0.5 nan\n"
+                     b"2.0 1 0.5 0.5 0.5\n")
+    (frame,) = dump.read_frames(path)
+    assert frame["id"].tolist() == [2**63 - 1, 2**53 + 1, 2]  # not rounded through float64
 
 
 def test_truncated_gzip_keeps_the_frames_before_the_damage(tmp_path):
@@ -280,6 +302,17 @@ def test_compressed_binary_read_in_place_equals_plain(tmp_path, chunk):
     lost = max(chunk, 1 << 16) + len(blob) // 400  # at most a decompressor's piece and the frame it cuts
     assert len(blob) * 3 // 4 - lost < len(frames) * (len(blob) // 400) < len(blob) * 3 // 4
     _same_frames(frames, expected[:len(frames)])
+
+
+@pytest.mark.parametrize("chunk", [1024, 1 << 16, 1 << 20])
+def test_gzip_without_its_last_byte_keeps_every_frame(tmp_path, chunk):
+    """All frames decompress when only the trailer is cut: lenient mode keeps them all, and warns."""
+    blob = _random_binary_dump(60, 30)
+    path = tmp_path / "cut.bin.gz"
+    path.write_bytes(gzip.compress(blob)[:-1])
+    with pytest.warns(dump.DumpFormatWarning, match="damaged"):
+        frames = dump.read_frames(path, strict=False, chunk_bytes=chunk)
+    assert [f.step for f in frames] == list(range(60))
 
 
 def test_binary_damage_inside_a_batch_is_named(tmp_path):
