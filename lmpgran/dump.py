@@ -793,7 +793,7 @@ def _diagnose_block(blob, names, first_line):
             return f"atom line has {len(tokens)} values, the header names {len(names)} columns", first_line + k
         for name, tok in zip(names, tokens):
             try:
-                value = float(tok)
+                float(tok)
             except ValueError:
                 return f"column {name}: {tok[:30].decode('ascii', 'replace')!r} is not a number", first_line + k
             if _is_int(name) and _int_token(tok) is None:
