@@ -249,6 +249,19 @@ class Frame:
         return self.positions(unwrap)[:, axes.index(axis)]
 
 
+def _new_frame(step, time, box, columns, units, source, index, n_atoms, lab):
+    """``Frame(...)`` without the frozen dataclass's one ``object.__setattr__`` per field.
+
+    The readers make one Frame per dump frame; for 100-atom frames its construction is a
+    tenth of the reading time, and this halves it.  A test checks that it sets exactly the
+    dataclass's fields.
+    """
+    frame = object.__new__(Frame)
+    frame.__dict__.update(step=step, time=time, box=box, columns=columns, units=units, source=source, index=index,
+                          n_atoms=n_atoms, lab=lab)
+    return frame
+
+
 # --------------------------------------------------------------------------- coordinates
 
 
@@ -1096,7 +1109,7 @@ class _TextReader:
             a, b = offsets[n], offsets[n + 1]
             own = None if lab is None else lab[a:b]
             cols = MappingProxyType({name: own[:, k] if v is None else v[a:b] for name, v, k in sources})
-            frame = Frame(h.step, h.time, h.box, cols, self.units, self.path, self.frames, h.n_atoms, own)
+            frame = _new_frame(h.step, h.time, h.box, cols, self.units, self.path, self.frames, h.n_atoms, own)
             self.frames += 1
             yield frame
 
@@ -1399,8 +1412,8 @@ class _BinaryReader:
             # each frame gets its own arrays, as from frame(): a frame kept keeps neither its batch nor the buffer
             own = None if lab is None else _read_only(lab[i].copy())
             cols = {n: own[:, k] if v is None else _read_only(v[i].copy()) for n, v, k in sources}
-            frames.append(Frame(steps[i], times[i], boxes[i], MappingProxyType(cols), self.units, self.path,
-                                self.frames + i, layout.n_atoms, own))
+            frames.append(_new_frame(steps[i], times[i], boxes[i], MappingProxyType(cols), self.units, self.path,
+                                     self.frames + i, layout.n_atoms, own))
         self.frames += count
         return frames
 

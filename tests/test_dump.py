@@ -220,6 +220,17 @@ def test_frames_of_a_batch_own_their_arrays(tmp_path):
             np.array(positions)[:] += 1.0  # a copy to change
 
 
+def test_fast_frame_constructor_sets_exactly_the_dataclass_fields():
+    import dataclasses
+
+    frame = dump.read_frames(DATA / "custom_units_time.lammpstrj")[1]
+    assert set(vars(frame)) == {f.name for f in dataclasses.fields(dump.Frame)}
+    rebuilt = dump.Frame(*(getattr(frame, f.name) for f in dataclasses.fields(dump.Frame)))
+    assert rebuilt == frame and rebuilt.lab is frame.lab
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        frame.step = 3
+
+
 def test_text_frames_are_read_only(tmp_path):
     frame = dump.read_frames(DATA / "custom_units_time.lammpstrj")[1]
     assert all(not v.flags.writeable for v in frame.columns.values())
