@@ -160,9 +160,12 @@ def _cmd_sweep(args):
     from lmpgran import report, sweep
 
     spec = sweep.find_spec(args.spec)
+    if args.replicas is not None:
+        spec = spec.with_replicas(args.replicas)
     points = spec.statepoints()
     where = f" on Dask ({args.dask})" if args.dask else ""
-    print(f"sweep {spec.name!r}: {len(points)} runs → {Path(args.root) / spec.name}{where}")
+    per_point = f" ({len(points) // spec.replicas} points × {spec.replicas} replicas)" if spec.replicas > 1 else ""
+    print(f"sweep {spec.name!r}: {len(points)} runs{per_point} → {Path(args.root) / spec.name}{where}")
     outcomes = sweep.run_sweep(spec, root=args.root, workers=args.workers, progress=not args.quiet,
                                dump_every=args.dump_every, checkpoint_every=args.checkpoint_every or None,
                                dask=args.dask, retry_failed=args.retry_failed, run_bars=args.run_bars,
@@ -171,15 +174,18 @@ def _cmd_sweep(args):
     done = [o for o in outcomes if o.done]
     failed = [o for o in outcomes if not o.done]
     if done:
-        table, analyses = report.summarize([o.run_dir for o in done])
-        table.to_csv(sweep_dir / "results.csv", index=False)
+        table, replicas, analyses = report.summarize_ensemble([o.run_dir for o in done])
+        _write_csv(table, sweep_dir / "results.csv")
+        _write_csv(replicas, sweep_dir / "replicas.csv")
         report.plot_profiles(analyses, sweep_dir / "profiles.png", title=f"{spec.name}: N = {points[0].n_particles}, "
                              f"Ω = {points[0].columns}, {points[0].waveform}")
         for a in analyses:
             a.profile.to_frame().to_csv(a.run_dir / "profile.csv", index=False)
             report.write_fit_json(a, a.run_dir / "fit.json")
         print(report.format_table(table))
-        print(f"\nwrote {sweep_dir / 'results.csv'} and {sweep_dir / 'profiles.png'}")
+        print(report.error_legend(table))
+        print(f"\nwrote {sweep_dir / 'results.csv'} (one row per state point), {sweep_dir / 'replicas.csv'} "
+              f"(one row per run) and {sweep_dir / 'profiles.png'}")
     counts = {s: sum(o.status == s for o in outcomes) for s in ("finished", "resumed", "reused", "failed", "skipped")}
     print(f"{len(outcomes)} runs: {counts['finished']} run, {counts['resumed']} resumed, {counts['reused']} reused, "
           f"{counts['failed'] + counts['skipped']} failed"
@@ -187,6 +193,13 @@ def _cmd_sweep(args):
     for o in failed:
         print(f"  failed {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.error}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _write_csv(table, path):
+    """Write a table as CSV under a temporary name, then rename (never half-written)."""
+    from lmpgran import rundir
+
+    rundir.write_atomic(path, table.to_csv(index=False))
 
 
 def _cmd_jump(args):
@@ -323,16 +336,18 @@ def _cmd_analyze(args):
 def _analyze_run_dirs(args, run_dirs):
     from lmpgran import report
 
-    table, analyses = report.summarize(run_dirs, reference=args.reference)
+    table, replicas, analyses = report.summarize_ensemble(run_dirs, reference=args.reference)
     out = Path(args.output) if args.output else None
     if out:
         out.mkdir(parents=True, exist_ok=True)
-        table.to_csv(out / "results.csv", index=False)
+        _write_csv(table, out / "results.csv")
+        _write_csv(replicas, out / "replicas.csv")
         report.plot_profiles(analyses, out / "profiles.png")
         for a in analyses:
             a.profile.to_frame().to_csv(out / f"profile_{a.statepoint.run_id}.csv", index=False)
             report.write_fit_json(a, out / f"fit_{a.statepoint.run_id}.json")
     print(report.format_table(table))
+    print(report.error_legend(table))
     return 0
 
 
@@ -365,6 +380,8 @@ def build_parser():
                      help="blocks of vibration between checkpoints (default 5; 0 = none)")
     swp.add_argument("--dask", default=None, metavar="local|tcp://HOST:PORT",
                      help="run on Dask: 'local' starts a LocalCluster, else a scheduler's address")
+    swp.add_argument("--replicas", type=int, default=None, metavar="K",
+                     help="independent runs per state point (default: the spec's replicas, else 1)")
     swp.add_argument("--retry-failed", action="store_true", help="rerun only the points that failed")
     swp.add_argument("--run-bars", action="store_true", help="also show a progress bar per run")
     swp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

@@ -3,26 +3,53 @@
 Fermi:      ρ(z) = ρ_c / (1 + exp((z − μ)/T_f))       (T_f = T/mg, a length in cm)
 Boltzmann:  ρ(z) = ρ_0 · exp(−z/T_f)
 
-Both are weighted least squares (``scipy.optimize.curve_fit``) over the layers above
-the floor's reach (lower edge ≥ ``Profile.floor_top``: layers the floor sweeps through
-are partly filled by the floor itself) up to one layer above the highest occupied one, weighted by the block standard
-errors (a floor of half the smallest non-zero error keeps empty layers finite).
-Parameter errors come from the covariance, scaled by sqrt(χ²_ν) when χ²_ν > 1 (the
-model, not the noise, limits the fit then).  Quality of fit: R² (unweighted) and the
-reduced χ²_ν.  Starting values come from the data: ρ_c from the plateau, μ from the
-half-height crossing, T_f from the 25 %–75 % width.
+**Estimator.**  The occupancies are counts (per Ω and per sample), so the fit is the Poisson
+maximum likelihood (equivalently quasi-likelihood, or iterated Pearson least squares whose
+variances come from the *model*, McCullagh & Nelder, *Generalized Linear Models*, ch. 9):
+it solves Σ_i (y_i − m_i) ∂log m_i/∂θ = 0.  A layer the model expects to be empty has a model
+variance as small as its model value, so its residual weighs as little as it should: an empty
+layer above the surface no longer pins the tail to zero (the bias of a least-squares fit whose
+error bars come from the data, where an empty layer has an error bar of zero).  The estimate
+does not depend on the overall scale of the variances, so no dispersion is needed for it.
+
+**Errors.**  The counts of a run are neither Poisson nor independent: dense layers are
+sub-Poissonian (a crystalline layer hardly changes), dilute ones correlated over many samples,
+and layers anticorrelated with each other.  The parameter covariance is therefore the robust
+("sandwich") one, A⁻¹ B A⁻¹, with A = Σ_i m_i g_i g_iᵀ (g_i = ∂log m_i/∂θ) and B the covariance
+of the score Σ_i (y_i − m_i) g_i measured over the profile's blocks — the linearised jackknife
+over blocks.  It holds whatever the variance of the counts and however the layers are
+correlated, as long as the blocks are longer than the correlation time; with a single block it
+falls back to Poisson counts of independent samples (``error_method`` says which).
+
+**Fit quality.**  χ²_ν is Σ (y_i − m_i)² / σ_i² / (n − p).  Where a layer holds many particles
+σ_i² is its block variance of the mean.  In the sparse layers (mean occupancy below half the
+highest) the block variance is unreliable — zero in a layer no particle visited — so there σ_i²
+is at least the Poisson variance of the model, φ·m_i/(Ω·S) (S samples in all), scaled by the
+statistical inefficiency φ of those layers' counts measured over the blocks (samples per
+independent one).  The same rule serves every model fitted to one profile, so χ²_ν of two
+models compare.
+R² is unweighted.
+
+The fit uses the layers above the floor's reach (lower edge ≥ ``Profile.floor_top``: layers the
+floor sweeps through are partly filled by the floor itself) up to one layer above the highest
+occupied one.  Starting values come from the data: ρ_c from the plateau, μ from the half-height
+crossing, T_f from the 25 %–75 % width.  The estimator's bias and coverage on profiles sampled
+from known Fermi functions are in ``docs/estimator.md`` (``python docs/estimator.py``).
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
-from scipy.optimize import OptimizeWarning, curve_fit
+from scipy.optimize import least_squares
 
 from lmpgran.profiles import Profile
+
+#: Smallest model occupancy evaluated (keeps logarithms finite far in a tail).
+_TINY = 1e-300
 
 
 class FitError(RuntimeError):
@@ -39,15 +66,23 @@ class FitResult:
     params : dict of str → float
         Fermi: ``rho_c``, ``mu`` (cm), ``T_f`` (cm); Boltzmann: ``rho_0``, ``T_f`` (cm).
     errors : dict of str → float
-        One-sigma uncertainties of ``params``.
+        One-sigma uncertainties of ``params`` within this run (see ``error_method``).
     r_squared : float
         1 − SS_res/SS_tot over the fitted layers (unweighted).
     chi2_reduced : float
-        Σ((ρ − model)/σ)² / (n − p).
+        χ² per degree of freedom: block variances, floored in sparse layers (module docstring).
     n_points : int
         Layers fitted.
     z_range : tuple of float
         Lowest and highest fitted z in cm.
+    error_method : str
+        ``"sandwich over K blocks"`` (the robust covariance from the blocks' scores) or
+        ``"poisson"`` (one block: independent Poisson samples assumed).
+    n_blocks : int
+        Blocks behind the errors.
+    dispersion : float
+        φ, block variance of the sparse layers' counts over their Poisson variance: the number of
+        samples per independent one (1 with one block).
     """
 
     model: str
@@ -57,6 +92,9 @@ class FitResult:
     chi2_reduced: float
     n_points: int
     z_range: tuple
+    error_method: str = "sandwich"
+    n_blocks: int = 1
+    dispersion: float = 1.0
 
     def predict(self, z):
         """Model occupancy at heights ``z`` (cm)."""
@@ -71,6 +109,9 @@ class FitResult:
             "model": self.model,
             "params": dict(self.params),
             "errors": dict(self.errors),
+            "error_method": self.error_method,
+            "n_blocks": self.n_blocks,
+            "dispersion": self.dispersion,
             "r_squared": self.r_squared,
             "chi2_reduced": self.chi2_reduced,
             "n_points": self.n_points,
@@ -89,6 +130,18 @@ def boltzmann(z, rho_0, t_f):
     return rho_0 * np.exp(np.clip(-np.asarray(z, dtype=float) / t_f, -700.0, 700.0))
 
 
+def _fermi_log_gradient(z, rho_c, mu, t_f):
+    """∂log m/∂(ρ_c, μ, T_f) of the Fermi model, shape (n, 3); finite however deep the tail."""
+    x = (z - mu) / t_f
+    upper = 0.5 * (1.0 + np.tanh(0.5 * np.clip(x, -700.0, 700.0)))  # 1 − f/ρ_c, the empty fraction
+    return np.stack([np.full_like(z, 1.0 / rho_c), upper / t_f, upper * x / t_f], axis=1)
+
+
+def _boltzmann_log_gradient(z, rho_0, t_f):
+    """∂log m/∂(ρ_0, T_f) of the Boltzmann model, shape (n, 2)."""
+    return np.stack([np.full_like(z, 1.0 / rho_0), z / t_f**2], axis=1)
+
+
 def fit_window(profile: Profile):
     """Boolean mask of the layers a fit uses: lower edge ≥ floor_top, up to one above the highest occupied."""
     occupied = np.nonzero(profile.occupancy > 0)[0]
@@ -101,19 +154,6 @@ def fit_window(profile: Profile):
     if mask.sum() < 4:
         raise FitError(f"only {int(mask.sum())} layers above the floor: too few to fit")
     return mask
-
-
-def _sigma(profile: Profile, mask):
-    """Error bars for the fit: the block errors, floored at one particle in all samples.
-
-    A layer with the same count in every block (a crystalline layer at low Γ) has a block error
-    of zero, or of rounding noise (1e-17) in the live files; either would give it an infinite
-    weight.  The mean occupancy is counted in steps of 1 / (Ω · samples), so no error bar is
-    taken smaller than that step.
-    """
-    err = profile.error[mask]
-    quantum = 1.0 / (profile.columns * profile.samples_per_block * max(profile.n_blocks, 1))
-    return np.maximum(err, quantum)
 
 
 def _crossing(z, rho, level):
@@ -138,79 +178,178 @@ def fermi_start(z, rho, diameter):
     return rho_c, mu, t_f
 
 
-def _quality(rho, model, sigma, n_params):
-    resid = rho - model
-    ss_tot = float(np.sum((rho - rho.mean()) ** 2))
-    r2 = 1.0 - float(np.sum(resid**2)) / ss_tot if ss_tot > 0 else float("nan")
-    dof = max(rho.size - n_params, 1)
-    return r2, float(np.sum((resid / sigma) ** 2) / dof)
+@dataclass(frozen=True)
+class _Data:
+    """The fitted layers of a profile: heights, mean occupancies and block occupancies."""
+
+    z: np.ndarray
+    y: np.ndarray
+    blocks: np.ndarray
+    samples: int
+    columns: int
+
+    @classmethod
+    def of(cls, profile: Profile):
+        mask = fit_window(profile)
+        samples = profile.samples_per_block * max(profile.n_blocks, 1)
+        return cls(profile.z[mask], profile.occupancy[mask], profile.occupancy_blocks[:, mask], samples, profile.columns)
+
+    @property
+    def n_blocks(self):
+        return self.blocks.shape[0]
+
+    def sparse(self):
+        """Layers holding less than half the plateau's occupancy (Poisson-like counts)."""
+        return self.y <= 0.5 * self.y.max()
+
+    def block_variance(self):
+        """Variance of each layer's mean occupancy from the block spread (zeros with one block)."""
+        if self.n_blocks < 2:
+            return np.zeros_like(self.y)
+        return self.blocks.var(axis=0, ddof=1) / self.n_blocks
+
+    def dispersion(self):
+        """φ: block variance of the sparse layers' mean occupancies over their Poisson variance, pooled."""
+        if self.n_blocks < 2:
+            return 1.0
+        layers = self.sparse() & (self.y > 0)
+        if not layers.any():
+            layers = self.y > 0
+        poisson = self.y[layers].sum() / (self.columns * self.samples)
+        return float(self.block_variance()[layers].sum() / poisson) if poisson > 0 else 1.0
 
 
-def _fit(func, z, rho, sigma, p0, bounds):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", OptimizeWarning)
-        try:
-            popt, pcov = curve_fit(func, z, rho, p0=p0, sigma=sigma, absolute_sigma=True, bounds=bounds, maxfev=20000)
-        except (RuntimeError, ValueError) as err:
-            raise FitError(f"{func.__name__} fit failed: {err}") from None
-    return popt, pcov
+def _deviance_residuals(y, m):
+    """Signed square roots of the Poisson deviance terms 2·(y·log(y/m) − (y − m))."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        term = np.where(y > 0, y * np.log(np.where(y > 0, y, 1.0) / m), 0.0) - (y - m)
+    return np.sign(y - m) * np.sqrt(np.clip(2.0 * term, 0.0, None))
 
 
-def _result(model, names, popt, pcov, z, rho, sigma, n_params=None):
-    fitted = (fermi if model == "fermi" else boltzmann)(z, *popt)
-    r2, chi2 = _quality(rho, fitted, sigma, n_params or len(popt))
-    scale = math.sqrt(chi2) if chi2 > 1 else 1.0
-    errs = np.sqrt(np.clip(np.diag(pcov), 0, None)) * scale
+def _maximise_likelihood(model: Callable, data: _Data, p0, bounds, name):
+    """Poisson maximum likelihood of ``model(z, *θ)`` (the deviance minimised), within ``bounds``."""
+    lo, hi = (np.asarray(b, dtype=float) for b in bounds)
+    start = np.clip(np.asarray(p0, dtype=float), lo + 1e-12 * np.maximum(np.abs(lo), 1.0),
+                    np.where(np.isfinite(hi), hi * (1 - 1e-12), np.inf))
+    scale = math.sqrt(data.columns * data.samples)  # residuals in units of counts
+
+    def residuals(theta):
+        return scale * _deviance_residuals(data.y, np.maximum(model(data.z, *theta), _TINY))
+
+    try:
+        solution = least_squares(residuals, start, bounds=(lo, hi), x_scale="jac", method="trf", max_nfev=5000,
+                                 xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    except (ValueError, np.linalg.LinAlgError) as err:
+        raise FitError(f"{name} fit failed: {err}") from None
+    if not np.all(np.isfinite(solution.x)) or solution.status <= 0:
+        raise FitError(f"{name} fit failed: {solution.message}")
+    return solution.x
+
+
+def _covariance(data: _Data, m, gradient):
+    """Sandwich covariance A⁻¹ B A⁻¹ of the parameters (module docstring), and its method's name."""
+    fisher = gradient.T @ (m[:, None] * gradient)  # A, per unit variance scale
+    try:
+        bread = np.linalg.pinv(fisher, rcond=1e-13)
+    except np.linalg.LinAlgError as err:
+        raise FitError(f"parameter covariance failed: {err}") from None
+    k = data.n_blocks
+    if k < 2:
+        return bread / (data.columns * data.samples), "poisson"
+    scores = (data.blocks - data.y) @ gradient  # (K, p): each block's score about the mean
+    meat = scores.T @ scores / ((k - 1) * k)
+    return bread @ meat @ bread, f"sandwich over {k} blocks"
+
+
+def _chi2_reduced(data: _Data, m, n_params, dispersion):
+    """χ²_ν with block variances, floored by φ·m/(Ω·S) in the sparse layers (module docstring)."""
+    poisson = dispersion * np.maximum(m, _TINY) / (data.columns * data.samples)
+    variance = np.where(data.sparse(), np.maximum(data.block_variance(), poisson), data.block_variance())
+    variance = np.where(variance > 0, variance, poisson)  # a dense layer that never changed
+    dof = max(data.y.size - n_params, 1)
+    return float(np.sum((data.y - m) ** 2 / variance) / dof)
+
+
+def _r_squared(y, m):
+    ss_tot = float(np.sum((y - y.mean()) ** 2))
+    return 1.0 - float(np.sum((y - m) ** 2)) / ss_tot if ss_tot > 0 else float("nan")
+
+
+def _result(model_name, names, theta, cov, data: _Data, m, n_params, method):
+    errors = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    dispersion = data.dispersion()
     return FitResult(
-        model,
-        {n: float(v) for n, v in zip(names, popt)},
-        {n: float(e) for n, e in zip(names, errs)},
-        r2,
-        chi2,
-        int(z.size),
-        (float(z.min()), float(z.max())),
+        model_name,
+        {n: float(v) for n, v in zip(names, theta)},
+        {n: float(e) for n, e in zip(names, errors)},
+        _r_squared(data.y, m),
+        _chi2_reduced(data, m, n_params, dispersion),
+        int(data.z.size),
+        (float(data.z.min()), float(data.z.max())),
+        method,
+        int(data.n_blocks),
+        dispersion,
     )
 
 
-def fit_fermi(profile: Profile, mu=None) -> FitResult:
+def fit_fermi(profile: Profile, mu: float | None = None) -> FitResult:
     """Fit ρ_c/(1 + exp((z − μ)/T_f)) to a profile; see the module docstring.
 
     Parameters
     ----------
+    profile : lmpgran.profiles.Profile
     mu : float or None
         None: μ is fitted (three parameters).  A number (cm): μ is held there and only ρ_c
         and T_f are fitted, as the paper fits with μ = μ0·D; ``params["mu"]`` is then that
         number with error 0, and χ²_ν counts two parameters.
+
+    Returns
+    -------
+    FitResult
+
+    Raises
+    ------
+    FitError
+        Too few layers above the floor, an empty profile, or no convergence.
     """
-    mask = fit_window(profile)
-    z, rho, sigma = profile.z[mask], profile.occupancy[mask], _sigma(profile, mask)
-    p0 = fermi_start(z, rho, profile.diameter)
+    data = _Data.of(profile)
+    rho_c0, mu0, t0 = fermi_start(data.z, data.y, profile.diameter)
+    t_low = 1e-4 * profile.diameter
     if mu is not None:
         def fermi_at_mu(z, rho_c, t_f):
             return fermi(z, rho_c, mu, t_f)
 
-        popt, pcov = _fit(fermi_at_mu, z, rho, sigma, (p0[0], p0[2]), ([0.0, 1e-4 * profile.diameter], [np.inf, np.inf]))
-        full_cov = np.zeros((3, 3))
-        full_cov[np.ix_([0, 2], [0, 2])] = pcov  # μ is held: no variance
-        return _result("fermi", ("rho_c", "mu", "T_f"), (popt[0], mu, popt[1]), full_cov, z, rho, sigma, n_params=2)
+        rho_c, t_f = _maximise_likelihood(fermi_at_mu, data, (rho_c0, t0), ([1e-12, t_low], [np.inf, np.inf]), "fermi")
+        theta = np.array([rho_c, mu, t_f])
+        gradient = _fermi_log_gradient(data.z, *theta)[:, [0, 2]]
+        m = fermi(data.z, *theta)
+        cov2, method = _covariance(data, m, gradient)
+        cov = np.zeros((3, 3))
+        cov[np.ix_([0, 2], [0, 2])] = cov2  # μ is held: no variance
+        return _result("fermi", ("rho_c", "mu", "T_f"), theta, cov, data, m, 2, method)
     # μ may go far below the fitted layers, so that the fit can reach its Boltzmann limit (μ → −∞ with
     # ρ_c·exp(μ/T_f) fixed) on a dilute profile: 20 times the fitted height range below them.
-    mu_low = z.min() - max(10 * profile.diameter, 20 * (z.max() - z.min()))
-    bounds = ([0.0, mu_low, 1e-4 * profile.diameter], [np.inf, z.max() + 10 * profile.diameter, np.inf])
-    popt, pcov = _fit(fermi, z, rho, sigma, p0, bounds)
-    return _result("fermi", ("rho_c", "mu", "T_f"), popt, pcov, z, rho, sigma)
+    span = data.z.max() - data.z.min()
+    mu_low = data.z.min() - max(10 * profile.diameter, 20 * span)
+    bounds = ([1e-12, mu_low, t_low], [np.inf, data.z.max() + 10 * profile.diameter, np.inf])
+    theta = _maximise_likelihood(fermi, data, (rho_c0, mu0, t0), bounds, "fermi")
+    m = fermi(data.z, *theta)
+    cov, method = _covariance(data, m, _fermi_log_gradient(data.z, *theta))
+    return _result("fermi", ("rho_c", "mu", "T_f"), theta, cov, data, m, 3, method)
 
 
 def fit_boltzmann(profile: Profile) -> FitResult:
-    """Fit ρ_0·exp(−z/T_f) to a profile over the same layers as :func:`fit_fermi`."""
-    mask = fit_window(profile)
-    z, rho, sigma = profile.z[mask], profile.occupancy[mask], _sigma(profile, mask)
-    positive = rho > 0
+    """Fit ρ_0·exp(−z/T_f) to a profile over the same layers as :func:`fit_fermi`, by the same estimator."""
+    data = _Data.of(profile)
+    positive = data.y > 0
     if positive.sum() >= 2:
-        slope, intercept = np.polyfit(z[positive], np.log(rho[positive]), 1)
-        t0 = -1.0 / slope if slope < 0 else float(z.max())
-        p0 = (math.exp(intercept), max(t0, 0.05 * profile.diameter))
+        slope, intercept = np.polyfit(data.z[positive], np.log(data.y[positive]), 1)
+        t0 = -1.0 / slope if slope < 0 else float(data.z.max())
+        p0 = (math.exp(min(intercept, 700.0)), max(t0, 0.05 * profile.diameter))
     else:
-        p0 = (float(rho.max()) or 1.0, profile.diameter)
-    popt, pcov = _fit(boltzmann, z, rho, sigma, p0, ([0.0, 1e-4 * profile.diameter], [np.inf, np.inf]))
-    return _result("boltzmann", ("rho_0", "T_f"), popt, pcov, z, rho, sigma)
+        p0 = (float(data.y.max()) or 1.0, profile.diameter)
+    theta = _maximise_likelihood(boltzmann, data, p0, ([1e-300, 1e-4 * profile.diameter], [np.inf, np.inf]),
+                                 "boltzmann")
+    m = boltzmann(data.z, *theta)
+    cov, method = _covariance(data, m, _boltzmann_log_gradient(data.z, *theta))
+    return _result("boltzmann", ("rho_0", "T_f"), theta, cov, data, m, 2, method)

@@ -10,9 +10,12 @@ estimate over the levels that still have at least ``MIN_BLOCKS`` blocks, a conse
 of the plateau, and reports the statistical inefficiency s = (error / naive error)² (the number
 of samples per independent one).
 
-*Jackknife over the profile's blocks* for fitted quantities (μ, T_f): the profile is refitted
-with each block left out in turn; the spread of those fits gives the error.  The blocks are many
-vibration cycles long, longer than the bed's correlation time, so they are close to independent.
+Fitted quantities (μ, T_f) carry the fit's own robust errors over the profile's blocks
+(:mod:`lmpgran.fits`, the linearised jackknife).  :func:`jackknife_fit`, the jackknife itself
+(the profile refitted with each block left out in turn), is kept as a cross-check of them.  The
+blocks are many vibration cycles long, longer than the bed's correlation time, so they are close
+to independent; how far one run's errors can be trusted is measured over replicas
+(:mod:`lmpgran.ensemble`).
 
 Heights are those of :mod:`lmpgran.profiles`: the centre of mass above the floor's mean
 position while vibrating, and ``z(0)`` above its rest position (the bed at rest), so
@@ -42,7 +45,7 @@ class Estimate:
         Statistical inefficiency s (samples per independent sample; 1 for uncorrelated data),
         NaN for jackknife estimates.
     method : str
-        ``"blocking"``, ``"jackknife"`` or ``"derived"``.
+        ``"blocking"``, ``"jackknife"``, ``"sandwich"`` (a fit's robust error) or ``"derived"``.
     """
 
     value: float
@@ -133,7 +136,7 @@ class RunObservables:
     delta_z2 : Estimate
         ⟨(Δz)²⟩, the variance of the centre of mass (cm²).
     mu, t_f : Estimate
-        Fermi fit μ and T_f (cm), jackknife errors over the profile's blocks.
+        Fermi fit μ and T_f (cm), with the fit's errors over the profile's blocks.
     t_f_boltzmann : Estimate
     chi2_fermi, chi2_boltzmann : float
         Reduced χ² of the two fits; the smaller says which describes the profile better.
@@ -175,6 +178,10 @@ def centre_of_mass(com: profiles.CentreOfMass):
     return z_mean, delta_z, delta_z2
 
 
+def _estimates(fit: fits.FitResult):
+    return {name: Estimate(value, fit.errors[name], method="sandwich") for name, value in fit.params.items()}
+
+
 def run_observables(run_dir, reference="mean", profile=None):
     """All observables of a finished run folder (``profile``: its profile, if already loaded).
 
@@ -187,8 +194,8 @@ def run_observables(run_dir, reference="mean", profile=None):
     prof = profile if profile is not None else profiles.load_run(run_dir, reference)
     com = profiles.load_com(run_dir)
     z_mean, delta_z, delta_z2 = centre_of_mass(com)
-    fermi_fit, fermi = jackknife_fit(prof, "fermi")
-    boltz_fit, boltz = jackknife_fit(prof, "boltzmann")
+    fermi_fit, boltz_fit = fits.fit_fermi(prof), fits.fit_boltzmann(prof)
+    fermi, boltz = _estimates(fermi_fit), _estimates(boltz_fit)
     t_f = fermi["T_f"].value
     return RunObservables(z_mean, com.z_rest, delta_z, delta_z2, fermi["mu"], fermi["T_f"], boltz["T_f"],
                           fermi_fit.chi2_reduced, boltz_fit.chi2_reduced,

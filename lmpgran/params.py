@@ -27,7 +27,7 @@ WAVEFORMS = ("sine", "triangle")
 ENGINES = ("lammps", "liggghts")
 #: Parameters added after run ids were first published: left out of the canonical JSON
 #: (hence of the run id) while they hold these defaults, so earlier runs keep their ids.
-_ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3}
+_ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0}
 
 
 class ParameterError(ValueError):
@@ -111,6 +111,10 @@ class StatePoint:
     poisson_ratio : float
         ν of discs and walls, 0 ≤ ν < 0.5; only LIGGGHTS's ``hertz`` model uses it (it
         sets the tangential damping there).
+    replica : int
+        Index of an independent realization of the same physics (≥ 0).  Replica 0 runs with
+        ``seed`` itself, replica r ≥ 1 with a seed derived from (seed, r) (:attr:`run_seed`),
+        so replicas are different trajectories and each is its own run.
     """
 
     n_particles: int = 100
@@ -139,6 +143,7 @@ class StatePoint:
     relax_drag: float = 100.0
     engine: str = "lammps"
     poisson_ratio: float = 0.3
+    replica: int = 0
 
     def __post_init__(self):
         _coerce_types(self)
@@ -200,6 +205,16 @@ class StatePoint:
         if self.waveform == "sine":
             return self.amplitude - self.amplitude * np.cos(phase)
         return self.amplitude * (2.0 / math.pi) * np.arcsin(np.sin(phase))
+
+    @property
+    def run_seed(self):
+        """The random seed this run uses: ``seed`` for replica 0, else one derived from (seed, replica)."""
+        return replica_seed(self.seed, self.replica)
+
+    @property
+    def point_id(self):
+        """Run id of replica 0 of this StatePoint: the id shared by all its replicas."""
+        return self.run_id if self.replica == 0 else self.replace(replica=0).run_id
 
     @property
     def restitution_matching_speed(self):
@@ -386,6 +401,7 @@ def _validate_ranges(sp):
     _require(sp, "sample_every", sp.sample_every >= 1, "must be ≥ 1")
     _require(sp, "relax_check_every", sp.relax_check_every >= 1, "must be ≥ 1")
     _require(sp, "seed", 1 <= sp.seed < 2**31, "must be in [1, 2**31)")
+    _require(sp, "replica", sp.replica >= 0, "must be ≥ 0")
     for name in ("stiffness", "timestep", "box_height"):
         value = getattr(sp, name)
         _require(sp, name, value is None or value > 0, "must be > 0 (or omitted for the automatic value)")
@@ -429,6 +445,15 @@ def _required_box_height(sp):
     return layers * sp.diameter + 2.0 * a + jump + 2.0 * sp.diameter
 
 
+def replica_seed(seed, replica):
+    """Seed of replica ``replica`` of a StatePoint seeded ``seed``: ``seed`` itself for replica 0, else
+    1 + SHA-256("seed:replica") mod LIGGGHTS_MAX_SEED (so LIGGGHTS can take it too)."""
+    if replica == 0:
+        return seed
+    digest = hashlib.sha256(f"{seed}:{replica}".encode()).digest()
+    return 1 + int.from_bytes(digest[:8], "big") % LIGGGHTS_MAX_SEED
+
+
 def is_prime(n):
     """Whether the integer n is prime (trial division; n < 2**31 here)."""
     if n < 2:
@@ -464,7 +489,7 @@ def liggghts_seeds(seed):
 
 def _validate_liggghts(sp):
     """What only a LIGGGHTS run needs: a seed its C ints hold, restitutions at the matching speed."""
-    _require(sp, "seed", sp.seed <= LIGGGHTS_MAX_SEED, f"must be ≤ {LIGGGHTS_MAX_SEED} for engine = 'liggghts'")
+    _require(sp, "seed", sp.run_seed <= LIGGGHTS_MAX_SEED, f"must be ≤ {LIGGGHTS_MAX_SEED} for engine = 'liggghts'")
     try:
         contact.liggghts_contact(sp.contact, sp.mass, sp.radius, sp.poisson_ratio, sp.restitution_matching_speed)
     except ValueError as err:

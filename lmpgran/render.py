@@ -248,7 +248,7 @@ def render_liggghts(sp: StatePoint, dump_every=None, checkpoint_every=None, resu
         "box_top": sp.box_height + sp.diameter,
         "materials": materials,
         "tangential": materials.tangential,
-        "seeds": params.liggghts_seeds(sp.seed),
+        "seeds": params.liggghts_seeds(sp.run_seed),
         "relax_checks": sp.relax_max_steps // sp.relax_check_every,
         "resume_floor_y": floor_displacement(sp, resume_step) if resume_step else 0.0,
     })

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran import fits, observables, profiles, theory
+from lmpgran import ensemble, fits, observables, profiles, theory
 
 #: Columns printed by :func:`format_table` (all are in the CSV).
 TABLE_COLUMNS = [
@@ -48,7 +48,7 @@ class RunAnalysis:
         None when the fit failed (``fit_error`` says why).
     fit_error : str
     observables : lmpgran.observables.RunObservables or None
-        Centre of mass, Δz, ⟨(Δz)²⟩ and jackknife errors (None when the fits failed).
+        Centre of mass, Δz, ⟨(Δz)²⟩ with their within-run errors (None when the fits failed).
     fermi_mu0 : lmpgran.fits.FitResult or None
         The Fermi fit with μ held at μ0·D, as the paper fits (two parameters, like Boltzmann).
     """
@@ -120,6 +120,9 @@ def table_row(analysis: RunAnalysis):
             theory.fermi_temperature_eq1a(sp.gamma, sp.diameter, sp.frequency, sp.gravity, "plate_mean")
         ),
         "run_id": sp.run_id,
+        "point_id": sp.point_id,
+        "replica": sp.replica,
+        "seed": sp.run_seed,
         "fit_error": analysis.fit_error,
     }
     f, b = analysis.fermi, analysis.boltzmann
@@ -145,8 +148,6 @@ def table_row(analysis: RunAnalysis):
     o = analysis.observables
     if o is not None:
         row.update({
-            "T_f jackknife err [cm]": o.t_f.error,
-            "mu jackknife err [cm]": o.mu.error,
             "z [cm]": o.z_mean.value,
             "z err [cm]": o.z_mean.error,
             "z inefficiency": o.z_mean.inefficiency,
@@ -181,9 +182,48 @@ def summarize(run_dirs, reference="mean"):
     return table, analyses
 
 
+def summarize_ensemble(run_dirs, reference="mean"):
+    """Analyse run folders and aggregate their replicas: (ensemble table, replica table, analyses).
+
+    The ensemble table has one row per state point (:func:`lmpgran.ensemble.aggregate`: means,
+    between-replica errors, within-run errors and their ratio, ``replicas``); the replica table is
+    :func:`summarize`'s, one row per run.
+    """
+    replicas, analyses = summarize(run_dirs, reference)
+    return ensemble.aggregate(replicas), replicas, analyses
+
+
+#: Columns :func:`format_table` adds when some point has more than one replica.
+ENSEMBLE_COLUMNS = ["replicas", "T_f err within [cm]", "T_f err ratio"]
+
+
+def error_legend(table: pd.DataFrame) -> str:
+    """One line saying what the table's error bars are and how many realizations stand behind them."""
+    k = table["replicas"] if "replicas" in table else pd.Series([1] * len(table))
+    if (k > 1).any():
+        return (f"errors: T_f err = standard error of the mean between {_count_range(k)} replicas per point; "
+                "T_f err within = mean within-run error (fit over each run's blocks); "
+                "T_f err ratio = between-replica standard deviation / within-run error")
+    blocks = table["blocks"] if "blocks" in table else pd.Series(dtype=float)
+    return (f"errors: within one run per point (fit over its {_count_range(blocks)} blocks); "
+            "run with --replicas K for errors between independent realizations")
+
+
+def _count_range(values):
+    values = pd.Series(values).dropna().astype(int)
+    if values.empty:
+        return "?"
+    lo, hi = values.min(), values.max()
+    return f"{lo}" if lo == hi else f"{lo}–{hi}"
+
+
 def format_table(table: pd.DataFrame):
-    """The headline columns as text for a terminal (with the engine when not all are LAMMPS)."""
+    """The headline columns as text for a terminal (with the engine when not all are LAMMPS, and the
+    replica columns when a point has several)."""
     columns = list(TABLE_COLUMNS)
+    if "replicas" in table and (table["replicas"] > 1).any():
+        at = columns.index("T_f err [cm]") + 1
+        columns[at:at] = ENSEMBLE_COLUMNS
     if "engine" in table and set(table["engine"].dropna()) - {"lammps"}:
         columns.insert(1, "engine")
     return table[columns].to_string(index=False, float_format=lambda v: f"{v:.4g}")
@@ -611,15 +651,8 @@ def _jump_h0(jump_table, waveform, gammas):
 
 
 def _tf_error(t):
-    """T_f error bars of a results table: the larger of the jackknife and the fit's (cm).
-
-    The jackknife is the honest one for correlated blocks, but a crystalline profile whose
-    blocks are identical gives it zero; the fit's error (with its floor) is then the bound.
-    """
-    fit_err = t["T_f err [cm]"]
-    if "T_f jackknife err [cm]" not in t:
-        return fit_err
-    return np.fmax(t["T_f jackknife err [cm]"].fillna(0.0), fit_err)
+    """T_f error bars of a results table (cm): between replicas where there are several, else within the run."""
+    return t["T_f err [cm]"]
 
 
 def _save_figure(plt, fig, path):
@@ -885,7 +918,7 @@ def paper_markdown(tables, jump_table, figures):
             for (_, r), e1b in zip(t.iterrows(), eq1b):
                 a1 = [float(theory.fermi_temperature_eq1b(unit * theory.jump_height(r["Gamma"], ref, sp0.waveform),
                                                           sp0.diameter, alpha=1.0)) for ref in ("takeoff", "plate_mean")]
-                err = float(np.fmax(np.nan_to_num(r.get("T_f jackknife err [cm]", np.nan)), r.get("T_f err [cm]", np.nan)))
+                err = float(r.get("T_f err [cm]", np.nan))
                 lines.append(f"| {stem} | {r['Gamma']:g} | {r.get('T_f [cm]', np.nan):.3g} ± {err:.2g} | {a1[0]:.3g} | "
                              f"{a1[1]:.3g} | {e1b:.3g} |")
     lines += ["", "## Scaling of T_f (Fig. 4)", "",

@@ -30,6 +30,7 @@ from __future__ import annotations
 import collections
 import concurrent.futures as cf
 import contextlib
+import dataclasses
 import itertools
 import json
 import multiprocessing
@@ -46,7 +47,7 @@ from lmpgran.params import ParameterError, StatePoint
 
 BUILTIN = "quickstart"
 SWEEP_FILE = "sweep.json"
-_SPEC_KEYS = {"name", "base", "grid", "zip"}
+_SPEC_KEYS = {"name", "base", "grid", "zip", "replicas"}
 
 
 @dataclass(frozen=True)
@@ -64,23 +65,43 @@ class SweepSpec:
     zipped : dict of str → list
         Lists of one length varied together (the spec's ``[zip]`` table): row i of every
         list is one set of values, crossed with the grid (the innermost loop).
+    replicas : int
+        Independent realizations of every point (the spec's top-level ``replicas``, default 1):
+        replica indices 0 … replicas − 1, each its own run (see ``StatePoint.replica``).
     """
 
     name: str
     base: dict = field(default_factory=dict)
     grid: dict = field(default_factory=dict)
     zipped: dict = field(default_factory=dict)
+    replicas: int = 1
 
     def statepoints(self):
-        """All StatePoints of the grid times the zipped rows (validated), in grid order."""
+        """All StatePoints of the grid times the zipped rows times the replicas (validated), in grid order.
+
+        The replicas of one point are consecutive.
+        """
         keys = list(self.grid)
         rows = [dict(zip(self.zipped, row)) for row in zip(*self.zipped.values())] or [{}]
         points = []
         for combo in itertools.product(*(self.grid[k] for k in keys)):
             for row in rows:
                 values = {**self.base, **dict(zip(keys, combo)), **row}
-                points.append(StatePoint.from_dict(values))
+                point = StatePoint.from_dict(values)
+                points.append(point)
+                points.extend(point.replace(replica=point.replica + r) for r in range(1, self.replicas))
         return points
+
+    def with_replicas(self, replicas):
+        """The same spec with ``replicas`` realizations per point (validated)."""
+        check_replicas(replicas, "--replicas")
+        return dataclasses.replace(self, replicas=replicas)
+
+
+def check_replicas(value, key="replicas"):
+    """Refuse a replica count that is not an integer ≥ 1, naming ``key``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ParameterError(key, value, "must be an integer ≥ 1 (independent runs per state point)")
 
 
 def parse_spec(data, source="spec"):
@@ -94,7 +115,8 @@ def parse_spec(data, source="spec"):
     """
     unknown = sorted(set(data) - _SPEC_KEYS)
     if unknown:
-        raise ParameterError(unknown[0], data[unknown[0]], f"unknown key in {source}; allowed: name, base, grid, zip")
+        raise ParameterError(unknown[0], data[unknown[0]],
+                             f"unknown key in {source}; allowed: name, base, grid, zip, replicas")
     name = data.get("name")
     if not isinstance(name, str) or not name or "/" in name:
         raise ParameterError("name", name, f"{source} needs a sweep name (a string without '/')")
@@ -116,7 +138,9 @@ def parse_spec(data, source="spec"):
     both = sorted(set(grid) & set(zipped))
     if both:
         raise ParameterError(f"zip.{both[0]}", zipped[both[0]], "is also in the grid; a parameter goes in one of them")
-    spec = SweepSpec(name, dict(base), dict(grid), dict(zipped))
+    replicas = data.get("replicas", 1)
+    check_replicas(replicas)
+    spec = SweepSpec(name, dict(base), dict(grid), dict(zipped), replicas)
     spec.statepoints()  # validate every point before anything runs
     return spec
 
@@ -228,7 +252,8 @@ def check_writable(folder):
 def _record_sweep(spec, points, sweep_dir):
     """Write sweep.json and a pending manifest for every point that has none."""
     rundir.write_atomic(sweep_dir / SWEEP_FILE, json.dumps(
-        {"name": spec.name, "base": spec.base, "grid": spec.grid, "zip": spec.zipped, "run_ids": [sp.run_id for sp in points]},
+        {"name": spec.name, "base": spec.base, "grid": spec.grid, "zip": spec.zipped, "replicas": spec.replicas,
+         "run_ids": [sp.run_id for sp in points]},
         indent=2) + "\n")
     for sp in points:
         run_dir = sweep_dir / sp.run_id
