@@ -182,8 +182,10 @@ def _cmd_sweep(args):
         for a in analyses:
             a.profile.to_frame().to_csv(a.run_dir / "profile.csv", index=False)
             report.write_fit_json(a, a.run_dir / "fit.json")
+            _record_ceiling(a)
         print(report.format_table(table))
         print(report.error_legend(table))
+        _warn_ceiling(analyses)
         print(f"\nwrote {sweep_dir / 'results.csv'} (one row per state point), {sweep_dir / 'replicas.csv'} "
               f"(one row per run) and {sweep_dir / 'profiles.png'}")
     counts = {s: sum(o.status == s for o in outcomes) for s in ("finished", "resumed", "reused", "failed", "skipped")}
@@ -193,6 +195,32 @@ def _cmd_sweep(args):
     for o in failed:
         print(f"  failed {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.error}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _record_ceiling(analysis):
+    """Add the ceiling check to a finished run's manifest (``ceiling``; replaced whole)."""
+    from lmpgran import rundir
+
+    manifest = rundir.read_manifest(analysis.run_dir)
+    if analysis.ceiling is None or not manifest or manifest.get("status") != rundir.FINISHED:
+        return
+    check = analysis.ceiling.to_dict()
+    if manifest.get("ceiling") != check:
+        manifest["ceiling"] = check
+        if check["bound"]:
+            manifest.setdefault("flags", [])
+            manifest["flags"] = sorted(set(manifest["flags"]) | {"ceiling-bound"})
+        rundir.write_manifest(analysis.run_dir, manifest)
+
+
+def _warn_ceiling(analyses):
+    """One line per run whose ceiling shapes its profile."""
+    for a in analyses:
+        c = a.ceiling
+        if c is not None and c.bound:
+            print(f"ceiling-bound: {a.statepoint.run_id} (Γ = {a.statepoint.gamma:g}): {c.particles:.3g} ± "
+                  f"{c.error:.2g} particles per sample within 2 D of the ceiling at {c.height:.4g} cm; "
+                  "its profile is shaped by the box: raise box_height", file=sys.stderr)
 
 
 def _write_csv(table, path):
@@ -348,6 +376,7 @@ def _analyze_run_dirs(args, run_dirs):
             report.write_fit_json(a, out / f"fit_{a.statepoint.run_id}.json")
     print(report.format_table(table))
     print(report.error_legend(table))
+    _warn_ceiling(analyses)
     return 0
 
 

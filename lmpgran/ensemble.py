@@ -13,7 +13,7 @@ within-run error (``T_f``, ``mu``, ``rho_c``, ``z``, ``dz``, ``dz2``) the ensemb
                      above 1 where it understates the seed-to-seed scatter (NaN for K = 1);
 
 and ``replicas`` = K.  Other numeric columns (fit quality, parameters) are averaged; text
-columns are the first replica's.  With K = 1 the rows are the runs' rows, plus these columns.
+columns are the first replica's; a flag (``ceiling-bound``) is set when any replica's is.  With K = 1 the rows are the runs' rows, plus these columns.
 """
 
 from __future__ import annotations
@@ -104,7 +104,9 @@ def _ensemble_row(group: pd.DataFrame) -> dict:
     row = {}
     for column in group.columns:
         values = group[column]
-        if pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values):
+        if pd.api.types.is_bool_dtype(values):
+            row[column] = bool(values.any())  # a flag of any replica flags the point
+        elif pd.api.types.is_numeric_dtype(values):
             row[column] = float(values.mean()) if values.notna().any() else np.nan
         else:
             row[column] = first[column]

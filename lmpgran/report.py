@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran import ensemble, fits, observables, profiles, theory
+from lmpgran import confinement, ensemble, fits, observables, profiles, theory
 
 #: Columns printed by :func:`format_table` (all are in the CSV).
 TABLE_COLUMNS = [
@@ -51,6 +51,8 @@ class RunAnalysis:
         Centre of mass, Δz, ⟨(Δz)²⟩ with their within-run errors (None when the fits failed).
     fermi_mu0 : lmpgran.fits.FitResult or None
         The Fermi fit with μ held at μ0·D, as the paper fits (two parameters, like Boltzmann).
+    ceiling : lmpgran.confinement.CeilingCheck or None
+        Whether the box's ceiling shapes the profile.
     """
 
     run_dir: Path
@@ -61,6 +63,7 @@ class RunAnalysis:
     fit_error: str = ""
     observables: observables.RunObservables | None = None
     fermi_mu0: fits.FitResult | None = None
+    ceiling: confinement.CeilingCheck | None = None
 
 
 def analyse_run(run_dir, reference="mean"):
@@ -81,7 +84,9 @@ def analyse_run(run_dir, reference="mean"):
             fermi_mu0 = fits.fit_fermi(prof, mu=sp.mu0 * sp.diameter)
         except fits.FitError:
             fermi_mu0 = None
-    return RunAnalysis(run_dir, sp, prof, fermi, boltz, error, obs, fermi_mu0)
+    mean_profile = prof if reference == "mean" else profiles.load_run(run_dir, "mean")
+    ceiling = confinement.check_ceiling(mean_profile, sp)
+    return RunAnalysis(run_dir, sp, prof, fermi, boltz, error, obs, fermi_mu0, ceiling)
 
 
 def fit_both(prof):
@@ -125,6 +130,7 @@ def table_row(analysis: RunAnalysis):
         "seed": sp.run_seed,
         "fit_error": analysis.fit_error,
     }
+    row.update(confinement.table_columns(analysis.ceiling))
     f, b = analysis.fermi, analysis.boltzmann
     if f is not None:
         row.update(
