@@ -40,8 +40,8 @@ from known Fermi functions are in ``docs/estimator.md`` (``python docs/estimator
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from scipy.optimize import least_squares

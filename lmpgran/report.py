@@ -642,8 +642,19 @@ def paper_tables(root, suffix=""):
     for stem in ["paper_fig1", *GAMMA_SETS, *SCALING_SETS, *STIFFNESS_SETS, BEYOND_DAMPING]:
         runs = finished_runs(Path(root) / f"{stem}{suffix}")
         if runs:
-            out[stem] = summarize(runs)
+            out[stem] = per_point(*summarize(runs))
     return out
+
+
+def per_point(table, analyses):
+    """A per-run table and its analyses as one row per state point (replicas aggregated) and the first
+    analysis of each point, in the same order."""
+    seen, first = set(), []
+    for a in analyses:
+        if a.statepoint.point_id not in seen:
+            seen.add(a.statepoint.point_id)
+            first.append(a)
+    return ensemble.aggregate(table), first
 
 
 def _jump_h0(jump_table, waveform, gammas):
@@ -887,12 +898,53 @@ def _fmt_fit(fit, digits=3):
     return "–" if fit is None else f"{fit.slope:.{digits}g} [{fit.low:.{digits}g}, {fit.high:.{digits}g}]"
 
 
+def _error_statement(tables):
+    """What every interval of the report is, and how many realizations stand behind it."""
+    points = sum(len(t) for t, _a in tables.values())
+    k = pd.concat([t.get("replicas", pd.Series([1] * len(t))) for t, _a in tables.values()]) if tables else pd.Series([1])
+    runs = int(k.sum())
+    if (k > 1).any():
+        source = (f"standard errors of the mean between {_count_range(k)} independent replicas per state point "
+                  "(T_f, μ, ρ_c from the Poisson-likelihood Fermi fit of each replica)")
+    else:
+        source = ("within one run per state point: the Fermi fit's robust (sandwich) errors over the run's blocks "
+                  "for μ and T_f, blocking for the centre of mass — run with replicas for errors between "
+                  "realizations (the table below says how far one run's error bar can be trusted)")
+    return (f"{runs} runs of {points} state points in {len(tables)} sweeps. Error bars: {source}; "
+            "intervals of fitted slopes and exponents are 95 % (Student t).")
+
+
+def _ratio_section(tables):
+    """Between-replica scatter over within-run error, per sweep (only where points have replicas)."""
+    rows = []
+    for stem, (t, _a) in tables.items():
+        if "T_f err ratio" in t and (t.get("replicas", pd.Series([1])) > 1).any():
+            r = t["T_f err ratio"].dropna()
+            if not r.empty:
+                rows.append(f"| {stem} | {_count_range(t['replicas'])} | {r.median():.2f} | {r.min():.2f}–{r.max():.2f} |")
+    if not rows:
+        return []
+    return ["## How far one run's error bar can be trusted", "",
+            ("T_f err ratio = standard deviation of T_f between replicas / mean within-run error of T_f: 1 where one "
+             "run's error bar is honest, above 1 where it understates the seed-to-seed scatter."), "",
+            "| sweep | replicas | median ratio | range |", "|---|---|---|---|", *rows, ""]
+
+
+def _ceiling_section(tables):
+    """The confinement check: which runs' profiles the box's ceiling shapes."""
+    bound = [f"{stem} Γ = {r['Gamma']:g}" for stem, (t, _a) in tables.items() if "ceiling-bound" in t
+             for _, r in t.iterrows() if bool(r["ceiling-bound"])]
+    text = ("Ceiling check (`lmpgran.confinement`): a run is ceiling-bound when the particles within 2 D below the "
+            "box's reflecting ceiling are more than twice their block error above zero. ")
+    text += ("Ceiling-bound, so shaped by the box: " + ", ".join(bound) + ".") if bound else "No run is ceiling-bound."
+    return ["## Confinement", "", text, ""]
+
+
 def paper_markdown(tables, jump_table, figures):
     """The report as Markdown: what was run, every claim of the paper as a row, and the figures."""
     lines = ["# lmpgran: Quinn & Hong, Fermi statistics of weakly excited granular materials — reproduced", ""]
-    runs = sum(len(t) for t, _a in tables.values())
-    lines += [(f"{runs} runs in {len(tables)} sweeps. Error bars: jackknife over blocks (μ, T_f) and blocking "
-               "(centre of mass); intervals are 95 % (Student t)."), ""]
+    lines += [_error_statement(tables), ""]
+    lines += _ratio_section(tables) + _ceiling_section(tables)
     lines += ["## Fermi against Boltzmann (reduced χ²)", "",
               ("The Fermi function contains the Boltzmann one as its limit μ → −∞ (with ρ_c·exp(μ/T_f) fixed), so "
                "with μ fitted its χ² cannot be much worse than Boltzmann's. A profile near the dilute gas shows as a "
