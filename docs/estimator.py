@@ -115,8 +115,8 @@ def main(argv=None):
     ]
     footer = [
         "",
-        "A dilute profile with T_f/D = 0.2 (μ = 0.3 D) is left out: it is one occupied layer, from which no "
-        "three-parameter fit can be made.",
+        ("A dilute profile with T_f/D = 0.2 (μ = 0.3 D) is left out: it is one occupied layer, from which no "
+         "three-parameter fit can be made."),
         "",
         "With 5 blocks the sandwich variance has 4 degrees of freedom, so ±1σ covers about 63 % (Student t), not 68 %:",
         "the blocks, not the estimator, limit it; runs of lmpgran's presets have 13 or more.",
