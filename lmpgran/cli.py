@@ -151,6 +151,10 @@ def _headline(outcome):
     if "T_f [cm]" in row:
         text += (f" T_f = {row['T_f [cm]']:.3g} ± {row['T_f err [cm]']:.2g} cm  μ/(μ0 D) = {row['mu/(mu0 D)']:.3f}"
                  f"  R² = {row['R2 Fermi']:.3f}")
+    if "target error" in row:
+        text += (f"  {row['cycles run']:g} cycles, " + (f"not converged (error {row['T_f relative err']:.3g} > target "
+                 f"{row['target error']:g} at max_cycles)" if row["not converged"] else
+                 f"converged (error {row['T_f relative err']:.3g} ≤ {row['target error']:g})"))
     return f"{text}  {outcome.wall_s:.1f} s" if outcome.wall_s else text
 
 

@@ -100,6 +100,11 @@ def launcher_rank():
     return 0
 
 
+def under_launcher():
+    """Whether this process was started by an MPI launcher (``mpiexec``), whatever its rank."""
+    return any(os.environ.get(name, "").strip().isdigit() for name in _RANK_VARIABLES)
+
+
 def instance_info(lmp):
     """Version, packages and MPI layout of an open LAMMPS instance (for manifests).
 

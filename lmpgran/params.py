@@ -28,6 +28,9 @@ ENGINES = ("lammps", "liggghts")
 #: Parameters added after run ids were first published: left out of the canonical JSON
 #: (hence of the run id) while they hold these defaults, so earlier runs keep their ids.
 _ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0}
+#: Run controls: how long a run goes on, not what it simulates.  Never part of the canonical JSON
+#: (so not of the run id): a run asked for a tighter target later is the same run, extended.
+RUN_CONTROLS = ("target_error", "max_cycles")
 
 
 class ParameterError(ValueError):
@@ -111,6 +114,13 @@ class StatePoint:
     poisson_ratio : float
         ν of discs and walls, 0 ≤ ν < 0.5; only LIGGGHTS's ``hertz`` model uses it (it
         sets the tangential damping there).
+    target_error : float or None
+        Run control (not part of the run id): stop when the within-run relative error of T_f
+        is at or below this (0 < target_error < 1) and at least ``cycles`` have run, checking
+        after every block; None runs exactly ``cycles``.
+    max_cycles : int or None
+        Run control: with ``target_error``, the most cycles the run may take (≥ cycles;
+        default 10·cycles).  A run that reaches it is recorded as not converged.
     replica : int
         Index of an independent realization of the same physics (≥ 0).  Replica 0 runs with
         ``seed`` itself, replica r ≥ 1 with a seed derived from (seed, r) (:attr:`run_seed`),
@@ -144,10 +154,14 @@ class StatePoint:
     engine: str = "lammps"
     poisson_ratio: float = 0.3
     replica: int = 0
+    target_error: float | None = None
+    max_cycles: int | None = None
 
     def __post_init__(self):
         _coerce_types(self)
         _validate_ranges(self)
+        if self.target_error is not None and self.max_cycles is None:
+            object.__setattr__(self, "max_cycles", 10 * self.cycles)
         if self.stiffness is None:
             object.__setattr__(self, "stiffness", contact.DEFAULT_STIFFNESS[self.contact_model])
         if self.timestep is None:
@@ -298,13 +312,23 @@ class StatePoint:
         ``_ID_NEUTRAL_DEFAULTS``): a LAMMPS run has the id it had before they existed.
         """
         values = {k: v for k, v in self.to_dict().items()
-                  if not (k in _ID_NEUTRAL_DEFAULTS and v == _ID_NEUTRAL_DEFAULTS[k])}
+                  if not (k in _ID_NEUTRAL_DEFAULTS and v == _ID_NEUTRAL_DEFAULTS[k]) and k not in RUN_CONTROLS}
         return json.dumps(values, sort_keys=True, separators=(",", ":"))
 
     @property
     def run_id(self):
         """Stable 16-hex-digit id: SHA-256 of :meth:`canonical_json`."""
         return hashlib.sha256(self.canonical_json().encode()).hexdigest()[:16]
+
+    def at_length(self, cycles):
+        """The same run at a fixed length of ``cycles`` (no run controls): what a run that went on to
+        ``cycles`` simulated."""
+        return self.replace(cycles=cycles, target_error=None, max_cycles=None)
+
+    @property
+    def converges(self):
+        """Whether the run goes on until its T_f error reaches ``target_error``."""
+        return self.target_error is not None
 
     def replace(self, **changes):
         """A new StatePoint with some parameters changed (derived defaults re-resolved
@@ -345,7 +369,7 @@ def _public_fields():
     return [f for f in dataclasses.fields(StatePoint) if not f.name.startswith("_")]
 
 
-_OPTIONAL = {"stiffness", "timestep", "box_height"}
+_OPTIONAL = {"stiffness", "timestep", "box_height", "target_error", "max_cycles"}
 
 
 def _coerce_types(sp):
@@ -405,6 +429,17 @@ def _validate_ranges(sp):
     for name in ("stiffness", "timestep", "box_height"):
         value = getattr(sp, name)
         _require(sp, name, value is None or value > 0, "must be > 0 (or omitted for the automatic value)")
+    _validate_run_controls(sp)
+
+
+def _validate_run_controls(sp):
+    target, most = sp.target_error, sp.max_cycles
+    _require(sp, "target_error", target is None or 0.0 < target < 1.0,
+             "must be > 0 and < 1 (a relative error of T_f, e.g. 0.03)")
+    _require(sp, "max_cycles", most is None or target is not None, "needs target_error (it caps a run that converges)")
+    _require(sp, "max_cycles", most is None or most >= sp.cycles, f"must be ≥ cycles ({sp.cycles})")
+    _require(sp, "target_error", target is None or sp.engine == "lammps",
+             "runs that stop when converged need engine = 'lammps' (LIGGGHTS runs its input to the end)")
 
 
 def _shortest_contact_time(sp):

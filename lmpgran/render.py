@@ -109,8 +109,10 @@ def checkpoint_steps(sp: StatePoint, checkpoint_every: int | None):
     return checkpoint_every * sp.block_steps
 
 
-def segments(sp: StatePoint, checkpoint_every: int | None = None, resume_step: int = 0):
+def segments(sp: StatePoint, checkpoint_every: int | None = None, resume_step: int = 0, checkpoint_at_end=False):
     """The segments of the vibration from ``resume_step`` to its end.
+
+    ``checkpoint_at_end``: also write a restart file at the end (a run that may be extended later).
 
     Returns
     -------
@@ -130,7 +132,7 @@ def segments(sp: StatePoint, checkpoint_every: int | None = None, resume_step: i
             start=start,
             stop=stop,
             phase="transient" if stop <= transient else "sampling",
-            checkpoint=bool(every) and stop % every == 0 and stop < total,
+            checkpoint=bool(every) and stop % every == 0 and (stop < total or checkpoint_at_end),
             redefine_floor=sp.waveform == "sine" and on_checkpoint and start > resume_step,
         ))
     return out
@@ -145,7 +147,7 @@ def _check_options(sp, dump_every, checkpoint_every, resume_step):
     return every
 
 
-def _bed_context(sp, template_name, dump_every, checkpoint_every, resume_step):
+def _bed_context(sp, template_name, dump_every, checkpoint_every, resume_step, checkpoint_at_end=False):
     """What both engines' templates need: the bed, the box, the run's segments."""
     every = _check_options(sp, dump_every, checkpoint_every, resume_step)
     full_layers, extra = divmod(sp.n_particles, sp.columns)
@@ -168,12 +170,12 @@ def _bed_context(sp, template_name, dump_every, checkpoint_every, resume_step):
         "checkpoint_steps": every,
         "resume_step": resume_step,
         "restart_file": f"restart.{resume_step}.bin" if resume_step is not None else None,
-        "segments": segments(sp, checkpoint_every, resume_step or 0),
+        "segments": segments(sp, checkpoint_every, resume_step or 0, checkpoint_at_end),
     }
 
 
 def render(sp: StatePoint, dump_every: int | None = None, checkpoint_every: int | None = None,
-           resume_step: int | None = None) -> str:
+           resume_step: int | None = None, checkpoint_at_end: bool = False) -> str:
     """Render the input of one run for its engine (complete, or continuing from a checkpoint).
 
     Parameters
@@ -188,6 +190,9 @@ def render(sp: StatePoint, dump_every: int | None = None, checkpoint_every: int 
     resume_step : int or None
         Continue from ``restart.<resume_step>.bin`` (a checkpoint step of the same
         ``checkpoint_every``) instead of building and relaxing the bed.
+    checkpoint_at_end : bool
+        Also write a restart file at the end of the vibration (LAMMPS only), so that the run can
+        be extended later.
 
     Returns
     -------
@@ -196,7 +201,7 @@ def render(sp: StatePoint, dump_every: int | None = None, checkpoint_every: int 
     """
     if sp.engine == "liggghts":
         return render_liggghts(sp, dump_every, checkpoint_every, resume_step)
-    context = _bed_context(sp, BED_TEMPLATE, dump_every, checkpoint_every, resume_step)
+    context = _bed_context(sp, BED_TEMPLATE, dump_every, checkpoint_every, resume_step, checkpoint_at_end)
     context.update({
         "half_thickness": sp.diameter / 2.0,
         "pair_coeffs": sp.contact.lammps_coeffs(sp.radius / 2.0),

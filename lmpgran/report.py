@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran import confinement, ensemble, fits, observables, profiles, theory
+from lmpgran import confinement, ensemble, fits, observables, profiles, rundir, theory
 
 #: Columns printed by :func:`format_table` (all are in the CSV).
 TABLE_COLUMNS = [
@@ -131,6 +131,7 @@ def table_row(analysis: RunAnalysis):
         "fit_error": analysis.fit_error,
     }
     row.update(confinement.table_columns(analysis.ceiling))
+    row.update(_convergence_columns(analysis.run_dir))
     f, b = analysis.fermi, analysis.boltzmann
     if f is not None:
         row.update(
@@ -166,6 +167,18 @@ def table_row(analysis: RunAnalysis):
             "dz2 eq2b [cm2]": o.delta_z2_eq2b,
             "better fit": o.better_fit,
         })
+    return row
+
+
+def _convergence_columns(run_dir):
+    """A run that converges: its target, the cycles it ran, and whether it stopped at max_cycles first."""
+    manifest = rundir.read_manifest(run_dir) or {}
+    done = manifest.get("convergence")
+    cycles_run = (manifest.get("vibration") or {}).get("cycles")
+    row = {"cycles run": float(cycles_run)} if cycles_run is not None else {}
+    if done:
+        row.update({"target error": done["target_error"], "T_f relative err": done["relative_error"],
+                    "not converged": not done["converged"]})
     return row
 
 

@@ -44,7 +44,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from lmpgran import __version__, lammps_env, lammps_output, liggghts_env, render, rundir
-from lmpgran.params import StatePoint
+from lmpgran.params import ParameterError, StatePoint
 
 #: Default checkpoint interval, in blocks of vibration.
 CHECKPOINT_EVERY = 5
@@ -149,6 +149,7 @@ def _now():
 
 
 def _execute(lmp, pieces, on_chunk, on_checkpoint):
+    """Execute pieces in order; stop early when ``on_checkpoint(step)`` returns True."""
     for piece in pieces:
         if piece.run_steps:
             done = 0
@@ -159,8 +160,8 @@ def _execute(lmp, pieces, on_chunk, on_checkpoint):
                 on_chunk(n)
         else:
             lmp.commands_string(piece.commands)
-            if piece.checkpoint_step:
-                on_checkpoint(piece.checkpoint_step)
+            if piece.checkpoint_step and on_checkpoint(piece.checkpoint_step):
+                return
 
 
 def _offset_before_row(path, step):
@@ -277,6 +278,17 @@ class _Plan:
         return cls(**json.loads(text))
 
 
+def rendered_length(sp):
+    """The StatePoint whose input a run executes: itself, or for a run that converges, the same run at
+    ``max_cycles`` (executed up to the block where it converges)."""
+    return sp.at_length(sp.max_cycles) if sp.converges else sp
+
+
+def _render(sp, dump_every, checkpoint_every, resume_step=None):
+    return render.render(rendered_length(sp), dump_every=dump_every, checkpoint_every=checkpoint_every,
+                         resume_step=resume_step, checkpoint_at_end=sp.converges)
+
+
 def _prepare(sp, run_dir, dump_every, checkpoint_every, resume):
     """Rank 0: decide fresh start or resume, set files up, return the plan."""
     record = _usable_checkpoint(run_dir, sp, dump_every, checkpoint_every) if resume else None
@@ -285,14 +297,13 @@ def _prepare(sp, run_dir, dump_every, checkpoint_every, resume):
         rundir.write_atomic(run_dir / "floor.stl", render.floor_mesh(sp))
     if record is None:
         rundir.clear_checkpoints(run_dir)
-        text = render.render(sp, dump_every=dump_every, checkpoint_every=checkpoint_every)
+        text = _render(sp, dump_every, checkpoint_every)
         rundir.write_atomic(run_dir / input_name, text)
         for name in (*outputs(sp), "relax.txt", log_name, SCREEN):
             (run_dir / name).unlink(missing_ok=True)
         return _Plan(text, 0)
     _cut_outputs_back(run_dir, record, sp)
-    text = render.render(sp, dump_every=dump_every, checkpoint_every=checkpoint_every,
-                         resume_step=record["step"])
+    text = _render(sp, dump_every, checkpoint_every, resume_step=record["step"])
     rundir.write_atomic(run_dir / resume_name, text)
     return _Plan(text, record["step"])
 
@@ -359,6 +370,11 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None, che
         the manifest then says ``failed``.
     """
     run_dir = Path(run_dir).resolve()
+    if sp.converges:
+        if lammps_env.under_launcher():
+            raise ParameterError("target_error", sp.target_error,
+                                 "runs that stop when converged run on one process, not under mpiexec")
+        checkpoint_every = 1  # it may stop, or be extended, after any block
     if sp.engine == "liggghts":
         liggghts_env.executable()  # a missing command is an error before the folder is touched
         rank = 0
@@ -368,7 +384,7 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None, che
         return _run_follower(sp, run_dir)
     with rundir.run_lock(run_dir, wait=wait):
         previous = rundir.read_manifest(run_dir)
-        if reuse and rundir.is_finished(run_dir, sp.run_id):
+        if reuse and rundir.is_finished(run_dir, sp.run_id) and satisfies(previous, sp):
             return {**previous, "reused": True}
         rundir.write_atomic(run_dir / "statepoint.json", sp.canonical_json() + "\n")
         plan = _prepare(sp, run_dir, dump_every, checkpoint_every, resume)
@@ -385,9 +401,21 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None, che
         _close_attempt(manifest, rundir.FINISHED)
         _finish_manifest(sp, run_dir, manifest)
         rundir.write_manifest(run_dir, manifest)
-        rundir.clear_checkpoints(run_dir)
+        if not sp.converges:  # a run that converges keeps its last restart file: it may be extended later
+            rundir.clear_checkpoints(run_dir)
         (run_dir / _PLAN).unlink(missing_ok=True)
     return manifest
+
+
+def satisfies(manifest, sp):
+    """Whether a finished run's manifest is all ``sp`` asks for: its length, or for a run that converges,
+    an error at or below the target or ``max_cycles`` reached."""
+    if not manifest or not sp.converges:
+        return True
+    done = manifest.get("convergence")
+    if not done:
+        return False  # a fixed-length run, asked now to converge: run it (again) as one
+    return done["relative_error"] <= sp.target_error or done["cycles_run"] >= sp.max_cycles
 
 
 def _close_attempt(manifest, status, error=None):
@@ -446,8 +474,13 @@ def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progres
         bar.n = round(steps_done[0] / sp.steps_per_cycle)
         bar.refresh()
 
+    base_steps = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
+
     def on_checkpoint(step):
         _record_checkpoint(sp, run_dir, step, dump_every, checkpoint_every)
+        if not sp.converges or step < base_steps:
+            return False
+        return _converged_at(sp, run_dir, manifest, step)
 
     log_path = run_dir / "log.lammps"
     t_start = time.perf_counter()
@@ -469,8 +502,32 @@ def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progres
     wall = time.perf_counter() - t_start
     manifest["attempts"][-1]["wall_s"] = wall
     blocks = lammps_output.read_ave_chunk(run_dir / "layers_mean.txt")
-    if len(blocks.steps) != sp.n_blocks or len(set(blocks.steps.tolist())) != sp.n_blocks:
-        raise LammpsRunError(f"expected {sp.n_blocks} blocks in layers_mean.txt, found {len(blocks.steps)}", log_path)
+    expected = sampling_blocks(sp, manifest)
+    if len(blocks.steps) != expected or len(set(blocks.steps.tolist())) != expected:
+        raise LammpsRunError(f"expected {expected} blocks in layers_mean.txt, found {len(blocks.steps)}", log_path)
+
+
+def _converged_at(sp, run_dir, manifest, step):
+    """Record the T_f error after the block ending at vibration ``step``; whether the run may stop there."""
+    from lmpgran import convergence  # the stopping rule is the analysis's; imported only by runs that converge
+
+    now = convergence.progress(run_dir)
+    cycles_run = step / sp.steps_per_cycle
+    longest = rendered_length(sp)
+    at_cap = step >= (longest.transient_blocks + longest.n_blocks) * sp.block_steps
+    manifest["convergence"] = {"target_error": sp.target_error, "max_cycles": sp.max_cycles,
+                               "cycles_run": round(cycles_run, 6), "steps": step,
+                               "converged": now.reached(sp.target_error), **now.to_dict()}
+    rundir.write_manifest(run_dir, manifest)
+    return now.reached(sp.target_error) or at_cap
+
+
+def sampling_blocks(sp, manifest=None):
+    """Blocks averaged by a run: ``sp.n_blocks``, or for a run that converges, those it ran (its manifest)."""
+    done = (manifest or {}).get("convergence")
+    if sp.converges and done:
+        return int(done["blocks"])
+    return sp.n_blocks
 
 
 def _liggghts_failure(rc, errors, finished, tail):
@@ -546,9 +603,9 @@ def _finish_manifest(sp, run_dir, manifest):
             "ke_ratio": relax["ke_ratio"],
         },
         vibration={
-            "steps": (sp.transient_blocks + sp.n_blocks) * sp.block_steps,
-            "cycles": (sp.transient_blocks + sp.n_blocks) * sp.block_steps / sp.steps_per_cycle,
-            "blocks": sp.n_blocks,
+            "steps": (sp.transient_blocks + sampling_blocks(sp, manifest)) * sp.block_steps,
+            "cycles": (sp.transient_blocks + sampling_blocks(sp, manifest)) * sp.block_steps / sp.steps_per_cycle,
+            "blocks": sampling_blocks(sp, manifest),
             "block_steps": sp.block_steps,
         },
         outputs=sorted(p.name for p in run_dir.iterdir() if not p.name.startswith(".") and p.is_file()),

@@ -322,7 +322,8 @@ def _select(points, sweep_dir, retry_failed):
     for sp in points:
         run_dir = sweep_dir / sp.run_id
         now = rundir.state(run_dir)
-        if now == rundir.FINISHED and rundir.is_finished(run_dir, sp.run_id):
+        if (now == rundir.FINISHED and rundir.is_finished(run_dir, sp.run_id)
+                and runner.satisfies(rundir.read_manifest(run_dir), sp)):
             known[sp.run_id] = RunOutcome(sp, run_dir, "reused")
         elif now == rundir.FAILED and not retry_failed:
             error = (rundir.read_manifest(run_dir) or {}).get("error", "")

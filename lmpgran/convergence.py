@@ -1,0 +1,57 @@
+"""When a run that should converge may stop: the within-run relative error of T_f after each block.
+
+A StatePoint with ``target_error`` runs its ``cycles`` and then goes on block by block; after every
+block the Fermi fit of the live profile so far gives T_f and its within-run error
+(:mod:`lmpgran.fits`), and the run stops at the first block where error/T_f ≤ ``target_error``,
+or at ``max_cycles`` (recorded as not converged).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from lmpgran import fits, profiles
+
+
+@dataclass(frozen=True)
+class Progress:
+    """The T_f error of a run after some blocks.
+
+    Attributes
+    ----------
+    blocks : int
+        Sampling blocks so far.
+    t_f, error : float
+        Fermi T_f and its within-run error, cm (NaN when the fit fails).
+    relative : float
+        error / T_f (inf when the fit fails).
+    """
+
+    blocks: int
+    t_f: float
+    error: float
+    relative: float
+
+    def reached(self, target):
+        """Whether the relative error is at or below ``target``."""
+        return self.relative <= target
+
+    def to_dict(self):
+        return {"blocks": self.blocks, "T_f_cm": self.t_f, "T_f_err_cm": self.error, "relative_error": self.relative}
+
+
+def progress(run_dir, blocks=None) -> Progress:
+    """T_f error of a run folder's live profile (its first ``blocks`` blocks, default all)."""
+    profile = profiles.load_run(Path(run_dir), "mean")
+    if blocks is not None:
+        profile = profiles.from_blocks(profile.occupancy_blocks[:blocks] * profile.columns, profile.layer,
+                                       profile.diameter, profile.columns, profile.samples_per_block,
+                                       profile.reference, profile.floor_top)
+    try:
+        fit = fits.fit_fermi(profile)
+    except fits.FitError:
+        return Progress(profile.n_blocks, math.nan, math.nan, math.inf)
+    t_f, err = fit.params["T_f"], fit.errors["T_f"]
+    return Progress(profile.n_blocks, t_f, err, err / t_f if t_f > 0 and profile.n_blocks >= 2 else math.inf)

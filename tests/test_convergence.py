@@ -1,0 +1,108 @@
+"""Runs that stop when converged: the first block at or below the target, max_cycles otherwise, and
+extensions that repeat an uninterrupted run of the same length."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from conftest import SHORT
+
+from lmpgran import convergence, rundir, runner
+from lmpgran.params import ParameterError, StatePoint
+
+BASE = dict(SHORT, gamma=2.5)  # 30 cycles, 10 of them transient, blocks of 5: 4 sampling blocks
+
+
+def data(path):
+    return [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
+
+
+def test_a_run_stops_at_the_first_block_at_or_below_its_target(tmp_path):
+    sp = StatePoint(**BASE, target_error=0.06, max_cycles=150)
+    manifest = runner.run(sp, tmp_path / "run", progress=False)
+    done = manifest["convergence"]
+    assert done["converged"] and done["relative_error"] <= 0.06
+    errors = [convergence.progress(tmp_path / "run", b).relative for b in range(sp.n_blocks, done["blocks"] + 1)]
+    assert errors[-1] == pytest.approx(done["relative_error"])
+    assert all(e > 0.06 for e in errors[:-1])  # no earlier block (after the minimum cycles) was good enough
+    assert manifest["vibration"]["blocks"] == done["blocks"] >= sp.n_blocks
+    assert list((tmp_path / "run").glob("restart.*.bin"))  # kept: the run may be extended later
+
+
+def test_a_run_that_cannot_reach_its_target_stops_at_max_cycles_and_says_so(tmp_path):
+    from lmpgran import report
+
+    sp = StatePoint(**BASE, target_error=0.001, max_cycles=40)
+    manifest = runner.run(sp, tmp_path / "run", progress=False)
+    assert not manifest["convergence"]["converged"]
+    assert manifest["vibration"]["cycles"] == pytest.approx(40)
+    row = report.table_row(report.analyse_run(tmp_path / "run"))
+    assert row["not converged"] and row["cycles run"] == pytest.approx(40) and row["blocks"] == 6
+
+
+def _run_in_child(sp, run_dir):
+    code = (f"import json; from lmpgran import runner; from lmpgran.params import StatePoint; "
+            f"runner.run(StatePoint.from_dict(json.loads({json.dumps(sp.to_dict())!r})), {str(run_dir)!r}, "
+            f"progress=False, reuse=True)")
+    return subprocess.Popen([sys.executable, "-c", code])
+
+
+@pytest.mark.slow
+def test_an_extension_killed_and_resumed_equals_an_uninterrupted_run(tmp_path):
+    run_dir = tmp_path / "run"
+    first = runner.run(StatePoint(**BASE, target_error=0.06, max_cycles=150), run_dir, progress=False)
+    start = first["convergence"]["steps"]
+    tighter = StatePoint(**BASE, target_error=0.001, max_cycles=first["vibration"]["cycles"] + 25)
+    assert tighter.run_id == first["run_id"]  # run controls are not part of the run id
+    child = _run_in_child(tighter, run_dir)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        record = rundir.read_checkpoint(run_dir)
+        if record and record["step"] >= start + 2 * tighter.block_steps:
+            break
+        time.sleep(0.01)
+    child.send_signal(signal.SIGKILL)
+    child.wait()
+    assert rundir.state(run_dir) == rundir.INTERRUPTED
+    manifest = runner.run(tighter, run_dir, progress=False, reuse=True)
+    steps = [a["resumed_from_step"] for a in manifest["attempts"]]
+    assert steps[0] == 0 and steps[1] == start and steps[2] > start  # extended, then resumed: never rerun
+    assert manifest["vibration"]["cycles"] == pytest.approx(tighter.max_cycles)
+    reference = tmp_path / "reference"
+    runner.run(tighter.at_length(tighter.max_cycles), reference, progress=False, checkpoint_every=1)
+    for name in ("layers_mean.txt", "layers_floor.txt", "layers_lowest.txt", "com.txt"):
+        assert data(run_dir / name) == data(reference / name), name
+
+
+def test_a_finished_run_is_reused_when_it_meets_the_target_and_extended_when_not(tmp_path):
+    sp = StatePoint(**BASE, target_error=0.5)
+    first = runner.run(sp, tmp_path / "run", progress=False)
+    assert first["convergence"]["converged"]
+    assert runner.run(sp, tmp_path / "run", progress=False, reuse=True).get("reused")
+    assert runner.satisfies(first, StatePoint(**BASE, target_error=0.9))
+    assert not runner.satisfies(first, StatePoint(**BASE, target_error=first["convergence"]["relative_error"] / 2))
+
+
+@pytest.mark.parametrize("args, key", [
+    (["--target-error", "0"], "target_error"),
+    (["--target-error", "1"], "target_error"),
+    (["--target-error", "-0.1"], "target_error"),
+    (["--target-error", "0.05", "--max-cycles", "10"], "max_cycles"),
+    (["--max-cycles", "400"], "max_cycles"),
+])
+def test_bad_run_controls_are_one_line_errors(tmp_path, args, key):
+    done = subprocess.run([sys.executable, "-m", "lmpgran", "run", "--cycles", "60", *args, "-o", "out"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120, check=False)
+    assert done.returncode == 2
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"lmpgran: error: {key} = "), lines
+    assert not (tmp_path / "out").exists()
+
+
+def test_run_controls_leave_the_run_id_alone():
+    assert StatePoint(gamma=2.0, target_error=0.03).run_id == StatePoint(gamma=2.0).run_id
+    with pytest.raises(ParameterError, match="^target_error = "):
+        StatePoint(engine="liggghts", target_error=0.03)
