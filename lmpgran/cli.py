@@ -262,8 +262,10 @@ def _cmd_jump(args):
 def _cmd_report(args):
     import time
 
-    from lmpgran import paper
+    from lmpgran import paper, sweep
 
+    if args.replicas is not None:
+        sweep.check_replicas(args.replicas, "--replicas")
     t0 = time.perf_counter()
     failed = []
     if not args.no_run:
@@ -271,7 +273,7 @@ def _cmd_report(args):
             print(f"{name}: {len(done)} runs ({sum(not o.done for o in done)} failed) in {seconds:.0f} s", flush=True)
 
         outcomes = paper.run_all(args.root, quick=not args.full, workers=args.workers, progress=not args.quiet,
-                                 on_sweep=sweep_done)
+                                 on_sweep=sweep_done, replicas=args.replicas)
         failed = [o for o in outcomes if not o.done]
         for o in failed:
             print(f"  failed {o.statepoint.run_id}: {o.error}", file=sys.stderr)
@@ -437,6 +439,9 @@ def build_parser():
     rep.add_argument("--root", default="runs", help="results folder (default runs/)")
     rep.add_argument("-o", "--output", default=None, help="report folder (default <root>/report_quick or report)")
     rep.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
+    rep.add_argument("--replicas", type=int, default=None, metavar="K",
+                     help="independent runs per state point of every bed sweep (default 1); intervals then "
+                          "come from the scatter between them")
     rep.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_cmd_report)
 

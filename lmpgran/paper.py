@@ -25,11 +25,14 @@ BEYOND_PRESETS = [*report.STIFFNESS_SETS, report.BEYOND_DAMPING]
 PRESETS = PAPER_PRESETS + BEYOND_PRESETS
 
 
-def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=None, on_sweep=None):
+def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=None, on_sweep=None, replicas=None):
     """Run (or reuse) every sweep of the paper, the single-ball jumps, then the sweeps beyond the paper.
 
     Parameters
     ----------
+    replicas : int or None
+        Independent runs per state point of every bed sweep (the single-ball jumps are run once);
+        None: the presets' own (1).
     on_sweep : callable or None
         Called as ``on_sweep(name, outcomes, seconds)`` after each sweep (the wall time of
         that sweep in this call, reused runs included).
@@ -40,8 +43,11 @@ def run_all(root="runs", quick=True, workers=None, progress=True, on_outcome=Non
         Every run, sweep by sweep.
     """
     suffix = "_quick" if quick else ""
-    specs = [sweep.builtin_spec(stem + suffix) for stem in PAPER_PRESETS]
-    specs += [jump_spec(quick)] + [sweep.builtin_spec(stem + suffix) for stem in BEYOND_PRESETS]
+    def bed(stem):
+        spec = sweep.builtin_spec(stem + suffix)
+        return spec.with_replicas(replicas) if replicas is not None else spec
+
+    specs = [bed(stem) for stem in PAPER_PRESETS] + [jump_spec(quick)] + [bed(stem) for stem in BEYOND_PRESETS]
     outcomes = []
     for spec in specs:
         t0 = time.perf_counter()

@@ -120,9 +120,11 @@ def table_row(analysis: RunAnalysis):
         "cycles": sp.cycles,
         "blocks": analysis.profile.n_blocks,
         "reference": analysis.profile.reference,
-        "T_f eq1a takeoff [cm]": float(theory.fermi_temperature_eq1a(sp.gamma, sp.diameter, sp.frequency, sp.gravity, "takeoff")),
+        "T_f eq1a takeoff [cm]": float(theory.fermi_temperature_eq1a(sp.gamma, sp.diameter, sp.frequency, sp.gravity,
+                                                                     "takeoff", waveform=sp.waveform)),
         "T_f eq1a plate-mean [cm]": float(
-            theory.fermi_temperature_eq1a(sp.gamma, sp.diameter, sp.frequency, sp.gravity, "plate_mean")
+            theory.fermi_temperature_eq1a(sp.gamma, sp.diameter, sp.frequency, sp.gravity, "plate_mean",
+                                          waveform=sp.waveform)
         ),
         "run_id": sp.run_id,
         "point_id": sp.point_id,
@@ -304,7 +306,7 @@ def plot_profiles(analyses, path, title=None):
         sp0 = analyses[0].statepoint
         gg = np.linspace(max(1.0, gam.min() * 0.9), gam.max() * 1.05, 200)
         for ref, style in (("takeoff", "--"), ("plate_mean", ":")):
-            pred = theory.fermi_temperature_eq1a(gg, sp0.diameter, sp0.frequency, sp0.gravity, ref)
+            pred = theory.fermi_temperature_eq1a(gg, sp0.diameter, sp0.frequency, sp0.gravity, ref, waveform=sp0.waveform)
             ax_t.plot(gg, pred / d, style, label=f"eq. 1a, H0 above {ref.replace('_', ' ')}")
     ax_t.set_xlabel("Γ = Aω²/g")
     ax_t.set_ylabel("T_f / D")

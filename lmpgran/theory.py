@@ -208,7 +208,7 @@ def jump_height_cm(gamma, frequency, gravity, reference="takeoff", waveform="sin
     return gravity / omega**2 * jump_height(gamma, reference, waveform)
 
 
-def fermi_temperature_eq1a(gamma, diameter, frequency, gravity, reference="takeoff", alpha=1.0):
+def fermi_temperature_eq1a(gamma, diameter, frequency, gravity, reference="takeoff", alpha=1.0, waveform="sine"):
     """Eq. (1a): T/mg = (1/π)·sqrt(6·D·(g·H0(Γ)/ω²)/α), in cm.
 
     Parameters
@@ -223,8 +223,10 @@ def fermi_temperature_eq1a(gamma, diameter, frequency, gravity, reference="takeo
         Which closed-form H0 to use (see module docstring).
     alpha : float
         The paper's fudge factor α (1 for eq. 1a).
+    waveform : {"sine", "triangle"}
+        The floor's motion, which sets H0(Γ).
     """
-    h_cm = jump_height_cm(gamma, frequency, gravity, reference)
+    h_cm = jump_height_cm(gamma, frequency, gravity, reference, waveform)
     return np.sqrt(6.0 * diameter * h_cm / alpha) / math.pi
 
 

@@ -83,3 +83,12 @@ def test_fermi_centre_of_mass_rises_as_eq2a():
         rise = theory.fermi_centre_of_mass(mu, t_f) - mu / 2
         assert rise == pytest.approx(math.pi**2 / (6 * mu) * t_f**2, rel=1e-6)
     assert theory.fermi_centre_of_mass(mu, 0.0) == mu / 2
+
+
+def test_eq1a_of_a_triangle_floor_is_the_triangle_jump():
+    """The results table's eq. 1a follows the waveform (report.md gives 0.0782 cm for triangle Γ = 2)."""
+    from lmpgran import theory
+
+    tri = theory.fermi_temperature_eq1a(2.0, 0.2, 20.0, 981.0, "takeoff", waveform="triangle")
+    sine = theory.fermi_temperature_eq1a(2.0, 0.2, 20.0, 981.0, "takeoff")
+    assert abs(tri - 0.0782) < 5e-4 and abs(sine - 0.1064) < 5e-4
