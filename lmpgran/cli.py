@@ -131,6 +131,7 @@ def _cmd_run(args):
           f"wall time {manifest['timings']['wall_s']:.1f} s")
     table, _ = report.summarize([run_dir])
     print(report.format_table(table))
+    print(report.error_legend(table))
     return 0
 
 

@@ -22,7 +22,8 @@ correlated, as long as the blocks are longer than the correlation time; with a s
 falls back to Poisson counts of independent samples (``error_method`` says which).
 
 **Fit quality.**  χ²_ν is Σ (y_i − m_i)² / σ_i² / (n − p).  Where a layer holds many particles
-σ_i² is its block variance of the mean.  In the sparse layers (mean occupancy below half the
+σ_i² is its block variance of the mean (at least the square of one particle in all samples, the
+resolution of a mean count: a crystalline layer never changes).  In the sparse layers (mean occupancy below half the
 highest) the block variance is unreliable — zero in a layer no particle visited — so there σ_i²
 is at least the Poisson variance of the model, φ·m_i/(Ω·S) (S samples in all), scaled by the
 statistical inefficiency φ of those layers' counts measured over the blocks (samples per
@@ -263,9 +264,10 @@ def _covariance(data: _Data, m, gradient):
 
 def _chi2_reduced(data: _Data, m, n_params, dispersion):
     """χ²_ν with block variances, floored by φ·m/(Ω·S) in the sparse layers (module docstring)."""
-    poisson = dispersion * np.maximum(m, _TINY) / (data.columns * data.samples)
-    variance = np.where(data.sparse(), np.maximum(data.block_variance(), poisson), data.block_variance())
-    variance = np.where(variance > 0, variance, poisson)  # a dense layer that never changed
+    resolution = 1.0 / (data.columns * data.samples)  # one particle in all samples
+    poisson = dispersion * np.maximum(m, _TINY) * resolution
+    dense = np.maximum(data.block_variance(), resolution**2)  # a layer that never changed: its resolution
+    variance = np.where(data.sparse(), np.maximum(data.block_variance(), poisson), dense)
     dof = max(data.y.size - n_params, 1)
     return float(np.sum((data.y - m) ** 2 / variance) / dof)
 

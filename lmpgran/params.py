@@ -465,12 +465,26 @@ def _auto_timestep(sp):
     return period / (samples_per_period * sp.sample_every)
 
 
+#: Room above the bed, in units of eq. 1a's T_f (plate-mean H0), that the automatic box height leaves:
+#: measured T_f reach 2.6× eq. 1a at Γ = 4 and 4× at Γ = 20 (γ_n = 500 s⁻¹), so 60 of them put the
+#: ceiling 15 or more measured T_f above the bed, where the occupancy is below exp(−15) ≈ 3e-7.
+BOX_HEIGHT_TEMPERATURES = 60.0
+
+
 def _auto_box_height(sp):
-    """Bed thickness + twice the floor's travel + 4 closed-form jumps + 10 D, in cm."""
+    """Bed thickness + twice the floor's travel + the larger of (4 closed-form jumps + 10 D) and
+    ``BOX_HEIGHT_TEMPERATURES`` × eq. 1a's T_f, in cm.
+
+    Until 2026-12 it was the first alone, which put the ceiling within reach of the hot beds of the
+    paper's presets (``lmpgran.confinement`` flagged 10 of the quick report's runs, e.g. N = 100 at
+    Γ ≥ 3 and Ω = 8 at Γ ≥ 2.5); run folders made with it keep their ids and still load.
+    """
     a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)
     jump = theory.jump_height_cm(sp.gamma, sp.frequency, sp.gravity, "plate_mean")
+    t_f = float(theory.fermi_temperature_eq1a(sp.gamma, sp.diameter, sp.frequency, sp.gravity, "plate_mean"))
     layers = math.ceil(sp.n_particles / sp.columns)
-    return layers * sp.diameter + 2.0 * a + 4.0 * jump + 10.0 * sp.diameter
+    room = max(4.0 * jump + 10.0 * sp.diameter, BOX_HEIGHT_TEMPERATURES * t_f)
+    return layers * sp.diameter + 2.0 * a + room
 
 
 def _required_box_height(sp):

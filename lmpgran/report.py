@@ -113,6 +113,7 @@ def table_row(analysis: RunAnalysis):
         "D [cm]": sp.diameter,
         "m [g]": sp.mass,
         "K [dyn/cm1.5]": sp.stiffness,
+        "gamma_n [1/s]": sp.damping,
         "A [cm]": sp.amplitude,
         "A/D": sp.amplitude / sp.diameter,
         "R": theory.fermi_criterion(sp.mu0, sp.diameter, sp.gamma, sp.amplitude),
@@ -588,6 +589,8 @@ def format_dump_summary(analysis: DumpAnalysis):
         lines.append(f"Boltzmann: T_f = {bo.params['T_f']:.4g} ± {bo.errors['T_f']:.2g} {unit}, "
                      f"χ²ν = {bo.chi2_reduced:.3g} → {'Fermi' if fe.chi2_reduced < bo.chi2_reduced else 'Boltzmann'}"
                      " fits better")
+        lines.append(f"errors: within this one trajectory ({fe.error_method}; Poisson-likelihood fit); "
+                     "independent realizations give the scatter between them")
     else:
         lines.append(f"fits: {analysis.fit_error}")
     return "\n".join(lines)

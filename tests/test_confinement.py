@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import pandas as pd
 
 from lmpgran import confinement, profiles
@@ -44,3 +45,10 @@ def test_a_run_under_a_low_ceiling_is_flagged_in_the_tables_and_the_manifest(tmp
     (run_dir,) = (p for p in (tmp_path / "runs/low").iterdir() if p.is_dir())
     manifest = json.loads((run_dir / "manifest.json").read_text())
     assert manifest["ceiling"]["bound"] and "ceiling-bound" in manifest["flags"]
+
+
+@pytest.mark.parametrize("gamma, t_f", [(2.0, 0.30), (4.0, 0.66), (20.0, 4.9)])
+def test_the_automatic_box_leaves_fifteen_measured_temperatures_above_the_hot_beds(gamma, t_f):
+    """The quick report's hottest measured T_f (γ_n = 500 s⁻¹, N = 100): the ceiling is ≥ 15 T_f above μ0·D."""
+    sp = StatePoint(gamma=gamma, damping=500.0)
+    assert sp.box_height - sp.floor_mean - sp.mu0 * sp.diameter >= 15 * t_f

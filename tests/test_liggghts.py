@@ -71,7 +71,8 @@ def test_hooke_maps_exactly_to_hooke_stiffness():
 
 
 def test_engine_is_validated_and_leaves_lammps_run_ids_alone():
-    assert StatePoint().run_id == "9706b06e816ae35b"  # the id of this run before engines existed
+    # the id of this run before engines existed (its box height then the automatic one; see params._auto_box_height)
+    assert StatePoint(box_height=7.869715710089917).run_id == "9706b06e816ae35b"
     assert StatePoint(engine="liggghts").run_id != StatePoint().run_id
     assert "engine" not in StatePoint().canonical_json()
     assert StatePoint.from_json(StatePoint(engine="liggghts").canonical_json()).engine == "liggghts"

@@ -1,0 +1,74 @@
+"""The cost of a full-length sweep: one long run per point (the old way) against replicas that stop
+when converged (the new way), side by side on this machine.
+
+Old way: every point of a preset runs its full length (``cycles``, 2000 for the paper presets).
+New way: the same points with ``target_error`` equal to the largest relative T_f error the old way
+reached (so every point is at least as precise as the old sweep's worst one), ``max_cycles`` the
+preset's length, and K replicas per point run in parallel.  Prints per point T_f with its error
+each way — old: the run's within-run error; new: the error of the K-replica mean from the
+replicas' within-run errors, √(Σ err²)/K, and the between-replica standard error — the cycles the
+replicas ran, and the wall time of each way and their ratio.  Usage::
+
+    python benchmarks/bench_convergence.py [--preset paper_sine_n100_w4] [--replicas 2] [--root runs/bench_convergence]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from lmpgran import report, sweep
+
+
+def timed_sweep(spec, root, workers):
+    t0 = time.perf_counter()
+    outcomes = sweep.run_sweep(spec, root=root, workers=workers, progress=False)
+    wall = time.perf_counter() - t0
+    failed = [o for o in outcomes if not o.done]
+    if failed:
+        raise SystemExit(f"{len(failed)} runs of {spec.name} failed: {failed[0].error}")
+    table, replicas, _ = report.summarize_ensemble([o.run_dir for o in outcomes])
+    return wall, table, replicas
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="paper_sine_n100_w4")
+    parser.add_argument("--replicas", type=int, default=2)
+    parser.add_argument("--workers", type=int, default=None)
+    parser.add_argument("--root", default="runs/bench_convergence")
+    args = parser.parse_args(argv)
+    root = Path(args.root)
+    old_spec = sweep.builtin_spec(args.preset)
+    old_wall, old, _ = timed_sweep(old_spec, root, args.workers)
+    relative = old["T_f err [cm]"] / old["T_f [cm]"]
+    target = float(relative.max())
+    cycles = old_spec.base["cycles"]
+    new_spec = sweep.parse_spec({"name": f"{old_spec.name}_converging", "replicas": args.replicas,
+                                 "base": {**old_spec.base, "target_error": round(target, 6), "max_cycles": cycles},
+                                 "grid": old_spec.grid, "zip": old_spec.zipped})
+    new_wall, new, new_runs = timed_sweep(new_spec, root, args.workers)
+    combined = new_runs.groupby("point_id")["T_f err [cm]"].apply(lambda e: math.sqrt((e**2).sum()) / len(e))
+    cycles_run = new_runs.groupby("point_id")["cycles run"].apply(lambda c: "/".join(f"{v:g}" for v in c))
+    rows = []
+    for (_, o), (_, n) in zip(old.iterrows(), new.iterrows()):
+        rows.append({"Gamma": o["Gamma"], "old T_f [cm]": o["T_f [cm]"], "old err [cm]": o["T_f err [cm]"],
+                     "new T_f [cm]": n["T_f [cm]"], "new err from within [cm]": combined[n["point_id"]],
+                     "new err between [cm]": n["T_f err [cm]"], "new cycles per replica": cycles_run[n["point_id"]]})
+    table = pd.DataFrame(rows)
+    print(f"{old_spec.name}: {len(old)} points; old way {cycles} cycles each; new way {args.replicas} replicas "
+          f"with target_error = {target:.4g} (the old way's largest relative T_f error), max_cycles = {cycles}")
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    worst_new = float((table["new err from within [cm]"] / table["new T_f [cm]"]).max())
+    print(f"largest relative error: old {target:.4g}, new {worst_new:.4g} (from within-run errors)")
+    print(f"wall time: old {old_wall:.0f} s, new {new_wall:.0f} s, new/old = {new_wall / old_wall:.2f}")
+    return 0 if np.isfinite(new_wall) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
