@@ -2,9 +2,11 @@
 when converged (the new way), side by side on this machine.
 
 Old way: every point of a preset runs its full length (``cycles``, 2000 for the paper presets).
-New way: the same points with ``target_error`` equal to the largest relative T_f error the old way
-reached (so every point is at least as precise as the old sweep's worst one), ``max_cycles`` the
-preset's length, and K replicas per point run in parallel.  Prints per point T_f with its error
+New way: the same points as K replicas each, run in parallel, that stop when converged: at least
+``--min-blocks`` blocks after the transient, at most the preset's length (``max_cycles``), and a
+per-replica ``target_error`` of E·√K, where E is the largest relative T_f error the old way reached,
+so that the K-replica mean has the error E (every point at least as precise as the old sweep's
+worst one).  Prints per point T_f with its error
 each way — old: the run's within-run error; new: the error of the K-replica mean from the
 replicas' within-run errors, √(Σ err²)/K, and the between-replica standard error — the cycles the
 replicas ran, and the wall time of each way and their ratio.  Usage::
@@ -42,6 +44,7 @@ def main(argv=None):
     parser.add_argument("--replicas", type=int, default=2)
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--root", default="runs/bench_convergence")
+    parser.add_argument("--min-blocks", type=int, default=8, help="blocks every replica runs at least (default 8)")
     args = parser.parse_args(argv)
     root = Path(args.root)
     old_spec = sweep.builtin_spec(args.preset)
@@ -49,8 +52,12 @@ def main(argv=None):
     relative = old["T_f err [cm]"] / old["T_f [cm]"]
     target = float(relative.max())
     cycles = old_spec.base["cycles"]
+    base = old_spec.base
+    minimum = base["transient_cycles"] + args.min_blocks * base["block_cycles"]
+    per_replica = target * math.sqrt(args.replicas)
     new_spec = sweep.parse_spec({"name": f"{old_spec.name}_converging", "replicas": args.replicas,
-                                 "base": {**old_spec.base, "target_error": round(target, 6), "max_cycles": cycles},
+                                 "base": {**base, "cycles": minimum, "target_error": round(per_replica, 6),
+                                          "max_cycles": cycles},
                                  "grid": old_spec.grid, "zip": old_spec.zipped})
     new_wall, new, new_runs = timed_sweep(new_spec, root, args.workers)
     combined = new_runs.groupby("point_id")["T_f err [cm]"].apply(lambda e: math.sqrt((e**2).sum()) / len(e))
@@ -61,8 +68,9 @@ def main(argv=None):
                      "new T_f [cm]": n["T_f [cm]"], "new err from within [cm]": combined[n["point_id"]],
                      "new err between [cm]": n["T_f err [cm]"], "new cycles per replica": cycles_run[n["point_id"]]})
     table = pd.DataFrame(rows)
-    print(f"{old_spec.name}: {len(old)} points; old way {cycles} cycles each; new way {args.replicas} replicas "
-          f"with target_error = {target:.4g} (the old way's largest relative T_f error), max_cycles = {cycles}")
+    print(f"{old_spec.name}: {len(old)} points; old way one run of {cycles} cycles each; new way {args.replicas} "
+          f"replicas each, {minimum}–{cycles} cycles, target_error = {per_replica:.4g} per replica "
+          f"(= E·√{args.replicas}, E = {target:.4g} the old way's largest relative T_f error)")
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     worst_new = float((table["new err from within [cm]"] / table["new T_f [cm]"]).max())
     print(f"largest relative error: old {target:.4g}, new {worst_new:.4g} (from within-run errors)")

@@ -299,6 +299,8 @@ def _cmd_status(args):
         manifest = rundir.read_manifest(run_dir) or {}
         values = manifest.get("statepoint", {})
         swept = " ".join(f"{k}={values.get(k)!r}" for k in [*record["grid"], *record.get("zip", {})])
+        if values.get("replica"):
+            swept += f" replica={values['replica']}"
         detail = ""
         if state == rundir.FAILED:
             detail = manifest.get("error", "")
@@ -310,6 +312,11 @@ def _cmd_status(args):
                 detail += f", pid {holder.get('pid')} on {holder.get('host')}"
         elif state == rundir.FINISHED:
             detail = f"{manifest.get('timings', {}).get('wall_s', 0):.1f} s, {len(manifest.get('attempts', []))} attempt(s)"
+            if done := manifest.get("convergence"):
+                detail += (f", {done['cycles_run']:g} cycles, T_f error {done['relative_error']:.3g} "
+                           + ("≤" if done["converged"] else "> (not converged)") + f" target {done['target_error']:g}")
+            if "ceiling-bound" in manifest.get("flags", []):
+                detail += ", ceiling-bound"
         print(f"  {run_id}  {state:11s}  {swept}  {detail}".rstrip())
     print("  " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())))
     return 0

@@ -32,6 +32,8 @@ OBSERVABLES = (
 )
 #: Column naming the state point a replica belongs to.
 POINT = "point_id"
+#: Per-run columns that mean nothing for a whole ensemble (they stay in the per-replica table).
+PER_RUN = ("replica", "seed")
 
 
 def within_column(error_column: str) -> str:
@@ -104,6 +106,8 @@ def _ensemble_row(group: pd.DataFrame) -> dict:
     row = {}
     for column in group.columns:
         values = group[column]
+        if column in PER_RUN and len(group) > 1:
+            continue
         if pd.api.types.is_bool_dtype(values):
             row[column] = bool(values.any())  # a flag of any replica flags the point
         elif pd.api.types.is_numeric_dtype(values):

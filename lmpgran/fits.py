@@ -200,7 +200,7 @@ class _Data:
         return self.blocks.shape[0]
 
     def sparse(self):
-        """Layers holding less than half the plateau's occupancy (Poisson-like counts)."""
+        """Layers holding at most half the highest mean occupancy (Poisson-like counts)."""
         return self.y <= 0.5 * self.y.max()
 
     def block_variance(self):

@@ -5,8 +5,8 @@ import subprocess
 import sys
 
 import numpy as np
-import pytest
 import pandas as pd
+import pytest
 
 from lmpgran import confinement, profiles
 from lmpgran.params import StatePoint

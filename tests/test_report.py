@@ -107,3 +107,21 @@ def test_runs_of_an_earlier_spec_are_left_out(paper_root, tmp_path):
     assert report.finished_runs(sweep_dir) == current and len(current) == 3
     (sweep_dir / "sweep.json").unlink()  # not a sweep lmpgran wrote: every finished run counts
     assert len(report.finished_runs(sweep_dir)) == 4
+
+
+def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(tmp_path):
+    spec = sweep.SweepSpec("paper_sine_n100_w4_quick", {"n_particles": 100, "columns": 4, "waveform": "sine", **TINY},
+                           {"gamma": [2.0, 3.0, 4.0]}, replicas=2)
+    assert all(o.done for o in sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False))
+    res = subprocess.run([sys.executable, "-m", "lmpgran", "report", "--no-run", "--root", str(tmp_path), "-q"],
+                         capture_output=True, text=True, check=False)
+    assert res.returncode == 0, res.stderr
+    text = (tmp_path / "report_quick" / "report.md").read_text()
+    assert "6 runs of 3 state points" in text and "between 2 independent replicas" in text
+    assert "## How far one run's error bar can be trusted" in text
+    assert "| paper_sine_n100_w4 | 2 |" in text
+    assert "## Confinement" in text
+    tables = report.paper_tables(tmp_path, "_quick")
+    table, analyses = tables["paper_sine_n100_w4"]
+    assert len(table) == len(analyses) == 3 and (table["replicas"] == 2).all()
+    assert list(table["Gamma"]) == [a.statepoint.gamma for a in analyses]
