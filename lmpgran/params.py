@@ -31,6 +31,10 @@ _ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0}
 #: Run controls: how long a run goes on, not what it simulates.  Never part of the canonical JSON
 #: (so not of the run id): a run asked for a tighter target later is the same run, extended.
 RUN_CONTROLS = ("target_error", "max_cycles")
+#: Largest seed of LAMMPS's (and LIGGGHTS's) Marsaglia generator (``RanMars``: 0 < seed ≤ 900000000).
+MARSAGLIA_MAX_SEED = 900_000_000
+#: Largest StatePoint seed: the LAMMPS input seeds its velocities with seed and seed + 1.
+MAX_SEED = MARSAGLIA_MAX_SEED - 1
 
 
 class ParameterError(ValueError):
@@ -97,7 +101,8 @@ class StatePoint:
         Height of the box above the floor's rest position in cm (a reflecting
         ceiling); None → room for the bed, the floor's travel and 4 closed-form jumps.
     seed : int
-        Seed of the small random initial velocities (1 ≤ seed < 2³¹).
+        Seed of the small random initial velocities (1 ≤ seed ≤ 899 999 999, as LAMMPS's
+        Marsaglia generator needs; ≤ ``LIGGGHTS_MAX_SEED`` for LIGGGHTS).
     relax_threshold : float
         The bed is still when kinetic (translational + rotational) energy per
         particle < relax_threshold · m·g·D.
@@ -424,7 +429,9 @@ def _validate_ranges(sp):
     )
     _require(sp, "sample_every", sp.sample_every >= 1, "must be ≥ 1")
     _require(sp, "relax_check_every", sp.relax_check_every >= 1, "must be ≥ 1")
-    _require(sp, "seed", 1 <= sp.seed < 2**31, "must be in [1, 2**31)")
+    _require(sp, "seed", 1 <= sp.seed <= MAX_SEED,
+             f"must be in [1, {MAX_SEED}] (LAMMPS's Marsaglia generator takes seeds up to {MARSAGLIA_MAX_SEED}; "
+             "the input also uses seed + 1)")
     _require(sp, "replica", sp.replica >= 0, "must be ≥ 0")
     for name in ("stiffness", "timestep", "box_height"):
         value = getattr(sp, name)
@@ -516,8 +523,9 @@ def is_prime(n):
 #: are at most 292, so the first primes after b and after b + 300 (b = 10007 + 600·seed)
 #: never meet those of another seed.
 _SEED_SPACING = 600
-#: Largest StatePoint seed a LIGGGHTS run can take (its seeds are C ints).
-LIGGGHTS_MAX_SEED = (2**31 - 1 - 10007 - _SEED_SPACING) // _SEED_SPACING
+#: Largest StatePoint seed a LIGGGHTS run can take: both its seeds (the primes after b and b + 300, with
+#: b = 10007 + 600·seed; prime gaps are below 300 there) must be valid Marsaglia seeds.
+LIGGGHTS_MAX_SEED = (MARSAGLIA_MAX_SEED - 10007 - _SEED_SPACING) // _SEED_SPACING
 
 
 def _next_prime(n):

@@ -109,7 +109,7 @@ def test_liggghts_input_has_the_same_bed_and_floor():
     assert params.liggghts_seeds(12345) == (7417009, 7417307)  # primes > 10000, as LIGGGHTS demands
     seeds = [s for seed in range(1, 2001) for s in params.liggghts_seeds(seed)]
     assert len(set(seeds)) == len(seeds) and all(params.is_prime(p) and p > 10000 for p in seeds[:50])
-    assert max(params.liggghts_seeds(params.LIGGGHTS_MAX_SEED)) < 2**31
+    assert max(params.liggghts_seeds(params.LIGGGHTS_MAX_SEED)) <= params.MARSAGLIA_MAX_SEED
     resumed = render.render(sp, checkpoint_every=1, resume_step=3 * sp.block_steps)
     assert "read_restart    restart." in resumed and "create_atoms" not in resumed and "append yes" in resumed
     mesh = render.floor_mesh(sp)

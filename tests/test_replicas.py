@@ -131,3 +131,28 @@ def test_sweep_with_replicas_writes_both_tables_and_reuses_them(tmp_path):
                        cwd=tmp_path)
     assert analysed.returncode == 0, analysed.stderr
     assert len(pd.read_csv(tmp_path / "ana/results.csv")) == 2
+
+
+def test_every_replica_seed_is_one_both_engines_take():
+    """LAMMPS's and LIGGGHTS's Marsaglia generator refuses seeds above 900000000."""
+    seeds = [StatePoint(seed=s, replica=r).run_seed for s in (1, 12345, params.LIGGGHTS_MAX_SEED) for r in range(200)]
+    assert max(seeds) <= params.LIGGGHTS_MAX_SEED
+    assert max(max(params.liggghts_seeds(s)) for s in seeds) <= params.MARSAGLIA_MAX_SEED
+    with pytest.raises(ParameterError, match="^seed = 900000000: must be in"):
+        StatePoint(seed=900_000_000)
+
+
+@pytest.mark.slow
+def test_liggghts_replicas_run_and_differ(tmp_path):
+    from lmpgran import liggghts_env
+
+    try:
+        liggghts_env.executable()
+    except liggghts_env.LiggghtsUnavailableError:
+        pytest.skip("LIGGGHTS is not installed")
+    runs = []
+    for r in (1, 2):
+        sp = StatePoint(engine="liggghts", gamma=2.0, replica=r, **SHORT)
+        runner.run(sp, tmp_path / str(r), progress=False, checkpoint_every=None)
+        runs.append(tmp_path / str(r) / "samples.liggghts")
+    assert runs[0].read_bytes() != runs[1].read_bytes()
