@@ -348,6 +348,11 @@ def _cmd_analyze(args):
     if run_dirs and len(run_dirs) != len(paths):
         raise params.ParameterError("paths", " ".join(paths), "give either run folders or dump files, not both")
     if run_dirs:
+        for folder in run_dirs:
+            if not (Path(folder) / "statepoint.json").is_file():
+                raise params.ParameterError("paths", folder, "is a folder but not an lmpgran run folder (no statepoint.json)")
+            if not (Path(folder) / "layers_mean.txt").is_file() and not (Path(folder) / "samples.liggghts").is_file():
+                raise params.ParameterError("paths", folder, "is a run folder without outputs yet (not run, or not finished)")
         return _analyze_run_dirs(args, run_dirs)
     for name in ("layer_width", "columns", "skip_frames"):
         value = getattr(args, name)

@@ -45,6 +45,7 @@ from tqdm.auto import tqdm
 
 from lmpgran import __version__, lammps_env, lammps_output, liggghts_env, render, rundir
 from lmpgran.params import ParameterError, StatePoint
+from lmpgran.runlength import rendered_length, sampling_blocks, satisfies
 
 #: Default checkpoint interval, in blocks of vibration.
 CHECKPOINT_EVERY = 5
@@ -278,12 +279,6 @@ class _Plan:
         return cls(**json.loads(text))
 
 
-def rendered_length(sp):
-    """The StatePoint whose input a run executes: itself, or for a run that converges, the same run at
-    ``max_cycles`` (executed up to the block where it converges)."""
-    return sp.at_length(sp.max_cycles) if sp.converges else sp
-
-
 def _render(sp, dump_every, checkpoint_every, resume_step=None):
     return render.render(rendered_length(sp), dump_every=dump_every, checkpoint_every=checkpoint_every,
                          resume_step=resume_step, checkpoint_at_end=sp.converges)
@@ -407,17 +402,6 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None, che
     return manifest
 
 
-def satisfies(manifest, sp):
-    """Whether a finished run's manifest is all ``sp`` asks for: its length, or for a run that converges,
-    an error at or below the target or ``max_cycles`` reached."""
-    if not manifest or not sp.converges:
-        return True
-    done = manifest.get("convergence")
-    if not done:
-        return False  # a fixed-length run, asked now to converge: run it (again) as one
-    return done["relative_error"] <= sp.target_error or done["cycles_run"] >= sp.max_cycles
-
-
 def _close_attempt(manifest, status, error=None):
     manifest["status"] = status
     manifest["finished"] = _now()
@@ -520,14 +504,6 @@ def _converged_at(sp, run_dir, manifest, step):
                                "converged": now.reached(sp.target_error), **now.to_dict()}
     rundir.write_manifest(run_dir, manifest)
     return now.reached(sp.target_error) or at_cap
-
-
-def sampling_blocks(sp, manifest=None):
-    """Blocks averaged by a run: ``sp.n_blocks``, or for a run that converges, those it ran (its manifest)."""
-    done = (manifest or {}).get("convergence")
-    if sp.converges and done:
-        return int(done["blocks"])
-    return sp.n_blocks
 
 
 def _liggghts_failure(rc, errors, finished, tail):

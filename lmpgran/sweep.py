@@ -42,7 +42,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from lmpgran import rundir, runner
+from lmpgran import rundir, runlength, runner
 from lmpgran.params import ParameterError, StatePoint
 
 BUILTIN = "quickstart"
@@ -323,7 +323,7 @@ def _select(points, sweep_dir, retry_failed):
         run_dir = sweep_dir / sp.run_id
         now = rundir.state(run_dir)
         if (now == rundir.FINISHED and rundir.is_finished(run_dir, sp.run_id)
-                and runner.satisfies(rundir.read_manifest(run_dir), sp)):
+                and runlength.satisfies(rundir.read_manifest(run_dir), sp)):
             known[sp.run_id] = RunOutcome(sp, run_dir, "reused")
         elif now == rundir.FAILED and not retry_failed:
             error = (rundir.read_manifest(run_dir) or {}).get("error", "")

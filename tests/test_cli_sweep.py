@@ -145,3 +145,11 @@ def test_unknown_spec_name_lists_the_presets(tmp_path):
     res = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", "no_such_sweep", "--root", str(tmp_path)],
                          capture_output=True, text=True, check=False)
     assert res.returncode == 2 and "paper_fig1_quick" in res.stderr and not list(tmp_path.iterdir())
+
+
+def test_analyze_of_a_folder_that_is_not_a_run_is_one_line(tmp_path):
+    (tmp_path / "empty").mkdir()
+    done = lmpgran("analyze", str(tmp_path / "empty"), cwd=tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        f"lmpgran: error: paths = '{tmp_path / 'empty'}': is a folder but not an lmpgran run folder (no statepoint.json)"]

@@ -10,7 +10,7 @@ import time
 import pytest
 from conftest import SHORT
 
-from lmpgran import convergence, rundir, runner
+from lmpgran import convergence, rundir, runlength, runner
 from lmpgran.params import ParameterError, StatePoint
 
 BASE = dict(SHORT, gamma=2.5)  # 30 cycles, 10 of them transient, blocks of 5: 4 sampling blocks
@@ -82,8 +82,8 @@ def test_a_finished_run_is_reused_when_it_meets_the_target_and_extended_when_not
     first = runner.run(sp, tmp_path / "run", progress=False)
     assert first["convergence"]["converged"]
     assert runner.run(sp, tmp_path / "run", progress=False, reuse=True).get("reused")
-    assert runner.satisfies(first, StatePoint(**BASE, target_error=0.9))
-    assert not runner.satisfies(first, StatePoint(**BASE, target_error=first["convergence"]["relative_error"] / 2))
+    assert runlength.satisfies(first, StatePoint(**BASE, target_error=0.9))
+    assert not runlength.satisfies(first, StatePoint(**BASE, target_error=first["convergence"]["relative_error"] / 2))
 
 
 @pytest.mark.parametrize("args, key", [

@@ -1,0 +1,31 @@
+"""How long a run goes: its fixed length, or for a run that converges, the length it may reach and
+whether a finished run already gives what a StatePoint asks for (run layer; no analysis here)."""
+
+from __future__ import annotations
+
+from lmpgran.params import StatePoint
+
+
+def rendered_length(sp: StatePoint) -> StatePoint:
+    """The StatePoint whose input a run executes: itself, or for a run that converges, the same run at
+    ``max_cycles`` (executed up to the block where it converges)."""
+    return sp.at_length(sp.max_cycles) if sp.converges else sp
+
+
+def satisfies(manifest, sp):
+    """Whether a finished run's manifest is all ``sp`` asks for: its length, or for a run that converges,
+    an error at or below the target or ``max_cycles`` reached."""
+    if not manifest or not sp.converges:
+        return True
+    done = manifest.get("convergence")
+    if not done:
+        return False  # a fixed-length run, asked now to converge: run it (again) as one
+    return done["relative_error"] <= sp.target_error or done["cycles_run"] >= sp.max_cycles
+
+
+def sampling_blocks(sp, manifest=None):
+    """Blocks averaged by a run: ``sp.n_blocks``, or for a run that converges, those it ran (its manifest)."""
+    done = (manifest or {}).get("convergence")
+    if sp.converges and done:
+        return int(done["blocks"])
+    return sp.n_blocks
