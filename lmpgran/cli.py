@@ -183,7 +183,7 @@ def _cmd_sweep(args):
         _write_csv(table, sweep_dir / "results.csv")
         _write_csv(replicas, sweep_dir / "replicas.csv")
         report.plot_profiles(analyses, sweep_dir / "profiles.png", title=f"{spec.name}: N = {points[0].n_particles}, "
-                             f"Ω = {points[0].columns}, {points[0].waveform}")
+                             f"Ω = {points[0].columns}, {points[0].waveform}", table=table)
         for a in analyses:
             a.profile.to_frame().to_csv(a.run_dir / "profile.csv", index=False)
             report.write_fit_json(a, a.run_dir / "fit.json")
@@ -389,7 +389,7 @@ def _analyze_run_dirs(args, run_dirs):
         out.mkdir(parents=True, exist_ok=True)
         _write_csv(table, out / "results.csv")
         _write_csv(replicas, out / "replicas.csv")
-        report.plot_profiles(analyses, out / "profiles.png")
+        report.plot_profiles(analyses, out / "profiles.png", table=table)
         for a in analyses:
             a.profile.to_frame().to_csv(out / f"profile_{a.statepoint.run_id}.csv", index=False)
             report.write_fit_json(a, out / f"fit_{a.statepoint.run_id}.json")

@@ -185,6 +185,11 @@ def _convergence_columns(run_dir):
     return row
 
 
+def summarize_rows(analyses):
+    """The per-run table of analyses already made (in their order)."""
+    return pd.DataFrame([table_row(a) for a in analyses])
+
+
 def summarize(run_dirs, reference="mean"):
     """Analyse run folders and return (table, analyses), the table sorted by waveform and Γ.
 
@@ -263,7 +268,7 @@ def write_fit_json(analysis: RunAnalysis, path):
     Path(path).write_text(json.dumps(payload, indent=2) + "\n")
 
 
-def plot_profiles(analyses, path, title=None):
+def plot_profiles(analyses, path, title=None, table=None):
     """PNG: occupancy against z/D for each run with its Fermi fit, and T_f against Γ.
 
     Parameters
@@ -272,7 +277,15 @@ def plot_profiles(analyses, path, title=None):
     path : str or Path
         Output PNG.
     title : str or None
+    table : pandas.DataFrame or None
+        The per-point table of :func:`summarize_ensemble`: then one profile per point (its first
+        replica) and T_f with the between-replica errors.
     """
+    if table is not None and "replicas" in table and (table["replicas"] > 1).any():
+        table, analyses = per_point(summarize_rows(analyses), analyses)
+        ensemble_tf = (table["Gamma"].to_numpy(), table["T_f [cm]"].to_numpy(), table["T_f err [cm]"].to_numpy())
+    else:
+        ensemble_tf = None
     import matplotlib
 
     matplotlib.use("Agg")
@@ -298,11 +311,15 @@ def plot_profiles(analyses, path, title=None):
     gam = np.array([a.statepoint.gamma for a in analyses])
     tf = np.array([a.fermi.params["T_f"] if a.fermi else np.nan for a in analyses])
     tf_err = np.array([a.fermi.errors["T_f"] if a.fermi else np.nan for a in analyses])
+    measured = "measured (Fermi fit, error within the run)"
+    if ensemble_tf is not None:
+        gam, tf, tf_err = ensemble_tf
+        measured = f"measured: mean of {_count_range(table['replicas'])} replicas ± between-replica error"
     d = analyses[0].statepoint.diameter if analyses else 1.0
     for engine, marker in zip(engines, "osD^"):
         mine = np.array([a.statepoint.engine == engine for a in analyses], dtype=bool)
         ax_t.errorbar(gam[mine], tf[mine] / d, yerr=tf_err[mine] / d, fmt=marker, color="k", mfc="none" if marker != "o" else "k",
-                      label="measured (Fermi fit)" + (f", {engine}" if mixed else ""))
+                      label=measured + (f", {engine}" if mixed else ""))
     if analyses:
         sp0 = analyses[0].statepoint
         gg = np.linspace(max(1.0, gam.min() * 0.9), gam.max() * 1.05, 200)
