@@ -1051,10 +1051,9 @@ def paper_markdown(tables, jump_table, figures):
         lines += ["", f"## Beyond the paper: stiffness toward hard spheres, and mass, {how} ({stem})", "",
                   "| m (g) | K (dyn/cm^1.5) | γ_n (1/s) | T_f (cm) | μ/(μ0 D) | Δz (cm) | C = Δz/T_f² (1/cm) |",
                   "|---|---|---|---|---|---|---|"]
-        damping = {a.statepoint.run_id: a.statepoint.damping for a in tables[stem][1]}
         for mass, (rows, fit) in fits_k.items():
             for (_, r), err in zip(rows.iterrows(), _tf_error(rows)):
-                lines.append(f"| {mass:.4g} | {r['K [dyn/cm1.5]']:.3g} | {damping[r['run_id']]:.4g} | "
+                lines.append(f"| {mass:.4g} | {r['K [dyn/cm1.5]']:.3g} | {r['gamma_n [1/s]']:.4g} | "
                              f"{r['T_f [cm]']:.3g} ± {err:.2g} | {r['mu/(mu0 D)']:.3f} | "
                              f"{r['dz [cm]']:.3g} ± {r['dz err [cm]']:.2g} | {r['C run [1/cm]']:.3g} |")
         lines += ["", "| m (g) | exponent of T_f in K [95 %] |", "|---|---|"]
@@ -1064,8 +1063,7 @@ def paper_markdown(tables, jump_table, figures):
         lines += ["", "## Beyond the paper: the contact damping", "",
                   "| N | γ_n (1/s) | Γ | T_f (cm) | eq. 1a take-off (cm) | T_f / eq. 1a | μ/(μ0 D) | χ²ν Fermi |",
                   "|---|---|---|---|---|---|---|---|"]
-        damping = {a.statepoint.run_id: a.statepoint.damping for a in tables[BEYOND_DAMPING][1]}
-        rows = t.assign(damping=t["run_id"].map(damping)).sort_values(["N", "damping", "Gamma"])
+        rows = t.assign(damping=t["gamma_n [1/s]"]).sort_values(["N", "damping", "Gamma"])
         for (_, r), err in zip(rows.iterrows(), _tf_error(rows)):
             ratio = r["T_f [cm]"] / r["T_f eq1a takeoff [cm]"]
             lines.append(f"| {r['N']:g} | {r['damping']:g} | {r['Gamma']:g} | {r['T_f [cm]']:.3g} ± {err:.2g} | "

@@ -110,14 +110,19 @@ def test_runs_of_an_earlier_spec_are_left_out(paper_root, tmp_path):
 
 
 def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(tmp_path):
-    spec = sweep.SweepSpec("paper_sine_n100_w4_quick", {"n_particles": 100, "columns": 4, "waveform": "sine", **TINY},
-                           {"gamma": [2.0, 3.0, 4.0]}, replicas=2)
-    assert all(o.done for o in sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False))
+    bed = {"n_particles": 100, "columns": 4, "waveform": "sine", **TINY}
+    for spec in (sweep.SweepSpec("paper_sine_n100_w4_quick", bed, {"gamma": [2.0, 3.0, 4.0]}, replicas=2),
+                 sweep.SweepSpec("beyond_damping_quick", {**bed, "gamma": 2.0}, {"damping": [1000.0, 2500.0]},
+                                 replicas=2),
+                 sweep.SweepSpec("beyond_stiffness_quick", {**bed, "gamma": 2.5},
+                                 {"stiffness": [1e6, 1e7], "mass": [4.188e-3]}, replicas=2)):
+        assert all(o.done for o in sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False))
     res = subprocess.run([sys.executable, "-m", "lmpgran", "report", "--no-run", "--root", str(tmp_path), "-q"],
                          capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stderr
     text = (tmp_path / "report_quick" / "report.md").read_text()
-    assert "6 runs of 3 state points" in text and "between 2 independent replicas" in text
+    assert "14 runs of 7 state points" in text and "between 2 independent replicas" in text
+    assert "## Beyond the paper: the contact damping" in text and "| 100 | 1000 | 2 |" in text
     assert "## How far one run's error bar can be trusted" in text
     assert "| paper_sine_n100_w4 | 2 |" in text
     assert "## Confinement" in text
