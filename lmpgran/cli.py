@@ -129,6 +129,10 @@ def _cmd_run(args):
     relax = manifest["relaxation"]
     print(f"relaxed in {relax['time_s']:.3g} s ({relax['steps']} steps), z(0) = {relax['com_rest_cm']:.4g} cm; "
           f"wall time {manifest['timings']['wall_s']:.1f} s")
+    if done := manifest.get("convergence"):
+        verdict = "converged" if done["converged"] else "not converged (max_cycles reached)"
+        print(f"{verdict} after {done['cycles_run']:g} cycles: T_f relative error {done['relative_error']:.3g}, "
+              f"target {done['target_error']:g}")
     table, _ = report.summarize([run_dir])
     print(report.format_table(table))
     print(report.error_legend(table))
