@@ -182,8 +182,9 @@ def _estimates(fit: fits.FitResult):
     return {name: Estimate(value, fit.errors[name], method="sandwich") for name, value in fit.params.items()}
 
 
-def run_observables(run_dir, reference="mean", profile=None):
-    """All observables of a finished run folder (``profile``: its profile, if already loaded).
+def run_observables(run_dir, reference="mean", profile=None, fits_done=None):
+    """All observables of a finished run folder (``profile``: its profile, if already loaded;
+    ``fits_done``: its (Fermi, Boltzmann) fits, if already made).
 
     Raises
     ------
@@ -194,7 +195,7 @@ def run_observables(run_dir, reference="mean", profile=None):
     prof = profile if profile is not None else profiles.load_run(run_dir, reference)
     com = profiles.load_com(run_dir)
     z_mean, delta_z, delta_z2 = centre_of_mass(com)
-    fermi_fit, boltz_fit = fits.fit_fermi(prof), fits.fit_boltzmann(prof)
+    fermi_fit, boltz_fit = fits_done or (fits.fit_fermi(prof), fits.fit_boltzmann(prof))
     fermi, boltz = _estimates(fermi_fit), _estimates(boltz_fit)
     t_f = fermi["T_f"].value
     return RunObservables(z_mean, com.z_rest, delta_z, delta_z2, fermi["mu"], fermi["T_f"], boltz["T_f"],

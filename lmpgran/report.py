@@ -75,7 +75,7 @@ def analyse_run(run_dir, reference="mean"):
     obs = None
     if fermi is not None and boltz is not None and prof.n_blocks >= 3:
         try:
-            obs = observables.run_observables(run_dir, reference, prof)
+            obs = observables.run_observables(run_dir, reference, prof, fits_done=(fermi, boltz))
         except (fits.FitError, ValueError):
             obs = None
     fermi_mu0 = None
@@ -202,7 +202,7 @@ def summarize(run_dirs, reference="mean"):
     """
     analyses = [analyse_run(d, reference) for d in run_dirs]
     analyses.sort(key=lambda a: (a.statepoint.waveform, a.statepoint.n_particles, a.statepoint.columns, a.statepoint.gamma))
-    table = pd.DataFrame([table_row(a) for a in analyses])
+    table = summarize_rows(analyses)
     for col in TABLE_COLUMNS:
         if col not in table:
             table[col] = np.nan
