@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran import report, sweep
+from lmpgran import report
+from lmpgran.run import sweep
 
 
 def timed_sweep(spec, root, workers):

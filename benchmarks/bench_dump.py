@@ -75,7 +75,7 @@ run             {steps}
 
 READERS = {
     "lmpgran": """
-from lmpgran import dump
+from lmpgran.io import dump
 import pandas  # the text path uses pandas's tokenizer: import it before the clock starts
 def run(path):
     n = 0

@@ -15,8 +15,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from lmpgran import lammps_env, render, runner
-from lmpgran.params import StatePoint
+from lmpgran.engines import lammps_env
+from lmpgran.model.params import StatePoint
+from lmpgran.run import render, runner
 
 
 def time_in_process(sp, folder):

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import distributed
 
-from lmpgran import sweep
+from lmpgran.run import sweep
 
 
 def time_sweep(spec, root, workers, dask=None):

@@ -31,8 +31,10 @@ from pathlib import Path
 import pandas as pd
 from scipy.optimize import brentq
 
-from lmpgran import contact, render, report, sweep
-from lmpgran.params import StatePoint
+from lmpgran import report
+from lmpgran.model import contact
+from lmpgran.model.params import StatePoint
+from lmpgran.run import render, sweep
 
 GAMMAS = (2.0, 3.0)
 

@@ -62,7 +62,7 @@ def markdown(old_dir: Path, new_dir: Path, old_label=None, new_label=None):
               f"{new_label or new_dir}: the quick report's runs (150 cycles, one "
              "run per point) analysed with the old rule (least squares weighted by block errors floored at one "
              "particle in all samples, errors scaled by √χ²ν; and the jackknife column the report used) and with "
-             "the Poisson-likelihood fit with sandwich errors (`lmpgran.fits`, tested in `docs/estimator.md`). "
+             "the Poisson-likelihood fit with sandwich errors (`lmpgran.analysis.fits`, tested in `docs/estimator.md`). "
              "*same run*: the run's centre of mass ⟨z⟩ is identical to 1e-12 cm in both tables, so only the "
              "analysis differs. Errors here are within one run; `lmpgran report --replicas K` gives them between "
              "realizations."), ""]

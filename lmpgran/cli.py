@@ -17,7 +17,8 @@ import sys
 import typing
 from pathlib import Path
 
-from lmpgran import params
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import params
 
 _EXIT_BAD_INPUT = 2
 
@@ -67,7 +68,7 @@ def _convert(name, text):
 def _statepoint_from_args(args):
     values = {}
     if getattr(args, "sp_spec", None):
-        from lmpgran import sweep
+        from lmpgran.run import sweep
 
         values.update(sweep.load_spec(args.sp_spec).base)
     for f in dataclasses.fields(params.StatePoint):
@@ -78,7 +79,7 @@ def _statepoint_from_args(args):
 
 
 def _cmd_generate(args):
-    from lmpgran import render
+    from lmpgran.run import render
 
     sp = _statepoint_from_args(args)
     text = render.render(sp, dump_every=args.dump_every)
@@ -99,7 +100,7 @@ def _print_collisions(sp):
         print(f"  {kind:8s} contact: t_c = {c.contact_time:.3e} s, e = {c.restitution:.3f}, "
               f"max overlap = {c.max_overlap / sp.diameter:.2%} of D at v = {c.impact_speed:.3g} cm/s")
     if sp.engine == "liggghts":
-        from lmpgran import contact
+        from lmpgran.model import contact
 
         materials = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, sp.poisson_ratio,
                                              sp.restitution_matching_speed)
@@ -111,7 +112,9 @@ def _print_collisions(sp):
 
 
 def _cmd_run(args):
-    from lmpgran import lammps_env, liggghts_env, report, runner
+    from lmpgran import report
+    from lmpgran.engines import lammps_env, liggghts_env
+    from lmpgran.run import runner
 
     sp = _statepoint_from_args(args)
     run_dir = Path(args.output) if args.output else Path("runs") / "single" / sp.run_id
@@ -123,7 +126,7 @@ def _cmd_run(args):
     _print_collisions(sp)
     try:
         manifest = runner.run(sp, run_dir, dump_every=args.dump_every, progress=not args.quiet)
-    except (runner.LammpsRunError, liggghts_env.LiggghtsUnavailableError) as err:
+    except (runner.EngineRunError, liggghts_env.EngineUnavailableError) as err:
         print(f"lmpgran: error: {err}", file=sys.stderr)
         return 1
     relax = manifest["relaxation"]
@@ -166,7 +169,8 @@ def _headline(outcome):
 def _cmd_sweep(args):
     from tqdm.auto import tqdm
 
-    from lmpgran import report, sweep
+    from lmpgran import report
+    from lmpgran.run import sweep
 
     spec = sweep.find_spec(args.spec)
     if args.replicas is not None:
@@ -208,10 +212,10 @@ def _cmd_sweep(args):
 
 def _record_ceiling(analysis):
     """Add the ceiling check to a finished run's manifest (``ceiling``; replaced whole)."""
-    from lmpgran import rundir
+    from lmpgran.io import runfolder
 
-    manifest = rundir.read_manifest(analysis.run_dir)
-    if analysis.ceiling is None or not manifest or manifest.get("status") != rundir.FINISHED:
+    manifest = RunFolder(analysis.run_dir).read_manifest()
+    if analysis.ceiling is None or not manifest or manifest.get("status") != runfolder.FINISHED:
         return
     check = analysis.ceiling.to_dict()
     if manifest.get("ceiling") != check:
@@ -219,7 +223,7 @@ def _record_ceiling(analysis):
         if check["bound"]:
             manifest.setdefault("flags", [])
             manifest["flags"] = sorted(set(manifest["flags"]) | {"ceiling-bound"})
-        rundir.write_manifest(analysis.run_dir, manifest)
+        RunFolder(analysis.run_dir).write_manifest(manifest)
 
 
 def _warn_ceiling(analyses):
@@ -234,13 +238,13 @@ def _warn_ceiling(analyses):
 
 def _write_csv(table, path):
     """Write a table as CSV under a temporary name, then rename (never half-written)."""
-    from lmpgran import rundir
+    from lmpgran.io import runfolder
 
-    rundir.write_atomic(path, table.to_csv(index=False))
+    runfolder.write_atomic(path, table.to_csv(index=False))
 
 
 def _cmd_jump(args):
-    from lmpgran import jump, sweep
+    from lmpgran.run import jump, sweep
 
     if args.cycles < 2:
         raise params.ParameterError("cycles", args.cycles, "must be ≥ 2")
@@ -267,7 +271,8 @@ def _cmd_jump(args):
 def _cmd_report(args):
     import time
 
-    from lmpgran import paper, sweep
+    from lmpgran import paper
+    from lmpgran.run import sweep
 
     if args.replicas is not None:
         sweep.check_replicas(args.replicas, "--replicas")
@@ -290,7 +295,7 @@ def _cmd_report(args):
 
 
 def _cmd_status(args):
-    from lmpgran import rundir, sweep
+    from lmpgran.io import runfolder, sweep
 
     record = sweep.load_sweep_record(args.sweep_dir)
     sweep_dir = Path(args.sweep_dir)
@@ -298,23 +303,23 @@ def _cmd_status(args):
     print(f"sweep {record['name']!r}: {len(record['run_ids'])} points in {sweep_dir}")
     for run_id in record["run_ids"]:
         run_dir = sweep_dir / run_id
-        state = rundir.state(run_dir)
+        state = RunFolder(run_dir).state()
         counts[state] = counts.get(state, 0) + 1
-        manifest = rundir.read_manifest(run_dir) or {}
+        manifest = RunFolder(run_dir).read_manifest() or {}
         values = manifest.get("statepoint", {})
         swept = " ".join(f"{k}={values.get(k)!r}" for k in [*record["grid"], *record.get("zip", {})])
         if values.get("replica"):
             swept += f" replica={values['replica']}"
         detail = ""
-        if state == rundir.FAILED:
+        if state == runfolder.FAILED:
             detail = manifest.get("error", "")
-        elif state in (rundir.RUNNING, rundir.INTERRUPTED):
-            checkpoint = rundir.read_checkpoint(run_dir)
+        elif state in (runfolder.RUNNING, runfolder.INTERRUPTED):
+            checkpoint = RunFolder(run_dir).read_checkpoint()
             detail = f"checkpoint at cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet"
-            if state == rundir.RUNNING:
-                holder = rundir.lock_holder(run_dir) or {}
+            if state == runfolder.RUNNING:
+                holder = RunFolder(run_dir).lock_holder() or {}
                 detail += f", pid {holder.get('pid')} on {holder.get('host')}"
-        elif state == rundir.FINISHED:
+        elif state == runfolder.FINISHED:
             detail = f"{manifest.get('timings', {}).get('wall_s', 0):.1f} s, {len(manifest.get('attempts', []))} attempt(s)"
             if done := manifest.get("convergence"):
                 detail += (f", {done['cycles_run']:g} cycles, T_f error {done['relative_error']:.3g} "
@@ -328,7 +333,7 @@ def _cmd_status(args):
 
 def _floor_option(args):
     """--floor / --floor-series as a value for the analysis (None: its default)."""
-    from lmpgran import profiles
+    from lmpgran.analysis import profiles
 
     if args.floor_series:
         path, _, col = args.floor_series.partition(":")
@@ -363,7 +368,7 @@ def _cmd_analyze(args):
         if value is not None and value <= (0 if name != "skip_frames" else -1):
             raise params.ParameterError(name.replace("_", "-"), value, "must be positive" if name != "skip_frames"
                                         else "must be ≥ 0")
-    from lmpgran import dump
+    from lmpgran.io import dump
 
     try:
         analysis = report.analyse_dump(paths, axis=args.axis, layer_width=args.layer_width, columns=args.columns,

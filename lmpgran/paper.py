@@ -13,7 +13,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from lmpgran import jump, report, sweep
+from lmpgran import report
+from lmpgran.run import jump, sweep
 
 #: Contact damping γ_n (s⁻¹) of every paper sweep (``damping`` in runs/paper_*.toml) and of the
 #: single-ball jumps that feed their eq. 1b: one contact for all five beds, as in the paper.

@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran import confinement, ensemble, fits, observables, profiles, rundir, theory
+from lmpgran.analysis import confinement, ensemble, fits, observables, profiles
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import theory
 
 #: Columns printed by :func:`format_table` (all are in the CSV).
 TABLE_COLUMNS = [
@@ -42,16 +44,16 @@ class RunAnalysis:
     Attributes
     ----------
     run_dir : Path
-    statepoint : lmpgran.params.StatePoint
-    profile : lmpgran.profiles.Profile
-    fermi, boltzmann : lmpgran.fits.FitResult or None
+    statepoint : lmpgran.model.params.StatePoint
+    profile : lmpgran.analysis.profiles.Profile
+    fermi, boltzmann : lmpgran.analysis.fits.FitResult or None
         None when the fit failed (``fit_error`` says why).
     fit_error : str
-    observables : lmpgran.observables.RunObservables or None
+    observables : lmpgran.analysis.observables.RunObservables or None
         Centre of mass, Δz, ⟨(Δz)²⟩ with their within-run errors (None when the fits failed).
-    fermi_mu0 : lmpgran.fits.FitResult or None
+    fermi_mu0 : lmpgran.analysis.fits.FitResult or None
         The Fermi fit with μ held at μ0·D, as the paper fits (two parameters, like Boltzmann).
-    ceiling : lmpgran.confinement.CeilingCheck or None
+    ceiling : lmpgran.analysis.confinement.CeilingCheck or None
         Whether the box's ceiling shapes the profile.
     """
 
@@ -175,7 +177,7 @@ def table_row(analysis: RunAnalysis):
 
 def _convergence_columns(run_dir):
     """A run that converges: its target, the cycles it ran, and whether it stopped at max_cycles first."""
-    manifest = rundir.read_manifest(run_dir) or {}
+    manifest = RunFolder(run_dir).read_manifest() or {}
     done = manifest.get("convergence")
     cycles_run = (manifest.get("vibration") or {}).get("cycles")
     row = {"cycles run": float(cycles_run)} if cycles_run is not None else {}
@@ -212,7 +214,7 @@ def summarize(run_dirs, reference="mean"):
 def summarize_ensemble(run_dirs, reference="mean"):
     """Analyse run folders and aggregate their replicas: (ensemble table, replica table, analyses).
 
-    The ensemble table has one row per state point (:func:`lmpgran.ensemble.aggregate`: means,
+    The ensemble table has one row per state point (:func:`lmpgran.analysis.ensemble.aggregate`: means,
     between-replica errors, within-run errors and their ratio, ``replicas``); the replica table is
     :func:`summarize`'s, one row per run.
     """
@@ -353,9 +355,9 @@ class DumpAnalysis:
         The files, in reading order.
     settings : dict
         Every setting used and where it came from (``"option"``, ``"statepoint.json"``, ``"dump"``, ``"default"``).
-    frames : lmpgran.profiles.FramesRead
-    profile : lmpgran.profiles.Profile
-    fermi, boltzmann : lmpgran.fits.FitResult or None
+    frames : lmpgran.analysis.profiles.FramesRead
+    profile : lmpgran.analysis.profiles.Profile
+    fermi, boltzmann : lmpgran.analysis.fits.FitResult or None
     fit_error : str
     length_unit : str
         ``cm`` for lmpgran's own runs, else the dump's own length unit.
@@ -434,7 +436,7 @@ def analyse_dump(paths, *, axis=None, layer_width=None, columns=None, floor=None
     -------
     DumpAnalysis
     """
-    from lmpgran import dump
+    from lmpgran.io import dump
 
     names = [paths] if isinstance(paths, (str, Path)) else list(paths)
     files = dump.expand_paths(names)
@@ -477,7 +479,7 @@ def analyse_dump(paths, *, axis=None, layer_width=None, columns=None, floor=None
 def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
     import MDAnalysis as mda
 
-    from lmpgran import mdanalysis
+    from lmpgran.analysis import mdanalysis
 
     universe = mda.Universe(topology, *files) if topology else _universe_without_topology(mda, files)
     settings.setdefault("axis", ("z", "default"))
@@ -969,7 +971,7 @@ def _ceiling_section(tables):
     """The confinement check: which runs' profiles the box's ceiling shapes."""
     bound = [f"{stem} Γ = {r['Gamma']:g}" for stem, (t, _a) in tables.items() if "ceiling-bound" in t
              for _, r in t.iterrows() if bool(r["ceiling-bound"])]
-    text = ("Ceiling check (`lmpgran.confinement`): a run is ceiling-bound when the particles within 2 D below the "
+    text = ("Ceiling check (`lmpgran.analysis.confinement`): a run is ceiling-bound when the particles within 2 D below the "
             "box's reflecting ceiling are more than twice their block error above zero. ")
     text += ("Ceiling-bound, so shaped by the box: " + ", ".join(bound) + ".") if bound else "No run is ceiling-bound."
     return ["## Confinement", "", text, ""]

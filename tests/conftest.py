@@ -7,8 +7,9 @@ import time
 
 import pytest
 
-from lmpgran import rundir, runner
-from lmpgran.params import StatePoint
+from lmpgran.io import runner
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model.params import StatePoint
 
 #: A short but real run: 100 discs, 30 vibration cycles (about 2 s of LAMMPS).
 SHORT = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
@@ -26,16 +27,16 @@ def sine_run(tmp_path_factory):
 def kill_after_checkpoint(sp, run_dir, min_step, dump_every=500):
     """Run ``sp`` in another process (checkpoint every block) and ``kill -9`` it once a
     checkpoint at vibration step ≥ ``min_step`` is recorded; returns that checkpoint's step."""
-    code = (f"from lmpgran import runner; from lmpgran.params import StatePoint; "
+    code = (f"from lmpgran import runner; from lmpgran.model.params import StatePoint; "
             f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(run_dir)!r}, checkpoint_every=1, "
             f"dump_every={dump_every!r}, progress=False)")
     proc = subprocess.Popen([sys.executable, "-c", code])
     deadline = time.time() + 120
     while time.time() < deadline:
-        record = rundir.read_checkpoint(run_dir)
+        record = RunFolder(run_dir).read_checkpoint()
         if record and record["step"] >= min_step:
             break
         time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)  # a LIGGGHTS child dies with it (PR_SET_PDEATHSIG)
     proc.wait()
-    return rundir.read_checkpoint(run_dir)["step"]
+    return RunFolder(run_dir).read_checkpoint()["step"]

@@ -8,7 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmpgran import dump, profiles, report
+from lmpgran import report
+from lmpgran.analysis import profiles
+from lmpgran.io import dump
 
 DATA = Path(__file__).parent / "data"
 

@@ -7,8 +7,9 @@ import pandas as pd
 import pytest
 from conftest import SHORT
 
-from lmpgran import rundir, sweep
-from lmpgran.params import ParameterError
+from lmpgran.io import sweep
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model.params import ParameterError
 
 
 def lmpgran(*args, cwd=None):
@@ -53,7 +54,7 @@ def test_sweep_runs_then_reuses(tmp_path):
     again = sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False)
     assert [o.status for o in again] == ["reused", "reused"]
     assert all((o.run_dir / "manifest.json").stat().st_mtime_ns == mtimes[o.run_dir] for o in again)
-    assert all(rundir.is_finished(o.run_dir, o.statepoint.run_id) for o in again)
+    assert all(RunFolder(o.run_dir).is_finished(o.statepoint.run_id) for o in again)
 
 
 def test_sweep_cli_writes_table_and_figure(tmp_path):
@@ -128,7 +129,7 @@ def test_bad_sweeps_fail_before_any_run(tmp_path):
 
 def test_paper_presets_parse_and_pair_up():
     """Every preset validates; each paper sweep has a quick variant over the same grid."""
-    from lmpgran import sweep
+    from lmpgran.run import sweep
 
     names = sweep.preset_names()
     paper = [n for n in names if n.startswith("paper_") and not n.endswith("_quick")]

@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lmpgran import confinement, profiles
-from lmpgran.params import StatePoint
+from lmpgran.analysis import confinement, profiles
+from lmpgran.model.params import StatePoint
 
 
 def _profile_with_top_counts(counts_per_block, sp):

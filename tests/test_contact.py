@@ -6,8 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from lmpgran import lammps_env, lammps_output
-from lmpgran.contact import DEFAULT_STIFFNESS, ContactModel
+from lmpgran.engines import lammps_env
+from lmpgran.io import lammps_output
+from lmpgran.model.contact import DEFAULT_STIFFNESS, ContactModel
 
 MASS, DIAMETER = 4.188e-3, 0.2
 R = DIAMETER / 2
@@ -109,7 +110,7 @@ def test_lammps_coefficients_scale_hertz_by_effective_radius():
 
 @pytest.mark.parametrize("name, stiffness", [("hooke", 2e5), ("hertz", 1e6), ("hertz", 1e8)])
 def test_damping_for_restitution_gives_that_restitution(name, stiffness):
-    from lmpgran.contact import damping_for_restitution
+    from lmpgran.model.contact import damping_for_restitution
 
     model = ContactModel(name, stiffness, 0.0, 0.5, 0.5)
     gamma_n = damping_for_restitution(model, 2.094e-3, 40.0, 0.7)

@@ -10,8 +10,11 @@ import time
 import pytest
 from conftest import SHORT
 
-from lmpgran import convergence, rundir, runlength, runner
-from lmpgran.params import ParameterError, StatePoint
+from lmpgran.analysis import convergence
+from lmpgran.io import runfolder, runner
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import runlength
+from lmpgran.model.params import ParameterError, StatePoint
 
 BASE = dict(SHORT, gamma=2.5)  # 30 cycles, 10 of them transient, blocks of 5: 4 sampling blocks
 
@@ -44,7 +47,7 @@ def test_a_run_that_cannot_reach_its_target_stops_at_max_cycles_and_says_so(tmp_
 
 
 def _run_in_child(sp, run_dir):
-    code = (f"import json; from lmpgran import runner; from lmpgran.params import StatePoint; "
+    code = (f"import json; from lmpgran import runner; from lmpgran.model.params import StatePoint; "
             f"runner.run(StatePoint.from_dict(json.loads({json.dumps(sp.to_dict())!r})), {str(run_dir)!r}, "
             f"progress=False, reuse=True)")
     return subprocess.Popen([sys.executable, "-c", code])
@@ -60,13 +63,13 @@ def test_an_extension_killed_and_resumed_equals_an_uninterrupted_run(tmp_path):
     child = _run_in_child(tighter, run_dir)
     deadline = time.time() + 120
     while time.time() < deadline:
-        record = rundir.read_checkpoint(run_dir)
+        record = RunFolder(run_dir).read_checkpoint()
         if record and record["step"] >= start + 2 * tighter.block_steps:
             break
         time.sleep(0.01)
     child.send_signal(signal.SIGKILL)
     child.wait()
-    assert rundir.state(run_dir) == rundir.INTERRUPTED
+    assert RunFolder(run_dir).state() == runfolder.INTERRUPTED
     manifest = runner.run(tighter, run_dir, progress=False, reuse=True)
     steps = [a["resumed_from_step"] for a in manifest["attempts"]]
     assert steps[0] == 0 and steps[1] == start and steps[2] > start  # extended, then resumed: never rerun

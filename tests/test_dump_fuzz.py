@@ -6,7 +6,7 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from lmpgran import dump
+from lmpgran.io import dump
 
 DATA = Path(__file__).parent / "data"
 TEXT = (DATA / "pour.lammpstrj").read_bytes()[:6000]

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmpgran import fits, profiles, synthetic
+from lmpgran.analysis import fits, profiles, synthetic
 
 TRIALS = 240
 _STUDY = Path(__file__).resolve().parents[1] / "docs" / "estimator.py"

@@ -7,7 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lmpgran import jump, theory
+from lmpgran.model import theory
+from lmpgran.run import jump
 
 
 def test_flights_of_a_sampled_parabola():

@@ -11,8 +11,13 @@ import numpy as np
 import pytest
 from conftest import SHORT, kill_after_checkpoint
 
-from lmpgran import contact, liggghts_env, params, profiles, render, rundir, runner
-from lmpgran.params import ParameterError, StatePoint
+from lmpgran.analysis import profiles
+from lmpgran.engines import liggghts_env
+from lmpgran.io import runfolder
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import contact, params
+from lmpgran.model.params import ParameterError, StatePoint
+from lmpgran.run import render, runner
 
 needs_liggghts = pytest.mark.skipif(shutil.which("liggghts") is None,
                                     reason="the liggghts command is not installed (apt-get install liggghts)")
@@ -94,9 +99,9 @@ def test_checkpoint_keeps_later_restart_files(tmp_path):
     """LIGGGHTS may be restarts ahead of the runner: recording one must not delete the newer ones."""
     for step in (100, 200, 300):
         (tmp_path / f"restart.{step}.bin").write_bytes(b"x")
-    rundir.write_checkpoint(tmp_path, {"step": 200, "restart": "restart.200.bin"})
+    RunFolder(tmp_path).write_checkpoint({"step": 200, "restart": "restart.200.bin"})
     assert sorted(p.name for p in tmp_path.glob("restart.*.bin")) == ["restart.200.bin", "restart.300.bin"]
-    assert rundir.read_checkpoint(tmp_path)["step"] == 200
+    assert RunFolder(tmp_path).read_checkpoint()["step"] == 200
 
 
 def test_liggghts_input_has_the_same_bed_and_floor():
@@ -125,7 +130,7 @@ def test_floor_displacement_of_the_liggghts_mover_is_the_lammps_floor(waveform):
 
 def test_missing_liggghts_command_names_how_to_install(tmp_path, monkeypatch):
     monkeypatch.setenv(liggghts_env.ENV_VARIABLE, str(tmp_path / "no-such-liggghts"))
-    with pytest.raises(liggghts_env.LiggghtsUnavailableError, match="apt-get install liggghts"):
+    with pytest.raises(liggghts_env.EngineUnavailableError, match="apt-get install liggghts"):
         runner.run(StatePoint(**LIGGGHTS), tmp_path / "run", progress=False)
     assert not (tmp_path / "run").exists()  # nothing written before the check
 
@@ -203,7 +208,7 @@ def test_liggghts_bed_runs_to_a_finished_folder(liggghts_run):
     assert manifest["status"] == "finished" and manifest["engine"] == "liggghts"
     assert manifest["liggghts"]["version"] == "LIGGGHTS-PUBLIC 3.8.0"
     assert manifest["template"]["name"] == render.LIGGGHTS_TEMPLATE
-    assert rundir.is_finished(run_dir, sp.run_id)
+    assert RunFolder(run_dir).is_finished(sp.run_id)
     for name in ("in.liggghts", "floor.stl", "log.liggghts", "screen.liggghts", "samples.liggghts", "relax.txt"):
         assert (run_dir / name).exists(), name
     assert not list(run_dir.glob("restart.*.bin")) and not (run_dir / "checkpoint.json").exists()
@@ -231,10 +236,10 @@ def test_liggghts_profile_comes_from_its_dump_with_heights_from_the_floor(ligggh
 @needs_liggghts
 def test_liggghts_error_lines_are_surfaced(tmp_path, monkeypatch):
     monkeypatch.setattr(render, "floor_mesh", lambda sp: "solid floor\n  facet normal 0 1 0\nendsolid\n")
-    with pytest.raises(runner.LammpsRunError, match="LIGGGHTS failed: ERROR: Mesh error") as err:
+    with pytest.raises(runner.EngineRunError, match="LIGGGHTS failed: ERROR: Mesh error") as err:
         runner.run(StatePoint(**LIGGGHTS), tmp_path / "bad", progress=False)
     assert err.value.log_path == tmp_path / "bad" / "screen.liggghts"
-    assert rundir.read_manifest(tmp_path / "bad")["status"] == rundir.FAILED
+    assert RunFolder(tmp_path / "bad").read_manifest()["status"] == runfolder.FAILED
 
 
 @needs_liggghts
@@ -251,8 +256,8 @@ def test_killed_liggghts_run_resumes_from_its_checkpoint(tmp_path):
     runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
-    assert rundir.state(cut) == rundir.INTERRUPTED
-    step = rundir.read_checkpoint(cut)["step"]
+    assert RunFolder(cut).state() == runfolder.INTERRUPTED
+    step = RunFolder(cut).read_checkpoint()["step"]
     manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
     assert manifest["status"] == "finished"
     assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 from conftest import SHORT
 
-from lmpgran import fits, profiles, rundir, runner
-from lmpgran.params import StatePoint
+from lmpgran.analysis import fits, profiles
+from lmpgran.io import runner
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model.params import StatePoint
 
 
 def _mpiexec():
@@ -32,7 +34,7 @@ def test_two_ranks_give_the_physics_of_one(tmp_path):
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.count("relaxed in") == 1  # rank 0 reports, rank 1 only computes
     runner.run(sp, serial_dir, progress=False)
-    mpi, serial = rundir.read_manifest(mpi_dir), rundir.read_manifest(serial_dir)
+    mpi, serial = RunFolder(mpi_dir).read_manifest(), RunFolder(serial_dir).read_manifest()
     assert mpi["status"] == "finished" and mpi["run_id"] == sp.run_id
     assert mpi["lammps"]["processes"] == 2 and serial["lammps"]["processes"] == 1
     assert "2 by 1 by 1" in (mpi_dir / "log.lammps").read_text() or "1 by 2 by 1" in (mpi_dir / "log.lammps").read_text()

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lmpgran import fits, observables, profiles
+from lmpgran.analysis import fits, observables, profiles
 from tests.test_profiles_fits import sampled_fermi_profile
 
 

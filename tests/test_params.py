@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from lmpgran.params import ParameterError, StatePoint
+from lmpgran.model.params import ParameterError, StatePoint
 
 
 def test_defaults_are_the_papers():

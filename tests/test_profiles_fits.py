@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lmpgran import fits, profiles
+from lmpgran.analysis import fits, profiles
 
 D, OMEGA = 0.2, 4
 

@@ -5,8 +5,9 @@ import subprocess
 import jinja2
 import pytest
 
-from lmpgran import lammps_env, render
-from lmpgran.params import StatePoint
+from lmpgran.engines import lammps_env
+from lmpgran.model.params import StatePoint
+from lmpgran.run import render
 
 
 def test_render_is_pure_and_complete():

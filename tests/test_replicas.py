@@ -9,8 +9,10 @@ import pandas as pd
 import pytest
 from conftest import SHORT
 
-from lmpgran import ensemble, params, runner, sweep
-from lmpgran.params import ParameterError, StatePoint
+from lmpgran.analysis import ensemble
+from lmpgran.model import params
+from lmpgran.model.params import ParameterError, StatePoint
+from lmpgran.run import runner, sweep
 
 
 def lmpgran(*args, cwd=None):
@@ -144,11 +146,11 @@ def test_every_replica_seed_is_one_both_engines_take():
 
 @pytest.mark.slow
 def test_liggghts_replicas_run_and_differ(tmp_path):
-    from lmpgran import liggghts_env
+    from lmpgran.engines import liggghts_env
 
     try:
         liggghts_env.executable()
-    except liggghts_env.LiggghtsUnavailableError:
+    except liggghts_env.EngineUnavailableError:
         pytest.skip("LIGGGHTS is not installed")
     runs = []
     for r in (1, 2):

@@ -6,7 +6,9 @@ import sys
 import numpy as np
 import pytest
 
-from lmpgran import observables, paper, report, sweep
+from lmpgran import paper, report
+from lmpgran.analysis import observables
+from lmpgran.run import sweep
 
 TINY = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
 
@@ -81,8 +83,8 @@ def test_every_paper_sweep_and_its_jumps_share_one_contact_damping():
 
 def test_fixed_restitution_stiffness_sweep_keeps_e_fixed():
     """Each (K, m, γ_n) row of the preset gives the paper contact's e head-on at the reference impact speed."""
-    from lmpgran import contact
-    from lmpgran.params import StatePoint
+    from lmpgran.model import contact
+    from lmpgran.model.params import StatePoint
 
     paper_contact = StatePoint(gamma=2.5, damping=paper.PAPER_DAMPING)
     v = contact.reference_impact_speed(2.5, paper_contact.frequency, paper_contact.gravity, paper_contact.diameter)

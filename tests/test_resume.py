@@ -11,8 +11,12 @@ import numpy as np
 import pytest
 from conftest import SHORT, kill_after_checkpoint
 
-from lmpgran import cli, profiles, render, rundir, runner, sweep
-from lmpgran.params import StatePoint
+from lmpgran import cli
+from lmpgran.analysis import profiles
+from lmpgran.io import runfolder
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model.params import StatePoint
+from lmpgran.run import render, runner, sweep
 
 #: Four short runs (about 2-3 s each), a checkpoint every block.
 SPEC = {"name": "kill", "base": {**SHORT, "cycles": 40}, "grid": {"gamma": [2.0, 2.5, 3.0, 3.5]}}
@@ -53,8 +57,8 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path, waveform):
     runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
-    assert rundir.state(cut) == rundir.INTERRUPTED  # manifest says running, nobody holds the lock
-    step = rundir.read_checkpoint(cut)["step"]
+    assert RunFolder(cut).state() == runfolder.INTERRUPTED  # manifest says running, nobody holds the lock
+    step = RunFolder(cut).read_checkpoint()["step"]
     manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
     assert manifest["status"] == "finished"
     assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
@@ -78,19 +82,19 @@ def test_lock_keeps_a_second_process_out(tmp_path):
     run_dir = tmp_path / "point"
     holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
         import time
-        from lmpgran import rundir
-        with rundir.run_lock({str(run_dir)!r}):
+        from lmpgran.io.runfolder import RunFolder
+        with RunFolder({str(run_dir)!r}).lock():
             print("locked", flush=True)
             time.sleep(30)
     """)], stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "locked"
-    with pytest.raises(rundir.RunLockedError, match=f"pid {holder.pid}"), rundir.run_lock(run_dir):
+    with pytest.raises(runfolder.RunLockedError, match=f"pid {holder.pid}"), RunFolder(run_dir).lock():
         pass
-    assert rundir.lock_holder(run_dir)["pid"] == holder.pid
+    assert RunFolder(run_dir).lock_holder()["pid"] == holder.pid
     holder.send_signal(signal.SIGKILL)  # a killed holder leaves a stale lock file, which is taken over
     holder.wait()
-    assert rundir.lock_holder(run_dir) is None
-    with rundir.run_lock(run_dir) as taken:
+    assert RunFolder(run_dir).lock_holder() is None
+    with RunFolder(run_dir).lock() as taken:
         assert taken["stale"]["pid"] == holder.pid
 
 
@@ -103,21 +107,21 @@ def test_sweep_killed_midway_resumes(tmp_path):
     proc = _sweep_process(spec_path, root, workers=1)
     deadline = time.time() + 180
     while time.time() < deadline:
-        done = [d for d in dirs if rundir.is_finished(d)]
-        midway = [d for d in dirs if (rundir.read_checkpoint(d) or {}).get("step", 0) >= 2 * points[0].block_steps]
+        done = [d for d in dirs if RunFolder(d).is_finished()]
+        midway = [d for d in dirs if (RunFolder(d).read_checkpoint() or {}).get("step", 0) >= 2 * points[0].block_steps]
         if done and midway:
             break
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its pool's workers, as a batch system kills a job
     proc.wait()
     deadline = time.time() + 30
-    while any(rundir.lock_holder(d) for d in dirs) and time.time() < deadline:
+    while any(RunFolder(d).lock_holder() for d in dirs) and time.time() < deadline:
         time.sleep(0.1)
-    before = {d.name: rundir.state(d) for d in dirs}
-    interrupted = [d for d in dirs if before[d.name] == rundir.INTERRUPTED]
-    finished_first = [d for d in dirs if before[d.name] == rundir.FINISHED]
+    before = {d.name: RunFolder(d).state() for d in dirs}
+    interrupted = [d for d in dirs if before[d.name] == runfolder.INTERRUPTED]
+    finished_first = [d for d in dirs if before[d.name] == runfolder.FINISHED]
     assert finished_first and interrupted, before
-    checkpoint_steps = {d.name: rundir.read_checkpoint(d)["step"] for d in interrupted if rundir.read_checkpoint(d)}
+    checkpoint_steps = {d.name: RunFolder(d).read_checkpoint()["step"] for d in interrupted if RunFolder(d).read_checkpoint()}
     assert checkpoint_steps
 
     again = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", str(spec_path), "--root", str(root), "-q",
@@ -125,7 +129,7 @@ def test_sweep_killed_midway_resumes(tmp_path):
                            check=False)
     assert again.returncode == 0, again.stdout + again.stderr
     for d in dirs:
-        manifest = rundir.read_manifest(d)
+        manifest = RunFolder(d).read_manifest()
         assert manifest["status"] == "finished"
         finished_attempts = [a for a in manifest["attempts"] if a.get("status") == "finished"]
         assert len(finished_attempts) == 1, manifest["attempts"]  # finished exactly once
@@ -150,7 +154,7 @@ def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
     out = [p.communicate(timeout=300)[0] for p in (first, second)]
     assert first.returncode == 0 and second.returncode == 0, out
     for sp in sweep.parse_spec(spec).statepoints():
-        manifest = rundir.read_manifest(root / "twice" / sp.run_id)
+        manifest = RunFolder(root / "twice" / sp.run_id).read_manifest()
         assert manifest["status"] == "finished"
         assert len(manifest["attempts"]) == 1, manifest["attempts"]
     # between them the two sweeps ran every point once, and each reports all four points
@@ -186,11 +190,11 @@ def test_failed_point_is_recorded_and_retried_only_when_asked(tmp_path, capsys):
     assert cli.main(args) == 1  # not retried by default
     assert "0 run, 0 resumed, 1 reused, 1 failed (1 earlier" in capsys.readouterr().out
     failed_dir = root / "fails" / sweep.parse_spec(spec).statepoints()[1].run_id
-    assert len(rundir.read_manifest(failed_dir)["attempts"]) == 1
+    assert len(RunFolder(failed_dir).read_manifest()["attempts"]) == 1
 
     assert cli.main([*args, "--retry-failed"]) == 1
     assert "0 run, 0 resumed, 1 reused, 1 failed" in capsys.readouterr().out
-    assert len(rundir.read_manifest(failed_dir)["attempts"]) == 2
+    assert len(RunFolder(failed_dir).read_manifest()["attempts"]) == 2
 
 
 def test_status_lists_pending_points(tmp_path, capsys):

@@ -9,8 +9,11 @@ import pytest
 from conftest import SHORT
 from scipy.optimize import curve_fit
 
-from lmpgran import fits, lammps_env, profiles, render, rundir, runner
-from lmpgran.params import StatePoint
+from lmpgran.analysis import fits, profiles
+from lmpgran.engines import lammps_env
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model.params import StatePoint
+from lmpgran.run import render, runner
 
 
 def test_finished_run_folder(sine_run):
@@ -116,16 +119,16 @@ def test_triangle_floor_motion(tmp_path):
 
 def test_lammps_failure_raises_and_manifest_says_failed(tmp_path):
     # relaxation capped far below what the bed needs: LAMMPS's own fix halt stops the run with an
-    # error, whose text (LAMMPS's message) the LammpsRunError carries
+    # error, whose text (LAMMPS's message) the EngineRunError carries
     sp = StatePoint(relax_max_time=0.005, relax_check_every=100, **SHORT)
     with pytest.raises(runner.RelaxationError) as info:
         runner.run(sp, tmp_path / sp.run_id, progress=False)
     assert "relax_cap" in info.value.lammps_message and "ERROR" in info.value.lammps_message
-    assert isinstance(info.value, runner.LammpsRunError)
+    assert isinstance(info.value, runner.EngineRunError)
     assert info.value.log_path == (tmp_path / sp.run_id / "log.lammps").resolve()
-    manifest = rundir.read_manifest(tmp_path / sp.run_id)
+    manifest = RunFolder(tmp_path / sp.run_id).read_manifest()
     assert manifest["status"] == "failed" and "relax_cap" in manifest["error"]
-    assert not rundir.is_finished(tmp_path / sp.run_id)
+    assert not RunFolder(tmp_path / sp.run_id).is_finished()
 
 
 def test_split_input_keeps_every_command():

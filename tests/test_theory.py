@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from lmpgran import theory
+from lmpgran.model import theory
 
 
 def test_jump_heights_closed_form():
@@ -87,7 +87,7 @@ def test_fermi_centre_of_mass_rises_as_eq2a():
 
 def test_eq1a_of_a_triangle_floor_is_the_triangle_jump():
     """The results table's eq. 1a follows the waveform (report.md gives 0.0782 cm for triangle Γ = 2)."""
-    from lmpgran import theory
+    from lmpgran.model import theory
 
     tri = theory.fermi_temperature_eq1a(2.0, 0.2, 20.0, 981.0, "takeoff", waveform="triangle")
     sine = theory.fermi_temperature_eq1a(2.0, 0.2, 20.0, 981.0, "takeoff")

@@ -2,7 +2,7 @@
 
 A StatePoint with ``target_error`` runs its ``cycles`` and then goes on block by block; after every
 block the Fermi fit of the live profile so far gives T_f and its within-run error
-(:mod:`lmpgran.fits`), and the run stops at the first block where error/T_f ≤ ``target_error``,
+(:mod:`lmpgran.analysis.fits`), and the run stops at the first block where error/T_f ≤ ``target_error``,
 or at ``max_cycles`` (recorded as not converged).
 """
 
@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from lmpgran import fits, profiles
+from lmpgran.analysis import fits, profiles
 
 
 @dataclass(frozen=True)

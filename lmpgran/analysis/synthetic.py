@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lmpgran import profiles
+from lmpgran.analysis import profiles
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ def sample_profile(truth: FermiTruth, rng: np.random.Generator, n_blocks=13, sam
 
     Returns
     -------
-    lmpgran.profiles.Profile
+    lmpgran.analysis.profiles.Profile
         Reference ``"floor"`` (heights from the floor, nothing swept by it).
     """
     if samples_per_block % hold:

@@ -31,8 +31,9 @@ from importlib import resources
 import jinja2
 import numpy as np
 
-from lmpgran import __version__, contact, params
-from lmpgran.params import StatePoint
+from lmpgran import __version__
+from lmpgran.model import contact, params
+from lmpgran.model.params import StatePoint
 
 BED_TEMPLATE = "bed2d.lmp.j2"
 LIGGGHTS_TEMPLATE = "bed2d.liggghts.j2"

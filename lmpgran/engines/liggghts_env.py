@@ -20,14 +20,12 @@ import shutil
 import signal
 import subprocess
 
+from lmpgran.errors import EngineUnavailableError
+
 ENV_VARIABLE = "LMPGRAN_LIGGGHTS"
 INSTALL_HINT = ("install it with `sudo apt-get install liggghts` (Debian/Ubuntu: LIGGGHTS-PUBLIC 3.8.0), "
                 f"or point ${ENV_VARIABLE} at the executable")
 _VERSION = re.compile(r"LIGGGHTS \(Version (?P<version>[^,)]+)")
-
-
-class LiggghtsUnavailableError(FileNotFoundError):
-    """The ``liggghts`` command cannot be found or started."""
 
 
 def executable():
@@ -35,14 +33,14 @@ def executable():
 
     Raises
     ------
-    LiggghtsUnavailableError
+    EngineUnavailableError
         Naming how to install it.
     """
     name = os.environ.get(ENV_VARIABLE) or "liggghts"
     path = shutil.which(name)
     if path is None:
         where = f"${ENV_VARIABLE} = {name!r}" if os.environ.get(ENV_VARIABLE) else "`liggghts` on the PATH"
-        raise LiggghtsUnavailableError(f"engine = 'liggghts' needs the LIGGGHTS command, but there is no {where}; "
+        raise EngineUnavailableError(f"engine = 'liggghts' needs the LIGGGHTS command, but there is no {where}; "
                                        f"{INSTALL_HINT}")
     return path
 

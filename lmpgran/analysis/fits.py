@@ -47,14 +47,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from lmpgran.profiles import Profile
+from lmpgran.analysis.profiles import Profile
+from lmpgran.errors import FitError
 
 #: Smallest model occupancy evaluated (keeps logarithms finite far in a tail).
 _TINY = 1e-300
-
-
-class FitError(RuntimeError):
-    """A fit did not converge or the profile has too few points."""
 
 
 @dataclass(frozen=True)
@@ -299,7 +296,7 @@ def fit_fermi(profile: Profile, mu: float | None = None) -> FitResult:
 
     Parameters
     ----------
-    profile : lmpgran.profiles.Profile
+    profile : lmpgran.analysis.profiles.Profile
     mu : float or None
         None: μ is fitted (three parameters).  A number (cm): μ is held there and only ρ_c
         and T_f are fitted, as the paper fits with μ = μ0·D; ``params["mu"]`` is then that

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from MDAnalysis.analysis.base import AnalysisBase
 
-from lmpgran import profiles
+from lmpgran.analysis import profiles
 
 _AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
@@ -37,17 +37,17 @@ class DensityProfile(AnalysisBase):
         D, in MDAnalysis length units (Å for most formats; LAMMPS dumps keep theirs).
     columns : int
         Ω (occupancy = count / Ω).
-    floor : float, "lowest" or lmpgran.profiles.FloorSeries
-        Height reference (see :func:`lmpgran.profiles.heights_above`); a series is looked up
+    floor : float, "lowest" or lmpgran.analysis.profiles.FloorSeries
+        Height reference (see :func:`lmpgran.analysis.profiles.heights_above`); a series is looked up
         by the timestep MDAnalysis reports (``ts.data["step"]``), else by the frame index.
     samples_per_block, blocks : int or None
-        Block averaging (see :meth:`lmpgran.profiles.LayerCounter.profile`).
+        Block averaging (see :meth:`lmpgran.analysis.profiles.LayerCounter.profile`).
     floor_top : float
         Highest floor position above the reference (fits leave lower layers out).
 
     Attributes
     ----------
-    results.profile : lmpgran.profiles.Profile
+    results.profile : lmpgran.analysis.profiles.Profile
     results.frames_used : int
     """
 

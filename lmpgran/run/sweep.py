@@ -42,8 +42,10 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from lmpgran import rundir, runlength, runner
-from lmpgran.params import ParameterError, StatePoint
+from lmpgran.io import runfolder, runner
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import runlength
+from lmpgran.model.params import ParameterError, StatePoint
 
 BUILTIN = "quickstart"
 SWEEP_FILE = "sweep.json"
@@ -216,10 +218,10 @@ def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
     try:
         manifest = runner.run(sp, run_dir, dump_every=dump_every, progress=run_bars, checkpoint_every=checkpoint_every,
                               reuse=True, wait=wait, position=_BAR_LINE, label=f"{sp.run_id[:8]} Γ={sp.gamma:g}")
-    except rundir.RunLockedError as err:
+    except runfolder.RunLockedError as err:
         return "busy", str(err), 0.0
     except Exception as err:  # noqa: BLE001 - a failing run is recorded; the sweep goes on
-        return "failed", f"{type(err).__name__}: {err}" if not isinstance(err, runner.LammpsRunError) else str(err), 0.0
+        return "failed", f"{type(err).__name__}: {err}" if not isinstance(err, runner.EngineRunError) else str(err), 0.0
     if manifest.get("reused"):
         return "reused", "", 0.0
     status = "resumed" if manifest["attempts"][-1]["resumed_from_step"] else "finished"
@@ -251,18 +253,18 @@ def check_writable(folder):
 
 def _record_sweep(spec, points, sweep_dir):
     """Write sweep.json and a pending manifest for every point that has none."""
-    rundir.write_atomic(sweep_dir / SWEEP_FILE, json.dumps(
+    runfolder.write_atomic(sweep_dir / SWEEP_FILE, json.dumps(
         {"name": spec.name, "base": spec.base, "grid": spec.grid, "zip": spec.zipped, "replicas": spec.replicas,
          "run_ids": [sp.run_id for sp in points]},
         indent=2) + "\n")
     for sp in points:
         run_dir = sweep_dir / sp.run_id
-        if rundir.read_manifest(run_dir) is not None:
+        if RunFolder(run_dir).read_manifest() is not None:
             continue
-        with contextlib.suppress(rundir.RunLockedError), rundir.run_lock(run_dir):
-            if rundir.read_manifest(run_dir) is None:
-                rundir.write_atomic(run_dir / "statepoint.json", sp.canonical_json() + "\n")
-                rundir.write_manifest(run_dir, {"status": rundir.PENDING, "run_id": sp.run_id,
+        with contextlib.suppress(runfolder.RunLockedError), RunFolder(run_dir).lock():
+            if RunFolder(run_dir).read_manifest() is None:
+                runfolder.write_atomic(run_dir / "statepoint.json", sp.canonical_json() + "\n")
+                RunFolder(run_dir).write_manifest({"status": runfolder.PENDING, "run_id": sp.run_id,
                                                 "statepoint": sp.to_dict()})
 
 
@@ -321,14 +323,14 @@ def _select(points, sweep_dir, retry_failed):
     known, todo, seen = {}, [], set()
     for sp in points:
         run_dir = sweep_dir / sp.run_id
-        now = rundir.state(run_dir)
-        if (now == rundir.FINISHED and rundir.is_finished(run_dir, sp.run_id)
-                and runlength.satisfies(rundir.read_manifest(run_dir), sp)):
+        now = RunFolder(run_dir).state()
+        if (now == runfolder.FINISHED and RunFolder(run_dir).is_finished(sp.run_id)
+                and runlength.satisfies(RunFolder(run_dir).read_manifest(), sp)):
             known[sp.run_id] = RunOutcome(sp, run_dir, "reused")
-        elif now == rundir.FAILED and not retry_failed:
-            error = (rundir.read_manifest(run_dir) or {}).get("error", "")
+        elif now == runfolder.FAILED and not retry_failed:
+            error = (RunFolder(run_dir).read_manifest() or {}).get("error", "")
             known[sp.run_id] = RunOutcome(sp, run_dir, "skipped", error)
-        elif retry_failed and now != rundir.FAILED:
+        elif retry_failed and now != runfolder.FAILED:
             continue  # only failed points are retried
         elif sp.run_id not in seen:
             todo.append(sp)
@@ -351,7 +353,7 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     progress : bool
         Show an overall progress bar (runs done / total, failures, ETA).
     dump_every : int or None
-        Also write dumps (see :func:`lmpgran.runner.run`).
+        Also write dumps (see :func:`lmpgran.run.runner.run`).
     checkpoint_every : int or None
         Blocks between checkpoints of each run.
     dask : None, "local" or str

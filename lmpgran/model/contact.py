@@ -284,7 +284,7 @@ class LiggghtsContact:
     the same at every impact speed, whereas the paper's γ_n·m_eff gives an e that
     grows with speed (slow contacts last longer and lose more).  e₁₁ and e₁₂ are
     therefore the paper's law's restitution at one matching speed, ``matching_speed``
-    (the floor's peak speed Γg/ω; see :attr:`lmpgran.params.StatePoint.restitution_matching_speed`).
+    (the floor's peak speed Γg/ω; see :attr:`lmpgran.model.params.StatePoint.restitution_matching_speed`).
 
     Tangential force: ``tangential history``, LIGGGHTS's standard: a spring
     k_t = 8·G*·sqrt(R*·δ) on the accumulated tangential displacement (G* from Y and

@@ -8,7 +8,7 @@ closed form ``H0 = (Γ² + 1)/2`` of a sine plate) and above the height it left 
 
 ``python -m lmpgran jump`` runs a grid of Γ for sine and triangle floors as a sweep (resumable,
 in parallel, like any sweep) and writes ``jump_heights.csv`` beside it, with the closed forms
-and the integrated jump of a completely inelastic ball (:mod:`lmpgran.theory`) for comparison.
+and the integrated jump of a completely inelastic ball (:mod:`lmpgran.model.theory`) for comparison.
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lmpgran import profiles, sweep, theory
+from lmpgran.analysis import profiles
+from lmpgran.model import theory
+from lmpgran.run import sweep
 
 #: The single-ball StatePoint: one disc in one column, finely sampled.
 JUMP_BASE = {"n_particles": 1, "columns": 1, "sample_every": 10, "cycles": 200, "transient_cycles": 20,

@@ -51,40 +51,14 @@ from types import MappingProxyType
 
 import numpy as np
 
+from lmpgran.errors import DumpFormatError, DumpFormatWarning
+
 CHUNK_BYTES = 8 << 20
 INTEGER_COLUMNS = frozenset({"id", "type", "mol", "ix", "iy", "iz", "proc", "procp1"})
 AXES = ("x", "y", "z")
 _BOUNDARY_CODES = {0: "p", 1: "f", 2: "s", 3: "m"}
 _STRUCTS = {}
 _DUMP_ATOM_BINARY_COLUMNS = ("id", "type", "xs", "ys", "zs")
-
-
-class DumpFormatError(ValueError):
-    """A dump that cannot be read as written.
-
-    Attributes
-    ----------
-    path : str
-        The file.
-    line : int or None
-        1-based line number of the problem (text dumps).
-    offset : int or None
-        Byte offset of the problem (binary dumps).
-    frames_complete : int
-        Frames of this file that were complete before the problem.
-    reason : str
-        What is wrong.
-    """
-
-    def __init__(self, path, reason, *, line=None, offset=None, frames_complete=0):
-        self.path, self.reason = str(path), reason
-        self.line, self.offset, self.frames_complete = line, offset, frames_complete
-        where = f"line {line}" if line is not None else f"byte {offset}" if offset is not None else "?"
-        super().__init__(f"{self.path}: {where}: {reason} ({frames_complete} complete frames before it)")
-
-
-class DumpFormatWarning(UserWarning):
-    """A damaged part of a dump skipped in lenient mode (``strict=False``)."""
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@ whether a finished run already gives what a StatePoint asks for (run layer; no a
 
 from __future__ import annotations
 
-from lmpgran.params import StatePoint
+from lmpgran.model.params import StatePoint
 
 
 def rendered_length(sp: StatePoint) -> StatePoint:

@@ -10,7 +10,7 @@ The folder ``runs/<sweep>/<run-id>/`` ends up holding::
     layers_*.txt      layer counts per block, accumulated live by ``fix ave/chunk``
     com.txt           centre of mass, floor and lowest particle every sample
     dump.lammpstrj    only when a dump was asked for
-    manifest.json     state (see :mod:`lmpgran.rundir`), attempts, versions, timings
+    manifest.json     state (see :mod:`lmpgran.io.runfolder`), attempts, versions, timings
 
 The input is executed as rendered; each ``run`` marked ``# lmpgran: chunked-run K``
 is split into runs of K steps (``pre no post no`` after the first) so that a progress
@@ -43,9 +43,14 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from lmpgran import __version__, lammps_env, lammps_output, liggghts_env, render, rundir
-from lmpgran.params import ParameterError, StatePoint
-from lmpgran.runlength import rendered_length, sampling_blocks, satisfies
+from lmpgran import __version__
+from lmpgran.engines import lammps_env, liggghts_env
+from lmpgran.errors import EngineRunError, RelaxationError
+from lmpgran.io import lammps_output, runfolder
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model.params import ParameterError, StatePoint
+from lmpgran.model.runlength import rendered_length, sampling_blocks, satisfies
+from lmpgran.run import render
 
 #: Default checkpoint interval, in blocks of vibration.
 CHECKPOINT_EVERY = 5
@@ -64,31 +69,6 @@ _PLAN = ".plan.json"
 _CHUNK_MARK = re.compile(r"^#\s*lmpgran:\s*chunked-run\s+(\d+)\s*$")
 _CHECKPOINT_MARK = re.compile(r"^#\s*lmpgran:\s*checkpoint\s+(\d+)\s*$")
 _RUN_LINE = re.compile(r"^run\s+(\d+)\s*$")
-
-class LammpsRunError(RuntimeError):
-    """LAMMPS (or LIGGGHTS, for ``engine = "liggghts"``) stopped with an error.
-
-    Attributes
-    ----------
-    lammps_message : str
-        The engine's own error text.
-    log_path : Path or None
-        The run's ``log.lammps`` (``screen.liggghts`` for LIGGGHTS).
-    engine : str
-        ``"LAMMPS"`` or ``"LIGGGHTS"``.
-    """
-
-    def __init__(self, lammps_message, log_path=None, engine="LAMMPS"):
-        self.lammps_message = str(lammps_message).strip()
-        self.log_path = Path(log_path) if log_path else None
-        self.engine = engine
-        where = f" (log: {self.log_path})" if self.log_path else ""
-        super().__init__(f"{engine} failed: {self.lammps_message}{where}")
-
-
-class RelaxationError(LammpsRunError):
-    """The bed was not still within ``relax_max_time``."""
-
 
 @dataclass(frozen=True)
 class Piece:
@@ -239,7 +219,7 @@ def _output_offsets(run_dir, step, sp):
 
 def _usable_checkpoint(run_dir, sp, dump_every, checkpoint_every):
     """The checkpoint record to resume from, or None (no checkpoint, or one of another setup)."""
-    record = rundir.read_checkpoint(run_dir)
+    record = RunFolder(run_dir).read_checkpoint()
     if not record:
         return None
     same = (record.get("run_id") == sp.run_id
@@ -289,17 +269,17 @@ def _prepare(sp, run_dir, dump_every, checkpoint_every, resume):
     record = _usable_checkpoint(run_dir, sp, dump_every, checkpoint_every) if resume else None
     input_name, resume_name, log_name = FILES[sp.engine]
     if sp.engine == "liggghts":
-        rundir.write_atomic(run_dir / "floor.stl", render.floor_mesh(sp))
+        runfolder.write_atomic(run_dir / "floor.stl", render.floor_mesh(sp))
     if record is None:
-        rundir.clear_checkpoints(run_dir)
+        RunFolder(run_dir).clear_checkpoints()
         text = _render(sp, dump_every, checkpoint_every)
-        rundir.write_atomic(run_dir / input_name, text)
+        runfolder.write_atomic(run_dir / input_name, text)
         for name in (*outputs(sp), "relax.txt", log_name, SCREEN):
             (run_dir / name).unlink(missing_ok=True)
         return _Plan(text, 0)
     _cut_outputs_back(run_dir, record, sp)
     text = _render(sp, dump_every, checkpoint_every, resume_step=record["step"])
-    rundir.write_atomic(run_dir / resume_name, text)
+    runfolder.write_atomic(run_dir / resume_name, text)
     return _Plan(text, record["step"])
 
 
@@ -308,7 +288,7 @@ def _new_manifest(sp, run_dir, previous, plan, dump_every, checkpoint_every):
     attempts.append({"started": _now(), "host": platform.node(), "pid": os.getpid(),
                      "resumed_from_step": plan.resume_step})
     return {
-        "status": rundir.RUNNING,
+        "status": runfolder.RUNNING,
         "run_id": sp.run_id,
         "statepoint": sp.to_dict(),
         "lmpgran_version": __version__,
@@ -358,9 +338,9 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None, che
 
     Raises
     ------
-    lmpgran.rundir.RunLockedError
+    lmpgran.run.runfolder.RunLockedError
         Another process is running this folder.
-    LammpsRunError
+    EngineRunError
         LAMMPS stopped with an error (RelaxationError if the bed never came to rest);
         the manifest then says ``failed``.
     """
@@ -377,27 +357,27 @@ def run(sp: StatePoint, run_dir, dump_every=None, progress=True, label=None, che
         rank = lammps_env.launcher_rank()
     if rank != 0:
         return _run_follower(sp, run_dir)
-    with rundir.run_lock(run_dir, wait=wait):
-        previous = rundir.read_manifest(run_dir)
-        if reuse and rundir.is_finished(run_dir, sp.run_id) and satisfies(previous, sp):
+    with RunFolder(run_dir).lock(wait=wait):
+        previous = RunFolder(run_dir).read_manifest()
+        if reuse and RunFolder(run_dir).is_finished(sp.run_id) and satisfies(previous, sp):
             return {**previous, "reused": True}
-        rundir.write_atomic(run_dir / "statepoint.json", sp.canonical_json() + "\n")
+        runfolder.write_atomic(run_dir / "statepoint.json", sp.canonical_json() + "\n")
         plan = _prepare(sp, run_dir, dump_every, checkpoint_every, resume)
-        rundir.write_atomic(run_dir / _PLAN, plan.to_json())
+        runfolder.write_atomic(run_dir / _PLAN, plan.to_json())
         manifest = _new_manifest(sp, run_dir, previous, plan, dump_every, checkpoint_every)
-        rundir.write_manifest(run_dir, manifest)
+        RunFolder(run_dir).write_manifest(manifest)
         execute = _run_liggghts if sp.engine == "liggghts" else _run_plan
         try:
             execute(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progress, label, position)
-        except LammpsRunError as failure:
-            _close_attempt(manifest, rundir.FAILED, error=str(failure))
-            rundir.write_manifest(run_dir, manifest)
+        except EngineRunError as failure:
+            _close_attempt(manifest, runfolder.FAILED, error=str(failure))
+            RunFolder(run_dir).write_manifest(manifest)
             raise
-        _close_attempt(manifest, rundir.FINISHED)
+        _close_attempt(manifest, runfolder.FINISHED)
         _finish_manifest(sp, run_dir, manifest)
-        rundir.write_manifest(run_dir, manifest)
+        RunFolder(run_dir).write_manifest(manifest)
         if not sp.converges:  # a run that converges keeps its last restart file: it may be extended later
-            rundir.clear_checkpoints(run_dir)
+            RunFolder(run_dir).clear_checkpoints()
         (run_dir / _PLAN).unlink(missing_ok=True)
     return manifest
 
@@ -423,12 +403,12 @@ def _run_follower(sp, run_dir):
             with contextlib.chdir(run_dir):
                 _execute(lmp, split_input(plan.text), lambda n: None, lambda step: None)
         except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
-            raise LammpsRunError(str(err)) from None
+            raise EngineRunError(str(err)) from None
 
 
 def _record_checkpoint(sp, run_dir, step, dump_every, checkpoint_every):
     """Write checkpoint.json for the restart file of vibration step ``step``."""
-    rundir.write_checkpoint(run_dir, {
+    RunFolder(run_dir).write_checkpoint({
         "run_id": sp.run_id,
         "step": step,
         "cycles": step / sp.steps_per_cycle,
@@ -449,7 +429,7 @@ def _progress_bar(sp, plan, progress, label, position):
 
 
 def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progress, label, position):
-    """Rank 0: execute the plan in LAMMPS, recording checkpoints; raises LammpsRunError."""
+    """Rank 0: execute the plan in LAMMPS, recording checkpoints; raises EngineRunError."""
     bar = _progress_bar(sp, plan, progress, label, position)
     steps_done = [plan.resume_step]
 
@@ -473,13 +453,13 @@ def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progres
             if plan.resume_step:  # a resumed attempt continues the run's log
                 lmp.command("log log.lammps append")
             manifest["lammps"] = lammps_env.instance_info(lmp)
-            rundir.write_manifest(run_dir, manifest)
+            RunFolder(run_dir).write_manifest(manifest)
             _execute(lmp, split_input(plan.text), on_chunk, on_checkpoint)
-    except lammps_env.LammpsUnavailableError:
+    except lammps_env.EngineUnavailableError:
         raise
     except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
         message = str(err)
-        kind = RelaxationError if "relax_cap" in message else LammpsRunError
+        kind = RelaxationError if "relax_cap" in message else EngineRunError
         raise kind(message, log_path) from None
     finally:
         bar.close()
@@ -488,12 +468,12 @@ def _run_plan(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progres
     blocks = lammps_output.read_ave_chunk(run_dir / "layers_mean.txt")
     expected = sampling_blocks(sp, manifest)
     if len(blocks.steps) != expected or len(set(blocks.steps.tolist())) != expected:
-        raise LammpsRunError(f"expected {expected} blocks in layers_mean.txt, found {len(blocks.steps)}", log_path)
+        raise EngineRunError(f"expected {expected} blocks in layers_mean.txt, found {len(blocks.steps)}", log_path)
 
 
 def _converged_at(sp, run_dir, manifest, step):
     """Record the T_f error after the block ending at vibration ``step``; whether the run may stop there."""
-    from lmpgran import convergence  # the stopping rule is the analysis's; imported only by runs that converge
+    from lmpgran.analysis import convergence  # the stopping rule is the analysis's; imported only by runs that converge
 
     now = convergence.progress(run_dir)
     cycles_run = step / sp.steps_per_cycle
@@ -502,7 +482,7 @@ def _converged_at(sp, run_dir, manifest, step):
     manifest["convergence"] = {"target_error": sp.target_error, "max_cycles": sp.max_cycles,
                                "cycles_run": round(cycles_run, 6), "steps": step,
                                "converged": now.reached(sp.target_error), **now.to_dict()}
-    rundir.write_manifest(run_dir, manifest)
+    RunFolder(run_dir).write_manifest(manifest)
     return now.reached(sp.target_error) or at_cap
 
 
@@ -518,7 +498,7 @@ def _liggghts_failure(rc, errors, finished, tail):
 
 
 def _run_liggghts(sp, run_dir, plan, manifest, dump_every, checkpoint_every, progress, label, position):
-    """Run the plan with the ``liggghts`` command, following its screen; raises LammpsRunError.
+    """Run the plan with the ``liggghts`` command, following its screen; raises EngineRunError.
 
     The screen output is copied to ``screen.liggghts`` line by line (LIGGGHTS's own log
     loses its last lines when it aborts); its ``ERROR`` lines become the exception's
@@ -539,7 +519,7 @@ def _run_liggghts(sp, run_dir, plan, manifest, dump_every, checkpoint_every, pro
                 tail = [*tail[-4:], text] if text else tail
                 if "liggghts" not in manifest and (version := liggghts_env.version_from_banner(text)):
                     manifest["liggghts"] = {"version": version, "executable": liggghts_env.executable()}
-                    rundir.write_manifest(run_dir, manifest)
+                    RunFolder(run_dir).write_manifest(manifest)
                 if text.startswith(("ERROR", "lmpgran: ERROR")):
                     errors.append(text)
                 elif text.startswith("lmpgran: vibration"):
@@ -559,12 +539,12 @@ def _run_liggghts(sp, run_dir, plan, manifest, dump_every, checkpoint_every, pro
             bar.close()
     manifest["attempts"][-1]["wall_s"] = time.perf_counter() - t_start
     if (message := _liggghts_failure(rc, errors, finished, tail)) is not None:
-        kind = RelaxationError if "bed not still" in message else LammpsRunError
+        kind = RelaxationError if "bed not still" in message else EngineRunError
         raise kind(message, screen_path, engine="LIGGGHTS")
     expected = sp.n_blocks * sp.block_steps // sp.sample_every + 1
     found = _count_frames(run_dir / "samples.liggghts")
     if found != expected:
-        raise LammpsRunError(f"expected {expected} frames in samples.liggghts, found {found}", screen_path,
+        raise EngineRunError(f"expected {expected} frames in samples.liggghts, found {found}", screen_path,
                              engine="LIGGGHTS")
 
 

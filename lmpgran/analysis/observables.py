@@ -11,13 +11,13 @@ of the plateau, and reports the statistical inefficiency s = (error / naive erro
 of samples per independent one).
 
 Fitted quantities (μ, T_f) carry the fit's own robust errors over the profile's blocks
-(:mod:`lmpgran.fits`, the linearised jackknife).  :func:`jackknife_fit`, the jackknife itself
+(:mod:`lmpgran.analysis.fits`, the linearised jackknife).  :func:`jackknife_fit`, the jackknife itself
 (the profile refitted with each block left out in turn), is kept as a cross-check of them.  The
 blocks are many vibration cycles long, longer than the bed's correlation time, so they are close
 to independent; how far one run's errors can be trusted is measured over replicas
-(:mod:`lmpgran.ensemble`).
+(:mod:`lmpgran.analysis.ensemble`).
 
-Heights are those of :mod:`lmpgran.profiles`: the centre of mass above the floor's mean
+Heights are those of :mod:`lmpgran.analysis.profiles`: the centre of mass above the floor's mean
 position while vibrating, and ``z(0)`` above its rest position (the bed at rest), so
 Δz = ⟨z⟩ − z(0) is the expansion of the bed relative to the floor it stands on.
 """
@@ -28,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lmpgran import fits, profiles, theory
+from lmpgran.analysis import fits, profiles
+from lmpgran.model import theory
 
 #: Fewest blocks a blocking level may have and still count.
 MIN_BLOCKS = 16
@@ -91,7 +92,7 @@ def jackknife_fit(profile: profiles.Profile, model="fermi"):
 
     Parameters
     ----------
-    profile : lmpgran.profiles.Profile
+    profile : lmpgran.analysis.profiles.Profile
         With at least 3 blocks.
     model : {"fermi", "boltzmann"}
 
@@ -188,7 +189,7 @@ def run_observables(run_dir, reference="mean", profile=None, fits_done=None):
 
     Raises
     ------
-    lmpgran.fits.FitError
+    lmpgran.analysis.fits.FitError
         When the profile cannot be fitted.
     """
     sp = profiles.load_statepoint(run_dir)

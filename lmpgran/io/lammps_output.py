@@ -13,9 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-class OutputFormatError(ValueError):
-    """A LAMMPS output file is malformed or truncated (message names file and line)."""
+from lmpgran.errors import OutputFormatError
 
 
 @dataclass(frozen=True)

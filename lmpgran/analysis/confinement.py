@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from lmpgran.params import StatePoint
-from lmpgran.profiles import Profile
+from lmpgran.analysis.profiles import Profile
+from lmpgran.model.params import StatePoint
 
 #: Layers of width D below the ceiling that count as "at the ceiling".
 REACH_LAYERS = 2

@@ -21,8 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from lmpgran import contact, theory
-from lmpgran.seeds import (  # noqa: F401 - the seed rules, re-exported where StatePoint users look for them
+from lmpgran.errors import ParameterError
+from lmpgran.model import contact, theory
+from lmpgran.model.seeds import (  # noqa: F401 - the seed rules, re-exported where StatePoint users look for them
     LIGGGHTS_MAX_SEED,
     MARSAGLIA_MAX_SEED,
     MAX_SEED,
@@ -39,22 +40,6 @@ _ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0}
 #: Run controls: how long a run goes on, not what it simulates.  Never part of the canonical JSON
 #: (so not of the run id): a run asked for a tighter target later is the same run, extended.
 RUN_CONTROLS = ("target_error", "max_cycles")
-
-
-class ParameterError(ValueError):
-    """A parameter of a run or sweep is out of range or of the wrong type.
-
-    Attributes
-    ----------
-    parameter : str
-        Name of the offending parameter.
-    """
-
-    def __init__(self, parameter, value, allowed):
-        self.parameter = parameter
-        self.value = value
-        self.allowed = allowed
-        super().__init__(f"{parameter} = {value!r}: {allowed}")
 
 
 @dataclass(frozen=True)
@@ -89,7 +74,7 @@ class StatePoint:
     sample_every : int
         Timesteps between samples of the profile and centre of mass.
     contact_model : {"hertz", "hooke"}
-        See :mod:`lmpgran.contact`.
+        See :mod:`lmpgran.model.contact`.
     stiffness : float or None
         K (dyn/cm^{3/2} for hertz, dyn/cm for hooke); None → model default.
     damping : float
@@ -119,7 +104,7 @@ class StatePoint:
     engine : {"lammps", "liggghts"}
         Which program runs the bed: LAMMPS through its Python module, or LIGGGHTS 3.8
         (the ``liggghts`` command) with the contact law in its material parameters
-        (:class:`lmpgran.contact.LiggghtsContact`).
+        (:class:`lmpgran.model.contact.LiggghtsContact`).
     poisson_ratio : float
         ν of discs and walls, 0 ≤ ν < 0.5; only LIGGGHTS's ``hertz`` model uses it (it
         sets the tangential damping there).
@@ -247,14 +232,14 @@ class StatePoint:
 
     @property
     def contact(self):
-        """The :class:`lmpgran.contact.ContactModel` of this run."""
+        """The :class:`lmpgran.model.contact.ContactModel` of this run."""
         return contact.ContactModel(
             self.contact_model, self.stiffness, self.damping, self.tangential_damping_ratio, self.friction
         )
 
     @property
     def impact_speed(self):
-        """Reference collision speed in cm/s (see :func:`lmpgran.contact.reference_impact_speed`)."""
+        """Reference collision speed in cm/s (see :func:`lmpgran.model.contact.reference_impact_speed`)."""
         return contact.reference_impact_speed(self.gamma, self.frequency, self.gravity, self.diameter)
 
     def collisions(self):
@@ -487,7 +472,7 @@ def _auto_box_height(sp):
     ``BOX_HEIGHT_TEMPERATURES`` × eq. 1a's T_f, in cm.
 
     Until 2026-12 it was the first alone, which put the ceiling within reach of the hot beds of the
-    paper's presets (``lmpgran.confinement`` flagged 10 of the quick report's runs, e.g. N = 100 at
+    paper's presets (``lmpgran.analysis.confinement`` flagged 10 of the quick report's runs, e.g. N = 100 at
     Γ ≥ 3 and Ω = 8 at Γ ≥ 2.5); run folders made with it keep their ids and still load.
     """
     a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lmpgran import dump, lammps_output
-from lmpgran.params import StatePoint
+from lmpgran.io import dump, lammps_output
+from lmpgran.model.params import StatePoint
 
 REFERENCES = ("mean", "floor", "lowest")
 #: The sampling dump of a LIGGGHTS run (id x y every ``sample_every`` steps).
@@ -482,7 +482,7 @@ def count_frames(frames, axis, layer_width, floor, skip_frames=0, skip_steps=Non
 
     Parameters
     ----------
-    frames : iterable of lmpgran.dump.Frame (or anything with ``step`` and ``position(axis)``)
+    frames : iterable of lmpgran.io.dump.Frame (or anything with ``step`` and ``position(axis)``)
     axis : {"x", "y", "z"}
         The vertical axis.
     layer_width : float

@@ -15,11 +15,9 @@ import shutil
 from contextlib import contextmanager
 from pathlib import Path
 
+from lmpgran.errors import EngineUnavailableError
+
 REQUIRED_PACKAGES = ("GRANULAR",)
-
-
-class LammpsUnavailableError(ImportError):
-    """The LAMMPS Python module (or its MPI library) cannot be loaded."""
 
 
 @functools.cache
@@ -46,7 +44,7 @@ def lammps_module():
     try:
         import lammps
     except ImportError as err:  # pragma: no cover - depends on the installation
-        raise LammpsUnavailableError(
+        raise EngineUnavailableError(
             f"cannot import the LAMMPS Python module ({err}); install it with: pip install 'lammps[mpi]'"
         ) from err
     return lammps
@@ -78,7 +76,7 @@ def open_lammps(log_path=None, screen=False, extra_args=()):
     try:
         missing = [p for p in REQUIRED_PACKAGES if not lmp.has_package(p)]
         if missing:
-            raise LammpsUnavailableError(f"this LAMMPS lacks package(s) {', '.join(missing)}")
+            raise EngineUnavailableError(f"this LAMMPS lacks package(s) {', '.join(missing)}")
         yield lmp
     finally:
         lmp.close()

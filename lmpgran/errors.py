@@ -1,0 +1,174 @@
+"""Every error lmpgran raises on purpose: one base, a few kinds that say whose fault it is.
+
+The command line catches :class:`LmpgranError` once and prints its message on one line
+(exit status 2 for bad input, 1 when a run itself failed); Python callers can catch the
+base or one kind.  Each kind also derives from the built-in exception it refines, so code
+written against ``ValueError`` or ``RuntimeError`` keeps working.
+
+====================== ======================================= =====================
+kind                   meaning                                 built-in base
+====================== ======================================= =====================
+ParameterError         a parameter, option or spec value       ValueError
+InputError             a file or folder given is missing or    ValueError
+                       not what it should be
+DumpFormatError        a dump cannot be read as written        (InputError)
+OutputFormatError      a LAMMPS output file is malformed       (InputError)
+EngineUnavailableError LAMMPS or LIGGGHTS cannot be started    RuntimeError
+EngineRunError         the engine stopped with an error        RuntimeError
+RelaxationError        the bed never came to rest              (EngineRunError)
+RunLockedError         another process runs this folder        RuntimeError
+FitError               a fit has too few points or diverged    RuntimeError
+====================== ======================================= =====================
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class LmpgranError(Exception):
+    """Base of every error lmpgran raises on purpose.
+
+    Attributes
+    ----------
+    exit_status : int
+        What the command line exits with: 2 for bad input, 1 for a failed run.
+    """
+
+    exit_status = 2
+
+
+class ParameterError(LmpgranError, ValueError):
+    """A parameter of a run, sweep or sub-command is out of range or of the wrong type.
+
+    Attributes
+    ----------
+    parameter : str
+        Name of the offending parameter.
+    value : object
+        The value given.
+    allowed : str
+        What would be accepted.
+    """
+
+    def __init__(self, parameter, value, allowed):
+        self.parameter = parameter
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{parameter} = {value!r}: {allowed}")
+
+
+class InputError(LmpgranError, ValueError):
+    """A file or folder given to lmpgran is missing, unreadable or not what it should be.
+
+    Attributes
+    ----------
+    path : str
+        The file or folder.
+    reason : str
+        What is wrong with it.
+    """
+
+    def __init__(self, path, reason):
+        self.path, self.reason = str(path), reason
+        super().__init__(f"{self.path}: {reason}")
+
+
+class DumpFormatError(InputError):
+    """A dump that cannot be read as written.
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    line : int or None
+        1-based line number of the problem (text dumps).
+    offset : int or None
+        Byte offset of the problem (binary dumps).
+    frames_complete : int
+        Frames of this file that were complete before the problem.
+    reason : str
+        What is wrong.
+    """
+
+    def __init__(self, path, reason, *, line=None, offset=None, frames_complete=0):
+        self.line, self.offset, self.frames_complete = line, offset, frames_complete
+        where = f"line {line}" if line is not None else f"byte {offset}" if offset is not None else "?"
+        super().__init__(path, reason)
+        self.args = (f"{self.path}: {where}: {reason} ({frames_complete} complete frames before it)",)
+
+    def __str__(self):
+        return self.args[0]
+
+
+class DumpFormatWarning(UserWarning):
+    """A damaged part of a dump skipped in lenient mode (``strict=False``)."""
+
+
+class OutputFormatError(InputError):
+    """A LAMMPS output file is malformed or truncated (the message names file and line)."""
+
+    def __init__(self, message):
+        LmpgranError.__init__(self, message)
+        self.path, self.reason = "", str(message)
+
+
+class EngineUnavailableError(LmpgranError, RuntimeError):
+    """The engine (LAMMPS's Python module, or the ``liggghts`` command) cannot be loaded or started."""
+
+    exit_status = 1
+
+
+class EngineRunError(LmpgranError, RuntimeError):
+    """The engine stopped with an error.
+
+    Attributes
+    ----------
+    engine_message : str
+        The engine's own error text.
+    log_path : Path or None
+        The log that holds the whole story.
+    engine : str
+        The engine's name as printed (``"LAMMPS"`` …).
+    """
+
+    exit_status = 1
+
+    def __init__(self, engine_message, log_path=None, engine="LAMMPS"):
+        self.engine_message = str(engine_message).strip()
+        self.log_path = Path(log_path) if log_path else None
+        self.engine = engine
+        where = f" (log: {self.log_path})" if self.log_path else ""
+        super().__init__(f"{engine} failed: {self.engine_message}{where}")
+
+    @property
+    def lammps_message(self):
+        """The engine's own error text (the name this attribute had before there were two engines)."""
+        return self.engine_message
+
+
+class RelaxationError(EngineRunError):
+    """The bed was not still within ``relax_max_time``."""
+
+
+class RunLockedError(LmpgranError, RuntimeError):
+    """Another process holds the run folder's lock.
+
+    Attributes
+    ----------
+    run_dir : Path
+    holder : dict
+        What the holder wrote into the lock file (host, pid), possibly empty.
+    """
+
+    exit_status = 1
+
+    def __init__(self, run_dir, holder):
+        self.run_dir = Path(run_dir)
+        self.holder = holder or {}
+        who = f"pid {self.holder.get('pid')} on {self.holder.get('host')}" if self.holder else "another process"
+        super().__init__(f"{self.run_dir} is being run by {who}")
+
+
+class FitError(LmpgranError, RuntimeError):
+    """A fit did not converge or the profile has too few points."""
