@@ -295,7 +295,8 @@ def _cmd_report(args):
 
 
 def _cmd_status(args):
-    from lmpgran.io import runfolder, sweep
+    from lmpgran.io import runfolder
+    from lmpgran.run import sweep
 
     record = sweep.load_sweep_record(args.sweep_dir)
     sweep_dir = Path(args.sweep_dir)

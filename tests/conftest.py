@@ -7,9 +7,9 @@ import time
 
 import pytest
 
-from lmpgran.io import runner
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
+from lmpgran.run import runner
 
 #: A short but real run: 100 discs, 30 vibration cycles (about 2 s of LAMMPS).
 SHORT = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
@@ -27,7 +27,7 @@ def sine_run(tmp_path_factory):
 def kill_after_checkpoint(sp, run_dir, min_step, dump_every=500):
     """Run ``sp`` in another process (checkpoint every block) and ``kill -9`` it once a
     checkpoint at vibration step ≥ ``min_step`` is recorded; returns that checkpoint's step."""
-    code = (f"from lmpgran import runner; from lmpgran.model.params import StatePoint; "
+    code = (f"from lmpgran.run import runner; from lmpgran.model.params import StatePoint; "
             f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(run_dir)!r}, checkpoint_every=1, "
             f"dump_every={dump_every!r}, progress=False)")
     proc = subprocess.Popen([sys.executable, "-c", code])

@@ -7,9 +7,9 @@ import pandas as pd
 import pytest
 from conftest import SHORT
 
-from lmpgran.io import sweep
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import ParameterError
+from lmpgran.run import sweep
 
 
 def lmpgran(*args, cwd=None):

@@ -11,9 +11,9 @@ import pytest
 from conftest import SHORT
 
 from lmpgran.analysis import fits, profiles
-from lmpgran.io import runner
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
+from lmpgran.run import runner
 
 
 def _mpiexec():

@@ -42,10 +42,11 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from lmpgran.io import runfolder, runner
+from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import runlength
 from lmpgran.model.params import ParameterError, StatePoint
+from lmpgran.run import runner
 
 BUILTIN = "quickstart"
 SWEEP_FILE = "sweep.json"
