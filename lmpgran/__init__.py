@@ -1,17 +1,61 @@
-"""lmpgran: LAMMPS driver and post-processor for vertically vibrated granular beds.
+"""lmpgran: a LAMMPS (and LIGGGHTS) driver and post-processor for vertically vibrated granular beds.
 
-The data flow is one-directional (see ``DESIGN.md`` in the project's shared folder)::
+The public API, imported lazily (``import lmpgran`` loads neither LAMMPS nor pandas)::
 
-    theory ─► contact ─► params ─► render ─► lammps_env ─► runner ─► sweep
-                                                    (files on disk)
-    lammps_output ─► profiles ─► fits ─► report
+    import lmpgran
+    sp = lmpgran.StatePoint(gamma=3.0)                  # one bed, cgs units
+    manifest = lmpgran.run(sp, "runs/single/" + sp.run_id)
+    spec = lmpgran.load_spec("paper_fig1_quick")        # a sweep spec (TOML) or a preset's name
+    lmpgran.run_sweep(spec, root="runs")
+    profile = lmpgran.load_profile("runs/single/" + sp.run_id)
+    fit = lmpgran.fit_fermi(profile)                    # μ and T_f with their errors
+    frames = lmpgran.read_dump("dump.lammpstrj")        # any LAMMPS/LIGGGHTS dump
 
-Pure physics (``theory``) sits upstream of everything because the StatePoint's
-validation uses the jump height of a single ball.  The readers of LAMMPS's own
-output files (``lammps_output``, numpy only) are used by the runner to check a run
-and by the analysis side.  The analysis side (``lammps_output``, ``profiles``,
-``fits``, ``report``) never imports the runner, so post-processing
-works where LAMMPS is not installed.
+The data flow and what each package may import: ``docs/architecture.md``.
 """
 
+from __future__ import annotations
+
+import importlib
+
 __version__ = "0.1.0"
+
+#: Public name → (module, attribute).
+_PUBLIC = {
+    "StatePoint": ("lmpgran.model.params", "StatePoint"),
+    "LmpgranError": ("lmpgran.errors", "LmpgranError"),
+    "ParameterError": ("lmpgran.errors", "ParameterError"),
+    "InputError": ("lmpgran.errors", "InputError"),
+    "run": ("lmpgran.run.runner", "run"),
+    "run_sweep": ("lmpgran.run.sweep", "run_sweep"),
+    "load_spec": ("lmpgran.run.sweep", "find_spec"),
+    "SweepSpec": ("lmpgran.run.sweep", "SweepSpec"),
+    "RunFolder": ("lmpgran.io.runfolder", "RunFolder"),
+    "SweepFolder": ("lmpgran.io.runfolder", "SweepFolder"),
+    "read_dump": ("lmpgran.io.dump", "read"),
+    "Profile": ("lmpgran.analysis.profiles", "Profile"),
+    "load_profile": ("lmpgran.analysis.profiles", "load_run"),
+    "profile_from_frames": ("lmpgran.analysis.profiles", "count_frames"),
+    "fit_fermi": ("lmpgran.analysis.fits", "fit_fermi"),
+    "fit_boltzmann": ("lmpgran.analysis.fits", "fit_boltzmann"),
+    "FitResult": ("lmpgran.analysis.fits", "FitResult"),
+    "summarize": ("lmpgran.report", "summarize"),
+    "analyse_dump": ("lmpgran.report", "analyse_dump"),
+    "write_paper_report": ("lmpgran.report", "write_paper_report"),
+}
+
+__all__ = ["__version__", *_PUBLIC]
+
+
+def __getattr__(name):
+    try:
+        module, attribute = _PUBLIC[name]
+    except KeyError:
+        raise AttributeError(f"module 'lmpgran' has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(module), attribute)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
