@@ -44,7 +44,29 @@ _PUBLIC = {
     "write_paper_report": ("lmpgran.report", "write_paper_report"),
 }
 
-__all__ = ["__version__", *_PUBLIC]
+__all__ = [
+    "__version__",
+    "StatePoint",
+    "LmpgranError",
+    "ParameterError",
+    "InputError",
+    "run",
+    "run_sweep",
+    "load_spec",
+    "SweepSpec",
+    "RunFolder",
+    "SweepFolder",
+    "read_dump",
+    "Profile",
+    "load_profile",
+    "profile_from_frames",
+    "fit_fermi",
+    "fit_boltzmann",
+    "FitResult",
+    "summarize",
+    "analyse_dump",
+    "write_paper_report",
+]
 
 
 def __getattr__(name):
