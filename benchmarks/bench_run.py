@@ -15,9 +15,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from lmpgran import engines
 from lmpgran.engines import lammps_env
 from lmpgran.model.params import StatePoint
-from lmpgran.run import render, runner
+from lmpgran.run import runner
 
 
 def time_in_process(sp, folder):
@@ -29,7 +30,7 @@ def time_in_process(sp, folder):
 def time_lmp(sp, folder):
     folder.mkdir(parents=True)
     # the input the runner executes, checkpoints included
-    (folder / "in.lammps").write_text(render.render(sp, checkpoint_every=runner.CHECKPOINT_EVERY))
+    (folder / "in.lammps").write_text(engines.render_input(sp, checkpoint_every=runner.CHECKPOINT_EVERY))
     t0 = time.perf_counter()
     subprocess.run([lammps_env.lmp_executable(), "-in", "in.lammps", "-nocite", "-screen", "none"], cwd=folder, check=True)
     return time.perf_counter() - t0

@@ -31,10 +31,10 @@ from pathlib import Path
 import pandas as pd
 from scipy.optimize import brentq
 
-from lmpgran import report
-from lmpgran.model import contact
+from lmpgran import engines, report
+from lmpgran.engines import liggghts, liggghts_params
 from lmpgran.model.params import StatePoint
-from lmpgran.run import render, sweep
+from lmpgran.run import sweep
 
 GAMMAS = (2.0, 3.0)
 
@@ -61,12 +61,12 @@ def liggghts_law_coeffs(sp, effective_radius, restitution, y_eff, g_eff, tangent
 
 def lammps_variant(sp, folder, variant):
     """Write a LAMMPS input for ``sp`` with some of LIGGGHTS's laws (see the module docstring)."""
-    text = render.render(sp).replace("nve/sphere disc", "nve/sphere")
+    text = engines.render_input(sp).replace("nve/sphere disc", "nve/sphere")
     if variant != "sphere":
         nu = sp.poisson_ratio
-        mapped = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, nu, sp.restitution_matching_speed)
+        mapped = liggghts_params.liggghts_contact(sp.contact, sp.mass, sp.radius, nu, liggghts.restitution_matching_speed(sp))
         y1, y2 = mapped.value("youngsModulus")
-        y_discs, y_walls = contact.liggghts_effective_moduli((y1, y2), nu)
+        y_discs, y_walls = liggghts_params.liggghts_effective_moduli((y1, y2), nu)
         shear = 2.0 * (2.0 - nu) * (1.0 + nu)
         g_discs, g_walls = 1.0 / (2.0 * shear / y1), 1.0 / (shear / y1 + shear / y2)
         tangential = "mindlin" if variant == "liggghts_laws" else "nohistory"

@@ -17,6 +17,7 @@ import sys
 import typing
 from pathlib import Path
 
+from lmpgran.errors import EngineRunError, EngineUnavailableError
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import params
 
@@ -79,54 +80,47 @@ def _statepoint_from_args(args):
 
 
 def _cmd_generate(args):
-    from lmpgran.run import render
+    from lmpgran import engines
 
     sp = _statepoint_from_args(args)
-    text = render.render(sp, dump_every=args.dump_every)
+    engine = engines.get(sp.engine)
+    text = engine.render(sp, dump_every=args.dump_every)
     if args.output == "-":
         sys.stdout.write(text)
     else:
         Path(args.output).write_text(text)
         print(f"wrote {args.output} (run id {sp.run_id}, dt = {sp.timestep:.4g} s, {sp.steps_per_cycle} steps/cycle)")
-    if sp.engine == "liggghts":  # the input reads its floor mesh from the working directory
-        mesh = (Path(args.output).parent if args.output != "-" else Path(".")) / "floor.stl"
-        mesh.write_text(render.floor_mesh(sp))
-        print(f"wrote {mesh} (the floor mesh the LIGGGHTS input reads)", file=sys.stderr if args.output == "-" else sys.stdout)
+    for name, companion in engine.companion_files(sp).items():  # files the input reads from its directory
+        path = (Path(args.output).parent if args.output != "-" else Path(".")) / name
+        path.write_text(companion)
+        print(f"wrote {path} (the {engine.label} input reads it)", file=sys.stderr if args.output == "-" else sys.stdout)
     return 0
 
 
-def _print_collisions(sp):
+def _print_collisions(sp, engine):
     for kind, c in sp.collisions().items():
         print(f"  {kind:8s} contact: t_c = {c.contact_time:.3e} s, e = {c.restitution:.3f}, "
               f"max overlap = {c.max_overlap / sp.diameter:.2%} of D at v = {c.impact_speed:.3g} cm/s")
-    if sp.engine == "liggghts":
-        from lmpgran.model import contact
-
-        materials = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, sp.poisson_ratio,
-                                             sp.restitution_matching_speed)
-        print(f"  LIGGGHTS model {materials.normal_model}: " + "; ".join(
-            f"{name} {', '.join(f'{v:.4g}' for v in values[:2])}" for name, _kind, values in materials.properties))
-        if materials.restitution:
-            print(f"  LIGGGHTS restitution (constant): discs {materials.restitution['particle']:.3f}, "
-                  f"walls {materials.restitution['wall']:.3f}, the paper's law's at v = {materials.matching_speed:.3g} cm/s")
+    for line in engine.describe(sp):
+        print(line)
 
 
 def _cmd_run(args):
-    from lmpgran import report
-    from lmpgran.engines import lammps_env, liggghts_env
+    from lmpgran import engines, report
     from lmpgran.run import runner
 
     sp = _statepoint_from_args(args)
+    engine = engines.get(sp.engine)
     run_dir = Path(args.output) if args.output else Path("runs") / "single" / sp.run_id
-    if sp.engine == "lammps" and lammps_env.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
+    if engine.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
         runner.run(sp, run_dir, dump_every=args.dump_every, progress=False)
         return 0
     print(f"run {sp.run_id}: Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, Ω = {sp.columns}, "
           f"dt = {sp.timestep:.4g} s → {run_dir}")
-    _print_collisions(sp)
+    _print_collisions(sp, engine)
     try:
         manifest = runner.run(sp, run_dir, dump_every=args.dump_every, progress=not args.quiet)
-    except (runner.EngineRunError, liggghts_env.EngineUnavailableError) as err:
+    except (EngineRunError, EngineUnavailableError) as err:
         print(f"lmpgran: error: {err}", file=sys.stderr)
         return 1
     relax = manifest["relaxation"]
@@ -193,7 +187,7 @@ def _cmd_sweep(args):
         report.plot_profiles(analyses, sweep_dir / "profiles.png", title=f"{spec.name}: N = {points[0].n_particles}, "
                              f"Ω = {points[0].columns}, {points[0].waveform}", table=table)
         for a in analyses:
-            a.profile.to_frame().to_csv(a.run_dir / "profile.csv", index=False)
+            a.profile.to_frame().to_csv(RunFolder(a.run_dir).file(RunFolder.PROFILE), index=False)
             report.write_fit_json(a, a.run_dir / "fit.json")
             _record_ceiling(a)
         print(report.format_table(table))
@@ -358,11 +352,14 @@ def _cmd_analyze(args):
     if run_dirs and len(run_dirs) != len(paths):
         raise params.ParameterError("paths", " ".join(paths), "give either run folders or dump files, not both")
     if run_dirs:
-        for folder in run_dirs:
-            if not (Path(folder) / "statepoint.json").is_file():
-                raise params.ParameterError("paths", folder, "is a folder but not an lmpgran run folder (no statepoint.json)")
-            if not (Path(folder) / "layers_mean.txt").is_file() and not (Path(folder) / "samples.liggghts").is_file():
-                raise params.ParameterError("paths", folder, "is a run folder without outputs yet (not run, or not finished)")
+        from lmpgran import engines
+
+        for path in run_dirs:
+            folder = RunFolder(path)
+            if not folder.is_run():
+                raise params.ParameterError("paths", path, f"is a folder but not an lmpgran run folder (no {folder.STATEPOINT})")
+            if not engines.get(folder.statepoint().engine).has_samples(folder):
+                raise params.ParameterError("paths", path, "is a run folder without outputs yet (not run, or not finished)")
         return _analyze_run_dirs(args, run_dirs)
     for name in ("layer_width", "columns", "skip_frames"):
         value = getattr(args, name)
@@ -487,7 +484,7 @@ def build_parser():
                           "for foreign dumps; lmpgran runs default to the floor's mean position)")
     ana.add_argument("--floor-series", default=None, metavar="FILE[:COL]",
                      help="floor position over time: timestep in column 0, position in COL (default 1; "
-                          "an lmpgran com.txt has it in column 2)")
+                          f"an lmpgran {RunFolder.COM} has it in column 2)")
     ana.add_argument("--skip-frames", type=int, default=None, help="leading frames to leave out as transient")
     ana.add_argument("--skip-steps", type=int, default=None,
                      help="leave out frames at or before this timestep (default the run's transient)")

@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 from conftest import SHORT, kill_after_checkpoint
 
+from lmpgran import engines, errors
 from lmpgran.analysis import profiles
-from lmpgran.engines import liggghts_env
+from lmpgran.engines import liggghts, liggghts_env, liggghts_params, render
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
-from lmpgran.model import contact, params
+from lmpgran.model import params
 from lmpgran.model.params import ParameterError, StatePoint
-from lmpgran.run import render, runner
+from lmpgran.run import runner
 
 needs_liggghts = pytest.mark.skipif(shutil.which("liggghts") is None,
                                     reason="the liggghts command is not installed (apt-get install liggghts)")
@@ -29,8 +30,8 @@ LIGGGHTS = {**SHORT, "engine": "liggghts"}
 
 def test_hertz_mapping_gives_liggghts_the_papers_spring_for_discs_and_walls():
     sp = StatePoint()
-    youngs = contact.hertz_youngs_moduli(sp.stiffness, sp.radius, 0.3)
-    discs, walls = contact.liggghts_effective_moduli(youngs, 0.3)
+    youngs = liggghts_params.hertz_youngs_moduli(sp.stiffness, sp.radius, 0.3)
+    discs, walls = liggghts_params.liggghts_effective_moduli(youngs, 0.3)
     # LIGGGHTS: F = (4/3) Y* sqrt(R*) delta^1.5; the paper (and the LAMMPS input): K delta^1.5
     assert 4 / 3 * discs * math.sqrt(sp.radius / 2) == pytest.approx(sp.stiffness, rel=1e-12)
     assert 4 / 3 * walls * math.sqrt(sp.radius) == pytest.approx(sp.stiffness, rel=1e-12)
@@ -42,31 +43,31 @@ def test_hertz_mapping_gives_liggghts_the_papers_spring_for_discs_and_walls():
 
 def test_hertz_restitution_is_the_papers_at_the_matching_speed_and_constant_in_liggghts():
     sp = StatePoint(gamma=2.0)
-    v = sp.restitution_matching_speed
+    v = liggghts.restitution_matching_speed(sp)
     assert v == pytest.approx(2.0 * 981.0 / (40 * math.pi))  # the floor's peak speed, 15.6 cm/s
-    mapped = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, v)
+    mapped = liggghts_params.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, v)
     e_discs, e_walls = mapped.restitution["particle"], mapped.restitution["wall"]
     assert e_discs == pytest.approx(sp.contact.collision(sp.mass / 2, v).restitution)
     assert e_walls == pytest.approx(sp.contact.collision(sp.mass, v).restitution)
     assert mapped.value("coefficientRestitution") == (e_discs, e_walls, e_walls, e_walls)
-    y_discs, _ = contact.liggghts_effective_moduli(mapped.value("youngsModulus"), 0.3)
+    y_discs, _ = liggghts_params.liggghts_effective_moduli(mapped.value("youngsModulus"), 0.3)
     for speed in (v / 3, v, 3 * v):
-        liggghts = contact.liggghts_hertz_collision(y_discs, e_discs, sp.mass / 2, sp.radius / 2, speed)
-        assert liggghts.restitution == pytest.approx(e_discs, rel=1e-6)  # LIGGGHTS: e at every speed
+        collision = liggghts_params.liggghts_hertz_collision(y_discs, e_discs, sp.mass / 2, sp.radius / 2, speed)
+        assert collision.restitution == pytest.approx(e_discs, rel=1e-6)  # LIGGGHTS: e at every speed
     paper_slow = sp.contact.collision(sp.mass / 2, v / 3).restitution
     paper_fast = sp.contact.collision(sp.mass / 2, 3 * v).restitution
     assert paper_slow < e_discs < paper_fast  # the paper's law: e grows with speed (the model difference)
     # same spring: at the matching speed the two laws squeeze the discs alike
-    same = contact.liggghts_hertz_collision(y_discs, e_discs, sp.mass / 2, sp.radius / 2, v)
+    same = liggghts_params.liggghts_hertz_collision(y_discs, e_discs, sp.mass / 2, sp.radius / 2, v)
     assert same.max_overlap == pytest.approx(sp.contact.collision(sp.mass / 2, v).max_overlap, rel=0.02)
 
 
 def test_hooke_maps_exactly_to_hooke_stiffness():
     sp = StatePoint(contact_model="hooke", damping=500.0)
-    mapped = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, 10.0)
+    mapped = liggghts_params.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, 10.0)
     assert mapped.normal_model == "hooke/stiffness" and mapped.restitution is None
     assert mapped.tangential == "no_history"  # capped viscous friction, LAMMPS's linear_nohistory
-    text = render.render(StatePoint(engine="liggghts", contact_model="hooke", damping=500.0))
+    text = engines.render_input(StatePoint(engine="liggghts", contact_model="hooke", damping=500.0))
     assert "pair_style      gran model hooke/stiffness tangential no_history" in text
     assert mapped.value("kn") == (sp.stiffness,) * 4
     assert mapped.value("gamman") == (500.0,) * 4
@@ -92,7 +93,7 @@ def test_engine_is_validated_and_leaves_lammps_run_ids_alone():
         StatePoint(engine="liggghts", damping=5000.0)
     assert err.value.parameter == "damping"
     with pytest.raises(ParameterError, match="seed"):
-        StatePoint(engine="liggghts", seed=params.LIGGGHTS_MAX_SEED + 1)
+        StatePoint(engine="liggghts", seed=liggghts_params.LIGGGHTS_MAX_SEED + 1)
 
 
 def test_checkpoint_keeps_later_restart_files(tmp_path):
@@ -106,18 +107,18 @@ def test_checkpoint_keeps_later_restart_files(tmp_path):
 
 def test_liggghts_input_has_the_same_bed_and_floor():
     sp = StatePoint(engine="liggghts", waveform="triangle", **SHORT)
-    text = render.render(sp, checkpoint_every=1)
+    text = engines.render_input(sp, checkpoint_every=1)
     assert "pair_style      gran model hertz tangential history" in text
     assert "fix             floor_motion all move/mesh mesh floor_mesh linear/variable" in text
     assert "create_atoms    1 region bed" in text and "soft_particles  yes" in text
     assert text.count("write_restart   restart.") == sp.transient_blocks + sp.n_blocks - 1
-    assert params.liggghts_seeds(12345) == (7417009, 7417307)  # primes > 10000, as LIGGGHTS demands
-    seeds = [s for seed in range(1, 2001) for s in params.liggghts_seeds(seed)]
-    assert len(set(seeds)) == len(seeds) and all(params.is_prime(p) and p > 10000 for p in seeds[:50])
-    assert max(params.liggghts_seeds(params.LIGGGHTS_MAX_SEED)) <= params.MARSAGLIA_MAX_SEED
-    resumed = render.render(sp, checkpoint_every=1, resume_step=3 * sp.block_steps)
+    assert liggghts_params.liggghts_seeds(12345) == (7417009, 7417307)  # primes > 10000, as LIGGGHTS demands
+    seeds = [s for seed in range(1, 2001) for s in liggghts_params.liggghts_seeds(seed)]
+    assert len(set(seeds)) == len(seeds) and all(liggghts_params.is_prime(p) and p > 10000 for p in seeds[:50])
+    assert max(liggghts_params.liggghts_seeds(liggghts_params.LIGGGHTS_MAX_SEED)) <= params.MARSAGLIA_MAX_SEED
+    resumed = engines.render_input(sp, checkpoint_every=1, resume_step=3 * sp.block_steps)
     assert "read_restart    restart." in resumed and "create_atoms" not in resumed and "append yes" in resumed
-    mesh = render.floor_mesh(sp)
+    mesh = liggghts.floor_mesh(sp)
     assert mesh.count("facet normal 0 1 0") == 2 and f"vertex {sp.width} 0" in mesh
 
 
@@ -125,12 +126,12 @@ def test_liggghts_input_has_the_same_bed_and_floor():
 def test_floor_displacement_of_the_liggghts_mover_is_the_lammps_floor(waveform):
     sp = StatePoint(engine="liggghts", waveform=waveform)
     for steps in (sp.steps_per_cycle // 8, sp.steps_per_cycle // 4, 3 * sp.steps_per_cycle // 5, 7 * sp.steps_per_cycle):
-        assert render.floor_displacement(sp, steps) == pytest.approx(float(sp.floor_position(steps)), abs=1e-6 * sp.amplitude)
+        assert liggghts.floor_displacement(sp, steps) == pytest.approx(float(sp.floor_position(steps)), abs=1e-6 * sp.amplitude)
 
 
 def test_missing_liggghts_command_names_how_to_install(tmp_path, monkeypatch):
     monkeypatch.setenv(liggghts_env.ENV_VARIABLE, str(tmp_path / "no-such-liggghts"))
-    with pytest.raises(liggghts_env.EngineUnavailableError, match="apt-get install liggghts"):
+    with pytest.raises(errors.EngineUnavailableError, match="apt-get install liggghts"):
         runner.run(StatePoint(**LIGGGHTS), tmp_path / "run", progress=False)
     assert not (tmp_path / "run").exists()  # nothing written before the check
 
@@ -180,8 +181,8 @@ print "after ${{v1}} ${{v2}} ${{v3}}" file after.txt screen no
 def test_liggghts_collisions_have_the_mapped_restitution(tmp_path):
     """A disc dropped on the floor at v, and two discs meeting at v: LIGGGHTS gives back the mapped e."""
     sp = StatePoint(gamma=2.0)
-    v = sp.restitution_matching_speed
-    mapped = contact.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, v)
+    v = liggghts.restitution_matching_speed(sp)
+    mapped = liggghts_params.liggghts_contact(sp.contact, sp.mass, sp.radius, 0.3, v)
     text = COLLISION_INPUT.format(y1=sp.radius + 1e-4, y2=0.6, y3=0.6 - sp.diameter - 1e-4, diameter=sp.diameter,
                                   mass=sp.mass, speed=v, half=v / 2, materials="\n".join(mapped.commands()))
     (tmp_path / "in.collide").write_text(text)
@@ -207,7 +208,7 @@ def test_liggghts_bed_runs_to_a_finished_folder(liggghts_run):
     sp, run_dir, manifest = liggghts_run
     assert manifest["status"] == "finished" and manifest["engine"] == "liggghts"
     assert manifest["liggghts"]["version"] == "LIGGGHTS-PUBLIC 3.8.0"
-    assert manifest["template"]["name"] == render.LIGGGHTS_TEMPLATE
+    assert manifest["template"]["name"] == engines.get("liggghts").template
     assert RunFolder(run_dir).is_finished(sp.run_id)
     for name in ("in.liggghts", "floor.stl", "log.liggghts", "screen.liggghts", "samples.liggghts", "relax.txt"):
         assert (run_dir / name).exists(), name
@@ -235,8 +236,8 @@ def test_liggghts_profile_comes_from_its_dump_with_heights_from_the_floor(ligggh
 
 @needs_liggghts
 def test_liggghts_error_lines_are_surfaced(tmp_path, monkeypatch):
-    monkeypatch.setattr(render, "floor_mesh", lambda sp: "solid floor\n  facet normal 0 1 0\nendsolid\n")
-    with pytest.raises(runner.EngineRunError, match="LIGGGHTS failed: ERROR: Mesh error") as err:
+    monkeypatch.setattr(liggghts, "floor_mesh", lambda sp: "solid floor\n  facet normal 0 1 0\nendsolid\n")
+    with pytest.raises(errors.EngineRunError, match="LIGGGHTS failed: ERROR: Mesh error") as err:
         runner.run(StatePoint(**LIGGGHTS), tmp_path / "bad", progress=False)
     assert err.value.log_path == tmp_path / "bad" / "screen.liggghts"
     assert RunFolder(tmp_path / "bad").read_manifest()["status"] == runfolder.FAILED
@@ -245,7 +246,7 @@ def test_liggghts_error_lines_are_surfaced(tmp_path, monkeypatch):
 @needs_liggghts
 def test_liggghts_bed_that_never_settles_is_a_relaxation_error(tmp_path):
     sp = StatePoint(relax_max_time=0.01, relax_check_every=100, **LIGGGHTS)
-    with pytest.raises(runner.RelaxationError, match="bed not still"):
+    with pytest.raises(errors.RelaxationError, match="bed not still"):
         runner.run(sp, tmp_path / "restless", progress=False)
 
 
@@ -278,7 +279,7 @@ def test_liggghts_floor_moves_as_computed(tmp_path, waveform):
     """One disc on the LIGGGHTS floor: it rests on (never sinks into) the floor lmpgran says is there."""
     sp = StatePoint(n_particles=1, columns=1, gamma=1.5, waveform=waveform, **LIGGGHTS)
     runner.run(sp, tmp_path / waveform, progress=False)
-    samples = profiles.liggghts_samples(tmp_path / waveform)
+    samples = engines.get("liggghts").samples(RunFolder(tmp_path / waveform).statepoint(), RunFolder(tmp_path / waveform))
     gap = samples["lowest_y"] - samples["floor_y"]  # centre above the floor surface
     assert gap.min() > sp.radius * 0.97  # overlaps of a few % of R at most, never through the floor
     assert gap.min() < sp.radius * 1.01  # and it does sit on it
@@ -292,4 +293,4 @@ def test_generate_writes_the_liggghts_input_and_its_floor_mesh(tmp_path, capsys)
     out = tmp_path / "in.liggghts"
     assert cli.main(["generate", "--engine", "liggghts", "-o", str(out)]) == 0
     assert "pair_style      gran model hertz" in out.read_text()
-    assert (tmp_path / "floor.stl").read_text() == render.floor_mesh(StatePoint(engine="liggghts"))
+    assert (tmp_path / "floor.stl").read_text() == liggghts.floor_mesh(StatePoint(engine="liggghts"))

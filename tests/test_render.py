@@ -5,24 +5,24 @@ import subprocess
 import jinja2
 import pytest
 
-from lmpgran.engines import lammps_env
+from lmpgran import engines
+from lmpgran.engines import lammps_env, render
 from lmpgran.model.params import StatePoint
-from lmpgran.run import render
 
 
 def test_render_is_pure_and_complete():
     sp = StatePoint(gamma=2.0, waveform="triangle")
-    text = render.render(sp)
-    assert text == render.render(sp)
+    text = engines.render_input(sp)
+    assert text == engines.render_input(sp)
     for needle in ("pair_style      granular", "damping mass_velocity", "wall/gran/region", "fix             plane all enforce2d",
                    f"timestep        {sp.timestep}", "fix             relax_halt"):
         assert needle in text
-    sine = render.render(sp.replace(waveform="sine"))
+    sine = engines.render_input(sp.replace(waveform="sine"))
     assert f"wiggle y {sp.amplitude} {sp.period}" in sine
 
 
 def test_partial_top_layer_is_placed():
-    text = render.render(StatePoint(n_particles=10, columns=4))
+    text = engines.render_input(StatePoint(n_particles=10, columns=4))
     assert text.count("create_atoms    1 single") == 2
 
 
@@ -31,12 +31,12 @@ def test_strict_undefined(tmp_path, monkeypatch):
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(tmp_path)), undefined=jinja2.StrictUndefined)
     with pytest.raises(jinja2.UndefinedError):
         env.get_template("bad.lmp.j2").render()
-    assert render._environment().undefined is jinja2.StrictUndefined
+    assert render.environment().undefined is jinja2.StrictUndefined
 
 
 def test_template_ships_with_the_package():
-    assert (render.template_dir() / render.BED_TEMPLATE).is_file()
-    assert len(render.template_hash()) == 64
+    assert (render.template_dir() / engines.get("lammps").template).is_file()
+    assert len(engines.get("lammps").template_hash()) == 64
 
 
 @pytest.mark.parametrize("waveform", ["triangle", "sine"])

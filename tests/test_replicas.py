@@ -9,7 +9,9 @@ import pandas as pd
 import pytest
 from conftest import SHORT
 
+from lmpgran import errors
 from lmpgran.analysis import ensemble
+from lmpgran.engines import liggghts_params
 from lmpgran.model import params
 from lmpgran.model.params import ParameterError, StatePoint
 from lmpgran.run import runner, sweep
@@ -32,7 +34,7 @@ def test_replicas_have_their_own_ids_and_seeds():
     assert len({r.run_id for r in replicas}) == 4
     assert len({r.run_seed for r in replicas}) == 4
     assert {r.point_id for r in replicas} == {base.run_id}
-    assert all(1 <= r.run_seed <= params.LIGGGHTS_MAX_SEED for r in replicas)
+    assert all(1 <= r.run_seed <= liggghts_params.LIGGGHTS_MAX_SEED for r in replicas)
     assert base.replace(replica=2).run_seed == StatePoint(gamma=2.0, replica=2).run_seed  # deterministic
 
 
@@ -137,9 +139,9 @@ def test_sweep_with_replicas_writes_both_tables_and_reuses_them(tmp_path):
 
 def test_every_replica_seed_is_one_both_engines_take():
     """LAMMPS's and LIGGGHTS's Marsaglia generator refuses seeds above 900000000."""
-    seeds = [StatePoint(seed=s, replica=r).run_seed for s in (1, 12345, params.LIGGGHTS_MAX_SEED) for r in range(200)]
-    assert max(seeds) <= params.LIGGGHTS_MAX_SEED
-    assert max(max(params.liggghts_seeds(s)) for s in seeds) <= params.MARSAGLIA_MAX_SEED
+    seeds = [StatePoint(seed=s, replica=r).run_seed for s in (1, 12345, liggghts_params.LIGGGHTS_MAX_SEED) for r in range(200)]
+    assert max(seeds) <= liggghts_params.LIGGGHTS_MAX_SEED
+    assert max(max(liggghts_params.liggghts_seeds(s)) for s in seeds) <= params.MARSAGLIA_MAX_SEED
     with pytest.raises(ParameterError, match="^seed = 900000000: must be in"):
         StatePoint(seed=900_000_000)
 
@@ -150,7 +152,7 @@ def test_liggghts_replicas_run_and_differ(tmp_path):
 
     try:
         liggghts_env.executable()
-    except liggghts_env.EngineUnavailableError:
+    except errors.EngineUnavailableError:
         pytest.skip("LIGGGHTS is not installed")
     runs = []
     for r in (1, 2):

@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 from conftest import SHORT, kill_after_checkpoint
 
-from lmpgran import cli
+from lmpgran import cli, engines
 from lmpgran.analysis import profiles
+from lmpgran.engines import render
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
-from lmpgran.run import render, runner, sweep
+from lmpgran.run import runner, sweep
 
 #: Four short runs (about 2-3 s each), a checkpoint every block.
 SPEC = {"name": "kill", "base": {**SHORT, "cycles": 40}, "grid": {"gamma": [2.0, 2.5, 3.0, 3.5]}}
@@ -42,11 +43,11 @@ def test_checkpoints_are_whole_cycles_and_resume_input_continues():
     assert [s.start for s in segs] == [i * sp.block_steps for i in range(len(segs))]
     assert all(s.start % sp.steps_per_cycle == 0 for s in segs)  # wiggle's phase restarts on whole cycles
     assert sum(s.checkpoint for s in segs) == len(segs) - 1
-    resumed = render.render(sp, checkpoint_every=1, resume_step=3 * sp.block_steps)
+    resumed = engines.render_input(sp, checkpoint_every=1, resume_step=3 * sp.block_steps)
     assert f"read_restart    restart.{3 * sp.block_steps}.bin" in resumed and "create_atoms" not in resumed
     assert "append layers_mean.txt" in resumed and "relax_halt" not in resumed
     with pytest.raises(ValueError, match="resume_step"):
-        render.render(sp, checkpoint_every=2, resume_step=sp.block_steps)
+        engines.render_input(sp, checkpoint_every=2, resume_step=sp.block_steps)
 
 
 @pytest.mark.parametrize("waveform", ["sine", "triangle"])

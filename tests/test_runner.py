@@ -9,11 +9,13 @@ import pytest
 from conftest import SHORT
 from scipy.optimize import curve_fit
 
+from lmpgran import engines, errors
 from lmpgran.analysis import fits, profiles
+from lmpgran.engines import lammps as lammps_engine
 from lmpgran.engines import lammps_env
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
-from lmpgran.run import render, runner
+from lmpgran.run import runner
 
 
 def test_finished_run_folder(sine_run):
@@ -65,10 +67,10 @@ def _floor_contacts(tmp_path, sp, cycles=3, chunk=20):
     """Run a bed and record where LAMMPS puts the floor: the contact points of its wall fix.
 
     Returns (times in s since vibration start, floor y in cm)."""
-    text = render.render(sp)
+    text = engines.render_input(sp)
     text = text.replace(f"wiggle y {sp.amplitude} {sp.period}", f"wiggle y {sp.amplitude} {sp.period} contacts")
     text = text.replace("region floor_region\n", "region floor_region contacts\n")
-    pieces = runner.split_input(text)
+    pieces = lammps_engine.split_input(text)
     setup = [p for p in pieces[:3] if not p.run_steps]  # up to the transient run: relax + floor definition
     times, ys = [], []
     with contextlib.chdir(tmp_path), lammps_env.open_lammps(log_path=tmp_path / "log.lammps") as lmp:
@@ -121,10 +123,10 @@ def test_lammps_failure_raises_and_manifest_says_failed(tmp_path):
     # relaxation capped far below what the bed needs: LAMMPS's own fix halt stops the run with an
     # error, whose text (LAMMPS's message) the EngineRunError carries
     sp = StatePoint(relax_max_time=0.005, relax_check_every=100, **SHORT)
-    with pytest.raises(runner.RelaxationError) as info:
+    with pytest.raises(errors.RelaxationError) as info:
         runner.run(sp, tmp_path / sp.run_id, progress=False)
     assert "relax_cap" in info.value.lammps_message and "ERROR" in info.value.lammps_message
-    assert isinstance(info.value, runner.EngineRunError)
+    assert isinstance(info.value, errors.EngineRunError)
     assert info.value.log_path == (tmp_path / sp.run_id / "log.lammps").resolve()
     manifest = RunFolder(tmp_path / sp.run_id).read_manifest()
     assert manifest["status"] == "failed" and "relax_cap" in manifest["error"]
@@ -132,8 +134,8 @@ def test_lammps_failure_raises_and_manifest_says_failed(tmp_path):
 
 
 def test_split_input_keeps_every_command():
-    text = render.render(StatePoint(**SHORT))
-    pieces = runner.split_input(text)
+    text = engines.render_input(StatePoint(**SHORT))
+    pieces = lammps_engine.split_input(text)
     runs = [p for p in pieces if p.run_steps]
     assert len(runs) == 2
     sp = StatePoint(**SHORT)

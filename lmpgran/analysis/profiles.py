@@ -15,21 +15,17 @@ Height references (``reference``):
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from lmpgran.io import dump, lammps_output
+from lmpgran import engines
+from lmpgran.io import lammps_output
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import layers
 from lmpgran.model.params import StatePoint
 
 REFERENCES = ("mean", "floor", "lowest")
-#: The sampling dump of a LIGGGHTS run (id x y every ``sample_every`` steps).
-LIGGGHTS_SAMPLES = "samples.liggghts"
-_SAMPLES_CACHE = ".samples_counts.npz"
-#: Bump when what liggghts_samples computes changes, so older caches are recomputed.
-_SAMPLES_CACHE_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -175,13 +171,13 @@ def from_heights(height_samples, diameter, columns, samples_per_block, reference
     return from_blocks(blocks, keep, diameter, columns, samples_per_block, reference, floor_top)
 
 
-def load_statepoint(run_dir):
-    """The StatePoint stored in a run folder's ``statepoint.json``."""
-    return StatePoint.from_json((Path(run_dir) / "statepoint.json").read_text())
+def load_statepoint(run_dir) -> StatePoint:
+    """The StatePoint stored in a run folder (raises InputError if it is not one)."""
+    return RunFolder(run_dir).statepoint()
 
 
-def load_run(run_dir, reference="mean"):
-    """The live-accumulated profile of a run folder (``layers_<reference>.txt``).
+def load_run(run_dir, reference: str = "mean") -> Profile:
+    """The profile a run accumulated (its engine's layer counts per block).
 
     Parameters
     ----------
@@ -194,78 +190,12 @@ def load_run(run_dir, reference="mean"):
     """
     if reference not in REFERENCES:
         raise ValueError(f"reference = {reference!r}: must be one of {', '.join(REFERENCES)}")
-    sp = load_statepoint(run_dir)
-    layer = np.arange(1, sp.n_layers + 1) - sp.layers_below
+    folder = RunFolder(run_dir)
+    sp = folder.statepoint()
+    blocks = engines.get(sp.engine).block_counts(sp, folder, reference)
     floor_top = sp.amplitude if reference == "mean" else 0.0
-    samples_per_block = sp.block_steps // sp.sample_every
-    if sp.engine == "liggghts":
-        per_sample = liggghts_samples(run_dir)[reference]
-        n_blocks = per_sample.shape[0] // samples_per_block
-        counts = per_sample[:n_blocks * samples_per_block].reshape(n_blocks, samples_per_block, -1).mean(axis=1)
-    else:
-        blocks = lammps_output.read_ave_chunk(Path(run_dir) / f"layers_{reference}.txt")
-        layer = np.arange(1, blocks.counts.shape[1] + 1) - sp.layers_below
-        counts = blocks.values[:, :, 0]  # v_one with norm none: mean count per sample, full precision
-    return from_blocks(counts, layer, sp.diameter, sp.columns, samples_per_block, reference, floor_top)
-
-
-def _count_layers(heights, sp):
-    """Counts per layer bin of one sample, in the live profile's bins (chunk c = layer + layers_below)."""
-    chunk = np.floor(heights / sp.diameter).astype(np.int64) + sp.layers_below + 1
-    inside = (chunk >= 1) & (chunk <= sp.n_layers)
-    return np.bincount(chunk[inside] - 1, minlength=sp.n_layers)
-
-
-def liggghts_samples(run_dir):
-    """Per-sample layer counts and centre of mass of a LIGGGHTS run, from its sampling dump.
-
-    LIGGGHTS 3.8 has no ``fix ave/chunk``, so what the LAMMPS input accumulates live is
-    counted here from ``samples.liggghts`` (frames after the transient), with the same
-    bins and height references; the result is cached in the run folder, keyed by the
-    dump's size and modification time.
-
-    Returns
-    -------
-    dict
-        ``"steps"`` (n_samples,) int64; ``"mean"``, ``"floor"``, ``"lowest"``
-        (n_samples, n_layers) int32 counts; ``"com"`` and ``"lowest_y"`` (n_samples,)
-        float64 lab positions in cm; ``"floor_y"`` (n_samples,) the floor in cm.
-    """
-    run_dir = Path(run_dir)
-    sp = load_statepoint(run_dir)
-    path = run_dir / LIGGGHTS_SAMPLES
-    stat = path.stat()
-    key = np.array([_SAMPLES_CACHE_VERSION, stat.st_size, stat.st_mtime_ns], dtype=np.int64)
-    cache = run_dir / _SAMPLES_CACHE
-    try:
-        with np.load(cache) as stored:
-            if np.array_equal(stored["key"], key):
-                return {name: stored[name] for name in stored.files if name != "key"}
-    except (OSError, ValueError, KeyError, EOFError):  # none yet, or unreadable: compute it again
-        pass
-    transient = sp.transient_blocks * sp.block_steps
-    steps, tables, com, lowest = [], {ref: [] for ref in REFERENCES}, [], []
-    for frame in dump.read(path):
-        if frame.step <= transient:
-            continue
-        y = frame.position("y")
-        floor_y = float(sp.floor_position(frame.step))
-        steps.append(frame.step)
-        tables["mean"].append(_count_layers(y - sp.floor_mean, sp))
-        tables["floor"].append(_count_layers(y - floor_y, sp))
-        tables["lowest"].append(_count_layers(y - y.min() + sp.radius, sp))
-        com.append(y.mean())
-        lowest.append(y.min())
-    if not steps:
-        raise ValueError(f"{path}: no frames after the transient (step {transient})")
-    steps = np.asarray(steps, dtype=np.int64)
-    result = {"steps": steps, "com": np.asarray(com), "lowest_y": np.asarray(lowest),
-              "floor_y": np.asarray(sp.floor_position(steps), dtype=float),
-              **{ref: np.asarray(t, dtype=np.int32) for ref, t in tables.items()}}
-    partial = cache.with_name(f"{cache.name}.{os.getpid()}.partial.npz")  # one per process: readers may race
-    np.savez_compressed(partial, key=key, **result)
-    partial.replace(cache)
-    return result
+    return from_blocks(blocks.counts, blocks.layer, sp.diameter, sp.columns, sp.block_steps // sp.sample_every,
+                       reference, floor_top)
 
 
 @dataclass(frozen=True)
@@ -291,7 +221,7 @@ class CentreOfMass:
 
 
 def load_com(run_dir, skip_transient=True):
-    """The centre-of-mass series of a run folder (``com.txt``, ``relax.txt``).
+    """The centre-of-mass series of a run folder (its engine's samples and the relaxation record).
 
     Parameters
     ----------
@@ -299,18 +229,15 @@ def load_com(run_dir, skip_transient=True):
     skip_transient : bool
         Drop samples taken during the transient (the file starts after it anyway).
     """
-    run_dir = Path(run_dir)
-    sp = load_statepoint(run_dir)
-    if sp.engine == "liggghts":
-        samples = liggghts_samples(run_dir)  # the dump starts after the transient
-        steps, values = samples["steps"], np.column_stack([samples["com"], samples["floor_y"]])
-    else:
-        steps, values, _names = lammps_output.read_ave_time(run_dir / "com.txt")
+    folder = RunFolder(run_dir)
+    sp = folder.statepoint()
+    samples = engines.get(sp.engine).com_samples(sp, folder)
+    steps, com_y, floor_y = samples.steps, samples.com_y, samples.floor_y
     if skip_transient:
         keep = steps > sp.transient_blocks * sp.block_steps
-        steps, values = steps[keep], values[keep]
-    relax = lammps_output.read_key_values(run_dir / "relax.txt")
-    return CentreOfMass(steps, values[:, 0] - sp.floor_mean, float(relax["com_rest"]), values[:, 1])
+        steps, com_y, floor_y = steps[keep], com_y[keep], floor_y[keep]
+    relax = lammps_output.read_key_values(folder.file(RunFolder.RELAX))
+    return CentreOfMass(steps, com_y - sp.floor_mean, float(relax["com_rest"]), floor_y)
 
 
 # --------------------------------------------------------------------------- profiles from frames
@@ -407,7 +334,7 @@ class LayerCounter:
         if not np.all(np.isfinite(heights)):
             raise ValueError(f"heights: {np.count_nonzero(~np.isfinite(heights))} of {heights.size} are not finite "
                              "(nan or inf positions in the dump?)")
-        layer = np.floor(heights / self.layer_width).astype(np.int64) + 1
+        layer = layers.layer_index(heights, self.layer_width)
         lo = int(layer.min()) if layer.size else 1
         self._samples.append((lo, np.bincount(layer - lo).astype(np.int32)))
 

@@ -21,19 +21,14 @@ from typing import Any
 
 import numpy as np
 
+from lmpgran import engines
 from lmpgran.errors import ParameterError
 from lmpgran.model import contact, theory
-from lmpgran.model.seeds import (  # noqa: F401 - the seed rules, re-exported where StatePoint users look for them
-    LIGGGHTS_MAX_SEED,
-    MARSAGLIA_MAX_SEED,
-    MAX_SEED,
-    is_prime,
-    liggghts_seeds,
-    replica_seed,
-)
+from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED, replica_seed
 
 WAVEFORMS = ("sine", "triangle")
-ENGINES = ("lammps", "liggghts")
+#: The engines a StatePoint can name (:data:`lmpgran.engines.NAMES`; the first is the default).
+ENGINES = engines.NAMES
 #: Parameters added after run ids were first published: left out of the canonical JSON
 #: (hence of the run id) while they hold these defaults, so earlier runs keep their ids.
 _ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0}
@@ -91,7 +86,7 @@ class StatePoint:
         ceiling); None → room for the bed, the floor's travel and 4 closed-form jumps.
     seed : int
         Seed of the small random initial velocities (1 ≤ seed ≤ 899 999 999, as LAMMPS's
-        Marsaglia generator needs; ≤ ``LIGGGHTS_MAX_SEED`` for LIGGGHTS).
+        Marsaglia generator needs; an engine may take fewer, see its ``validate``).
     relax_threshold : float
         The bed is still when kinetic (translational + rotational) energy per
         particle < relax_threshold · m·g·D.
@@ -101,10 +96,10 @@ class StatePoint:
         Cap on relaxation in simulated s; reaching it fails the run.
     relax_drag : float
         Rate in s⁻¹ of a viscous drag (F = −m·rate·v) applied only while relaxing.
-    engine : {"lammps", "liggghts"}
-        Which program runs the bed: LAMMPS through its Python module, or LIGGGHTS 3.8
-        (the ``liggghts`` command) with the contact law in its material parameters
-        (:class:`lmpgran.model.contact.LiggghtsContact`).
+    engine : str
+        Which program runs the bed, one of :data:`lmpgran.engines.NAMES`: LAMMPS through its
+        Python module (the default), or LIGGGHTS 3.8 (its command) with the contact law in its
+        material parameters (see :mod:`lmpgran.engines`).
     poisson_ratio : float
         ν of discs and walls, 0 ≤ ν < 0.5; only LIGGGHTS's ``hertz`` model uses it (it
         sets the tangential damping there).
@@ -223,12 +218,6 @@ class StatePoint:
     def point_id(self):
         """Run id of replica 0 of this StatePoint: the id shared by all its replicas."""
         return self.run_id if self.replica == 0 else self.replace(replica=0).run_id
-
-    @property
-    def restitution_matching_speed(self):
-        """Impact speed in cm/s at which LIGGGHTS's constant restitution is matched to the
-        paper's velocity-dependent one: the floor's peak speed Γg/ω (= Aω for the sine)."""
-        return self.gamma * self.gravity / self.omega
 
     @property
     def contact(self):
@@ -434,8 +423,10 @@ def _validate_run_controls(sp):
              "must be > 0 and < 1 (a relative error of T_f, e.g. 0.03)")
     _require(sp, "max_cycles", most is None or target is not None, "needs target_error (it caps a run that converges)")
     _require(sp, "max_cycles", most is None or most >= sp.cycles, f"must be ≥ cycles ({sp.cycles})")
-    _require(sp, "target_error", target is None or sp.engine == "lammps",
-             "runs that stop when converged need engine = 'lammps' (LIGGGHTS runs its input to the end)")
+    _require(sp, "target_error", target is None or engines.get(sp.engine).supports_convergence,
+             f"runs that stop when converged need an engine that can stop after any block "
+             f"({', '.join(n for n in ENGINES if engines.get(n).supports_convergence)}; "
+             f"{engines.get(sp.engine).label} runs its input to the end)")
 
 
 def _shortest_contact_time(sp):
@@ -490,20 +481,8 @@ def _required_box_height(sp):
     return layers * sp.diameter + 2.0 * a + jump + 2.0 * sp.diameter
 
 
-def _validate_liggghts(sp):
-    """What only a LIGGGHTS run needs: a seed its C ints hold, restitutions at the matching speed."""
-    _require(sp, "seed", sp.run_seed <= LIGGGHTS_MAX_SEED, f"must be ≤ {LIGGGHTS_MAX_SEED} for engine = 'liggghts'")
-    try:
-        contact.liggghts_contact(sp.contact, sp.mass, sp.radius, sp.poisson_ratio, sp.restitution_matching_speed)
-    except ValueError as err:
-        raise ParameterError("damping", sp.damping,
-                             f"{str(err).split(': ', 1)[-1]} at the LIGGGHTS matching speed "
-                             f"{sp.restitution_matching_speed:.3g} cm/s") from None
-
-
 def _validate_derived(sp):
-    if sp.engine == "liggghts":
-        _validate_liggghts(sp)
+    engines.get(sp.engine).validate(sp)
     t_c = _shortest_contact_time(sp)
     limit = t_c / contact.MIN_STEPS_PER_CONTACT
     _require(sp, "timestep", sp.timestep <= limit, f"must be ≤ t_c/{contact.MIN_STEPS_PER_CONTACT} = {limit:.4g} s (contact time t_c = {t_c:.4g} s)")

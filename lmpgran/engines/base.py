@@ -1,0 +1,268 @@
+"""The engine interface: what a program that runs a bed must tell lmpgran.
+
+An :class:`Engine` renders its input, names its files, says whether it can run, runs a
+:class:`Plan` (a fresh start or a resumed one) while reporting progress and checkpoints
+through :class:`RunHooks`, knows how to cut its outputs back to a checkpoint, checks that
+a finished run left what it should, and reads back the raw samples it left (layer counts
+per block, the centre of mass) for the analysis.  The runner, the sweep, the profiles and
+the CLI talk to engines only through this interface (:func:`lmpgran.engines.get`).
+"""
+
+from __future__ import annotations
+
+import abc
+import json
+import mmap
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lmpgran.engines import render
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model.params import StatePoint
+
+_FRAME_MARK = b"ITEM: TIMESTEP\n"
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What an attempt executes: the input text and the vibration step it starts from (0: fresh).
+
+    Attributes
+    ----------
+    text : str
+        The rendered input.
+    resume_step : int
+        Vibration step of the checkpoint it continues from; 0 for a fresh start.
+    """
+
+    text: str
+    resume_step: int
+
+    def to_json(self) -> str:
+        """The plan as JSON (handed to the other MPI ranks through the run folder)."""
+        return json.dumps({"text": self.text, "resume_step": self.resume_step})
+
+    @classmethod
+    def from_json(cls, text: str) -> Plan:
+        """The plan back from :meth:`to_json`."""
+        return cls(**json.loads(text))
+
+
+@dataclass(frozen=True)
+class RunHooks:
+    """What an engine calls while it runs.
+
+    Attributes
+    ----------
+    progress : callable(int) → None
+        With the vibration step reached.
+    checkpoint : callable(int) → bool
+        With the vibration step of a restart file just completed; returns True when the
+        run may stop there (a run that converged).
+    started : callable(dict) → None
+        With what the engine reports about itself (version, executable, MPI layout), once.
+    """
+
+    progress: Callable[[int], None]
+    checkpoint: Callable[[int], bool]
+    started: Callable[[dict], None]
+
+
+@dataclass(frozen=True)
+class BlockCounts:
+    """Layer counts a run accumulated, one row per block.
+
+    Attributes
+    ----------
+    counts : ndarray of float64, shape (n_blocks, n_layers)
+        Mean count per sample in each layer, per block.
+    layer : ndarray of int64, shape (n_layers,)
+        Layer index i of each column.
+    """
+
+    counts: np.ndarray
+    layer: np.ndarray
+
+
+@dataclass(frozen=True)
+class ComSamples:
+    """The centre-of-mass series a run left (lab frame).
+
+    Attributes
+    ----------
+    steps : ndarray of int64, shape (n_samples,)
+        Vibration timesteps.
+    com_y : ndarray of float64, shape (n_samples,)
+        Centre of mass, cm.
+    floor_y : ndarray of float64, shape (n_samples,)
+        Floor position, cm (0 = rest).
+    """
+
+    steps: np.ndarray
+    com_y: np.ndarray
+    floor_y: np.ndarray
+
+
+class Engine(abc.ABC):
+    """One program that runs vibrated beds (see the module docstring).
+
+    Class attributes
+    ----------------
+    name : str
+        The StatePoint's ``engine`` value (``"lammps"``).
+    label : str
+        The name as printed (``"LAMMPS"``).
+    template : str
+        The input template (in ``templates/``).
+    input_name, resume_name, log_name : str
+        The input, the input of a resumed attempt, and the engine's log, in the run folder.
+    outputs : tuple of str
+        Files the engine appends to while vibrating (cut back to a checkpoint on resume).
+    supports_convergence : bool
+        Whether runs can stop when converged (``target_error``).
+    """
+
+    name: str
+    label: str
+    template: str
+    input_name: str
+    resume_name: str
+    log_name: str
+    outputs: tuple[str, ...]
+    supports_convergence: bool = False
+
+    # ---------------------------------------------------------------- parameters and inputs
+
+    def validate(self, sp: StatePoint) -> None:
+        """Check what only this engine needs of a StatePoint; raise ParameterError."""
+
+    def template_hash(self) -> str:
+        """SHA-256 of the engine's template and the shared blocks it includes."""
+        return render.template_hash(self.template, *render.SHARED_TEMPLATES)
+
+    @abc.abstractmethod
+    def render(self, sp: StatePoint, dump_every: int | None = None, checkpoint_every: int | None = None,
+               resume_step: int | None = None, checkpoint_at_end: bool = False) -> str:
+        """The input of one run (complete, or continuing from ``restart.<resume_step>.bin``).
+
+        Parameters
+        ----------
+        sp : StatePoint
+        dump_every : int or None
+            Also write a dump (id x y vx vy radius, sorted by id) every so many steps of vibration.
+        checkpoint_every : int or None
+            Write a restart file every so many blocks of vibration; None writes none.
+        resume_step : int or None
+            Continue from that checkpoint step instead of building and relaxing the bed.
+        checkpoint_at_end : bool
+            Also write a restart file at the end (a run that may be extended later).
+        """
+
+    def companion_files(self, sp: StatePoint) -> dict[str, str]:
+        """Files the input reads from its working directory besides itself (name → text)."""
+        return {}
+
+    def describe(self, sp: StatePoint) -> list[str]:
+        """Lines ``run`` prints about how this engine expresses the StatePoint (beyond the contact times)."""
+        return []
+
+    def dump_name(self) -> str:
+        """The dump file a run writes when asked for one."""
+        return "dump.lammpstrj"
+
+    # ---------------------------------------------------------------- running
+
+    @abc.abstractmethod
+    def check_available(self) -> None:
+        """Raise EngineUnavailableError (saying how to install it) if the engine cannot run here."""
+
+    def launcher_rank(self) -> int:
+        """This process's rank when the engine runs under an MPI launcher; 0 otherwise."""
+        return 0
+
+    def under_launcher(self) -> bool:
+        """Whether this process was started by an MPI launcher."""
+        return False
+
+    @abc.abstractmethod
+    def execute(self, sp: StatePoint, folder: RunFolder, plan: Plan, hooks: RunHooks) -> None:
+        """Run the plan in the run folder; raise EngineRunError if the engine fails."""
+
+    def follow(self, sp: StatePoint, folder: RunFolder) -> dict:
+        """MPI rank > 0: take part in the run rank 0 leads, writing nothing."""
+        raise NotImplementedError(f"{self.label} does not run under an MPI launcher")
+
+    @abc.abstractmethod
+    def output_offsets(self, folder: RunFolder, step: int) -> dict[str, int]:
+        """Sizes (bytes) to cut each existing output back to when resuming at vibration ``step``."""
+
+    @abc.abstractmethod
+    def check_outputs(self, sp: StatePoint, folder: RunFolder, sampling_blocks: int) -> None:
+        """Raise EngineRunError unless a finished run left complete outputs (``sampling_blocks`` blocks)."""
+
+    # ---------------------------------------------------------------- what it left
+
+    @abc.abstractmethod
+    def has_samples(self, folder: RunFolder) -> bool:
+        """Whether the run folder holds this engine's raw samples."""
+
+    @abc.abstractmethod
+    def block_counts(self, sp: StatePoint, folder: RunFolder, reference: str) -> BlockCounts:
+        """The layer counts per block for one height reference (``mean``, ``floor``, ``lowest``)."""
+
+    @abc.abstractmethod
+    def com_samples(self, sp: StatePoint, folder: RunFolder) -> ComSamples:
+        """The centre-of-mass series of the run."""
+
+
+# -------------------------------------------------------------------- helpers for engines' outputs
+
+
+def offset_before_row(path: Path, step: int) -> int:
+    """Byte offset of the last line of a ``fix ave/time`` file if that row is for ``step``, else the size.
+
+    A resumed ``fix ave/time`` writes the row of the step it is defined on again, so the
+    file is cut back to before it.
+    """
+    size = path.stat().st_size
+    with open(path, "rb") as handle:
+        handle.seek(max(0, size - 4096))
+        tail = handle.read()
+    stripped = tail.rstrip(b"\n")
+    last = stripped.rsplit(b"\n", 1)[-1]
+    if last.split()[:1] == [str(step).encode()]:
+        return size - (len(tail) - len(stripped)) - len(last)
+    return size
+
+
+def offset_of_frames_from(path: Path, step: int) -> int:
+    """Byte offset of the first dump frame with timestep ≥ ``step`` (the size if there is none).
+
+    Searches back from the end, so it costs the frames after ``step``, not the file.
+    """
+    size = path.stat().st_size
+    if size == 0:
+        return 0
+    with open(path, "rb") as handle, mmap.mmap(handle.fileno(), 0, access=mmap.ACCESS_READ) as data:
+        offset, end = size, size
+        while (found := data.rfind(_FRAME_MARK, 0, end)) >= 0:
+            line_end = data.find(b"\n", found + len(_FRAME_MARK))
+            text = data[found + len(_FRAME_MARK):line_end if line_end >= 0 else size].strip()
+            if text.isdigit() and int(text) < step:
+                break
+            offset, end = found, found
+    return offset
+
+
+def count_frames(path: Path, chunk_bytes: int = 8 << 20) -> int:
+    """Frames in a text dump (``ITEM: TIMESTEP`` lines), read in chunks: memory does not grow with the file."""
+    found, carry = 0, b""
+    with open(path, "rb") as handle:
+        while block := handle.read(chunk_bytes):
+            data = carry + block
+            found += data.count(_FRAME_MARK)
+            carry = data[-(len(_FRAME_MARK) - 1):]  # a mark cut by the chunk edge is counted in the next
+    return found

@@ -1,0 +1,209 @@
+"""The LAMMPS engine: the bed run in-process through LAMMPS's Python module (under ``mpiexec`` too).
+
+The input (``templates/bed2d.lmp.j2``) runs unchanged with ``lmp -in in.lammps``.  The runner
+executes it as rendered, except that each ``run`` marked ``# lmpgran: chunked-run K`` is split
+into runs of K steps (``pre no post no`` after the first) so that a progress bar can follow
+the cycles, and each ``write_restart`` marked ``# lmpgran: checkpoint STEP`` is reported as a
+checkpoint.  The split does not change the trajectory.  LAMMPS accumulates the layer profile
+live (``fix ave/chunk``, one file per height reference) and the centre of mass
+(``fix ave/time``): no dump is needed.
+
+Under ``mpiexec`` every rank runs the same LAMMPS commands; only rank 0 takes the lock and
+writes files (:meth:`LammpsEngine.follow` is what the other ranks do).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+from dataclasses import dataclass
+
+from lmpgran.engines import lammps_env, render
+from lmpgran.engines.base import (
+    BlockCounts,
+    ComSamples,
+    Engine,
+    Plan,
+    RunHooks,
+    offset_before_row,
+)
+from lmpgran.errors import EngineRunError, LmpgranError, RelaxationError
+from lmpgran.io import lammps_output
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import layers
+from lmpgran.model.params import StatePoint
+
+#: Height references of the live profile, one ``layers_<reference>.txt`` each.
+HEIGHT_REFERENCES = ("mean", "floor", "lowest")
+_CHUNK_MARK = re.compile(r"^#\s*lmpgran:\s*chunked-run\s+(\d+)\s*$")
+_CHECKPOINT_MARK = re.compile(r"^#\s*lmpgran:\s*checkpoint\s+(\d+)\s*$")
+_RUN_LINE = re.compile(r"^run\s+(\d+)\s*$")
+
+
+def layer_file(reference: str) -> str:
+    """The live profile file of one height reference."""
+    return f"layers_{reference}.txt"
+
+
+@dataclass(frozen=True)
+class Piece:
+    """A slice of a rendered input: commands, one long run to execute in chunks, or a checkpoint.
+
+    Attributes
+    ----------
+    commands : str
+        LAMMPS commands to execute as they are ('' for a run piece).
+    run_steps : int
+        Steps of the long run (0 for a commands piece).
+    chunk_steps : int
+        Steps per chunk of that run.
+    checkpoint_step : int
+        For a checkpoint piece (its commands write the restart file): the vibration
+        step of the checkpoint; else 0.
+    """
+
+    commands: str = ""
+    run_steps: int = 0
+    chunk_steps: int = 0
+    checkpoint_step: int = 0
+
+
+def split_input(text: str) -> list[Piece]:
+    """Split a rendered input at its ``chunked-run`` and ``checkpoint`` marks."""
+    pieces, pending, chunk, checkpoint = [], [], None, None
+    for line in text.splitlines():
+        stripped = line.strip()
+        if mark := _CHUNK_MARK.match(stripped):
+            chunk = int(mark.group(1))
+            continue
+        if mark := _CHECKPOINT_MARK.match(stripped):
+            pieces.append(Piece(commands="\n".join(pending)))
+            pending, checkpoint = [], int(mark.group(1))
+            continue
+        run_line = _RUN_LINE.match(stripped)
+        if chunk is not None and run_line:
+            pieces.append(Piece(commands="\n".join(pending)))
+            pieces.append(Piece(run_steps=int(run_line.group(1)), chunk_steps=chunk))
+            pending, chunk = [], None
+            continue
+        if checkpoint is not None and stripped.startswith("write_restart"):
+            pieces.append(Piece(commands=stripped, checkpoint_step=checkpoint))
+            checkpoint = None
+            continue
+        pending.append(line)
+    pieces.append(Piece(commands="\n".join(pending)))
+    return [p for p in pieces if p.run_steps or p.commands.strip()]
+
+
+def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint) -> None:
+    """Execute pieces in order: ``on_steps(n)`` after each chunk; stop early when ``on_checkpoint(step)`` is True."""
+    for piece in pieces:
+        if piece.run_steps:
+            done = 0
+            while done < piece.run_steps:
+                n = min(piece.chunk_steps, piece.run_steps - done)
+                lmp.command(f"run {n} post no" if done == 0 else f"run {n} pre no post no")
+                done += n
+                on_steps(n)
+        else:
+            lmp.commands_string(piece.commands)
+            if piece.checkpoint_step and on_checkpoint(piece.checkpoint_step):
+                return
+
+
+class LammpsEngine(Engine):
+    """LAMMPS 22 Jul 2025 (the ``lammps[mpi]`` wheel) through its Python module."""
+
+    name = "lammps"
+    label = "LAMMPS"
+    template = "bed2d.lmp.j2"
+    input_name, resume_name, log_name = "in.lammps", "in.resume.lammps", "log.lammps"
+    outputs = (*(layer_file(ref) for ref in HEIGHT_REFERENCES), RunFolder.COM, "dump.lammpstrj")
+    supports_convergence = True
+
+    def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False):
+        context = render.bed_context(sp, self.template, dump_every, checkpoint_every, resume_step, checkpoint_at_end)
+        context.update({
+            "seeds": (sp.run_seed, sp.run_seed + 1),
+            "half_thickness": sp.diameter / 2.0,
+            "pair_coeffs": sp.contact.lammps_coeffs(sp.radius / 2.0),
+            "wall_coeffs": sp.contact.lammps_coeffs(sp.radius),
+            "samples_per_block": sp.block_steps // sp.sample_every,
+            "references": HEIGHT_REFERENCES,
+            "layers_below": sp.layers_below,
+            "n_layers": sp.n_layers,
+            "layer_formula": lambda ref: layers.lammps_chunk_formula(f"v_h_{ref}", sp.diameter, sp.layers_below),
+        })
+        return render.environment().get_template(self.template).render(**context)
+
+    def check_available(self):
+        lammps_env.lammps_module()
+
+    def launcher_rank(self):
+        return lammps_env.launcher_rank()
+
+    def under_launcher(self):
+        return lammps_env.under_launcher()
+
+    def execute(self, sp: StatePoint, folder: RunFolder, plan: Plan, hooks: RunHooks) -> None:
+        steps = [plan.resume_step]
+
+        def on_steps(n):
+            steps[0] += n
+            hooks.progress(steps[0])
+
+        log_path = folder.file(self.log_name)
+        try:
+            with contextlib.chdir(folder.path), \
+                    lammps_env.open_lammps(log_path=None if plan.resume_step else log_path) as lmp:
+                if plan.resume_step:  # a resumed attempt continues the run's log
+                    lmp.command(f"log {self.log_name} append")
+                hooks.started(lammps_env.instance_info(lmp))
+                execute_pieces(lmp, split_input(plan.text), on_steps, hooks.checkpoint)
+        except LmpgranError:  # lmpgran's own (the engine failed, or is not installed)
+            raise
+        except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
+            message = str(err)
+            kind = RelaxationError if "relax_cap" in message else EngineRunError
+            raise kind(message, log_path) from None
+
+    def follow(self, sp: StatePoint, folder: RunFolder) -> dict:
+        with lammps_env.open_lammps() as lmp:
+            # opening LAMMPS is collective, so it returns only once rank 0 has opened its instance,
+            # which it does after writing the plan (and creating the folder): touch nothing before
+            plan = Plan.from_json(folder.read_plan())
+            try:
+                with contextlib.chdir(folder.path):
+                    execute_pieces(lmp, split_input(plan.text), lambda n: None, lambda step: None)
+            except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
+                raise EngineRunError(str(err)) from None
+        return {}
+
+    def output_offsets(self, folder, step):
+        # the outputs are complete up to the checkpoint when it is recorded (the runner is in the
+        # same process); the centre-of-mass file repeats its row of the checkpoint step on resume
+        offsets = {}
+        for name in self.outputs:
+            path = folder.file(name)
+            if path.exists():
+                offsets[name] = offset_before_row(path, step) if name == RunFolder.COM else path.stat().st_size
+        return offsets
+
+    def check_outputs(self, sp, folder, sampling_blocks):
+        name = layer_file("mean")
+        blocks = lammps_output.read_ave_chunk(folder.file(name))
+        if len(blocks.steps) != sampling_blocks or len(set(blocks.steps.tolist())) != sampling_blocks:
+            raise EngineRunError(f"expected {sampling_blocks} blocks in {name}, found {len(blocks.steps)}",
+                                 folder.file(self.log_name))
+
+    def has_samples(self, folder):
+        return folder.file(layer_file("mean")).is_file()
+
+    def block_counts(self, sp, folder, reference):
+        blocks = lammps_output.read_ave_chunk(folder.file(layer_file(reference)))
+        # v_one with norm none: the mean count per sample, at full precision
+        return BlockCounts(blocks.values[:, :, 0], layers.window_layers(sp.layers_below, blocks.counts.shape[1]))
+
+    def com_samples(self, sp, folder):
+        steps, values, _names = lammps_output.read_ave_time(folder.file(RunFolder.COM))
+        return ComSamples(steps, values[:, 0], values[:, 1])

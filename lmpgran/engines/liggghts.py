@@ -1,0 +1,289 @@
+"""The LIGGGHTS engine: the same bed run by LIGGGHTS 3.8 (Debian's ``liggghts`` command) as a child process.
+
+The input (``templates/bed2d.liggghts.j2``) runs unchanged with ``liggghts -in in.liggghts``
+next to the floor mesh ``floor.stl``.  LIGGGHTS has no ``fix ave/chunk``: it dumps every
+disc's position every ``sample_every`` steps of sampling (``samples.liggghts``), and the
+layer counts and centre of mass are computed from that dump (:meth:`LiggghtsEngine.samples`,
+with the layer rule of :mod:`lmpgran.model.layers`), cached in the run folder.  The runner
+follows LIGGGHTS's screen: its ``lmpgran: checkpoint STEP`` lines are checkpoints, its
+``ERROR`` lines the failure's message.  The contact law goes into LIGGGHTS's material
+parameters and the seeds become primes (:mod:`lmpgran.engines.liggghts_params`).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+
+import numpy as np
+
+from lmpgran.engines import liggghts_env, render
+from lmpgran.engines.base import (
+    BlockCounts,
+    ComSamples,
+    Engine,
+    Plan,
+    RunHooks,
+    count_frames,
+    offset_of_frames_from,
+)
+from lmpgran.engines.liggghts_params import LIGGGHTS_MAX_SEED, liggghts_contact, liggghts_seeds
+from lmpgran.errors import EngineRunError, InputError, ParameterError, RelaxationError
+from lmpgran.io import dump
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import layers
+from lmpgran.model.params import StatePoint
+
+#: The sampling dump (id x y every ``sample_every`` steps of sampling).
+SAMPLES = "samples.liggghts"
+SCREEN = "screen.liggghts"
+FLOOR_MESH = "floor.stl"
+FLOOR_TEMPLATE = "floor.stl.j2"
+#: Half the periodic z extent of a LIGGGHTS bed, in diameters (its mesh neighbour lists fail
+#: with "assertion failed (region_neighbor_list_I.h)" when the box is one diameter thick).
+HALF_THICKNESS = 2.5
+_SAMPLES_CACHE = ".samples_counts.npz"
+#: Bump when what :meth:`LiggghtsEngine.samples` computes changes, so older caches are recomputed.
+_SAMPLES_CACHE_VERSION = 1
+_CHECKPOINT = re.compile(r"^lmpgran: checkpoint (\d+)\s*$")
+_THERMO = re.compile(r"^\s*(\d+)\s+\S+\s+\d+\s")
+REFERENCES = ("mean", "floor", "lowest")
+
+
+def restitution_matching_speed(sp: StatePoint) -> float:
+    """Impact speed in cm/s at which LIGGGHTS's constant restitution is matched to the
+    paper's velocity-dependent one: the floor's peak speed Γg/ω (= Aω for the sine)."""
+    return sp.gamma * sp.gravity / sp.omega
+
+
+def materials(sp: StatePoint):
+    """The StatePoint's contact law in LIGGGHTS's material parameters (a LiggghtsContact)."""
+    return liggghts_contact(sp.contact, sp.mass, sp.radius, sp.poisson_ratio, restitution_matching_speed(sp))
+
+
+def floor_displacement(sp: StatePoint, steps: int) -> float:
+    """Where the LIGGGHTS floor is after ``steps`` steps of vibration, in cm above its rest position.
+
+    The input moves the mesh by v((k + ½)·dt)·dt at step k (``move/mesh linear/variable``);
+    this is that sum: for the sine A·(1 − cos nθ)·(θ/2)/sin(θ/2) with θ = ω·dt (the
+    continuous A − A·cos ωt to a relative 1e-7), for the triangle the count of steps
+    moving up less those moving down, times 4Af·dt.
+    """
+    theta = sp.omega * sp.timestep
+    if sp.waveform == "sine":
+        return sp.amplitude * (1.0 - math.cos(steps * theta)) * (theta / 2.0) / math.sin(theta / 2.0)
+    total, chunk = 0, 10_000_000
+    for start in range(0, steps, chunk):
+        k = np.arange(start, min(steps, start + chunk), dtype=np.float64)
+        up = np.cos(sp.omega * (k + 0.5) * sp.timestep) > 0
+        total += 2 * int(np.count_nonzero(up)) - k.size
+    return 4.0 * sp.amplitude * sp.frequency * sp.timestep * total
+
+
+def floor_mesh(sp: StatePoint) -> str:
+    """The floor of a LIGGGHTS bed as an ASCII STL (``floor.stl``): the plane y = 0 across the box."""
+    half = HALF_THICKNESS * sp.diameter
+    return render.environment().get_template(FLOOR_TEMPLATE).render(x_lo=0.0, x_hi=sp.width, z_lo=-0.8 * half,
+                                                                     z_hi=0.8 * half)
+
+
+def _failure(rc, errors, finished, tail):
+    """The message of a failed LIGGGHTS run, or None if it succeeded."""
+    if errors:
+        return "; ".join(dict.fromkeys(errors))
+    if rc != 0:
+        return f"LIGGGHTS exited with code {rc}; its last lines: " + " | ".join(tail)
+    if not finished:
+        return "LIGGGHTS stopped before the end of the input; its last lines: " + " | ".join(tail)
+    return None
+
+
+class _Screen:
+    """What the runner learns from LIGGGHTS's screen, line by line."""
+
+    def __init__(self, sp, hooks):
+        self.sp, self.hooks = sp, hooks
+        self.errors, self.tail, self.finished, self.vibrating, self.announced = [], [], False, False, False
+
+    def line(self, line):
+        text = line.strip()
+        self.tail = [*self.tail[-4:], text] if text else self.tail
+        if not self.announced and (version := liggghts_env.version_from_banner(text)):
+            self.announced = True
+            self.hooks.started({"version": version, "executable": liggghts_env.executable()})
+        if text.startswith(("ERROR", "lmpgran: ERROR")):
+            self.errors.append(text)
+        elif text.startswith("lmpgran: vibration"):
+            self.vibrating = True
+        elif mark := _CHECKPOINT.match(text):
+            self.hooks.checkpoint(int(mark.group(1)))
+        elif text == "lmpgran: finished":
+            self.finished = True
+        elif self.vibrating and (thermo := _THERMO.match(line)):
+            self.hooks.progress(int(thermo.group(1)))
+
+
+class LiggghtsEngine(Engine):
+    """LIGGGHTS-PUBLIC 3.8 through its command (``$LMPGRAN_LIGGGHTS`` or ``liggghts`` on the PATH)."""
+
+    name = "liggghts"
+    label = "LIGGGHTS"
+    template = "bed2d.liggghts.j2"
+    input_name, resume_name, log_name = "in.liggghts", "in.resume.liggghts", "log.liggghts"
+    outputs = (SAMPLES, "dump.liggghts")
+
+    def validate(self, sp):
+        """A seed its C ints hold, restitutions at the matching speed."""
+        if sp.run_seed > LIGGGHTS_MAX_SEED:
+            raise ParameterError("seed", sp.seed, f"must be ≤ {LIGGGHTS_MAX_SEED} for engine = 'liggghts'")
+        try:
+            materials(sp)
+        except ValueError as err:
+            raise ParameterError("damping", sp.damping,
+                                 f"{str(err).split(': ', 1)[-1]} at the LIGGGHTS matching speed "
+                                 f"{restitution_matching_speed(sp):.3g} cm/s") from None
+
+    def template_hash(self):
+        return render.template_hash(self.template, *render.SHARED_TEMPLATES, FLOOR_TEMPLATE)
+
+    def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False):
+        context = render.bed_context(sp, self.template, dump_every, checkpoint_every, resume_step)
+        contact = materials(sp)
+        context.update({
+            "half_thickness": HALF_THICKNESS * sp.diameter,
+            "box_top": sp.box_height + sp.diameter,
+            "materials": contact,
+            "tangential": contact.tangential,
+            "seeds": liggghts_seeds(sp.run_seed),
+            "relax_checks": sp.relax_max_steps // sp.relax_check_every,
+            "resume_floor_y": floor_displacement(sp, resume_step) if resume_step else 0.0,
+        })
+        return render.environment().get_template(self.template).render(**context)
+
+    def companion_files(self, sp):
+        return {FLOOR_MESH: floor_mesh(sp)}
+
+    def describe(self, sp):
+        contact = materials(sp)
+        lines = [f"  LIGGGHTS model {contact.normal_model}: " + "; ".join(
+            f"{name} {', '.join(f'{v:.4g}' for v in values[:2])}" for name, _kind, values in contact.properties)]
+        if contact.restitution:
+            lines.append(f"  LIGGGHTS restitution (constant): discs {contact.restitution['particle']:.3f}, "
+                         f"walls {contact.restitution['wall']:.3f}, the paper's law's at v = "
+                         f"{contact.matching_speed:.3g} cm/s")
+        return lines
+
+    def dump_name(self):
+        return "dump.liggghts"
+
+    def check_available(self):
+        liggghts_env.executable()
+
+    def execute(self, sp: StatePoint, folder: RunFolder, plan: Plan, hooks: RunHooks) -> None:
+        """Run the plan with the ``liggghts`` command, following its screen.
+
+        The screen output is copied to ``screen.liggghts`` line by line (LIGGGHTS's own log
+        loses its last lines when it aborts).
+        """
+        screen_path = folder.file(SCREEN)
+        if not plan.resume_step:
+            screen_path.unlink(missing_ok=True)
+        screen = _Screen(sp, hooks)
+        with open(screen_path, "a") as copy:
+            process = liggghts_env.start(self.resume_name if plan.resume_step else self.input_name, folder.path,
+                                         None if plan.resume_step else self.log_name)
+            try:
+                for line in process.stdout:
+                    copy.write(line)
+                    screen.line(line)
+                rc = process.wait()
+            finally:
+                if process.poll() is None:
+                    process.kill()
+                    process.wait()
+        if (message := _failure(rc, screen.errors, screen.finished, screen.tail)) is not None:
+            kind = RelaxationError if "bed not still" in message else EngineRunError
+            raise kind(message, screen_path, engine=self.label)
+
+    def output_offsets(self, folder, step):
+        # LIGGGHTS writes on while the runner reads its screen, so its dumps are cut before the
+        # checkpoint's frame, which the resumed run writes again
+        return {name: offset_of_frames_from(folder.file(name), step)
+                for name in self.outputs if folder.file(name).exists()}
+
+    def check_outputs(self, sp, folder, sampling_blocks):
+        expected = sp.n_blocks * sp.block_steps // sp.sample_every + 1
+        found = count_frames(folder.file(SAMPLES))
+        if found != expected:
+            raise EngineRunError(f"expected {expected} frames in {SAMPLES}, found {found}", folder.file(SCREEN),
+                                 engine=self.label)
+
+    def has_samples(self, folder):
+        return folder.file(SAMPLES).is_file()
+
+    def block_counts(self, sp, folder, reference):
+        per_sample = self.samples(sp, folder)[reference]
+        per_block = sp.block_steps // sp.sample_every
+        n_blocks = per_sample.shape[0] // per_block
+        counts = per_sample[:n_blocks * per_block].reshape(n_blocks, per_block, -1).mean(axis=1)
+        return BlockCounts(counts, layers.window_layers(sp.layers_below, sp.n_layers))
+
+    def com_samples(self, sp, folder):
+        samples = self.samples(sp, folder)  # the dump starts after the transient
+        return ComSamples(samples["steps"], samples["com"], samples["floor_y"])
+
+    def samples(self, sp: StatePoint, folder: RunFolder) -> dict[str, np.ndarray]:
+        """Per-sample layer counts and centre of mass, from the sampling dump (cached in the folder).
+
+        The cache is keyed by the dump's size and modification time.
+
+        Returns
+        -------
+        dict
+            ``"steps"`` (n_samples,) int64; ``"mean"``, ``"floor"``, ``"lowest"``
+            (n_samples, n_layers) int32 counts; ``"com"`` and ``"lowest_y"`` (n_samples,)
+            float64 lab positions in cm; ``"floor_y"`` (n_samples,) the floor in cm.
+        """
+        path = folder.file(SAMPLES)
+        stat = path.stat()
+        key = np.array([_SAMPLES_CACHE_VERSION, stat.st_size, stat.st_mtime_ns], dtype=np.int64)
+        cache = folder.file(_SAMPLES_CACHE)
+        try:
+            with np.load(cache) as stored:
+                if np.array_equal(stored["key"], key):
+                    return {name: stored[name] for name in stored.files if name != "key"}
+        except (OSError, ValueError, KeyError, EOFError):  # none yet, or unreadable: compute it again
+            pass
+        result = _count_samples(sp, path)
+        partial = cache.with_name(f"{cache.name}.{os.getpid()}.partial.npz")  # one per process: readers may race
+        np.savez_compressed(partial, key=key, **result)
+        partial.replace(cache)
+        return result
+
+
+def _count_samples(sp, path):
+    """Bin every frame of the sampling dump after the transient, for the three height references."""
+    transient = sp.transient_blocks * sp.block_steps
+    steps, tables, com, lowest = [], {ref: [] for ref in REFERENCES}, [], []
+
+    def count(heights):
+        return layers.count_in_window(heights, sp.diameter, sp.layers_below, sp.n_layers)
+
+    for frame in dump.read(path):
+        if frame.step <= transient:
+            continue
+        y = frame.position("y")
+        floor_y = float(sp.floor_position(frame.step))
+        steps.append(frame.step)
+        tables["mean"].append(count(y - sp.floor_mean))
+        tables["floor"].append(count(y - floor_y))
+        tables["lowest"].append(count(y - y.min() + sp.radius))
+        com.append(y.mean())
+        lowest.append(y.min())
+    if not steps:
+        raise InputError(path, f"no frames after the transient (step {transient})")
+    steps = np.asarray(steps, dtype=np.int64)
+    return {"steps": steps, "com": np.asarray(com), "lowest_y": np.asarray(lowest),
+            "floor_y": np.asarray(sp.floor_position(steps), dtype=float),
+            **{ref: np.asarray(t, dtype=np.int32) for ref, t in tables.items()}}
