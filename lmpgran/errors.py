@@ -114,7 +114,7 @@ class OutputFormatError(InputError):
 
 
 class EngineUnavailableError(LmpgranError, RuntimeError):
-    """The engine (LAMMPS's Python module, or the ``liggghts`` command) cannot be loaded or started."""
+    """The engine (LAMMPS's Python module, or the LIGGGHTS command) cannot be loaded or started."""
 
     exit_status = 1
 

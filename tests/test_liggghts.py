@@ -13,7 +13,7 @@ from conftest import SHORT, kill_after_checkpoint
 
 from lmpgran import engines, errors
 from lmpgran.analysis import profiles
-from lmpgran.engines import liggghts, liggghts_env, liggghts_params, render
+from lmpgran.engines import liggghts, liggghts_env, liggghts_params
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import params

@@ -3,7 +3,7 @@
 LAMMPS's and LIGGGHTS's Marsaglia generator (``RanMars``) takes seeds 0 < seed ≤ 900000000.
 Replica 0 of a StatePoint runs with its ``seed``, replica r ≥ 1 with one derived from (seed, r),
 small enough for every engine (the LIGGGHTS engine turns a seed into two primes, which needs
-seeds ≤ :data:`REPLICA_SEED_MAX`; see :mod:`lmpgran.engines.liggghts_params`).
+seeds ≤ :data:`REPLICA_SEED_MAX`; see :mod:`lmpgran.engines`).
 """
 
 from __future__ import annotations
