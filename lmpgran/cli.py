@@ -13,15 +13,19 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import errno
 import sys
 import typing
 from pathlib import Path
 
-from lmpgran.errors import EngineRunError, EngineUnavailableError
+from lmpgran import __version__
+from lmpgran.errors import EngineRunError, EngineUnavailableError, LmpgranError
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import params
 
 _EXIT_BAD_INPUT = 2
+#: OSErrors that mean a path given is wrong (bad input), not that the machine failed.
+_BAD_PATH_ERRNOS = {errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EACCES, errno.ENAMETOOLONG}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -366,18 +370,13 @@ def _cmd_analyze(args):
         if value is not None and value <= (0 if name != "skip_frames" else -1):
             raise params.ParameterError(name.replace("_", "-"), value, "must be positive" if name != "skip_frames"
                                         else "must be ≥ 0")
-    from lmpgran.io import dump
-
     try:
         analysis = report.analyse_dump(paths, axis=args.axis, layer_width=args.layer_width, columns=args.columns,
                                        floor=_floor_option(args), skip_frames=args.skip_frames or 0,
                                        skip_steps=args.skip_steps, samples_per_block=args.block_frames,
                                        blocks=args.blocks, strict=not args.lenient, unwrap=args.unwrap,
                                        topology=args.topology, progress=not args.quiet)
-    except (FileNotFoundError, dump.DumpFormatError) as err:
-        print(f"lmpgran: error: {err}", file=sys.stderr)
-        return 1
-    except ValueError as err:
+    except (FileNotFoundError, ValueError) as err:  # a missing or damaged dump, or a bad option: bad input
         print(f"lmpgran: error: {err}", file=sys.stderr)
         return _EXIT_BAD_INPUT
     out = Path(args.output) if args.output else Path("analysis")
@@ -409,6 +408,7 @@ def _analyze_run_dirs(args, run_dirs):
 def build_parser():
     """The argparse parser of the ``lmpgran`` command."""
     parser = _Parser(prog="lmpgran", description="LAMMPS driver and post-processor for vibrated granular beds")
+    parser.add_argument("--version", action="version", version=f"lmpgran {__version__}")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
 
     gen = sub.add_parser("generate", help="render a LAMMPS input for one StatePoint")
@@ -511,6 +511,15 @@ def main(argv=None):
         return _EXIT_BAD_INPUT
     try:
         return args.func(args)
-    except params.ParameterError as err:
-        print(f"lmpgran: error: {err}", file=sys.stderr)
-        return _EXIT_BAD_INPUT
+    except LmpgranError as err:  # bad input (exit 2), or a run that failed (exit 1): one line, no traceback
+        print(f"lmpgran: error: {_one_line(err)}", file=sys.stderr)
+        return err.exit_status
+    except OSError as err:  # a path that cannot be read or written
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"lmpgran: error: {where}{err.strerror or err}", file=sys.stderr)
+        return _EXIT_BAD_INPUT if err.errno in _BAD_PATH_ERRNOS else 1
+
+
+def _one_line(err):
+    """An error's message on one line."""
+    return " ".join(str(err).split())

@@ -103,7 +103,7 @@ def test_cli_bad_input_names_the_parameter(tmp_path):
     res = _cli(DATA / "pour.lammpstrj", "--floor", "bottom", "-o", tmp_path / "x")
     assert res.returncode == 2 and "floor" in res.stderr
     res = _cli(tmp_path / "missing.lammpstrj", "-o", tmp_path / "x")
-    assert res.returncode == 1 and "missing.lammpstrj" in res.stderr
+    assert res.returncode == 2 and "missing.lammpstrj" in res.stderr
     res = _cli(DATA / "custom_units_time.lammpstrj", "-o", tmp_path / "x")  # no radius column
     assert res.returncode == 2 and "layer_width" in res.stderr and "--layer-width" in res.stderr
     assert not (tmp_path / "x").exists()
@@ -114,7 +114,7 @@ def test_cli_damaged_dump_strict_and_lenient(tmp_path):
     cut = tmp_path / "cut.lammpstrj"
     cut.write_bytes(blob[:-300])
     res = _cli(cut, "-o", tmp_path / "x")
-    assert res.returncode == 1 and "truncated" in res.stderr and "line" in res.stderr and not (tmp_path / "x").exists()
+    assert res.returncode == 2 and "truncated" in res.stderr and "line" in res.stderr and not (tmp_path / "x").exists()
     res = _cli(cut, "--lenient", "-o", tmp_path / "y")
     assert res.returncode == 0 and "DumpFormatWarning" in res.stderr and "8 frames read" in res.stdout
 

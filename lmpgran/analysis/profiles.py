@@ -269,7 +269,7 @@ def load_floor_series(path, column=1):
     """A :class:`FloorSeries` from a text file: timestep in column 0, floor position in ``column``.
 
     Lines starting with ``#`` are comments (LAMMPS ``fix ave/time`` files load as they are;
-    lmpgran's ``com.txt`` has the floor in column 2).
+    an lmpgran run's centre-of-mass file has the floor in column 2).
     """
     table = np.loadtxt(path, comments="#", ndmin=2)
     if table.shape[1] <= column:

@@ -92,7 +92,7 @@ def flights(gap, height, min_samples=3):
 
 
 def measure(run_dir):
-    """The flights of a finished single-ball run folder (``com.txt``, ``statepoint.json``)."""
+    """The flights of a finished single-ball run folder (its centre-of-mass samples)."""
     run_dir = Path(run_dir)
     sp = profiles.load_statepoint(run_dir)
     if sp.n_particles != 1:

@@ -1,11 +1,12 @@
 """One run: a StatePoint → a run folder, through its engine (:mod:`lmpgran.engines`).
 
-The folder ``runs/<sweep>/<run-id>/`` (:class:`lmpgran.io.runfolder.RunFolder`) ends up holding
-the resolved parameters (``statepoint.json``), the rendered input (which runs unchanged with
-the engine's own command), the input of the last resumed attempt if any, the engine's log,
-``relax.txt`` (relaxation steps and the rest centre of mass z(0)), the engine's raw samples
-(live layer counts per block and ``com.txt`` for LAMMPS, a sampling dump for LIGGGHTS), a dump
-when one was asked for, and ``manifest.json`` (state, attempts, versions, timings).
+The folder ``runs/<sweep>/<run-id>/`` (:class:`lmpgran.io.runfolder.RunFolder`, which names
+its files) ends up holding the resolved parameters (the statepoint), the rendered input (which
+runs unchanged with the engine's own command), the input of the last resumed attempt if any,
+the engine's log, the relaxation record (steps, the rest centre of mass z(0)), the engine's raw
+samples (live layer counts per block and the centre-of-mass series for LAMMPS, a sampling dump
+for LIGGGHTS), a dump when one was asked for, and the manifest (state, attempts, versions,
+timings).
 
 A run holds the folder's lock while it runs.  Every ``checkpoint_every`` blocks the engine
 writes a restart file and the runner records it with the sizes of the output files; an

@@ -15,7 +15,7 @@ independent, such as the damping that keeps the restitution fixed as the stiffne
 changes.  Each StatePoint's folder is ``<root>/<name>/<run-id>/``.  The whole spec is validated —
 every StatePoint made — and the folder checked writable before any run starts.
 
-A sweep writes ``sweep.json`` (the spec and its run ids, in grid order) and a
+A sweep writes its record (:class:`~lmpgran.io.runfolder.SweepFolder`: the spec and its run ids, in grid order) and a
 ``pending`` manifest for every new point, then runs what is not finished: pending and
 interrupted points (resuming from their checkpoints), and failed ones only when asked
 (``retry_failed``).  A point whose lock another sweep holds is put back at the end of
@@ -32,7 +32,6 @@ import concurrent.futures as cf
 import contextlib
 import dataclasses
 import itertools
-import json
 import multiprocessing
 import os
 import tomllib
@@ -43,13 +42,12 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from lmpgran.io import runfolder
-from lmpgran.io.runfolder import RunFolder
+from lmpgran.io.runfolder import RunFolder, SweepFolder
 from lmpgran.model import runlength
 from lmpgran.model.params import ParameterError, StatePoint
 from lmpgran.run import runner
 
 BUILTIN = "quickstart"
-SWEEP_FILE = "sweep.json"
 _SPEC_KEYS = {"name", "base", "grid", "zip", "replicas"}
 
 
@@ -253,29 +251,23 @@ def check_writable(folder):
 
 
 def _record_sweep(spec, points, sweep_dir):
-    """Write sweep.json and a pending manifest for every point that has none."""
-    runfolder.write_atomic(sweep_dir / SWEEP_FILE, json.dumps(
-        {"name": spec.name, "base": spec.base, "grid": spec.grid, "zip": spec.zipped, "replicas": spec.replicas,
-         "run_ids": [sp.run_id for sp in points]},
-        indent=2) + "\n")
+    """Write the sweep's record and a pending manifest for every point that has none."""
+    sweep = SweepFolder(sweep_dir)
+    sweep.write_record({"name": spec.name, "base": spec.base, "grid": spec.grid, "zip": spec.zipped,
+                        "replicas": spec.replicas, "run_ids": [sp.run_id for sp in points]})
     for sp in points:
-        run_dir = sweep_dir / sp.run_id
-        if RunFolder(run_dir).read_manifest() is not None:
+        folder = sweep.run(sp.run_id)
+        if folder.read_manifest() is not None:
             continue
-        with contextlib.suppress(runfolder.RunLockedError), RunFolder(run_dir).lock():
-            if RunFolder(run_dir).read_manifest() is None:
-                runfolder.write_atomic(run_dir / "statepoint.json", sp.canonical_json() + "\n")
-                RunFolder(run_dir).write_manifest({"status": runfolder.PENDING, "run_id": sp.run_id,
-                                                "statepoint": sp.to_dict()})
+        with contextlib.suppress(runfolder.RunLockedError), folder.lock():
+            if folder.read_manifest() is None:
+                folder.write_statepoint(sp)
+                folder.write_manifest({"status": runfolder.PENDING, "run_id": sp.run_id, "statepoint": sp.to_dict()})
 
 
 def load_sweep_record(sweep_dir):
-    """The sweep.json of a sweep folder as a dict (name, base, grid, run_ids)."""
-    path = Path(sweep_dir) / SWEEP_FILE
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ParameterError("sweep", str(sweep_dir), f"no {SWEEP_FILE} here: not a sweep folder") from None
+    """The record of a sweep folder as a dict (name, base, grid, run_ids); InputError if there is none."""
+    return SweepFolder(sweep_dir).read_record()
 
 
 @contextlib.contextmanager
