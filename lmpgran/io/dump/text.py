@@ -1,0 +1,329 @@
+"""The text dump reader: a buffer of whole frames at a time → :class:`~lmpgran.io.dump.frame.Frame`.
+
+:meth:`_TextReader.scan` finds the headers (:mod:`.text_header`) and the extents of the
+atom blocks of the complete frames in a chunk of the file; :meth:`_TextReader.emit` parses
+the atom lines of all frames with the same columns in one call (:mod:`.text_atoms`).  A
+damaged header or block raises :class:`DumpFormatError`, or (``strict=False``) warns and
+goes on with the next frame.
+"""
+
+from __future__ import annotations
+
+import re
+import typing
+import warnings
+from types import MappingProxyType
+
+import numpy as np
+
+from lmpgran.errors import DumpFormatError, DumpFormatWarning
+
+from .columns import _expand_wanted, _read_only
+from .diagnose import _Bad, _diagnose_block
+from .frame import _new_frame, _plain_columns
+from .text_atoms import _count_byte, _parse_block, _parse_block_slow
+from .text_header import _Header, _parse_header
+
+_NON_SPACE = re.compile(rb"\S")
+_FRAME_START = re.compile(rb"(?m)^ITEM: (?:UNITS|TIME|TIMESTEP)\b")
+
+
+def _next_item(buf, start):
+    """Offset of the next line starting with ``ITEM:`` at or after ``start``, or -1."""
+    while True:
+        i = buf.find(b"I", start)  # a one-byte search (memchr); numbers never hold an 'I'
+        if i < 0 or (buf.startswith(b"ITEM:", i) and (i == 0 or buf[i - 1] == 10)):
+            return i
+        start = i + 1
+
+
+class _Pending(typing.NamedTuple):
+    """A complete frame found in the buffer, its atom lines not parsed yet."""
+
+    header: _Header
+    start: int  # offset of the atom lines in the buffer
+    end: int
+    line: int  # file line of the first atom line
+
+
+# What stops a batch of frames at ``pos`` (_Stop.what)
+_MORE = "more"  # the buffer ends before the frame does (reason: what to say when the file ends there)
+_READ_ON = "read on"  # the atom lines may go on past the buffer
+_DAMAGED = "damaged"
+_TRUNCATED = "truncated"
+
+
+class _Stop(typing.NamedTuple):
+    """Why the buffer has no complete frame at ``pos``: one of _MORE, _READ_ON, _DAMAGED, _TRUNCATED."""
+
+    what: str
+    reason: str | None = None
+    line: int | None = None
+
+
+class _TextReader:
+    """One text dump being read: its buffer, line count and the frames done so far."""
+
+    def __init__(self, stream, path, wanted, strict, chunk_bytes):
+        self.stream, self.path, self.wanted, self.strict = stream, str(path), wanted, strict
+        self.chunk = chunk_bytes
+        self.buf = b""
+        self.codes = np.frombuffer(self.buf, dtype=np.uint8)
+        self.pos = 0
+        self.line = 1  # file line number at self.pos
+        self.eof = False
+        self.frames = 0  # frames complete (yielded or about to be)
+        self.units = None
+        self.box_cache = None
+        self.repeat = None  # (header bytes after the step line, the header they came with)
+
+    def fill(self):
+        """Drop consumed bytes and append another chunk; False at the end of the file."""
+        if self.eof:
+            return False
+        rest = self.buf[self.pos:]
+        data = self.stream.read(max(self.chunk, len(rest)))
+        self.buf, self.pos = rest + data, 0
+        self.codes = np.frombuffer(self.buf, dtype=np.uint8)
+        if not data:
+            self.eof = True
+            return False
+        return True
+
+    def error(self, reason, line):
+        return DumpFormatError(self.path, reason, line=line, frames_complete=self.frames)
+
+    def warn(self, reason, line, then):
+        warnings.warn(f"{self.error(reason, line)}; {then}", DumpFormatWarning, stacklevel=5)
+
+    def frames_iter(self):
+        """Yield the frames of the file."""
+        while True:
+            batch = self.scan()
+            if batch is None:
+                return
+            yield from self.emit(batch)
+
+    # ----------------------------------------------------------------------- finding frames
+
+    def scan(self):
+        """Headers and atom-block extents of the next complete frames in the buffer.
+
+        Returns a non-empty list of _Pending, or None at the end of the file.
+        """
+        batch = []
+        while True:
+            found = self.locate()
+            if found.__class__ is _Pending:
+                batch.append(found)
+                self.line = found.line + found.header.n_atoms
+                self.pos = found.end
+                if found.end - batch[0].start > self.chunk:
+                    return batch
+                continue
+            if batch:
+                return batch  # emit the complete frames first
+            what, reason, line = found
+            if what == _DAMAGED:
+                self.damaged(reason, line)
+            elif what == _TRUNCATED:
+                self.truncated(reason, line)
+                return None
+            elif not self.fill() and what != _READ_ON:  # the end of the file
+                reason = reason or self.stream.damage
+                if reason:
+                    self.truncated(reason, self.line)
+                return None
+
+    def locate(self):
+        """The frame at ``pos`` (past white space) if the buffer holds all of it: a _Pending, else a _Stop.
+
+        Keeps the box and the header of a frame for the next frames, which usually repeat them.
+        """
+        hit = _NON_SPACE.search(self.buf, self.pos)
+        if hit is None:  # only white space left in the buffer (at the end of the file: only a damaged stream to say)
+            return _Stop(_MORE)
+        if hit.start() != self.pos:
+            self.line += self.buf.count(b"\n", self.pos, hit.start())
+            self.pos = hit.start()
+        try:
+            parsed = self.repeated_header() or _parse_header(self.buf, self.pos, self.line, self.box_cache)
+        except _Bad as bad:
+            return _Stop(_DAMAGED, bad.reason, bad.pos)
+        if parsed is None:  # header not all in the buffer
+            return _Stop(_MORE, "the file ends inside a frame header")
+        header, box_text = parsed
+        if box_text is not None:
+            self.box_cache = (box_text, header.box)
+            self.remember_header(header)
+        return self.atom_block(header)
+
+    def atom_block(self, header):
+        """The frame of ``header`` with the extent of its atom lines (a _Pending), or a _Stop."""
+        start = header.end
+        nxt = _next_item(self.buf, start)
+        if nxt < 0 and not self.eof:
+            return _Stop(_READ_ON)
+        first_line = self.line + (header.lines or self.buf.count(b"\n", self.pos, start))
+        end = len(self.buf) if nxt < 0 else nxt
+        block_lines = _count_byte(self.buf, self.codes, 10, start, end)
+        if end > start and self.buf[end - 1] != 10:
+            block_lines += 1  # a last line without its newline
+        if block_lines != header.n_atoms:
+            atoms_end = self._nth_line_end(start, header.n_atoms)
+            if not (block_lines > header.n_atoms and _NON_SPACE.search(self.buf, atoms_end, end) is None):
+                return self.miscounted(header, block_lines, first_line, at_end=nxt < 0)
+            end = atoms_end  # blank lines after the atoms
+        return _Pending(header, start, end, first_line)
+
+    @staticmethod
+    def miscounted(header, block_lines, first_line, at_end):
+        """The _Stop of a block with another number of lines than the header's atoms."""
+        if at_end and block_lines < header.n_atoms:
+            return _Stop(_TRUNCATED, f"the last frame (step {header.step}) is truncated: {block_lines} of "
+                                     f"{header.n_atoms} atom lines", first_line + block_lines)
+        return _Stop(_DAMAGED, f"frame at step {header.step} declares {header.n_atoms} atoms but has "
+                               f"{block_lines} atom lines before the next ITEM", first_line)
+
+    def remember_header(self, header):
+        """Keep the part of a plain header after its step line, which the next frames usually repeat."""
+        self.repeat = None
+        if header.time is None and header.units is None and self.buf.startswith(b"ITEM: TIMESTEP\n", self.pos):
+            step_end = self.buf.find(b"\n", self.pos + 15) + 1
+            if 0 < step_end < header.end:
+                self.repeat = (self.buf[step_end:header.end], header)
+
+    def repeated_header(self):
+        """The header at ``pos`` if it repeats the remembered one but for its step, else None.
+
+        Two byte comparisons and one int() instead of the header pattern: on dumps of small
+        frames the header costs about as much as the atoms.
+        """
+        if self.repeat is None or not self.buf.startswith(b"ITEM: TIMESTEP\n", self.pos):
+            return None
+        tail, header = self.repeat
+        step_end = self.buf.find(b"\n", self.pos + 15) + 1
+        if step_end <= 0 or not self.buf.startswith(tail, step_end):
+            return None
+        try:
+            step = int(self.buf[self.pos + 15:step_end])
+        except ValueError:
+            return None  # the pattern names the damage
+        return _Header(step, None, None, header.n_atoms, header.box, header.names, step_end + len(tail), header.lines), None
+
+    def _nth_line_end(self, start, n):
+        """Offset just past the n-th newline from ``start`` (or the buffer end)."""
+        end = start
+        for _ in range(n):
+            end = self.buf.find(b"\n", end) + 1
+            if end == 0:
+                return len(self.buf)
+        return end
+
+    # ----------------------------------------------------------------------- damage
+
+    def damaged(self, reason, line):
+        """Raise, or (lenient) warn and move on to the next frame."""
+        if self.strict:
+            raise self.error(reason, line)
+        self.warn(reason, line, "skipping to the next frame")
+        self.skip_to_next_frame()
+
+    def truncated(self, reason, line):
+        """Raise, or (lenient) warn and stop with the complete frames."""
+        if self.stream.damage and self.stream.damage != reason:
+            reason = f"{reason} ({self.stream.damage})"
+        if self.strict:
+            raise self.error(reason, line)
+        self.warn(reason, line, f"keeping the {self.frames} complete frames")
+        self.buf, self.pos = b"", 0
+
+    def skip_to_next_frame(self):
+        """Move to the line that starts the next frame's header (not the current frame's own TIMESTEP)."""
+        own_timestep = self.buf.startswith((b"ITEM: UNITS", b"ITEM: TIME\n", b"ITEM: TIME\r"), self.pos)
+        while True:
+            hit = _FRAME_START.search(self.buf, self.pos + 1)
+            if hit is not None and own_timestep:
+                own_timestep = not self.buf.startswith(b"ITEM: TIMESTEP", hit.start())
+                self.line += self.buf.count(b"\n", self.pos, hit.start())
+                self.pos = hit.start()
+                continue
+            if hit is not None:
+                self.line += self.buf.count(b"\n", self.pos, hit.start())
+                self.pos = hit.start()
+                return
+            self.line += self.buf.count(b"\n", self.pos)
+            self.pos = len(self.buf)
+            if not self.fill():
+                return
+
+    def frames_bad(self, group, reason, line):
+        """A damaged atom block: raise, or (lenient) warn and drop its frame."""
+        if self.strict:
+            raise self.error(reason, line)
+        self.warn(reason, line, f"skipping the frame at step {group[0].header.step}")
+
+    # ----------------------------------------------------------------------- parsing atoms
+
+    def emit(self, batch):
+        """Parse the atom lines of a batch, one call per run of equal columns, and yield Frames."""
+        k = 0
+        while k < len(batch):
+            names = batch[k].header.names
+            j = k
+            while j < len(batch) and batch[j].header.names == names:
+                j += 1
+            yield from self.emit_group(batch[k:j], names)
+            k = j
+
+    def emit_group(self, group, names):
+        """Yield the Frames of a run of frames with the same columns ``names``, parsed together."""
+        use = _expand_wanted(self.wanted, names)
+        if not names:
+            self.frames_bad(group, "'ITEM: ATOMS' names no columns", group[0].line - 1)
+            return
+        counts = [p.header.n_atoms for p in group]
+        table = _parse_block(self._blob(group), names, use, sum(counts))
+        if table is None and len(group) > 1:  # find the damaged frame one by one
+            for p in group:
+                yield from self.emit_group([p], names)
+            return
+        if table is None:
+            p = group[0]
+            blob = self._blob(group)
+            problem = _diagnose_block(blob, names, p.line)
+            if problem is not None:
+                self.frames_bad(group, *problem)
+                return
+            table = _parse_block_slow(blob, names, use)  # valid, e.g. 'nan' values or odd spacing
+        offsets = np.cumsum([0, *counts]).tolist()
+        plain = _plain_columns(tuple(use), False) or ()
+        # positions() once for the batch, shared by its frames (and their x, y, z): read-only, so that none
+        # changes another's
+        lab = _read_only(np.column_stack([table[c] for c in plain])) if plain else None
+        sources = [(name, None, plain.index(name)) if name in plain else (name, _read_only(table[name]), None)
+                   for name in use]
+        for n, p in enumerate(group):
+            h = p.header
+            if h.units is not None:
+                self.units = h.units
+            a, b = offsets[n], offsets[n + 1]
+            own = None if lab is None else lab[a:b]
+            cols = MappingProxyType({name: own[:, k] if v is None else v[a:b] for name, v, k in sources})
+            frame = _new_frame(h.step, h.time, h.box, cols, self.units, self.path, self.frames, h.n_atoms, own)
+            self.frames += 1
+            yield frame
+
+    def _blob(self, group):
+        """The atom lines of a group of frames as one bytes object, each block ending in a newline."""
+        buf, view = self.buf, memoryview(self.buf)
+        pieces = [view[p.start:p.end] for p in group]  # views: join copies each block once
+        for k, p in enumerate(group):
+            if p.end > p.start and buf[p.end - 1] != 10:  # a last line without its newline (end of the file)
+                pieces[k] = bytes(pieces[k]) + b"\n"
+        return b"".join(pieces)
+
+
+def _text_frames(stream, path, wanted, strict, chunk_bytes):
+    """The frames of a text dump (``stream``: a :class:`~lmpgran.io.dump.files._Peek`)."""
+    return _TextReader(stream, path, wanted, strict, chunk_bytes).frames_iter()
