@@ -39,9 +39,10 @@ _PUBLIC = {
     "fit_fermi": ("lmpgran.analysis.fits", "fit_fermi"),
     "fit_boltzmann": ("lmpgran.analysis.fits", "fit_boltzmann"),
     "FitResult": ("lmpgran.analysis.fits", "FitResult"),
-    "summarize": ("lmpgran.report", "summarize"),
-    "analyse_dump": ("lmpgran.report", "analyse_dump"),
-    "write_paper_report": ("lmpgran.report", "write_paper_report"),
+    "summarize": ("lmpgran.report.runs", "summarize"),
+    "RunSummary": ("lmpgran.report.summary", "RunSummary"),
+    "analyse_dump": ("lmpgran.report.dumps", "analyse_dump"),
+    "write_paper_report": ("lmpgran.paper.report", "write_paper_report"),
 }
 
 __all__ = [
@@ -51,6 +52,7 @@ __all__ = [
     "ParameterError",
     "Profile",
     "RunFolder",
+    "RunSummary",
     "StatePoint",
     "SweepFolder",
     "SweepSpec",

@@ -153,23 +153,23 @@ def _headline(outcome):
     if not outcome.done:
         return f"{text} {outcome.error}"
     try:
-        row = report.table_row(report.analyse_run(outcome.run_dir))
+        summary = report.analyse_run(outcome.run_dir).summary
     except Exception as err:  # noqa: BLE001 - a line of progress must not stop the sweep
         return f"{text} (analysis failed: {err})"
-    if "T_f [cm]" in row:
-        text += (f" T_f = {row['T_f [cm]']:.3g} ± {row['T_f err [cm]']:.2g} cm  μ/(μ0 D) = {row['mu/(mu0 D)']:.3f}"
-                 f"  R² = {row['R2 Fermi']:.3f}")
-    if "target error" in row:
-        text += (f"  {row['cycles run']:g} cycles, " + (f"not converged (error {row['T_f relative err']:.3g} > target "
-                 f"{row['target error']:g} at max_cycles)" if row["not converged"] else
-                 f"converged (error {row['T_f relative err']:.3g} ≤ {row['target error']:g})"))
+    if (fermi := summary.fermi) is not None:
+        text += (f" T_f = {fermi.t_f:.3g} ± {fermi.t_f_err:.2g} cm  μ/(μ0 D) = {fermi.mu_over_mu0d:.3f}"
+                 f"  R² = {fermi.r_squared:.3f}")
+    if (c := summary.convergence) is not None:
+        text += (f"  {summary.cycles_run:g} cycles, " + (f"not converged (error {c.t_f_relative_error:.3g} > target "
+                 f"{c.target_error:g} at max_cycles)" if c.not_converged else
+                 f"converged (error {c.t_f_relative_error:.3g} ≤ {c.target_error:g})"))
     return f"{text}  {outcome.wall_s:.1f} s" if outcome.wall_s else text
 
 
 def _cmd_sweep(args):
     from tqdm.auto import tqdm
 
-    from lmpgran import report
+    from lmpgran import plot, report
     from lmpgran.run import sweep
 
     spec = sweep.find_spec(args.spec)
@@ -190,8 +190,9 @@ def _cmd_sweep(args):
         table, replicas, analyses = report.summarize_ensemble([o.run_dir for o in done])
         _write_csv(table, sweep_dir / "results.csv")
         _write_csv(replicas, sweep_dir / "replicas.csv")
-        report.plot_profiles(analyses, sweep_dir / "profiles.png", title=f"{spec.name}: N = {points[0].n_particles}, "
-                             f"Ω = {points[0].columns}, {points[0].waveform}", table=table)
+        plot.save_figure(plot.profiles_figure(analyses, title=f"{spec.name}: N = {points[0].n_particles}, "
+                                              f"Ω = {points[0].columns}, {points[0].waveform}", table=table),
+                         sweep_dir / "profiles.png")
         for a in analyses:
             a.profile.to_frame().to_csv(a.run_dir / "profile.csv", index=False)
             report.write_fit_json(a, a.run_dir / "fit.json")
@@ -391,7 +392,7 @@ def _cmd_analyze(args):
 
 
 def _analyze_run_dirs(args, run_dirs):
-    from lmpgran import report
+    from lmpgran import plot, report
 
     table, replicas, analyses = report.summarize_ensemble(run_dirs, reference=args.reference)
     out = Path(args.output) if args.output else None
@@ -399,7 +400,7 @@ def _analyze_run_dirs(args, run_dirs):
         out.mkdir(parents=True, exist_ok=True)
         _write_csv(table, out / "results.csv")
         _write_csv(replicas, out / "replicas.csv")
-        report.plot_profiles(analyses, out / "profiles.png", table=table)
+        plot.save_figure(plot.profiles_figure(analyses, table=table), out / "profiles.png")
         for a in analyses:
             a.profile.to_frame().to_csv(out / f"profile_{a.statepoint.run_id}.csv", index=False)
             report.write_fit_json(a, out / f"fit_{a.statepoint.run_id}.json")

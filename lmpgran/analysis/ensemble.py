@@ -36,6 +36,15 @@ POINT = "point_id"
 PER_RUN = ("replica", "seed")
 
 
+def count_range(values) -> str:
+    """``"4"`` or ``"3–5"``: the range of a column of counts such as ``replicas`` (``"?"`` if it is empty)."""
+    values = pd.Series(values).dropna().astype(int)
+    if values.empty:
+        return "?"
+    lo, hi = values.min(), values.max()
+    return f"{lo}" if lo == hi else f"{lo}–{hi}"
+
+
 def within_column(error_column: str) -> str:
     """``"T_f err [cm]"`` → ``"T_f err within [cm]"``; ``"rho_c err"`` → ``"rho_c err within"``."""
     name, _, unit = error_column.partition(" [")

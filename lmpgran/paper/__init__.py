@@ -1,0 +1,118 @@
+"""The paper as a study: Quinn & Hong's sweeps, their tables and fits, and the report.
+
+``study``    preset names (:data:`GAMMA_SETS`, :data:`SCALING_SETS`, :data:`STIFFNESS_SETS`, ``BEYOND_*``) and
+             the paper's values
+``tables``   the paper's per-point tables and fits (:func:`scaling_fits`, :func:`com_fits`, …)
+``report``   figures 1–7, ``report.md`` (its prose in ``report.md.j2``) and the CSVs: :func:`write_paper_report`
+
+``python -m lmpgran report`` runs (or reuses) the presets of :data:`PAPER_PRESETS` (Fig. 1, the Γ
+and scaling sweeps), then the single-ball jumps for h̄0(Γ) of eq. 1b (under ``paper_jump_quick/``
+or ``paper_jump/``), then the sweeps beyond the paper (:data:`BEYOND_PRESETS`): the ``_quick``
+variants unless ``--full``, as resumable sweeps under the results root (:func:`run_all`); it then
+writes the report (:func:`write`).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from lmpgran.io.runfolder import SweepFolder
+from lmpgran.paper.report import paper_markdown, write_paper_report
+from lmpgran.paper.study import (
+    BEYOND_DAMPING,
+    BEYOND_PRESETS,
+    BEYOND_STIFFNESS,
+    BEYOND_STIFFNESS_E,
+    FIG1,
+    FIG2,
+    GAMMA_SETS,
+    JUMP_SWEEP,
+    JUMP_TABLE,
+    PAPER_C,
+    PAPER_DAMPING,
+    PAPER_PRESETS,
+    PRESETS,
+    SCALING_SETS,
+    STIFFNESS_SETS,
+    suffix,
+)
+from lmpgran.paper.tables import com_fits, mu_sensitivity, paper_tables, scaling_fits, stiffness_fits
+
+__all__ = [
+    "BEYOND_DAMPING", "BEYOND_PRESETS", "BEYOND_STIFFNESS", "BEYOND_STIFFNESS_E", "FIG1", "FIG2", "GAMMA_SETS",
+    "JUMP_SWEEP", "JUMP_TABLE", "PAPER_C", "PAPER_DAMPING", "PAPER_PRESETS", "PRESETS", "SCALING_SETS",
+    "STIFFNESS_SETS", "com_fits", "jump_spec", "mu_sensitivity", "paper_markdown", "paper_tables", "run_all",
+    "scaling_fits", "stiffness_fits", "write", "write_paper_report",
+]
+
+
+def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None = None, progress: bool = True,
+            on_outcome: Callable | None = None, on_sweep: Callable | None = None,
+            replicas: int | None = None) -> list:
+    """Run (or reuse) every sweep of the paper, the single-ball jumps, then the sweeps beyond the paper.
+
+    Parameters
+    ----------
+    root : str or Path
+        The results root.
+    quick : bool
+        The ``_quick`` presets (150 cycles) instead of the paper's length.
+    workers : int or None
+        Worker processes (default one per core).
+    progress : bool
+        Progress bars.
+    on_outcome : callable or None
+        Called with each run's outcome.
+    on_sweep : callable or None
+        Called as ``on_sweep(name, outcomes, seconds)`` after each sweep (the wall time of
+        that sweep in this call, reused runs included).
+    replicas : int or None
+        Independent runs per state point of every bed sweep (the single-ball jumps are run once);
+        None: the presets' own (1).
+
+    Returns
+    -------
+    list of RunOutcome
+        Every run, sweep by sweep.
+    """
+    from lmpgran.run import sweep
+
+    def bed(stem):
+        spec = sweep.builtin_spec(stem + suffix(quick))
+        return spec.with_replicas(replicas) if replicas is not None else spec
+
+    specs = [bed(stem) for stem in PAPER_PRESETS] + [jump_spec(quick)] + [bed(stem) for stem in BEYOND_PRESETS]
+    outcomes = []
+    for spec in specs:
+        t0 = time.perf_counter()
+        done = sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
+        if on_sweep is not None:
+            on_sweep(spec.name, done, time.perf_counter() - t0)
+        outcomes += done
+    return outcomes
+
+
+def jump_spec(quick: bool = True):
+    """The single-ball jumps of eq. 1b: the paper's contact, 100 cycles (``quick``) or 400 (a SweepSpec)."""
+    from lmpgran.run import jump
+
+    return jump.jump_spec(base={"cycles": 100 if quick else 400, "damping": PAPER_DAMPING},
+                          name=f"{JUMP_SWEEP}{suffix(quick)}")
+
+
+def write(root: str | Path = "runs", out_dir: str | Path | None = None, quick: bool = True) -> list[Path]:
+    """Figures 1–7, report.md and the CSVs from the finished sweeps under ``root`` (default ``root/report[_quick]``).
+
+    The single-ball jumps' table is written beside them (``<root>/paper_jump[_quick]/jump_heights.csv``).
+    """
+    from lmpgran.run import jump
+
+    out = Path(out_dir) if out_dir else Path(root) / f"report{suffix(quick)}"
+    jump_dir = Path(root) / f"{JUMP_SWEEP}{suffix(quick)}"
+    jump_dirs = [run.path for run in SweepFolder(jump_dir).finished_runs()]
+    jump_table = jump.table(jump_dirs) if jump_dirs else None
+    if jump_table is not None:
+        jump_table.to_csv(jump_dir / JUMP_TABLE, index=False)
+    return write_paper_report(root, out, suffix(quick), jump_table)

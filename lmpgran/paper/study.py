@@ -1,0 +1,55 @@
+"""The study: Quinn & Hong's sweeps by preset name, the values the paper reports, and the sweeps beyond it.
+
+Every preset named here ships as ``runs/<name>.toml`` and ``runs/<name>_quick.toml``
+(:mod:`lmpgran.presets`).
+"""
+
+from __future__ import annotations
+
+#: Contact damping γ_n (s⁻¹) of every paper sweep (``damping`` in runs/paper_*.toml) and of the
+#: single-ball jumps that feed their eq. 1b: one contact for all five beds, as in the paper.
+PAPER_DAMPING = 500.0
+
+#: Fig. 1's sweep: N = 100, Ω = 4, sine floor at Γ = 2 and 20.
+FIG1 = "paper_fig1"
+#: Fig. 2 is the profiles figure of this Γ sweep.
+FIG2 = "paper_sine_n100_w4"
+#: The paper's Γ sweeps: preset stem → label.
+GAMMA_SETS = {
+    "paper_sine_n100_w4": "sine, N = 100, Ω = 4",
+    "paper_sine_n200_w4": "sine, N = 200, Ω = 4",
+    "paper_sine_n200_w8": "sine, N = 200, Ω = 8",
+    "paper_triangle_n100_w4": "triangle, N = 100, Ω = 4",
+    "paper_triangle_n200_w4": "triangle, N = 200, Ω = 4",
+}
+#: Scaling sweeps: preset stem → (swept column, |exponent| the paper measured, exponent of T_f by eq. 1a, label).
+#: The paper quotes magnitudes (its signs for g and D disagree with its own eq. 1a, T_f ∝ ω⁻¹ g^½ D^½).
+SCALING_SETS = {
+    "paper_frequency": ("f [Hz]", 1.167, -1.0, "frequency f (Hz)"),
+    "paper_gravity": ("g [cm/s2]", 0.48, 0.5, "gravity g (cm/s²)"),
+    "paper_diameter": ("D [cm]", 0.528, 0.5, "diameter D (cm)"),
+}
+#: The slope C = Δz/T_f² (1/cm) the paper measured, per floor waveform.
+PAPER_C = {"sine": 3.0, "triangle": 5.6}
+
+#: Beyond the paper: T_f and C against the contact stiffness K, for several masses.
+BEYOND_STIFFNESS = "beyond_stiffness"
+#: Beyond the paper: the same stiffness sweep with γ_n chosen per (K, m) to keep e = 0.863, the paper contact's.
+BEYOND_STIFFNESS_E = "beyond_stiffness_restitution"
+#: The two stiffness sweeps and how each holds the dissipation.
+STIFFNESS_SETS = {BEYOND_STIFFNESS: "at fixed damping γ_n", BEYOND_STIFFNESS_E: "at fixed restitution e = 0.863"}
+#: Beyond the paper: T_f against the contact damping γ_n, for two bed depths.
+BEYOND_DAMPING = "beyond_damping"
+
+#: The paper's sweeps, run first, then the single-ball jumps, then the sweeps beyond the paper.
+PAPER_PRESETS = [FIG1, *GAMMA_SETS, *SCALING_SETS]
+BEYOND_PRESETS = [*STIFFNESS_SETS, BEYOND_DAMPING]
+PRESETS = PAPER_PRESETS + BEYOND_PRESETS
+#: The single-ball jumps' sweep (``paper_jump`` or ``paper_jump_quick``) and their table in it.
+JUMP_SWEEP = "paper_jump"
+JUMP_TABLE = "jump_heights.csv"
+
+
+def suffix(quick: bool) -> str:
+    """``"_quick"`` for the quick variants of the presets, else ``""``."""
+    return "_quick" if quick else ""

@@ -1,0 +1,260 @@
+"""One run's results as a typed, frozen record: :class:`RunSummary`.
+
+The results tables (``results.csv``, ``replicas.csv``, the paper's CSVs) are made from these
+records and nowhere else: :meth:`RunSummary.row` is the one place that spells a per-run column
+name.  Code that reads a result reads an attribute (``summary.fermi.t_f``), so a renamed field
+is an :class:`AttributeError` on the first run, not a silent NaN in a table hours later.
+
+Lengths are in cm, like every length of a run folder; the column names carry the units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from lmpgran.analysis import confinement
+from lmpgran.analysis.fits import FitResult
+from lmpgran.analysis.observables import RunObservables
+from lmpgran.io.runfolder import Manifest
+from lmpgran.model import theory
+from lmpgran.model.params import StatePoint
+
+
+def _row(record, columns) -> dict:
+    """``{column: record.field}`` for ``columns`` = ((field, column), …)."""
+    return {column: getattr(record, name) for name, column in columns}
+
+
+@dataclass(frozen=True)
+class FermiSummary:
+    """The Fermi fit ρ(z) = ρ_c / (1 + exp((z − μ)/T_f)) of a run's profile.
+
+    Attributes
+    ----------
+    t_f, t_f_err : float
+        Fermi temperature T_f and its within-run error (cm).
+    mu, mu_err : float
+        Fermi level μ and its error (cm).
+    mu_over_mu0d : float
+        μ / (μ0·D), 1 for the ideal step (pure number).
+    rho_c, rho_c_err : float
+        Close-packed occupancy ρ_c and its error (particles per layer / Ω).
+    r_squared, chi2_reduced : float
+        R² and reduced χ² of the fit.
+    """
+
+    t_f: float
+    t_f_err: float
+    mu: float
+    mu_err: float
+    mu_over_mu0d: float
+    rho_c: float
+    rho_c_err: float
+    r_squared: float
+    chi2_reduced: float
+
+    COLUMNS = (("t_f", "T_f [cm]"), ("t_f_err", "T_f err [cm]"), ("mu", "mu [cm]"), ("mu_err", "mu err [cm]"),
+               ("mu_over_mu0d", "mu/(mu0 D)"), ("rho_c", "rho_c"), ("rho_c_err", "rho_c err"),
+               ("r_squared", "R2 Fermi"), ("chi2_reduced", "chi2r Fermi"))
+
+    @classmethod
+    def of(cls, fit: FitResult, mu0_d: float) -> FermiSummary:
+        """From a Fermi :class:`~lmpgran.analysis.fits.FitResult` and μ0·D (cm)."""
+        p, e = fit.params, fit.errors
+        return cls(p["T_f"], e["T_f"], p["mu"], e["mu"], p["mu"] / mu0_d, p["rho_c"], e["rho_c"], fit.r_squared,
+                   fit.chi2_reduced)
+
+
+@dataclass(frozen=True)
+class BoltzmannSummary:
+    """The Boltzmann fit ρ(z) = ρ_0 exp(−z/T_f) of a run's profile.
+
+    Attributes
+    ----------
+    t_f : float
+        Its temperature (cm).
+    r_squared, chi2_reduced : float
+    """
+
+    t_f: float
+    r_squared: float
+    chi2_reduced: float
+
+    COLUMNS = (("t_f", "T_f Boltzmann [cm]"), ("r_squared", "R2 Boltzmann"), ("chi2_reduced", "chi2r Boltzmann"))
+
+    @classmethod
+    def of(cls, fit: FitResult) -> BoltzmannSummary:
+        """From a Boltzmann :class:`~lmpgran.analysis.fits.FitResult`."""
+        return cls(fit.params["T_f"], fit.r_squared, fit.chi2_reduced)
+
+
+@dataclass(frozen=True)
+class CentreOfMassSummary:
+    """The centre of mass of a run with blocking errors, and eqs. 2a/2b from its T_f.
+
+    Attributes
+    ----------
+    z, z_err : float
+        ⟨z⟩ above the floor's mean and its error (cm).
+    z_inefficiency : float
+        Statistical inefficiency of the z series (samples per independent one).
+    z_rest : float
+        z(0), the still bed's centre of mass (cm).
+    dz, dz_err : float
+        Δz = ⟨z⟩ − z(0) and its error (cm).
+    dz2, dz2_err : float
+        ⟨(Δz)²⟩ and its error (cm²).
+    dz_eq2a : float
+        Eq. 2a's Δz from the fitted T_f (cm).
+    dz2_eq2b : float
+        Eq. 2b's ⟨(Δz)²⟩ from the fitted T_f (cm²).
+    better_fit : str
+        ``"fermi"`` or ``"boltzmann"``, by reduced χ².
+    """
+
+    z: float
+    z_err: float
+    z_inefficiency: float
+    z_rest: float
+    dz: float
+    dz_err: float
+    dz2: float
+    dz2_err: float
+    dz_eq2a: float
+    dz2_eq2b: float
+    better_fit: str
+
+    COLUMNS = (("z", "z [cm]"), ("z_err", "z err [cm]"), ("z_inefficiency", "z inefficiency"), ("z_rest", "z(0) [cm]"),
+               ("dz", "dz [cm]"), ("dz_err", "dz err [cm]"), ("dz2", "dz2 [cm2]"), ("dz2_err", "dz2 err [cm2]"),
+               ("dz_eq2a", "dz eq2a [cm]"), ("dz2_eq2b", "dz2 eq2b [cm2]"), ("better_fit", "better fit"))
+
+    @classmethod
+    def of(cls, obs: RunObservables) -> CentreOfMassSummary:
+        """From :class:`~lmpgran.analysis.observables.RunObservables`."""
+        return cls(obs.z_mean.value, obs.z_mean.error, obs.z_mean.inefficiency, obs.z_rest, obs.delta_z.value,
+                   obs.delta_z.error, obs.delta_z2.value, obs.delta_z2.error, obs.delta_z_eq2a, obs.delta_z2_eq2b,
+                   obs.better_fit)
+
+
+@dataclass(frozen=True)
+class ConvergenceSummary:
+    """How a run that stops when converged ended (from its manifest's ``convergence``).
+
+    Attributes
+    ----------
+    target_error : float
+        The relative T_f error it ran for.
+    t_f_relative_error : float
+        The relative T_f error it reached.
+    not_converged : bool
+        It stopped at ``max_cycles`` before reaching the target.
+    """
+
+    target_error: float
+    t_f_relative_error: float
+    not_converged: bool
+
+    COLUMNS = (("target_error", "target error"), ("t_f_relative_error", "T_f relative err"),
+               ("not_converged", "not converged"))
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """One finished run's parameters and results: a row of the results table.
+
+    Attributes
+    ----------
+    statepoint : StatePoint
+        The run's parameters (Γ, D in cm, f in Hz, g in cm/s², m in g, K in dyn/cm^1.5, γ_n in 1/s, …).
+    blocks : int
+        Blocks of the profile behind the errors.
+    reference : str
+        Height reference of the profile (``"mean"``, ``"floor"``, ``"lowest"``).
+    t_f_eq1a_takeoff, t_f_eq1a_plate_mean : float
+        Eq. 1a's T_f for the run's waveform, H0 above the take-off point or the plate's mean (cm).
+    fit_error : str
+        Why a fit failed ("" when both worked).
+    fermi : FermiSummary or None
+    boltzmann : BoltzmannSummary or None
+    centre_of_mass : CentreOfMassSummary or None
+        None when the fits failed or the profile has fewer than 3 blocks.
+    ceiling : lmpgran.analysis.confinement.CeilingCheck or None
+    cycles_run : float or None
+        Cycles of vibration the run did (from its manifest; None if not recorded).
+    convergence : ConvergenceSummary or None
+        For runs that stop when converged.
+    """
+
+    statepoint: StatePoint
+    blocks: int
+    reference: str
+    t_f_eq1a_takeoff: float
+    t_f_eq1a_plate_mean: float
+    fit_error: str = ""
+    fermi: FermiSummary | None = None
+    boltzmann: BoltzmannSummary | None = None
+    centre_of_mass: CentreOfMassSummary | None = None
+    ceiling: confinement.CeilingCheck | None = None
+    cycles_run: float | None = None
+    convergence: ConvergenceSummary | None = None
+
+    @property
+    def amplitude_over_diameter(self) -> float:
+        """A/D (pure number)."""
+        return self.statepoint.amplitude / self.statepoint.diameter
+
+    @property
+    def fermi_criterion(self) -> float:
+        """R = μ0·D/(Γ·A), the paper's validity criterion (≫ 1 for Fermi statistics)."""
+        sp = self.statepoint
+        return theory.fermi_criterion(sp.mu0, sp.diameter, sp.gamma, sp.amplitude)
+
+    def row(self) -> dict:
+        """The results-table row: ``{column name: value}``, units in the names.
+
+        Groups that are None (a failed fit, no centre of mass, a fixed-length run) leave their
+        columns out, so a table of runs that all lack them has no such columns.
+        """
+        sp = self.statepoint
+        row = {"Gamma": sp.gamma, "engine": sp.engine, "waveform": sp.waveform, "N": sp.n_particles,
+               "Omega": sp.columns, "f [Hz]": sp.frequency, "g [cm/s2]": sp.gravity, "D [cm]": sp.diameter,
+               "m [g]": sp.mass, "K [dyn/cm1.5]": sp.stiffness, "gamma_n [1/s]": sp.damping, "A [cm]": sp.amplitude,
+               "A/D": self.amplitude_over_diameter, "R": self.fermi_criterion, "mu0 D [cm]": sp.mu0 * sp.diameter,
+               "cycles": sp.cycles, "blocks": self.blocks, "reference": self.reference,
+               "T_f eq1a takeoff [cm]": self.t_f_eq1a_takeoff, "T_f eq1a plate-mean [cm]": self.t_f_eq1a_plate_mean,
+               "run_id": sp.run_id, "point_id": sp.point_id, "replica": sp.replica, "seed": sp.run_seed,
+               "fit_error": self.fit_error}
+        row.update(confinement.table_columns(self.ceiling))
+        if self.cycles_run is not None:
+            row["cycles run"] = self.cycles_run
+        for group in (self.convergence, self.fermi, self.boltzmann, self.centre_of_mass):
+            if group is not None:
+                row.update(_row(group, group.COLUMNS))
+        return row
+
+
+def eq1a_takeoff_and_plate_mean(sp: StatePoint) -> tuple[float, float]:
+    """Eq. 1a's T_f (cm) of a state point for its own waveform: (H0 above take-off, above the plate's mean)."""
+    return tuple(float(theory.fermi_temperature_eq1a(sp.gamma, sp.diameter, sp.frequency, sp.gravity, ref,
+                                                     waveform=sp.waveform)) for ref in ("takeoff", "plate_mean"))
+
+
+def convergence_of(manifest: Manifest | None) -> tuple[float | None, ConvergenceSummary | None]:
+    """(cycles run, how it converged) from a run's manifest; (None, None) when it records neither."""
+    if manifest is None:
+        return None, None
+    cycles = (manifest.get("vibration") or {}).get("cycles")
+    done = manifest.get("convergence")
+    summary = (ConvergenceSummary(done["target_error"], done["relative_error"], not done["converged"])
+               if done else None)
+    return (float(cycles) if cycles is not None else None), summary
+
+
+def _check_columns():
+    """Every field of every group has its column (run at import: a missing one fails at once)."""
+    for group in (FermiSummary, BoltzmannSummary, CentreOfMassSummary, ConvergenceSummary):
+        if [f.name for f in fields(group)] != [name for name, _column in group.COLUMNS]:
+            raise TypeError(f"{group.__name__}.COLUMNS does not name every field in order")
+
+
+_check_columns()
