@@ -11,6 +11,7 @@ import pytest
 from lmpgran import report
 from lmpgran.analysis import profiles
 from lmpgran.io import dump
+from lmpgran.report import dumps as report_dumps
 
 DATA = Path(__file__).parent / "data"
 
@@ -152,7 +153,7 @@ def test_default_axis_is_y_for_2d_dumps():
     xy = {"id": np.arange(1, 4), "x": np.array([0.1, 0.5, 0.9]), "y": np.array([0.1, 0.3, 0.5]),
           "radius": np.full(3, 0.1)}
     flat = dump.Frame(0, None, box, {**xy, "z": np.zeros(3)}, n_atoms=3)
-    assert report._first_frame_defaults(flat) == {"axis": "y", "layer_width": 0.2}
-    assert report._first_frame_defaults(dump.Frame(0, None, box, xy, n_atoms=3))["axis"] == "y"
+    assert report_dumps._first_frame_defaults(flat) == {"axis": "y", "layer_width": 0.2}
+    assert report_dumps._first_frame_defaults(dump.Frame(0, None, box, xy, n_atoms=3))["axis"] == "y"
     deep = dump.Frame(0, None, box, {**xy, "z": np.array([0.0, 0.05, -0.05])}, n_atoms=3)
-    assert report._first_frame_defaults(deep)["axis"] == "z"
+    assert report_dumps._first_frame_defaults(deep)["axis"] == "z"

@@ -43,7 +43,9 @@ def test_a_run_that_cannot_reach_its_target_stops_at_max_cycles_and_says_so(tmp_
     manifest = runner.run(sp, tmp_path / "run", progress=False)
     assert not manifest["convergence"]["converged"]
     assert manifest["vibration"]["cycles"] == pytest.approx(40)
-    row = report.table_row(report.analyse_run(tmp_path / "run"))
+    summary = report.analyse_run(tmp_path / "run").summary
+    assert summary.convergence.not_converged and summary.cycles_run == pytest.approx(40) and summary.blocks == 6
+    row = summary.row()
     assert row["not converged"] and row["cycles run"] == pytest.approx(40) and row["blocks"] == 6
 
 

@@ -6,8 +6,9 @@ import sys
 import numpy as np
 import pytest
 
-from lmpgran import paper, report
+from lmpgran import paper
 from lmpgran.analysis import observables
+from lmpgran.io.runfolder import SweepFolder
 from lmpgran.run import sweep
 
 TINY = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
@@ -90,7 +91,7 @@ def test_fixed_restitution_stiffness_sweep_keeps_e_fixed():
     v = contact.reference_impact_speed(2.5, paper_contact.frequency, paper_contact.gravity, paper_contact.diameter)
     e_paper = paper_contact.contact.collision(paper_contact.mass / 2, v).restitution
     assert e_paper == pytest.approx(0.863, abs=5e-4)
-    for name in (report.BEYOND_STIFFNESS_E, f"{report.BEYOND_STIFFNESS_E}_quick"):
+    for name in (paper.BEYOND_STIFFNESS_E, f"{paper.BEYOND_STIFFNESS_E}_quick"):
         points = sweep.builtin_spec(name).statepoints()
         assert len({(sp.stiffness, sp.mass) for sp in points}) == len(points) == 15
         assert any(sp.damping == paper.PAPER_DAMPING and sp.stiffness == 1e6 and sp.mass == 4.188e-3 for sp in points)
@@ -104,11 +105,11 @@ def test_runs_of_an_earlier_spec_are_left_out(paper_root, tmp_path):
 
     sweep_dir = tmp_path / "paper_sine_n100_w4_quick"
     shutil.copytree(paper_root / "paper_sine_n100_w4_quick", sweep_dir)
-    current = report.finished_runs(sweep_dir)
-    shutil.copytree(current[0], sweep_dir / "0000older000run0")
-    assert report.finished_runs(sweep_dir) == current and len(current) == 3
-    (sweep_dir / "sweep.json").unlink()  # not a sweep lmpgran wrote: every finished run counts
-    assert len(report.finished_runs(sweep_dir)) == 4
+    current = SweepFolder(sweep_dir).finished_runs()
+    shutil.copytree(current[0].path, sweep_dir / "0000older000run0")
+    assert SweepFolder(sweep_dir).finished_runs() == current and len(current) == 3
+    (sweep_dir / SweepFolder.RECORD).unlink()  # not a sweep lmpgran wrote: every finished run counts
+    assert len(SweepFolder(sweep_dir).finished_runs()) == 4
 
 
 def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(tmp_path):
@@ -128,7 +129,7 @@ def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(tmp_pat
     assert "## How far one run's error bar can be trusted" in text
     assert "| paper_sine_n100_w4 | 2 |" in text
     assert "## Confinement" in text
-    tables = report.paper_tables(tmp_path, "_quick")
+    tables = paper.paper_tables(tmp_path, "_quick")
     table, analyses = tables["paper_sine_n100_w4"]
     assert len(table) == len(analyses) == 3 and (table["replicas"] == 2).all()
     assert list(table["Gamma"]) == [a.statepoint.gamma for a in analyses]
