@@ -36,7 +36,7 @@ class DumpAnalysis:
     sources : tuple of str
         The files, in reading order.
     settings : dict of str to (value, str)
-        Every setting used and where it came from (``"option"``, ``"statepoint.json"``, ``"dump"``,
+        Every setting used and where it came from (``"option"``, the run folder's StatePoint file, ``"dump"``,
         ``"topology"``, ``"default"``).
     frames : lmpgran.analysis.profiles.FramesRead
     profile : lmpgran.analysis.profiles.Profile
