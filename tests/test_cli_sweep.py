@@ -5,7 +5,7 @@ import sys
 
 import pandas as pd
 import pytest
-from conftest import SHORT
+from helpers import SHORT
 
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import ParameterError
@@ -46,6 +46,7 @@ def _spec(tmp_path, **grid):
     return sweep.parse_spec({"name": "mini", "base": dict(SHORT), "grid": grid or {"gamma": [1.5, 2.5]}})
 
 
+@pytest.mark.slow
 def test_sweep_runs_then_reuses(tmp_path):
     spec = _spec(tmp_path)
     first = sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False)
@@ -57,6 +58,7 @@ def test_sweep_runs_then_reuses(tmp_path):
     assert all(RunFolder(o.run_dir).is_finished(o.statepoint.run_id) for o in again)
 
 
+@pytest.mark.slow
 def test_sweep_cli_writes_table_and_figure(tmp_path):
     spec_file = tmp_path / "mini.toml"
     spec_file.write_text(
@@ -127,6 +129,7 @@ def test_bad_sweeps_fail_before_any_run(tmp_path):
         assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.slow
 def test_paper_presets_parse_and_pair_up():
     """Every preset validates; each paper sweep has a quick variant over the same grid."""
     from lmpgran.run import sweep

@@ -31,6 +31,7 @@ def test_significant_counts_at_the_ceiling_are_flagged_and_a_single_visit_is_not
     assert not confinement.check_ceiling(_profile_with_top_counts([0.0] * 4, sp), sp).bound
 
 
+@pytest.mark.slow
 def test_a_run_under_a_low_ceiling_is_flagged_in_the_tables_and_the_manifest(tmp_path):
     """Real LAMMPS: Γ = 4, γ_n = 500 (a hot bed, T_f ≈ 3 D) under a ceiling 1.2 D above its surface."""
     (tmp_path / "low.toml").write_text(

@@ -8,7 +8,7 @@ import sys
 import time
 
 import pytest
-from conftest import SHORT
+from helpers import SHORT
 
 from lmpgran.analysis import convergence
 from lmpgran.io import runfolder
@@ -24,6 +24,7 @@ def data(path):
     return [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
 
 
+@pytest.mark.slow
 def test_a_run_stops_at_the_first_block_at_or_below_its_target(tmp_path):
     sp = StatePoint(**BASE, target_error=0.06, max_cycles=150)
     manifest = runner.run(sp, tmp_path / "run", progress=False)
@@ -36,6 +37,7 @@ def test_a_run_stops_at_the_first_block_at_or_below_its_target(tmp_path):
     assert list((tmp_path / "run").glob("restart.*.bin"))  # kept: the run may be extended later
 
 
+@pytest.mark.slow
 def test_a_run_that_cannot_reach_its_target_stops_at_max_cycles_and_says_so(tmp_path):
     from lmpgran import report
 
@@ -81,6 +83,7 @@ def test_an_extension_killed_and_resumed_equals_an_uninterrupted_run(tmp_path):
         assert data(run_dir / name) == data(reference / name), name
 
 
+@pytest.mark.slow
 def test_a_finished_run_is_reused_when_it_meets_the_target_and_extended_when_not(tmp_path):
     sp = StatePoint(**BASE, target_error=0.5)
     first = runner.run(sp, tmp_path / "run", progress=False)

@@ -9,7 +9,7 @@ import shutil
 
 import numpy as np
 import pytest
-from conftest import SHORT, kill_after_checkpoint
+from helpers import SHORT, kill_after_checkpoint
 
 from lmpgran.analysis import profiles
 from lmpgran.engines import liggghts_env
@@ -249,6 +249,7 @@ def test_liggghts_bed_that_never_settles_is_a_relaxation_error(tmp_path):
         runner.run(sp, tmp_path / "restless", progress=False)
 
 
+@pytest.mark.slow
 @needs_liggghts
 def test_killed_liggghts_run_resumes_from_its_checkpoint(tmp_path):
     sp = StatePoint(**{**LIGGGHTS, "cycles": 40})

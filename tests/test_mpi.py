@@ -1,30 +1,24 @@
 """One bed under MPI: `mpiexec -n 2 python -m lmpgran run …` with the mpich that lammps[mpi] installs."""
 
 import json
-import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHORT
+from helpers import SHORT, mpiexec_executable
 
 from lmpgran.analysis import fits, profiles
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
 from lmpgran.run import runner
 
-
-def _mpiexec():
-    beside = Path(sys.executable).parent / "mpiexec"
-    return str(beside) if beside.exists() else shutil.which("mpiexec")
+pytestmark = pytest.mark.slow  # LAMMPS under mpiexec, and the same bed serially
 
 
 def test_two_ranks_give_the_physics_of_one(tmp_path):
-    mpiexec = _mpiexec()
-    if not mpiexec:
-        pytest.skip("no mpiexec: the mpich wheel installs one next to python")
+    mpiexec = mpiexec_executable()
+    assert mpiexec, "no mpiexec beside python or on PATH: the mpich wheel that lammps[mpi] needs installs one"
     sp = StatePoint(gamma=2.5, **SHORT)
     mpi_dir, serial_dir = tmp_path / "mpi", tmp_path / "serial"
     options = ["--gamma", "2.5", "--cycles", str(SHORT["cycles"]), "--transient-cycles", str(SHORT["transient_cycles"]),

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from helpers import sampled_fermi_profile
 
 from lmpgran.analysis import fits, observables, profiles
-from tests.test_profiles_fits import sampled_fermi_profile
 
 
 def _ar1(phi, n, seed):

@@ -2,21 +2,11 @@
 
 import numpy as np
 import pytest
+from helpers import sampled_fermi_profile
 
 from lmpgran.analysis import fits, profiles
 
 D, OMEGA = 0.2, 4
-
-
-def sampled_fermi_profile(rho_c, mu, t_f, n_blocks=20, samples=200, seed=1, layers=60):
-    """Occupancies drawn from a Fermi profile: each site of each layer is filled with
-    probability ρ(z) independently in every sample."""
-    rng = np.random.default_rng(seed)
-    layer = np.arange(1, layers + 1)
-    z = (layer - 0.5) * D
-    p = fits.fermi(z, rho_c, mu, t_f)
-    counts = rng.binomial(OMEGA * samples, p, size=(n_blocks, layers)) / samples
-    return profiles.from_blocks(counts, layer, D, OMEGA, samples), (rho_c, mu, t_f)
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

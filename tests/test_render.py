@@ -1,11 +1,12 @@
 """Templates: complete inputs, StrictUndefined, and the `lmp` executable runs them."""
 
 import subprocess
+import sys
 
 import jinja2
 import pytest
+from helpers import lmp_executable
 
-from lmpgran.engines import lammps_env
 from lmpgran.model.params import StatePoint
 from lmpgran.run import render
 
@@ -39,13 +40,14 @@ def test_template_ships_with_the_package():
     assert len(render.template_hash()) == 64
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("waveform", ["triangle", "sine"])
 def test_generated_input_runs_with_lmp(tmp_path, waveform):
-    lmp = lammps_env.lmp_executable()
-    assert lmp, "the lammps wheel installs the lmp command"
+    lmp = lmp_executable()
+    assert lmp, "the lammps wheel installs the lmp command (beside python, or on PATH)"
     generated = tmp_path / "in.lammps"
     subprocess.run(
-        ["python", "-m", "lmpgran", "generate", "--gamma", "2", "--waveform", waveform, "--cycles", "12",
+        [sys.executable, "-m", "lmpgran", "generate", "--gamma", "2", "--waveform", waveform, "--cycles", "12",
          "--transient-cycles", "2", "--block-cycles", "5", "-o", str(generated)],
         check=True, capture_output=True, text=True,
     )

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import SHORT
+from helpers import SHORT
 
 from lmpgran.analysis import ensemble
 from lmpgran.model import params
@@ -57,6 +57,7 @@ def test_bad_replicas_on_the_command_line_is_one_line(tmp_path):
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.slow
 def test_two_replicas_differ_and_one_replica_twice_is_identical(tmp_path):
     """Real LAMMPS: different seeds give different trajectories; one seed gives the same files."""
     sp = StatePoint(gamma=2.0, **SHORT)
@@ -135,6 +136,7 @@ def test_sweep_with_replicas_writes_both_tables_and_reuses_them(tmp_path):
     assert len(pd.read_csv(tmp_path / "ana/results.csv")) == 2
 
 
+@pytest.mark.slow
 def test_every_replica_seed_is_one_both_engines_take():
     """LAMMPS's and LIGGGHTS's Marsaglia generator refuses seeds above 900000000."""
     seeds = [StatePoint(seed=s, replica=r).run_seed for s in (1, 12345, params.LIGGGHTS_MAX_SEED) for r in range(200)]

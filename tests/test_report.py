@@ -31,6 +31,7 @@ def paper_root(tmp_path_factory):
     return root
 
 
+@pytest.mark.slow
 def test_report_writes_the_figures_and_the_tables(paper_root):
     res = subprocess.run([sys.executable, "-m", "lmpgran", "report", "--no-run", "--root", str(paper_root), "-q"],
                          capture_output=True, text=True, check=False)
@@ -71,6 +72,7 @@ def test_presets_of_the_report_exist():
     assert all(stem in names and f"{stem}_quick" in names for stem in paper.PRESETS)
 
 
+@pytest.mark.slow
 def test_every_paper_sweep_and_its_jumps_share_one_contact_damping():
     stems = [s for s in paper.PRESETS if s.startswith("paper_")]
     assert len(stems) == 9
@@ -81,6 +83,7 @@ def test_every_paper_sweep_and_its_jumps_share_one_contact_damping():
         assert {sp.damping for sp in paper.jump_spec(quick).statepoints()} == {paper.PAPER_DAMPING}
 
 
+@pytest.mark.slow
 def test_fixed_restitution_stiffness_sweep_keeps_e_fixed():
     """Each (K, m, γ_n) row of the preset gives the paper contact's e head-on at the reference impact speed."""
     from lmpgran.model import contact
@@ -98,6 +101,7 @@ def test_fixed_restitution_stiffness_sweep_keeps_e_fixed():
             assert sp.contact.collision(sp.mass / 2, v).restitution == pytest.approx(e_paper, abs=2e-5)
 
 
+@pytest.mark.slow
 def test_runs_of_an_earlier_spec_are_left_out(paper_root, tmp_path):
     """A finished folder the sweep's sweep.json does not list (an older version of the preset) is not reported."""
     import shutil
@@ -111,6 +115,7 @@ def test_runs_of_an_earlier_spec_are_left_out(paper_root, tmp_path):
     assert len(report.finished_runs(sweep_dir)) == 4
 
 
+@pytest.mark.slow
 def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(tmp_path):
     bed = {"n_particles": 100, "columns": 4, "waveform": "sine", **TINY}
     for spec in (sweep.SweepSpec("paper_sine_n100_w4_quick", bed, {"gamma": [2.0, 3.0, 4.0]}, replicas=2),

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import SHORT, kill_after_checkpoint
+from helpers import SHORT, kill_after_checkpoint
 
 from lmpgran import cli
 from lmpgran.analysis import profiles
@@ -49,6 +49,7 @@ def test_checkpoints_are_whole_cycles_and_resume_input_continues():
         render.render(sp, checkpoint_every=2, resume_step=sp.block_steps)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("waveform", ["sine", "triangle"])
 def test_killed_run_resumes_from_its_checkpoint(tmp_path, waveform):
     """kill -9 after a checkpoint; the next attempt resumes there and repeats the uninterrupted run."""
@@ -98,6 +99,7 @@ def test_lock_keeps_a_second_process_out(tmp_path):
         assert taken["stale"]["pid"] == holder.pid
 
 
+@pytest.mark.slow
 def test_sweep_killed_midway_resumes(tmp_path):
     """SIGKILL a sweep after its first run finished and while the second is midway, start it again."""
     spec_path = _write_spec(tmp_path / "kill.toml", SPEC)
@@ -146,6 +148,7 @@ def test_sweep_killed_midway_resumes(tmp_path):
                                       profiles.load_run(d).occupancy_blocks)
 
 
+@pytest.mark.slow
 def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
     spec = {**SPEC, "name": "twice", "base": {**SHORT, "cycles": 20}}
     spec_path = _write_spec(tmp_path / "twice.toml", spec)
@@ -162,6 +165,7 @@ def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
     assert ran == 4, out
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_matches_local_pool(tmp_path):
     pytest.importorskip("distributed")
     spec = sweep.parse_spec({**SPEC, "name": "dask", "base": {**SHORT, "cycles": 20}, "grid": {"gamma": [2.0, 3.0]}})
@@ -173,6 +177,7 @@ def test_dask_local_cluster_matches_local_pool(tmp_path):
                                       profiles.load_run(b.run_dir).occupancy_blocks)
 
 
+@pytest.mark.slow
 def test_failed_point_is_recorded_and_retried_only_when_asked(tmp_path, capsys):
     # the second point cannot relax in the time it is given: LAMMPS stops it with an error
     spec = {"name": "fails", "base": {**SHORT, "cycles": 20, "relax_check_every": 100},

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import SHORT
+from helpers import SHORT
 from scipy.optimize import curve_fit
 
 from lmpgran.analysis import fits, profiles
@@ -107,14 +107,15 @@ def test_triangle_floor_motion(tmp_path):
     speed = 4 * sp.amplitude * sp.frequency
     for lo, hi, sign in ((0.30, 0.70, -1), (0.80, 0.95, +1)):
         sel = (phase > lo) & (phase < hi)
-        if sel.sum() >= 3:
-            cycle = np.floor(t[sel] * sp.frequency)
-            for c in np.unique(cycle):
-                pick = sel.copy()
-                pick[sel] = cycle == c
-                if pick.sum() >= 3:
-                    slope = np.polyfit(t[pick], y[pick], 1)[0]
-                    assert slope == pytest.approx(sign * speed, rel=0.01)
+        cycle = np.floor(t[sel] * sp.frequency)
+        per_cycle = {int(c): int(np.sum(cycle == c)) for c in np.unique(cycle)}
+        # every one of the 3 recorded cycles has contacts to fit in this window: a check that cannot pass vacuously
+        assert len(per_cycle) == 3 and min(per_cycle.values()) >= 3, f"contacts per cycle at phase {lo}–{hi}: {per_cycle}"
+        for c in per_cycle:
+            pick = sel.copy()
+            pick[sel] = cycle == c
+            slope = np.polyfit(t[pick], y[pick], 1)[0]
+            assert slope == pytest.approx(sign * speed, rel=0.01), f"cycle {c}, phase {lo}–{hi}"
 
 
 def test_lammps_failure_raises_and_manifest_says_failed(tmp_path):

@@ -115,9 +115,10 @@ def read_jsonl(path: Path):
 
 
 def run_lammps(refs: Path):
-    lmp = shutil.which("lmp")
+    beside = Path(sys.executable).parent / "lmp"  # the lammps wheel's, in an environment not activated
+    lmp = str(beside) if beside.is_file() else shutil.which("lmp")
     if not lmp:
-        raise SystemExit("lmp not found on PATH (activate the venv with the lammps wheel)")
+        raise SystemExit("lmp not found beside python or on PATH (use the venv with the lammps wheel)")
     (HERE / "series").mkdir(exist_ok=True)
     for name in LAMMPS_CASES:
         run([lmp, "-in", f"inputs/in.{name}.lmp", "-log", "none", "-screen", "none",

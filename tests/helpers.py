@@ -1,0 +1,70 @@
+"""Helpers shared by the tests (fixtures live in conftest.py; import these with ``from helpers import …``)."""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lmpgran.analysis import fits, profiles
+from lmpgran.io.runfolder import RunFolder
+
+#: A short but real run: 100 discs, 30 vibration cycles (about 2 s of LAMMPS).
+SHORT = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
+
+
+def command_beside_python(name: str) -> str | None:
+    """Path of the command ``name`` installed beside the running interpreter (a virtual environment's
+    ``bin/``, where the ``lammps[mpi]`` wheel puts ``lmp`` and ``mpiexec``), else on ``PATH``, else None.
+
+    Looking beside ``sys.executable`` first finds the environment's own commands when it is not
+    activated (``.venv/bin/python -m pytest``).
+    """
+    beside = Path(sys.executable).parent / name
+    if beside.is_file():
+        return str(beside)
+    return shutil.which(name)
+
+
+def lmp_executable() -> str | None:
+    """The ``lmp`` command of the lammps wheel."""
+    return command_beside_python("lmp")
+
+
+def mpiexec_executable() -> str | None:
+    """The ``mpiexec`` of the mpich wheel that ``lammps[mpi]`` installs."""
+    return command_beside_python("mpiexec")
+
+
+def kill_after_checkpoint(sp, run_dir, min_step, dump_every=500):
+    """Run ``sp`` in another process (checkpoint every block) and ``kill -9`` it once a
+    checkpoint at vibration step ≥ ``min_step`` is recorded; returns that checkpoint's step."""
+    code = (f"from lmpgran.run import runner; from lmpgran.model.params import StatePoint; "
+            f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(run_dir)!r}, checkpoint_every=1, "
+            f"dump_every={dump_every!r}, progress=False)")
+    proc = subprocess.Popen([sys.executable, "-c", code])
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        record = RunFolder(run_dir).read_checkpoint()
+        if record and record["step"] >= min_step:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)  # a LIGGGHTS child dies with it (PR_SET_PDEATHSIG)
+    proc.wait()
+    return RunFolder(run_dir).read_checkpoint()["step"]
+
+
+def sampled_fermi_profile(rho_c, mu, t_f, n_blocks=20, samples=200, seed=1, layers=60, diameter=0.2, columns=4):
+    """Occupancies drawn from a Fermi profile: each site of each layer is filled with
+    probability ρ(z) independently in every sample; returns (profile, (rho_c, mu, t_f))."""
+    rng = np.random.default_rng(seed)
+    layer = np.arange(1, layers + 1)
+    z = (layer - 0.5) * diameter
+    p = fits.fermi(z, rho_c, mu, t_f)
+    counts = rng.binomial(columns * samples, p, size=(n_blocks, layers)) / samples
+    return profiles.from_blocks(counts, layer, diameter, columns, samples), (rho_c, mu, t_f)

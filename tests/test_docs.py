@@ -1,0 +1,28 @@
+"""The documentation builds without a warning (Sphinx, MyST, numpydoc), and its API page is the public API."""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import lmpgran
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def test_api_page_documents_every_public_name():
+    text = (DOCS / "api.md").read_text()
+    documented = set(re.findall(r"^\.\. auto\w+:: lmpgran\.(\w+)", text, flags=re.MULTILINE))
+    assert documented == set(lmpgran.__all__)
+
+
+def test_docs_build_without_warnings(tmp_path):
+    out = tmp_path / "html"
+    done = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+                           "-d", str(tmp_path / "doctrees"), str(DOCS), str(out)],
+                          capture_output=True, text=True, timeout=600, check=False)
+    assert done.returncode == 0, done.stdout[-4000:] + done.stderr[-8000:]
+    assert not done.stderr.strip(), done.stderr[-8000:]
+    for page in ("index", "api", "tutorial", "sweeps", "paper"):
+        assert (out / f"{page}.html").is_file(), page
+    assert 'id="lmpgran.run_sweep"' in (out / "api.html").read_text()
