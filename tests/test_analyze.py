@@ -121,7 +121,7 @@ def test_cli_damaged_dump_strict_and_lenient(tmp_path):
 
 def test_mdanalysis_formats_give_the_same_profile(tmp_path, sine_run):
     """The run's dump written as DCD by MDAnalysis, analysed through DensityProfile, equals the dump's profile."""
-    mda = pytest.importorskip("MDAnalysis")
+    import MDAnalysis as mda  # a dependency of lmpgran: without it this fails, it does not skip
     sp, run_dir = sine_run
     frames = dump.read_frames(run_dir / "dump.lammpstrj")
     u = mda.Universe.empty(frames[0].n_atoms, trajectory=True)

@@ -561,7 +561,7 @@ def _mda_files():
 
 @pytest.mark.parametrize("name", _mda_files())
 def test_positions_equal_mdanalysis(name):
-    mda = pytest.importorskip("MDAnalysis")
+    import MDAnalysis as mda  # a dependency of lmpgran: without it this fails, it does not skip
     path = DATA / name
     try:
         with warnings.catch_warnings():

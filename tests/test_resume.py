@@ -167,7 +167,7 @@ def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
 
 @pytest.mark.slow
 def test_dask_local_cluster_matches_local_pool(tmp_path):
-    pytest.importorskip("distributed")
+    import distributed  # noqa: F401 -- in the test extra: without it this fails, it does not skip
     spec = sweep.parse_spec({**SPEC, "name": "dask", "base": {**SHORT, "cycles": 20}, "grid": {"gamma": [2.0, 3.0]}})
     local = sweep.run_sweep(spec, root=tmp_path / "local", workers=2, progress=False)
     on_dask = sweep.run_sweep(spec, root=tmp_path / "dask", workers=2, progress=False, dask="local")
