@@ -1,0 +1,114 @@
+"""Every sub-command, given bad input, prints one line naming what is wrong and exits 2 — never a traceback.
+
+Bad arguments, missing files, a folder that is not a run, a damaged sweep folder and a damaged
+dump, for generate, run, sweep, status, report, jump and analyze.  In-process through
+``cli.main`` (fast), and a few through ``python -m lmpgran`` as a user runs it.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lmpgran import cli
+
+#: Placeholder in the cases for the repository's tests/data.
+DATA = "{data}"
+REPO_DATA = Path(__file__).resolve().parent / "data"
+
+
+def _folders(tmp_path):
+    """A non-run folder, a damaged sweep folder, a run folder without outputs, bad files."""
+    (tmp_path / "plain").mkdir()
+    (tmp_path / "plain" / "notes.txt").write_text("not a run\n")
+    damaged = tmp_path / "root" / "damaged"
+    damaged.mkdir(parents=True)
+    (damaged / "sweep.json").write_text('{"name": "damaged", "run_ids": [')
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    (bare / "statepoint.json").write_text('{"gamma": 2.0}\n')
+    (tmp_path / "bad.toml").write_text("name = \n")
+    (tmp_path / "unknown.toml").write_text('name = "u"\n[base]\nwobble = 3\n')
+    (tmp_path / "log.lammps").write_text("LAMMPS (22 Jul 2025)\nunits cgs\nrun 100\n")
+    frames = (REPO_DATA / "bed2d.lammpstrj").read_text().splitlines(keepends=True)
+    (tmp_path / "cut.lammpstrj").write_text("".join(frames[: len(frames) // 2 + 3]) + "1 1 0.5")
+    (tmp_path / "a_file").write_text("x\n")
+    return tmp_path
+
+
+CASES = [
+    # (sub-command and arguments, a fragment the one line must hold)
+    (["generate", "--gamma", "abc"], "gamma"),
+    (["generate", "--gamma", "-1"], "gamma = -1"),
+    (["generate", "--engine", "gromacs"], "engine"),
+    (["generate", "--n-particles", "2", "--columns", "4"], "n_particles"),
+    (["generate", "--spec", "{tmp}/missing.toml"], "missing.toml"),
+    (["generate", "-o", "{tmp}/no/such/dir/in.lammps"], "no/such/dir"),
+    (["generate", "--dump-every", "x"], "dump-every"),
+    (["run", "--gamma", "0"], "gamma = 0"),
+    (["run", "--spec", "{tmp}/bad.toml"], "bad.toml"),
+    (["run", "--target-error", "2"], "target_error"),
+    (["run", "--frobnicate"], "frobnicate"),
+    (["sweep", "{tmp}/missing.toml"], "missing.toml"),
+    (["sweep", "no_such_preset"], "no_such_preset"),
+    (["sweep", "{tmp}/bad.toml"], "TOML"),
+    (["sweep", "{tmp}/unknown.toml"], "wobble"),
+    (["sweep", "--workers", "0"], "workers"),
+    (["sweep", "--replicas", "0"], "replicas"),
+    (["sweep", "--checkpoint-every", "-2"], "checkpoint"),
+    (["sweep", "--root", "{tmp}/a_file"], "a_file"),
+    (["status", "{tmp}/missing"], "missing"),
+    (["status", "{tmp}/plain"], "not a sweep folder"),
+    (["status", "{tmp}/root/damaged"], "damaged"),
+    (["status"], "sweep_dir"),
+    (["report", "--replicas", "0"], "replicas"),
+    (["report", "--workers", "-1"], "workers"),
+    (["report", "--root", "{tmp}/a_file"], "a_file"),
+    (["jump", "--gamma", "-1"], "gamma"),
+    (["jump", "--cycles", "0"], "cycles"),
+    (["jump", "--waveform", "square"], "square"),
+    (["analyze", "{tmp}/missing.lammpstrj"], "missing.lammpstrj"),
+    (["analyze", "{tmp}/plain"], "not an lmpgran run folder"),
+    (["analyze", "{tmp}/bare"], "bare"),
+    (["analyze", "{tmp}/plain", f"{DATA}/bed2d.lammpstrj"], "not both"),
+    (["analyze", "{tmp}/cut.lammpstrj", "-o", "{tmp}/out"], "cut.lammpstrj"),
+    (["analyze", "{tmp}/log.lammps", "-o", "{tmp}/out"], "log.lammps"),
+    (["analyze", f"{DATA}/bed2d.lammpstrj", "--layer-width", "-1", "-o", "{tmp}/out"], "layer-width"),
+    (["analyze", f"{DATA}/bed2d.lammpstrj", "--axis", "w", "-o", "{tmp}/out"], "axis"),
+    (["analyze", f"{DATA}/bed2d.lammpstrj", "--floor", "low", "-o", "{tmp}/out"], "floor"),
+    (["analyze", f"{DATA}/bed2d.lammpstrj", "--floor-series", "{tmp}/missing.txt", "-o", "{tmp}/out"], "missing.txt"),
+    (["analyze"], "paths"),
+    (["nonsense"], "nonsense"),
+]
+
+
+@pytest.mark.parametrize(("argv", "fragment"), CASES, ids=[" ".join(a) for a, _ in CASES])
+def test_bad_input_is_one_line_and_exit_2(argv, fragment, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # nothing a case might write lands in the repository
+    tmp = _folders(tmp_path)
+    argv = [a.replace("{tmp}", str(tmp)).replace(DATA, str(REPO_DATA)) for a in argv]
+    try:
+        status = cli.main(argv)
+    except SystemExit as done:  # argparse's own errors
+        status = done.code
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith("usage:")
+             and not line.startswith(" ")]
+    assert status == 2, err
+    assert "Traceback" not in err
+    assert len(lines) == 1 and lines[0].startswith("lmpgran: error: "), err
+    assert fragment.replace("{tmp}", str(tmp)) in lines[0], lines[0]
+    assert not (tmp / "out" / "profile.csv").exists()  # nothing half-written looks finished
+
+
+@pytest.mark.parametrize("argv", [["analyze", "{tmp}/plain"], ["status", "{tmp}/root/damaged"],
+                                  ["sweep", "--replicas", "x"]])
+def test_bad_input_through_the_command(argv, tmp_path):
+    tmp = _folders(tmp_path)
+    done = subprocess.run([sys.executable, "-m", "lmpgran", *[a.replace("{tmp}", str(tmp)) for a in argv]],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert len([line for line in done.stderr.splitlines() if line.startswith("lmpgran: error: ")]) == 1
