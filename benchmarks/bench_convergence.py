@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from lmpgran import report
-from lmpgran.run import sweep
+from lmpgran.driver import sweep
 
 
 def timed_sweep(spec, root, workers):

@@ -16,9 +16,9 @@ import time
 from pathlib import Path
 
 from lmpgran import engines
+from lmpgran.driver import runner
 from lmpgran.engines import lammps_env
 from lmpgran.model.params import StatePoint
-from lmpgran.run import runner
 
 
 def time_in_process(sp, folder):

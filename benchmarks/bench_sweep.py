@@ -26,7 +26,7 @@ from pathlib import Path
 
 import distributed
 
-from lmpgran.run import sweep
+from lmpgran.driver import sweep
 
 
 def time_sweep(spec, root, workers, dask=None):

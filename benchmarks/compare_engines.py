@@ -32,9 +32,9 @@ import pandas as pd
 from scipy.optimize import brentq
 
 from lmpgran import engines, report
+from lmpgran.driver import sweep
 from lmpgran.engines import liggghts, liggghts_params
 from lmpgran.model.params import StatePoint
-from lmpgran.run import sweep
 
 GAMMAS = (2.0, 3.0)
 

@@ -19,10 +19,6 @@ sys.path.insert(0, str(ROOT))  # document this checkout, installed or not
 
 import lmpgran
 
-# ``lmpgran.run`` is the public function, but importing any module of the subpackage ``lmpgran.run``
-# before the first look-up binds the subpackage to that name; looking it up first binds the function.
-_ = lmpgran.run
-
 project = "lmpgran"
 author = "the lmpgran authors"
 copyright = "the lmpgran authors, GPL-2.0-or-later"

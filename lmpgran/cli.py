@@ -38,6 +38,22 @@ class _Parser(argparse.ArgumentParser):
 _METAVARS = {int: "INT", float: "NUM", str: "TEXT"}
 
 
+def _at_least(minimum):
+    """An argparse type: an integer ≥ ``minimum`` (argparse prints the one-line error)."""
+
+    def convert(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value} must be ≥ {minimum}")
+        return value
+
+    convert.__name__ = f"integer ≥ {minimum}"
+    return convert
+
+
 def _base_type(kind):
     """int, float or str for a field's type hint (``float | None`` → float)."""
     return kind if isinstance(kind, type) else next(t for t in typing.get_args(kind) if t is not type(None))
@@ -73,7 +89,7 @@ def _convert(name, text):
 def _statepoint_from_args(args):
     values = {}
     if getattr(args, "sp_spec", None):
-        from lmpgran.run import sweep
+        from lmpgran.driver import sweep
 
         values.update(sweep.load_spec(args.sp_spec).base)
     for f in dataclasses.fields(params.StatePoint):
@@ -111,7 +127,7 @@ def _print_collisions(sp, engine):
 
 def _cmd_run(args):
     from lmpgran import engines, report
-    from lmpgran.run import runner
+    from lmpgran.driver import runner
 
     sp = _statepoint_from_args(args)
     engine = engines.get(sp.engine)
@@ -165,10 +181,10 @@ def _headline(outcome):
 
 
 def _cmd_sweep(args):
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     from lmpgran import plot, report
-    from lmpgran.run import sweep
+    from lmpgran.driver import sweep
 
     spec = sweep.find_spec(args.spec)
     if args.replicas is not None:
@@ -243,7 +259,7 @@ def _write_csv(table, path):
 
 
 def _cmd_jump(args):
-    from lmpgran.run import jump, sweep
+    from lmpgran.driver import jump, sweep
 
     if args.cycles < 2:
         raise params.ParameterError("cycles", args.cycles, "must be ≥ 2")
@@ -271,7 +287,7 @@ def _cmd_report(args):
     import time
 
     from lmpgran import paper
-    from lmpgran.run import sweep
+    from lmpgran.driver import sweep
 
     if args.replicas is not None:
         sweep.check_replicas(args.replicas, "--replicas")
@@ -294,8 +310,8 @@ def _cmd_report(args):
 
 
 def _cmd_status(args):
+    from lmpgran.driver import sweep
     from lmpgran.io import runfolder
-    from lmpgran.run import sweep
 
     record = sweep.load_sweep_record(args.sweep_dir)
     sweep_dir = Path(args.sweep_dir)
@@ -415,13 +431,13 @@ def build_parser():
     gen = sub.add_parser("generate", help="render a LAMMPS input for one StatePoint")
     _statepoint_options(gen)
     gen.add_argument("-o", "--output", default="in.lammps", help="output file ('-' for stdout)")
-    gen.add_argument("--dump-every", type=int, default=None, help="also write a dump every N steps")
+    gen.add_argument("--dump-every", type=_at_least(1), default=None, help="also write a dump every N steps")
     gen.set_defaults(func=_cmd_generate)
 
     run = sub.add_parser("run", help="run one StatePoint in-process")
     _statepoint_options(run)
     run.add_argument("-o", "--output", default=None, help="run folder (default runs/single/<run-id>)")
-    run.add_argument("--dump-every", type=int, default=None, help="also write a dump every N steps")
+    run.add_argument("--dump-every", type=_at_least(1), default=None, help="also write a dump every N steps")
     run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_cmd_run)
 
@@ -430,9 +446,9 @@ def build_parser():
                      help="sweep spec (a TOML file, or a preset name such as paper_sine_n100_w4_quick); "
                           "default the built-in quickstart")
     swp.add_argument("--root", default="runs", help="results folder (default runs/)")
-    swp.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
-    swp.add_argument("--dump-every", type=int, default=None, help="also write dumps every N steps")
-    swp.add_argument("--checkpoint-every", type=int, default=5,
+    swp.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
+    swp.add_argument("--dump-every", type=_at_least(1), default=None, help="also write dumps every N steps")
+    swp.add_argument("--checkpoint-every", type=_at_least(0), default=5,
                      help="blocks of vibration between checkpoints (default 5; 0 = none)")
     swp.add_argument("--dask", default=None, metavar="local|tcp://HOST:PORT",
                      help="run on Dask: 'local' starts a LocalCluster, else a scheduler's address")
@@ -447,9 +463,9 @@ def build_parser():
     jmp.add_argument("--gamma", nargs="+", type=float, default=None,
                      help="values of Γ (default 1.2 1.6 … 4.0)")
     jmp.add_argument("--waveform", nargs="+", choices=("sine", "triangle"), default=["sine", "triangle"])
-    jmp.add_argument("--cycles", type=int, default=200, help="vibration cycles per run (default 200)")
+    jmp.add_argument("--cycles", type=_at_least(2), default=200, help="vibration cycles per run (default 200)")
     jmp.add_argument("--root", default="runs", help="results folder (default runs/; the sweep is runs/jump)")
-    jmp.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
+    jmp.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
     jmp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     jmp.set_defaults(func=_cmd_jump)
 
@@ -459,7 +475,7 @@ def build_parser():
     rep.add_argument("--no-run", action="store_true", help="only write the report from the runs already finished")
     rep.add_argument("--root", default="runs", help="results folder (default runs/)")
     rep.add_argument("-o", "--output", default=None, help="report folder (default <root>/report_quick or report)")
-    rep.add_argument("--workers", type=int, default=None, help="worker processes (default one per core)")
+    rep.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
     rep.add_argument("--replicas", type=int, default=None, metavar="K",
                      help="independent runs per state point of every bed sweep (default 1); intervals then "
                           "come from the scatter between them")
@@ -479,18 +495,18 @@ def build_parser():
                      help="vertical axis (default y for 2D dumps and lmpgran runs, else z)")
     ana.add_argument("--layer-width", type=float, default=None,
                      help="layer width D (default the particle diameter from a radius/diameter column)")
-    ana.add_argument("--columns", type=int, default=None, help="number of columns Ω (default 1, or the run's)")
+    ana.add_argument("--columns", type=_at_least(1), default=None, help="number of columns Ω (default 1, or the run's)")
     ana.add_argument("--floor", default=None, metavar="POSITION|lowest",
                      help="height zero: a position along the axis, or 'lowest' (lowest centre at D/2; the default "
                           "for foreign dumps; lmpgran runs default to the floor's mean position)")
     ana.add_argument("--floor-series", default=None, metavar="FILE[:COL]",
                      help="floor position over time: timestep in column 0, position in COL (default 1; "
                           f"an lmpgran {RunFolder.COM} has it in column 2)")
-    ana.add_argument("--skip-frames", type=int, default=None, help="leading frames to leave out as transient")
-    ana.add_argument("--skip-steps", type=int, default=None,
+    ana.add_argument("--skip-frames", type=_at_least(0), default=None, help="leading frames to leave out as transient")
+    ana.add_argument("--skip-steps", type=_at_least(0), default=None,
                      help="leave out frames at or before this timestep (default the run's transient)")
-    ana.add_argument("--block-frames", type=int, default=None, help="frames per block for the error bars")
-    ana.add_argument("--blocks", type=int, default=None, help="number of blocks instead (default 10)")
+    ana.add_argument("--block-frames", type=_at_least(1), default=None, help="frames per block for the error bars")
+    ana.add_argument("--blocks", type=_at_least(1), default=None, help="number of blocks instead (default 10)")
     ana.add_argument("--unwrap", action="store_true", help="heights from unwrapped positions")
     ana.add_argument("--lenient", action="store_true", help="skip damaged frames with a warning instead of stopping")
     ana.add_argument("--topology", default=None, help="topology file for MDAnalysis formats that need one")

@@ -3,8 +3,8 @@
 import pytest
 from helpers import SHORT
 
+from lmpgran.driver import runner
 from lmpgran.model.params import StatePoint
-from lmpgran.run import runner
 
 
 @pytest.fixture(scope="session")

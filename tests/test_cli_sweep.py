@@ -7,9 +7,9 @@ import pandas as pd
 import pytest
 from helpers import SHORT
 
+from lmpgran.driver import sweep
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import ParameterError
-from lmpgran.run import sweep
 
 
 def lmpgran(*args, cwd=None):
@@ -132,7 +132,7 @@ def test_bad_sweeps_fail_before_any_run(tmp_path):
 @pytest.mark.slow
 def test_paper_presets_parse_and_pair_up():
     """Every preset validates; each paper sweep has a quick variant over the same grid."""
-    from lmpgran.run import sweep
+    from lmpgran.driver import sweep
 
     names = sweep.preset_names()
     paper = [n for n in names if n.startswith("paper_") and not n.endswith("_quick")]

@@ -11,11 +11,11 @@ import pytest
 from helpers import SHORT
 
 from lmpgran.analysis import convergence
+from lmpgran.driver import runner
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import runlength
 from lmpgran.model.params import ParameterError, StatePoint
-from lmpgran.run import runner
 
 BASE = dict(SHORT, gamma=2.5)  # 30 cycles, 10 of them transient, blocks of 5: 4 sampling blocks
 
@@ -52,7 +52,7 @@ def test_a_run_that_cannot_reach_its_target_stops_at_max_cycles_and_says_so(tmp_
 
 
 def _run_in_child(sp, run_dir):
-    code = (f"import json; from lmpgran.run import runner; from lmpgran.model.params import StatePoint; "
+    code = (f"import json; from lmpgran.driver import runner; from lmpgran.model.params import StatePoint; "
             f"runner.run(StatePoint.from_dict(json.loads({json.dumps(sp.to_dict())!r})), {str(run_dir)!r}, "
             f"progress=False, reuse=True)")
     return subprocess.Popen([sys.executable, "-c", code])

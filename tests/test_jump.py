@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from lmpgran.driver import jump
 from lmpgran.model import theory
-from lmpgran.run import jump
 
 
 def test_flights_of_a_sampled_parabola():

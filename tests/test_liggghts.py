@@ -13,12 +13,12 @@ from helpers import SHORT, kill_after_checkpoint
 
 from lmpgran import engines, errors
 from lmpgran.analysis import profiles
+from lmpgran.driver import runner
 from lmpgran.engines import liggghts, liggghts_env, liggghts_params
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import params
 from lmpgran.model.params import ParameterError, StatePoint
-from lmpgran.run import runner
 
 needs_liggghts = pytest.mark.skipif(shutil.which("liggghts") is None,
                                     reason="the liggghts command is not installed (apt-get install liggghts)")

@@ -9,9 +9,9 @@ import pytest
 from helpers import SHORT, mpiexec_executable
 
 from lmpgran.analysis import fits, profiles
+from lmpgran.driver import runner
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
-from lmpgran.run import runner
 
 pytestmark = pytest.mark.slow  # LAMMPS under mpiexec, and the same bed serially
 

@@ -11,10 +11,10 @@ from helpers import SHORT
 
 from lmpgran import errors
 from lmpgran.analysis import ensemble
+from lmpgran.driver import runner, sweep
 from lmpgran.engines import liggghts_params
 from lmpgran.model import params
 from lmpgran.model.params import ParameterError, StatePoint
-from lmpgran.run import runner, sweep
 
 
 def lmpgran(*args, cwd=None):

@@ -8,8 +8,8 @@ import pytest
 
 from lmpgran import paper
 from lmpgran.analysis import observables
+from lmpgran.driver import sweep
 from lmpgran.io.runfolder import SweepFolder
-from lmpgran.run import sweep
 
 TINY = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
 

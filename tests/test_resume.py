@@ -13,11 +13,11 @@ from helpers import SHORT, kill_after_checkpoint
 
 from lmpgran import cli, engines
 from lmpgran.analysis import profiles
+from lmpgran.driver import runner, sweep
 from lmpgran.engines import render
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
-from lmpgran.run import runner, sweep
 
 #: Four short runs (about 2-3 s each), a checkpoint every block.
 SPEC = {"name": "kill", "base": {**SHORT, "cycles": 40}, "grid": {"gamma": [2.0, 2.5, 3.0, 3.5]}}

@@ -11,11 +11,11 @@ from scipy.optimize import curve_fit
 
 from lmpgran import engines, errors
 from lmpgran.analysis import fits, profiles
+from lmpgran.driver import runner
 from lmpgran.engines import lammps as lammps_engine
 from lmpgran.engines import lammps_env
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
-from lmpgran.run import runner
 
 
 def test_finished_run_folder(sine_run):

@@ -12,6 +12,7 @@ import functools
 import importlib.metadata
 import os
 import shutil
+import sys
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -127,5 +128,12 @@ def instance_info(lmp):
 
 
 def lmp_executable():
-    """Path of the ``lmp`` command that comes with the wheel, or None."""
+    """Path of the ``lmp`` command that comes with the wheel, or None.
+
+    Looked for beside the running interpreter first (a virtual environment used without
+    activating it), then on the PATH.
+    """
+    beside = Path(sys.executable).parent / "lmp"
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
     return shutil.which("lmp")

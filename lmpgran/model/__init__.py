@@ -1,1 +1,1 @@
-"""model."""
+"""The model: the paper's equations (theory), contact laws, seeds, the StatePoint and its run id, how long a run goes, the bed's layers. Imports nothing else of lmpgran but the engines' registry (for engine names and engine-specific checks) and errors."""

@@ -77,7 +77,7 @@ def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None =
     list of RunOutcome
         Every run, sweep by sweep.
     """
-    from lmpgran.run import sweep
+    from lmpgran.driver import sweep
 
     def bed(stem):
         spec = sweep.builtin_spec(stem + suffix(quick))
@@ -96,7 +96,7 @@ def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None =
 
 def jump_spec(quick: bool = True):
     """The single-ball jumps of eq. 1b: the paper's contact, 100 cycles (``quick``) or 400 (a SweepSpec)."""
-    from lmpgran.run import jump
+    from lmpgran.driver import jump
 
     return jump.jump_spec(base={"cycles": 100 if quick else 400, "damping": PAPER_DAMPING},
                           name=f"{JUMP_SWEEP}{suffix(quick)}")
@@ -107,7 +107,7 @@ def write(root: str | Path = "runs", out_dir: str | Path | None = None, quick: b
 
     The single-ball jumps' table is written beside them (``<root>/paper_jump[_quick]/jump_heights.csv``).
     """
-    from lmpgran.run import jump
+    from lmpgran.driver import jump
 
     out = Path(out_dir) if out_dir else Path(root) / f"report{suffix(quick)}"
     jump_dir = Path(root) / f"{JUMP_SWEEP}{suffix(quick)}"

@@ -140,7 +140,7 @@ def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
     tables : dict
         :func:`lmpgran.paper.tables.paper_tables`.
     jump_table : pandas.DataFrame or None
-        The single-ball jumps (:func:`lmpgran.run.jump.table`) for eq. 1b.
+        The single-ball jumps (:func:`lmpgran.driver.jump.table`) for eq. 1b.
     figures : list of str
         File names of the figures written, linked at the end.
     """

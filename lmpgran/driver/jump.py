@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from lmpgran.analysis import profiles
+from lmpgran.driver import sweep
 from lmpgran.model import theory
-from lmpgran.run import sweep
 
 #: The single-ball StatePoint: one disc in one column, finely sampled.
 JUMP_BASE = {"n_particles": 1, "columns": 1, "sample_every": 10, "cycles": 200, "transient_cycles": 20,

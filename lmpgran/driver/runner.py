@@ -28,7 +28,7 @@ import platform
 import time
 from pathlib import Path
 
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
 from lmpgran import __version__, engines
 from lmpgran.engines.base import Plan, RunHooks

@@ -39,13 +39,13 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from tqdm.auto import tqdm
+from tqdm import tqdm
 
+from lmpgran.driver import runner
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder, SweepFolder
 from lmpgran.model import runlength
 from lmpgran.model.params import ParameterError, StatePoint
-from lmpgran.run import runner
 
 BUILTIN = "quickstart"
 _SPEC_KEYS = {"name", "base", "grid", "zip", "replicas"}
@@ -346,7 +346,7 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     progress : bool
         Show an overall progress bar (runs done / total, failures, ETA).
     dump_every : int or None
-        Also write dumps (see :func:`lmpgran.run.runner.run`).
+        Also write dumps (see :func:`lmpgran.driver.runner.run`).
     checkpoint_every : int or None
         Blocks between checkpoints of each run.
     dask : None, "local" or str
