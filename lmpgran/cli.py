@@ -183,8 +183,8 @@ def _headline(outcome):
 def _cmd_sweep(args):
     from tqdm import tqdm
 
-    from lmpgran import plot, report
     from lmpgran.driver import sweep
+    from lmpgran.report import outputs
 
     spec = sweep.find_spec(args.spec)
     if args.replicas is not None:
@@ -198,24 +198,13 @@ def _cmd_sweep(args):
                                dask=args.dask, retry_failed=args.retry_failed, run_bars=args.run_bars,
                                on_outcome=lambda o: tqdm.write(_headline(o)))
     sweep_dir = Path(args.root) / spec.name
-    done = [o for o in outcomes if o.done]
     failed = [o for o in outcomes if not o.done]
-    if done:
-        table, replicas, analyses = report.summarize_ensemble([o.run_dir for o in done])
-        _write_csv(table, sweep_dir / "results.csv")
-        _write_csv(replicas, sweep_dir / "replicas.csv")
-        plot.save_figure(plot.profiles_figure(analyses, title=f"{spec.name}: N = {points[0].n_particles}, "
-                                              f"Ω = {points[0].columns}, {points[0].waveform}", table=table),
-                         sweep_dir / "profiles.png")
-        for a in analyses:
-            a.profile.to_frame().to_csv(RunFolder(a.run_dir).file(RunFolder.PROFILE), index=False)
-            report.write_fit_json(a, a.run_dir / "fit.json")
-            _record_ceiling(a)
-        print(report.format_table(table))
-        print(report.error_legend(table))
-        _warn_ceiling(analyses)
-        print(f"\nwrote {sweep_dir / 'results.csv'} (one row per state point), {sweep_dir / 'replicas.csv'} "
-              f"(one row per run) and {sweep_dir / 'profiles.png'}")
+    if done := [o for o in outcomes if o.done]:
+        results = outputs.write_sweep_results([o.run_dir for o in done], sweep_dir, title=(
+            f"{spec.name}: N = {points[0].n_particles}, Ω = {points[0].columns}, {points[0].waveform}"))
+        _print_results(results)
+        print(f"\nwrote {sweep_dir / outputs.RESULTS} (one row per state point), {sweep_dir / outputs.REPLICAS} "
+              f"(one row per run) and {sweep_dir / outputs.PROFILES}")
     counts = {s: sum(o.status == s for o in outcomes) for s in ("finished", "resumed", "reused", "failed", "skipped")}
     print(f"{len(outcomes)} runs: {counts['finished']} run, {counts['resumed']} resumed, {counts['reused']} reused, "
           f"{counts['failed'] + counts['skipped']} failed"
@@ -225,37 +214,17 @@ def _cmd_sweep(args):
     return 1 if failed else 0
 
 
-def _record_ceiling(analysis):
-    """Add the ceiling check to a finished run's manifest (``ceiling``; replaced whole)."""
-    from lmpgran.io import runfolder
+def _print_results(results):
+    """The results table, what its errors are, and a line per ceiling-bound run."""
+    from lmpgran import report
 
-    manifest = RunFolder(analysis.run_dir).read_manifest()
-    if analysis.ceiling is None or not manifest or manifest.get("status") != runfolder.FINISHED:
-        return
-    check = analysis.ceiling.to_dict()
-    if manifest.get("ceiling") != check:
-        manifest["ceiling"] = check
-        if check["bound"]:
-            manifest.setdefault("flags", [])
-            manifest["flags"] = sorted(set(manifest["flags"]) | {"ceiling-bound"})
-        RunFolder(analysis.run_dir).write_manifest(manifest)
-
-
-def _warn_ceiling(analyses):
-    """One line per run whose ceiling shapes its profile."""
-    for a in analyses:
+    print(report.format_table(results.table))
+    print(report.error_legend(results.table))
+    for a in results.ceiling_bound:
         c = a.ceiling
-        if c is not None and c.bound:
-            print(f"ceiling-bound: {a.statepoint.run_id} (Γ = {a.statepoint.gamma:g}): {c.particles:.3g} ± "
-                  f"{c.error:.2g} particles per sample within 2 D of the ceiling at {c.height:.4g} cm; "
-                  "its profile is shaped by the box: raise box_height", file=sys.stderr)
-
-
-def _write_csv(table, path):
-    """Write a table as CSV under a temporary name, then rename (never half-written)."""
-    from lmpgran.io import runfolder
-
-    runfolder.write_atomic(path, table.to_csv(index=False))
+        print(f"ceiling-bound: {a.statepoint.run_id} (Γ = {a.statepoint.gamma:g}): {c.particles:.3g} ± "
+              f"{c.error:.2g} particles per sample within 2 D of the ceiling at {c.height:.4g} cm; "
+              "its profile is shaped by the box: raise box_height", file=sys.stderr)
 
 
 def _cmd_jump(args):
@@ -310,39 +279,14 @@ def _cmd_report(args):
 
 
 def _cmd_status(args):
-    from lmpgran.driver import sweep
-    from lmpgran.io import runfolder
+    from lmpgran.driver.status import sweep_status
 
-    record = sweep.load_sweep_record(args.sweep_dir)
-    sweep_dir = Path(args.sweep_dir)
+    record, points = sweep_status(args.sweep_dir)
+    print(f"sweep {record['name']!r}: {len(points)} points in {Path(args.sweep_dir)}")
     counts = {}
-    print(f"sweep {record['name']!r}: {len(record['run_ids'])} points in {sweep_dir}")
-    for run_id in record["run_ids"]:
-        run_dir = sweep_dir / run_id
-        state = RunFolder(run_dir).state()
-        counts[state] = counts.get(state, 0) + 1
-        manifest = RunFolder(run_dir).read_manifest() or {}
-        values = manifest.get("statepoint", {})
-        swept = " ".join(f"{k}={values.get(k)!r}" for k in [*record["grid"], *record.get("zip", {})])
-        if values.get("replica"):
-            swept += f" replica={values['replica']}"
-        detail = ""
-        if state == runfolder.FAILED:
-            detail = manifest.get("error", "")
-        elif state in (runfolder.RUNNING, runfolder.INTERRUPTED):
-            checkpoint = RunFolder(run_dir).read_checkpoint()
-            detail = f"checkpoint at cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet"
-            if state == runfolder.RUNNING:
-                holder = RunFolder(run_dir).lock_holder() or {}
-                detail += f", pid {holder.get('pid')} on {holder.get('host')}"
-        elif state == runfolder.FINISHED:
-            detail = f"{manifest.get('timings', {}).get('wall_s', 0):.1f} s, {len(manifest.get('attempts', []))} attempt(s)"
-            if done := manifest.get("convergence"):
-                detail += (f", {done['cycles_run']:g} cycles, T_f error {done['relative_error']:.3g} "
-                           + ("≤" if done["converged"] else "> (not converged)") + f" target {done['target_error']:g}")
-            if "ceiling-bound" in manifest.get("flags", []):
-                detail += ", ceiling-bound"
-        print(f"  {run_id}  {state:11s}  {swept}  {detail}".rstrip())
+    for point in points:
+        counts[point.state] = counts.get(point.state, 0) + 1
+        print(f"  {point.run_id}  {point.state:11s}  {point.swept}  {point.detail}".rstrip())
     print("  " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())))
     return 0
 
@@ -404,21 +348,9 @@ def _cmd_analyze(args):
 
 
 def _analyze_run_dirs(args, run_dirs):
-    from lmpgran import plot, report
+    from lmpgran.report import outputs
 
-    table, replicas, analyses = report.summarize_ensemble(run_dirs, reference=args.reference)
-    out = Path(args.output) if args.output else None
-    if out:
-        out.mkdir(parents=True, exist_ok=True)
-        _write_csv(table, out / "results.csv")
-        _write_csv(replicas, out / "replicas.csv")
-        plot.save_figure(plot.profiles_figure(analyses, table=table), out / "profiles.png")
-        for a in analyses:
-            a.profile.to_frame().to_csv(out / f"profile_{a.statepoint.run_id}.csv", index=False)
-            report.write_fit_json(a, out / f"fit_{a.statepoint.run_id}.json")
-    print(report.format_table(table))
-    print(report.error_legend(table))
-    _warn_ceiling(analyses)
+    _print_results(outputs.write_run_analysis(run_dirs, args.output, reference=args.reference))
     return 0
 
 

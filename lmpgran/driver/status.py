@@ -1,0 +1,74 @@
+"""Where every point of a sweep stands: one frozen :class:`PointStatus` per run id of its record."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from lmpgran.io import runfolder
+from lmpgran.io.runfolder import SweepFolder
+
+
+@dataclass(frozen=True)
+class PointStatus:
+    """One point of a sweep.
+
+    Attributes
+    ----------
+    run_id : str
+    state : str
+        One of :data:`lmpgran.io.runfolder.STATES` or ``interrupted``.
+    swept : str
+        The swept parameters' values (``gamma=2.0 replica=1``).
+    detail : str
+        The error of a failed run, the checkpoint of an interrupted one, timings of a finished one.
+    """
+
+    run_id: str
+    state: str
+    swept: str
+    detail: str
+
+
+def _detail(folder, state, manifest):
+    if state == runfolder.FAILED:
+        return manifest.get("error", "")
+    if state in (runfolder.RUNNING, runfolder.INTERRUPTED):
+        checkpoint = folder.read_checkpoint()
+        detail = f"checkpoint at cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet"
+        if state == runfolder.RUNNING:
+            holder = folder.lock_holder() or {}
+            detail += f", pid {holder.get('pid')} on {holder.get('host')}"
+        return detail
+    if state != runfolder.FINISHED:
+        return ""
+    detail = f"{manifest.get('timings', {}).get('wall_s', 0):.1f} s, {len(manifest.get('attempts', []))} attempt(s)"
+    if done := manifest.get("convergence"):
+        detail += (f", {done['cycles_run']:g} cycles, T_f error {done['relative_error']:.3g} "
+                   + ("≤" if done["converged"] else "> (not converged)") + f" target {done['target_error']:g}")
+    if "ceiling-bound" in manifest.get("flags", []):
+        detail += ", ceiling-bound"
+    return detail
+
+
+def sweep_status(sweep_dir: str | Path) -> tuple[dict, list[PointStatus]]:
+    """The sweep's record and the status of each of its points, in the record's order.
+
+    Raises
+    ------
+    lmpgran.errors.InputError
+        Not a sweep folder, or its record is damaged.
+    """
+    sweep = SweepFolder(sweep_dir)
+    record = sweep.read_record()
+    points = []
+    for run_id in record["run_ids"]:
+        folder = sweep.run(run_id)
+        state = folder.state()
+        manifest = folder.read_manifest() or {}
+        values = manifest.get("statepoint", {})
+        swept = " ".join(f"{k}={values.get(k)!r}" for k in [*record.get("grid", {}), *record.get("zip", {})])
+        if values.get("replica"):
+            swept += f" replica={values['replica']}"
+        points.append(PointStatus(run_id, state, swept, _detail(folder, state, manifest)))
+    return record, points
