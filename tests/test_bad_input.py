@@ -109,6 +109,6 @@ def test_bad_input_is_one_line_and_exit_2(argv, fragment, tmp_path, capsys, monk
 def test_bad_input_through_the_command(argv, tmp_path):
     tmp = _folders(tmp_path)
     done = subprocess.run([sys.executable, "-m", "lmpgran", *[a.replace("{tmp}", str(tmp)) for a in argv]], check=False,
-                          check=False, capture_output=True, text=True, cwd=tmp_path, timeout=120)
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert len([line for line in done.stderr.splitlines() if line.startswith("lmpgran: error: ")]) == 1
