@@ -21,14 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from lmpgran import engines
 from lmpgran.errors import ParameterError
-from lmpgran.model import contact, theory
-from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED, replica_seed
+from lmpgran.model import contact, theory, validation
+from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED, replica_seed  # noqa: F401 - where users look
+from lmpgran.model.validation import ENGINES, WAVEFORMS  # noqa: F401 - the allowed values, where users look
 
-WAVEFORMS = ("sine", "triangle")
-#: The engines a StatePoint can name (:data:`lmpgran.engines.NAMES`; the first is the default).
-ENGINES = engines.NAMES
 #: Parameters added after run ids were first published: left out of the canonical JSON
 #: (hence of the run id) while they hold these defaults, so earlier runs keep their ids.
 _ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0}
@@ -147,17 +144,17 @@ class StatePoint:
     max_cycles: int | None = None
 
     def __post_init__(self):
-        _coerce_types(self)
-        _validate_ranges(self)
+        validation.coerce_types(self)
+        validation.check_ranges(self)
         if self.target_error is not None and self.max_cycles is None:
             object.__setattr__(self, "max_cycles", 10 * self.cycles)
         if self.stiffness is None:
             object.__setattr__(self, "stiffness", contact.DEFAULT_STIFFNESS[self.contact_model])
         if self.timestep is None:
-            object.__setattr__(self, "timestep", _auto_timestep(self))
+            object.__setattr__(self, "timestep", validation.auto_timestep(self))
         if self.box_height is None:
-            object.__setattr__(self, "box_height", _auto_box_height(self))
-        _validate_derived(self)
+            object.__setattr__(self, "box_height", validation.auto_box_height(self))
+        validation.check_derived(self)
 
     # -- derived quantities ------------------------------------------------------------
     @property
@@ -326,8 +323,8 @@ class StatePoint:
         values = self.to_dict()
         for name, auto in (
             ("stiffness", contact.DEFAULT_STIFFNESS[self.contact_model]),
-            ("timestep", _auto_timestep(self)),
-            ("box_height", _auto_box_height(self)),
+            ("timestep", validation.auto_timestep(self)),
+            ("box_height", validation.auto_box_height(self)),
         ):
             if values[name] == auto:
                 values[name] = None
@@ -350,150 +347,6 @@ class StatePoint:
 
 def _public_fields():
     return [f for f in dataclasses.fields(StatePoint) if not f.name.startswith("_")]
-
-
-_OPTIONAL = {"stiffness", "timestep", "box_height", "target_error", "max_cycles"}
-
-
-def _coerce_types(sp):
-    """Normalise each field to its declared type; refuse what cannot be."""
-    for f in _public_fields():
-        value = getattr(sp, f.name)
-        kind = f.type.split(" | ")[0] if isinstance(f.type, str) else f.type
-        if value is None and f.name in _OPTIONAL:
-            continue
-        if kind == "int":
-            ok = isinstance(value, int) and not isinstance(value, bool)
-            if isinstance(value, float) and value.is_integer():
-                value, ok = int(value), True
-            if not ok:
-                raise ParameterError(f.name, value, "must be an integer")
-        elif kind == "float":
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ParameterError(f.name, value, "must be a number")
-            value = float(value)
-            if not math.isfinite(value):
-                raise ParameterError(f.name, value, "must be finite")
-        elif kind == "str" and not isinstance(value, str):
-            raise ParameterError(f.name, value, "must be a string")
-        object.__setattr__(sp, f.name, value)
-
-
-def _require(sp, name, ok, allowed):
-    if not ok:
-        raise ParameterError(name, getattr(sp, name), allowed)
-
-
-def _validate_ranges(sp):
-    positive = ("diameter", "mass", "gravity", "frequency", "gamma", "relax_threshold", "relax_max_time")
-    for name in positive:
-        _require(sp, name, getattr(sp, name) > 0, "must be > 0")
-    for name in ("damping", "tangential_damping_ratio", "friction", "relax_drag"):
-        _require(sp, name, getattr(sp, name) >= 0, "must be ≥ 0")
-    _require(sp, "columns", sp.columns >= 1, "must be ≥ 1")
-    _require(sp, "n_particles", sp.n_particles >= sp.columns, f"must be ≥ columns ({sp.columns}): at least one full layer")
-    _require(sp, "waveform", sp.waveform in WAVEFORMS, f"must be one of {', '.join(WAVEFORMS)}")
-    _require(sp, "engine", sp.engine in ENGINES, f"must be one of {', '.join(ENGINES)}")
-    _require(sp, "poisson_ratio", 0.0 <= sp.poisson_ratio < 0.5, "must be ≥ 0 and < 0.5")
-    _require(sp, "contact_model", sp.contact_model in contact.MODELS, f"must be one of {', '.join(contact.MODELS)}")
-    _require(sp, "cycles", sp.cycles >= 1, "must be ≥ 1")
-    _require(sp, "transient_cycles", 0 <= sp.transient_cycles < sp.cycles, f"must be ≥ 0 and < cycles ({sp.cycles})")
-    _require(sp, "block_cycles", sp.block_cycles >= 1, "must be ≥ 1")
-    _require(
-        sp,
-        "block_cycles",
-        (sp.cycles - sp.transient_cycles) // sp.block_cycles >= 2,
-        f"must leave at least 2 blocks after the transient ({sp.cycles - sp.transient_cycles} cycles)",
-    )
-    _require(sp, "sample_every", sp.sample_every >= 1, "must be ≥ 1")
-    _require(sp, "relax_check_every", sp.relax_check_every >= 1, "must be ≥ 1")
-    _require(sp, "seed", 1 <= sp.seed <= MAX_SEED,
-             f"must be in [1, {MAX_SEED}] (LAMMPS's Marsaglia generator takes seeds up to {MARSAGLIA_MAX_SEED}; "
-             "the input also uses seed + 1)")
-    _require(sp, "replica", sp.replica >= 0, "must be ≥ 0")
-    for name in ("stiffness", "timestep", "box_height"):
-        value = getattr(sp, name)
-        _require(sp, name, value is None or value > 0, "must be > 0 (or omitted for the automatic value)")
-    _validate_run_controls(sp)
-
-
-def _validate_run_controls(sp):
-    target, most = sp.target_error, sp.max_cycles
-    _require(sp, "target_error", target is None or 0.0 < target < 1.0,
-             "must be > 0 and < 1 (a relative error of T_f, e.g. 0.03)")
-    _require(sp, "max_cycles", most is None or target is not None, "needs target_error (it caps a run that converges)")
-    _require(sp, "max_cycles", most is None or most >= sp.cycles, f"must be ≥ cycles ({sp.cycles})")
-    _require(sp, "target_error", target is None or engines.get(sp.engine).supports_convergence,
-             f"runs that stop when converged need an engine that can stop after any block "
-             f"({', '.join(n for n in ENGINES if engines.get(n).supports_convergence)}; "
-             f"{engines.get(sp.engine).label} runs its input to the end)")
-
-
-def _shortest_contact_time(sp):
-    model = contact.ContactModel(
-        sp.contact_model,
-        sp.stiffness if sp.stiffness is not None else contact.DEFAULT_STIFFNESS[sp.contact_model],
-        sp.damping,
-        sp.tangential_damping_ratio,
-        sp.friction,
-    )
-    v = contact.reference_impact_speed(sp.gamma, sp.frequency, sp.gravity, sp.diameter)
-    try:
-        return min(model.collision(sp.mass / 2.0, v).contact_time, model.collision(sp.mass, v).contact_time)
-    except ValueError as err:
-        raise ParameterError("damping", sp.damping, str(err).split(": ", 1)[-1]) from None
-
-
-def _auto_timestep(sp):
-    """Largest dt ≤ t_c/50 with a whole number of samples per period."""
-    dt_max = _shortest_contact_time(sp) / contact.STEPS_PER_CONTACT
-    period = 1.0 / sp.frequency
-    samples_per_period = math.ceil(period / (sp.sample_every * dt_max))
-    return period / (samples_per_period * sp.sample_every)
-
-
-#: Room above the bed, in units of eq. 1a's T_f (plate-mean H0), that the automatic box height leaves:
-#: measured T_f reach 2.6× eq. 1a at Γ = 4 and 4× at Γ = 20 (γ_n = 500 s⁻¹), so 60 of them put the
-#: ceiling 15 or more measured T_f above the bed, where the occupancy is below exp(−15) ≈ 3e-7.
-BOX_HEIGHT_TEMPERATURES = 60.0
-
-
-def _auto_box_height(sp):
-    """Bed thickness + twice the floor's travel + the larger of (4 closed-form jumps + 10 D) and
-    ``BOX_HEIGHT_TEMPERATURES`` × eq. 1a's T_f, in cm.
-
-    Until 2026-12 it was the first alone, which put the ceiling within reach of the hot beds of the
-    paper's presets (``lmpgran.analysis.confinement`` flagged 10 of the quick report's runs, e.g. N = 100 at
-    Γ ≥ 3 and Ω = 8 at Γ ≥ 2.5); run folders made with it keep their ids and still load.
-    """
-    a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)
-    jump = theory.jump_height_cm(sp.gamma, sp.frequency, sp.gravity, "plate_mean")
-    t_f = float(theory.fermi_temperature_eq1a(sp.gamma, sp.diameter, sp.frequency, sp.gravity, "plate_mean"))
-    layers = math.ceil(sp.n_particles / sp.columns)
-    room = max(4.0 * jump + 10.0 * sp.diameter, BOX_HEIGHT_TEMPERATURES * t_f)
-    return layers * sp.diameter + 2.0 * a + room
-
-
-def _required_box_height(sp):
-    a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)
-    jump = theory.jump_height_cm(sp.gamma, sp.frequency, sp.gravity, "plate_mean")
-    layers = math.ceil(sp.n_particles / sp.columns)
-    return layers * sp.diameter + 2.0 * a + jump + 2.0 * sp.diameter
-
-
-def _validate_derived(sp):
-    engines.get(sp.engine).validate(sp)
-    t_c = _shortest_contact_time(sp)
-    limit = t_c / contact.MIN_STEPS_PER_CONTACT
-    _require(sp, "timestep", sp.timestep <= limit, f"must be ≤ t_c/{contact.MIN_STEPS_PER_CONTACT} = {limit:.4g} s (contact time t_c = {t_c:.4g} s)")
-    _require(sp, "timestep", sp.period / sp.timestep >= 10, f"must resolve the vibration: ≤ period/10 = {sp.period / 10:.4g} s")
-    need = _required_box_height(sp)
-    _require(
-        sp,
-        "box_height",
-        sp.box_height >= need,
-        f"too short for the bed's expansion: needs ≥ {need:.4g} cm (bed + floor travel + jump + 2 D)",
-    )
 
 
 def parameter_help() -> dict[str, Any]:
