@@ -80,7 +80,7 @@ CASES = [
     (["analyze", f"{DATA}/bed2d.lammpstrj", "--axis", "w", "-o", "{tmp}/out"], "axis"),
     (["analyze", f"{DATA}/bed2d.lammpstrj", "--floor", "low", "-o", "{tmp}/out"], "floor"),
     (["analyze", f"{DATA}/bed2d.lammpstrj", "--floor-series", "{tmp}/missing.txt", "-o", "{tmp}/out"], "missing.txt"),
-    (["analyze"], "paths"),
+    (["analyze"], "DUMP|RUN_DIR"),
     (["nonsense"], "nonsense"),
 ]
 
