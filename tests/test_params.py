@@ -81,3 +81,14 @@ def test_timestep_limit_is_t_c_over_20():
     StatePoint(timestep=t_c / 20.5)
     with pytest.raises(ParameterError, match="t_c/20"):
         StatePoint(timestep=t_c / 19.5)
+
+
+def test_run_ids_are_pinned():
+    """The default StatePoint's and the quickstart's run ids, as every release since they were published
+    has made them: a refactoring that changes them would orphan every run folder users have."""
+    from lmpgran.driver import sweep
+
+    assert StatePoint().run_id == "f4fb09b7dea1c829"
+    assert [sp.run_id for sp in sweep.builtin_spec().statepoints()] == [
+        "28b042c846c2f87f", "72d880261420ab5c", "d058bf5fdbb41220", "6993035aaccc8662",
+        "c48edf9084bbaa6d", "50fe63c5b8f7304e", "60f9117e416473bc"]
