@@ -19,7 +19,7 @@ import typing
 from pathlib import Path
 
 from lmpgran import __version__
-from lmpgran.errors import EngineRunError, EngineUnavailableError, LmpgranError
+from lmpgran.errors import EngineRunError, EngineUnavailableError, LmpgranError, RunInterrupted
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import params
 
@@ -211,6 +211,12 @@ def _cmd_sweep(args):
           + (f" ({counts['skipped']} earlier; rerun them with --retry-failed)" if counts["skipped"] else ""))
     for o in failed:
         print(f"  failed {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.error}", file=sys.stderr)
+    for o in (o for o in outcomes if o.set_aside):
+        print(f"  damaged: {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.set_aside}; run anew: {o.status}",
+              file=sys.stderr)
+    for o in (o for o in outcomes if o.retried_after):
+        print(f"  worker lost: {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.retried_after}; run again: "
+              f"{o.status}", file=sys.stderr)
     return 1 if failed else 0
 
 
@@ -458,8 +464,15 @@ def main(argv=None):
     if not getattr(args, "func", None):
         parser.print_help()
         return _EXIT_BAD_INPUT
+    from lmpgran.driver import signals
+
+    signals.reset()
     try:
-        return args.func(args)
+        with signals.stopping():
+            return args.func(args)
+    except RunInterrupted as err:
+        _print_interrupted(err, sys.argv[1:] if argv is None else argv)
+        return err.exit_status
     except LmpgranError as err:  # bad input (exit 2), or a run that failed (exit 1): one line, no traceback
         print(f"lmpgran: error: {_one_line(err)}", file=sys.stderr)
         return err.exit_status
@@ -467,6 +480,18 @@ def main(argv=None):
         where = f"{err.filename}: " if err.filename else ""
         print(f"lmpgran: error: {where}{err.strerror or err}", file=sys.stderr)
         return _EXIT_BAD_INPUT if err.errno in _BAD_PATH_ERRNOS else 1
+
+
+def _print_interrupted(err, argv):
+    """What a stop interrupted, where each point can resume from, and the command that resumes."""
+    import shlex
+
+    print(f"lmpgran: {_one_line(err)}", file=sys.stderr)
+    for outcome in err.interrupted:
+        checkpoint = RunFolder(outcome.run_dir).read_checkpoint()
+        where = f"resumes from cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet: starts anew"
+        print(f"  interrupted {outcome.statepoint.run_id} (Γ = {outcome.statepoint.gamma:g}): {where}", file=sys.stderr)
+    print(f"resume with: python -m lmpgran {shlex.join(argv)}", file=sys.stderr)
 
 
 def _one_line(err):

@@ -172,3 +172,54 @@ class RunLockedError(LmpgranError, RuntimeError):
 
 class FitError(LmpgranError, RuntimeError):
     """A fit did not converge or the profile has too few points."""
+
+
+class RunInterrupted(LmpgranError):
+    """A run or sweep was stopped by a signal (SIGINT, SIGTERM); its state on disk is consistent.
+
+    Attributes
+    ----------
+    signum : int
+        The signal.
+    interrupted : list
+        What was interrupted (run outcomes of a sweep; empty for one run).
+
+    The command line exits with 128 + the signal's number (130 for SIGINT, 143 for SIGTERM).
+    """
+
+    def __init__(self, signum, message="", interrupted=()):
+        import signal as _signal
+
+        self.signum = int(signum)
+        self.interrupted = list(interrupted)
+        name = _signal.Signals(self.signum).name
+        super().__init__(message or f"stopped by {name}")
+
+    @property
+    def exit_status(self):
+        return 128 + self.signum
+
+
+class WorkerDied(LmpgranError, RuntimeError):
+    """A worker process died (killed by a signal, or exited) while it ran a point.
+
+    Attributes
+    ----------
+    exitcode : int
+        The process's exit code (negative: the signal that killed it).
+    """
+
+    exit_status = 1
+
+    def __init__(self, exitcode):
+        import signal as _signal
+
+        self.exitcode = exitcode
+        if exitcode is not None and exitcode < 0:
+            try:
+                how = f"killed by {_signal.Signals(-exitcode).name}"
+            except ValueError:
+                how = f"killed by signal {-exitcode}"
+        else:
+            how = f"exited with code {exitcode}"
+        super().__init__(f"worker {how}")

@@ -31,8 +31,9 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lmpgran import __version__, engines
+from lmpgran.driver import signals
 from lmpgran.engines.base import Plan, RunHooks
-from lmpgran.errors import EngineRunError, ParameterError
+from lmpgran.errors import EngineRunError, ParameterError, RunInterrupted
 from lmpgran.io import lammps_output, runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
@@ -184,6 +185,10 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
             _close_attempt(manifest, runfolder.FAILED, error=str(failure))
             folder.write_manifest(manifest)
             raise
+        except RunInterrupted:  # still running on disk: with its lock free it shows as interrupted, and resumes
+            _close_attempt(manifest, runfolder.RUNNING, attempt_status="interrupted")
+            folder.write_manifest(manifest)
+            raise
         _close_attempt(manifest, runfolder.FINISHED)
         _finish_manifest(sp, folder, manifest)
         folder.write_manifest(manifest)
@@ -200,9 +205,11 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
     def progress(step):
         bar.n = round(step / sp.steps_per_cycle)
         bar.refresh()
+        signals.check(f"run {sp.run_id}")  # a stop asked for ends the run here, keeping its last checkpoint
 
     def checkpoint(step):
         _record_checkpoint(sp, folder, engine, step, dump_every, checkpoint_every)
+        signals.check(f"run {sp.run_id}")
         if not sp.converges or step < base_steps:
             return False
         return _converged_at(sp, folder, manifest, step)
@@ -220,14 +227,16 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
     engine.check_outputs(sp, folder, sampling_blocks(sp, manifest))
 
 
-def _close_attempt(manifest, status, error=None):
+def _close_attempt(manifest, status, error=None, attempt_status=None):
     manifest["status"] = status
-    manifest["finished"] = _now()
-    manifest["attempts"][-1].update(ended=manifest["finished"], status=status)
+    ended = _now()
+    if status != runfolder.RUNNING:
+        manifest["finished"] = ended
+    manifest["attempts"][-1].update(ended=ended, status=attempt_status or status)
     if error:
         manifest["error"] = error
         manifest["attempts"][-1]["error"] = error
-    else:
+    elif status != runfolder.RUNNING:
         manifest.pop("error", None)
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from lmpgran.driver.damage import damage
+from lmpgran.errors import LmpgranError
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import SweepFolder
 
@@ -17,11 +19,11 @@ class PointStatus:
     ----------
     run_id : str
     state : str
-        One of :data:`lmpgran.io.runfolder.STATES` or ``interrupted``.
+        One of :data:`lmpgran.io.runfolder.STATES`, ``interrupted`` or ``damaged``.
     swept : str
         The swept parameters' values (``gamma=2.0 replica=1``).
     detail : str
-        The error of a failed run, the checkpoint of an interrupted one, timings of a finished one.
+        What is wrong with a damaged folder (naming the file), the error of a failed run, the checkpoint of an interrupted one, timings of a finished one.
     """
 
     run_id: str
@@ -30,7 +32,9 @@ class PointStatus:
     detail: str
 
 
-def _detail(folder, state, manifest):
+def _detail(folder, state, manifest, problem):
+    if problem is not None:
+        return problem
     if state == runfolder.FAILED:
         return manifest.get("error", "")
     if state in (runfolder.RUNNING, runfolder.INTERRUPTED):
@@ -51,6 +55,14 @@ def _detail(folder, state, manifest):
     return detail
 
 
+def _statepoint_values(folder):
+    """The parameters from the folder's statepoint when its manifest cannot tell them."""
+    try:
+        return folder.statepoint().to_dict()
+    except LmpgranError:
+        return {}
+
+
 def sweep_status(sweep_dir: str | Path) -> tuple[dict, list[PointStatus]]:
     """The sweep's record and the status of each of its points, in the record's order.
 
@@ -64,11 +76,12 @@ def sweep_status(sweep_dir: str | Path) -> tuple[dict, list[PointStatus]]:
     points = []
     for run_id in record["run_ids"]:
         folder = sweep.run(run_id)
-        state = folder.state()
+        problem = damage(folder, run_id)
+        state = runfolder.DAMAGED if problem else folder.state()
         manifest = folder.read_manifest() or {}
-        values = manifest.get("statepoint", {})
+        values = manifest.get("statepoint") or _statepoint_values(folder)
         swept = " ".join(f"{k}={values.get(k)!r}" for k in [*record.get("grid", {}), *record.get("zip", {})])
         if values.get("replica"):
             swept += f" replica={values['replica']}"
-        points.append(PointStatus(run_id, state, swept, _detail(folder, state, manifest)))
+        points.append(PointStatus(run_id, state, swept, _detail(folder, state, manifest, problem)))
     return record, points

@@ -1,28 +1,17 @@
-"""Sweep specs (TOML) → StatePoints → run folders, skipping finished runs.
+"""Sweeps: a :class:`~lmpgran.driver.specs.SweepSpec` → run folders, skipping finished runs.
 
-A spec is a base StatePoint plus a grid::
+Each StatePoint's folder is ``<root>/<name>/<run-id>/``; the folder is checked writable before
+any run starts.  A sweep writes its record (:class:`~lmpgran.io.runfolder.SweepFolder`: the spec
+and its run ids, in grid order) and a ``pending`` manifest for every new point, then runs what is
+not finished: pending and interrupted points (resuming from their checkpoints), and failed ones
+only when asked (``retry_failed``).  A point whose lock another sweep holds is put back at the end
+of the queue and finally waited for, so two sweeps over one folder never run a point twice.
 
-    name = "quickstart"
-    [base]
-    n_particles = 100
-    [grid]
-    gamma = [1.2, 1.5, 2.0]
-
-Every combination of the grid's values (outer product, in the order written) is one
-StatePoint.  A ``[zip]`` table holds lists of one length that change together (row i of
-each, like Python's ``zip``), crossed with the grid: for parameters that are not
-independent, such as the damping that keeps the restitution fixed as the stiffness
-changes.  Each StatePoint's folder is ``<root>/<name>/<run-id>/``.  The whole spec is validated —
-every StatePoint made — and the folder checked writable before any run starts.
-
-A sweep writes its record (:class:`~lmpgran.io.runfolder.SweepFolder`: the spec and its run ids, in grid order) and a
-``pending`` manifest for every new point, then runs what is not finished: pending and
-interrupted points (resuming from their checkpoints), and failed ones only when asked
-(``retry_failed``).  A point whose lock another sweep holds is put back at the end of
-the queue and finally waited for, so two sweeps over one folder never run a point
-twice.  Runs execute in a local process pool (one LAMMPS per process,
-``OMP_NUM_THREADS=1``) or on a Dask cluster; a failing run is recorded and the sweep
-goes on.
+Runs execute in a local pool of worker processes (:class:`~lmpgran.driver.pool.WorkerPool`: one
+LAMMPS per process, ``OMP_NUM_THREADS=1``; a worker that dies fails only its point, which is
+retried once) or on a Dask cluster; a failing run is recorded and the sweep goes on.  SIGINT and
+SIGTERM stop it cleanly (:mod:`lmpgran.driver.signals`): running points keep their last checkpoint
+and :class:`lmpgran.errors.RunInterrupted` lists them.
 """
 
 from __future__ import annotations
@@ -31,153 +20,32 @@ import collections
 import concurrent.futures as cf
 import contextlib
 import dataclasses
-import itertools
-import multiprocessing
 import os
-import tomllib
-from dataclasses import dataclass, field
-from importlib import resources
+import signal
+import time
+from dataclasses import dataclass
 from pathlib import Path
 
 from tqdm import tqdm
 
-from lmpgran.driver import runner
+from lmpgran.driver import runner, signals
+from lmpgran.driver.damage import set_aside_damaged
+from lmpgran.driver.pool import WorkerPool
+from lmpgran.driver.specs import (  # noqa: F401 - the specs' API, where sweep users look for it
+    BUILTIN,
+    SweepSpec,
+    builtin_spec,
+    check_replicas,
+    find_spec,
+    load_spec,
+    parse_spec,
+    preset_names,
+)
+from lmpgran.errors import RunInterrupted, WorkerDied
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder, SweepFolder
 from lmpgran.model import runlength
 from lmpgran.model.params import ParameterError, StatePoint
-
-BUILTIN = "quickstart"
-_SPEC_KEYS = {"name", "base", "grid", "zip", "replicas"}
-
-
-@dataclass(frozen=True)
-class SweepSpec:
-    """A named base StatePoint and a grid of values.
-
-    Attributes
-    ----------
-    name : str
-        Sweep name; results go to ``<root>/<name>/``.
-    base : dict
-        Parameters shared by every point.
-    grid : dict of str → list
-        Values per swept parameter; every combination is a point.
-    zipped : dict of str → list
-        Lists of one length varied together (the spec's ``[zip]`` table): row i of every
-        list is one set of values, crossed with the grid (the innermost loop).
-    replicas : int
-        Independent realizations of every point (the spec's top-level ``replicas``, default 1):
-        replica indices 0 … replicas − 1, each its own run (see ``StatePoint.replica``).
-    """
-
-    name: str
-    base: dict = field(default_factory=dict)
-    grid: dict = field(default_factory=dict)
-    zipped: dict = field(default_factory=dict)
-    replicas: int = 1
-
-    def statepoints(self):
-        """All StatePoints of the grid times the zipped rows times the replicas (validated), in grid order.
-
-        The replicas of one point are consecutive.
-        """
-        keys = list(self.grid)
-        rows = [dict(zip(self.zipped, row)) for row in zip(*self.zipped.values())] or [{}]
-        points = []
-        for combo in itertools.product(*(self.grid[k] for k in keys)):
-            for row in rows:
-                values = {**self.base, **dict(zip(keys, combo)), **row}
-                point = StatePoint.from_dict(values)
-                points.append(point)
-                points.extend(point.replace(replica=point.replica + r) for r in range(1, self.replicas))
-        return points
-
-    def with_replicas(self, replicas):
-        """The same spec with ``replicas`` realizations per point (validated)."""
-        check_replicas(replicas, "--replicas")
-        return dataclasses.replace(self, replicas=replicas)
-
-
-def check_replicas(value, key="replicas"):
-    """Refuse a replica count that is not an integer ≥ 1, naming ``key``."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ParameterError(key, value, "must be an integer ≥ 1 (independent runs per state point)")
-
-
-def parse_spec(data, source="spec"):
-    """Validate a parsed TOML mapping and make a SweepSpec.
-
-    Raises
-    ------
-    ParameterError
-        Naming the offending key: unknown top-level key, missing name, a grid entry
-        that is not a non-empty list, or any StatePoint parameter error.
-    """
-    unknown = sorted(set(data) - _SPEC_KEYS)
-    if unknown:
-        raise ParameterError(unknown[0], data[unknown[0]],
-                             f"unknown key in {source}; allowed: name, base, grid, zip, replicas")
-    name = data.get("name")
-    if not isinstance(name, str) or not name or "/" in name:
-        raise ParameterError("name", name, f"{source} needs a sweep name (a string without '/')")
-    base, grid, zipped = data.get("base", {}), data.get("grid", {}), data.get("zip", {})
-    if not isinstance(base, dict):
-        raise ParameterError("base", base, "must be a table of parameters")
-    if not isinstance(grid, dict):
-        raise ParameterError("grid", grid, "must be a table of lists")
-    if not isinstance(zipped, dict):
-        raise ParameterError("zip", zipped, "must be a table of lists of one length")
-    for table, entries in (("grid", grid), ("zip", zipped)):
-        for key, values in entries.items():
-            if not isinstance(values, list) or not values:
-                raise ParameterError(f"{table}.{key}", values, "must be a non-empty list of values")
-    lengths = {len(v) for v in zipped.values()}
-    if len(lengths) > 1:
-        key = next(k for k, v in zipped.items() if len(v) != len(next(iter(zipped.values()))))
-        raise ParameterError(f"zip.{key}", zipped[key], f"every zip list needs the same length; got lengths {sorted(lengths)}")
-    both = sorted(set(grid) & set(zipped))
-    if both:
-        raise ParameterError(f"zip.{both[0]}", zipped[both[0]], "is also in the grid; a parameter goes in one of them")
-    replicas = data.get("replicas", 1)
-    check_replicas(replicas)
-    spec = SweepSpec(name, dict(base), dict(grid), dict(zipped), replicas)
-    spec.statepoints()  # validate every point before anything runs
-    return spec
-
-
-def load_spec(path):
-    """Read and validate a sweep spec from a TOML file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError("spec", str(path), f"not valid TOML: {err}") from None
-    return parse_spec(data, source=str(path))
-
-
-def preset_names():
-    """Names of the sweep specs shipped with lmpgran (``runs/*.toml``)."""
-    return sorted(f.name[:-5] for f in resources.files("lmpgran.presets").iterdir() if f.name.endswith(".toml"))
-
-
-def find_spec(name_or_path):
-    """A spec from a TOML file, or a shipped preset by name (``paper_fig1_quick``)."""
-    if name_or_path is None:
-        return builtin_spec()
-    if Path(name_or_path).exists() or name_or_path.endswith(".toml"):
-        if not Path(name_or_path).exists():
-            raise ParameterError("spec", name_or_path, "no such file")
-        return load_spec(name_or_path)
-    if name_or_path in preset_names():
-        return builtin_spec(name_or_path)
-    raise ParameterError("spec", name_or_path, f"neither a file nor a preset; presets: {', '.join(preset_names())}")
-
-
-def builtin_spec(name=BUILTIN):
-    """A spec shipped with lmpgran (``runs/<name>.toml`` of the source tree)."""
-    text = (resources.files("lmpgran.presets") / f"{name}.toml").read_text()
-    return parse_spec(tomllib.loads(text), source=f"built-in {name}")
 
 
 @dataclass(frozen=True)
@@ -188,12 +56,16 @@ class RunOutcome:
     ----------
     statepoint : StatePoint
     run_dir : Path
-    status : {"finished", "resumed", "reused", "failed", "skipped"}
+    status : {"finished", "resumed", "reused", "failed", "skipped", "interrupted"}
         ``resumed``: finished here, continuing from a checkpoint; ``skipped``: failed
-        earlier and not retried.
+        earlier and not retried; ``interrupted``: stopped by a signal (it keeps its last checkpoint).
     error : str
     wall_s : float
         Wall time of the run's attempts in s (0 when reused).
+    retried_after : str
+        Why the point was run a second time ("worker killed by SIGSEGV"), or "".
+    set_aside : str
+        For a point whose folder was damaged: what was wrong and where the folder went, or "".
     """
 
     statepoint: StatePoint
@@ -201,6 +73,8 @@ class RunOutcome:
     status: str
     error: str = ""
     wall_s: float = 0.0
+    retried_after: str = ""
+    set_aside: str = ""
 
     @property
     def done(self):
@@ -219,6 +93,8 @@ def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
                               reuse=True, wait=wait, position=_BAR_LINE, label=f"{sp.run_id[:8]} Γ={sp.gamma:g}")
     except runfolder.RunLockedError as err:
         return "busy", str(err), 0.0
+    except RunInterrupted as err:
+        return "interrupted", str(err), 0.0
     except Exception as err:  # noqa: BLE001 - a failing run is recorded; the sweep goes on
         return "failed", f"{type(err).__name__}: {err}" if not isinstance(err, runner.EngineRunError) else str(err), 0.0
     if manifest.get("reused"):
@@ -231,11 +107,11 @@ def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
 _BAR_LINE = None
 
 
-def _init_worker(lines):
-    """Pool worker start: one OpenMP thread, and a line of its own for per-run bars."""
+def _init_worker(slot):
+    """Pool worker start: one OpenMP thread, and a line of its own for per-run bars (below the sweep's)."""
     global _BAR_LINE
     os.environ["OMP_NUM_THREADS"] = "1"
-    _BAR_LINE = lines.get()
+    _BAR_LINE = slot + 1
 
 
 def check_writable(folder):
@@ -288,13 +164,11 @@ def open_executor(workers, dask=None):
     concurrent.futures.Executor
     """
     if dask is None:
-        context = multiprocessing.get_context("spawn")
-        lines = context.Queue()
-        for line in range(1, workers + 1):
-            lines.put(line)
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_init_worker,
-                                    initargs=(lines,)) as pool:
+        pool = WorkerPool(workers, initializer=_init_worker)
+        try:
             yield pool
+        finally:
+            pool.shutdown(wait=not signals.requested(), cancel_futures=True)
         return
     try:
         import distributed
@@ -367,6 +241,8 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     points = spec.statepoints()
     sweep_dir = Path(root) / spec.name
     check_writable(sweep_dir)
+    moved = {run_id: f"{problem}; moved to {where}" for run_id, where, problem in
+             set_aside_damaged(sweep_dir, dict.fromkeys(sp.run_id for sp in points))}
     _record_sweep(spec, points, sweep_dir)
     outcomes, todo = _select(points, sweep_dir, retry_failed)
     workers = workers or os.cpu_count() or 1
@@ -376,42 +252,95 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     failed = sum(o.status == "skipped" for o in outcomes.values())
     if failed:
         bar.set_postfix(failed=failed)
-    if todo:
-        with open_executor(workers, dask) as executor:
-            for outcome in _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, run_bars and not dask):
-                outcomes[outcome.statepoint.run_id] = outcome
-                failed += outcome.status == "failed"
-                bar.set_postfix(failed=failed)
-                bar.update(1)
-                if on_outcome:
-                    on_outcome(outcome)
-    bar.close()
+    executors = []
+    with signals.stopping(on_second=lambda signum: [getattr(e, "kill_busy", lambda: None)() for e in executors]):
+        if todo:
+            with open_executor(workers, dask) as executor:
+                executors.append(executor)
+                for outcome in _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every,
+                                         run_bars and not dask):
+                    if outcome.statepoint.run_id in moved:
+                        outcome = dataclasses.replace(outcome, set_aside=moved[outcome.statepoint.run_id])
+                    outcomes[outcome.statepoint.run_id] = outcome
+                    failed += outcome.status == "failed"
+                    bar.set_postfix(failed=failed)
+                    bar.update(outcome.status != "interrupted")
+                    if on_outcome:
+                        on_outcome(outcome)
+        bar.close()
+    if signals.requested():
+        raise RunInterrupted(signals.requested(), f"sweep {spec.name!r} stopped by "
+                             f"{signal.Signals(signals.requested()).name}",
+                             [o for o in outcomes.values() if o.status == "interrupted"])
     return [outcomes[sp.run_id] for sp in points if sp.run_id in outcomes]
+
+
+#: Seconds a stopping sweep waits for its running points to stop (then kills what is left).
+STOP_GRACE_S = 8.0
 
 
 def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, run_bars):
     """Run StatePoints on an executor, at most ``workers`` at a time; yield RunOutcomes as they complete.
 
     A point another process holds goes to the back of the queue; once only such points
-    are left, they are waited for.
+    are left, they are waited for.  A point whose worker died is run once more (it resumes
+    from its checkpoint); if its worker dies again it fails with the signal named.  Once a
+    stop is requested nothing new starts, and the running points are given
+    :data:`STOP_GRACE_S` to stop.
     """
-    queue = collections.deque((sp, False) for sp in todo)
-    running = {}
-    while queue or running:
-        while queue and len(running) < workers:
-            sp, wait = queue.popleft()
+    waiting = collections.deque((sp, False) for sp in todo)
+    running, retried, stop_since = {}, {}, None
+    while waiting or running:
+        while waiting and len(running) < workers and not signals.requested():
+            sp, wait = waiting.popleft()
             future = executor.submit(_run_one, sp.to_dict(), str(sweep_dir / sp.run_id), dump_every,
                                      checkpoint_every, wait, run_bars)
             running[future] = sp
-        finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+        if signals.requested():
+            waiting.clear()
+            stop_since = stop_since or _forward_stop(executor)
+            if time.monotonic() - stop_since > STOP_GRACE_S and hasattr(executor, "kill_busy"):
+                executor.kill_busy()
+        if not running:
+            break
+        finished, _ = cf.wait(running, timeout=0.25, return_when=cf.FIRST_COMPLETED)
         for future in finished:
             sp = running.pop(future)
-            try:
-                status, error, wall = future.result()
-            except Exception as err:  # noqa: BLE001 - a worker that died must not stop the sweep
-                status, error, wall = "failed", f"{type(err).__name__}: {err}", 0.0
+            status, error, wall = _result(future)
+            if status == "died" and sp.run_id not in retried and not signals.requested():
+                retried[sp.run_id] = error  # once more, from its checkpoint
+                waiting.appendleft((sp, False))
+                continue
+            if status == "died":
+                status = "interrupted" if signals.requested() else _record_death(sweep_dir / sp.run_id, error)
             if status == "busy":
                 # someone else runs it: try the others first, then wait for it
-                queue.append((sp, not any(not w for _, w in queue)))
+                waiting.append((sp, not any(not w for _, w in waiting)))
                 continue
-            yield RunOutcome(sp, sweep_dir / sp.run_id, status, error, wall)
+            yield RunOutcome(sp, sweep_dir / sp.run_id, status, error, wall, retried_after=retried.get(sp.run_id, ""))
+
+
+def _record_death(run_dir, error):
+    """A point whose worker died twice: failed, with the signal named in its manifest."""
+    folder = RunFolder(run_dir)
+    if (manifest := folder.read_manifest()) is not None and folder.lock_holder() is None:
+        manifest.update(status=runfolder.FAILED, error=error)
+        folder.write_manifest(manifest)
+    return "failed"
+
+
+def _forward_stop(executor):
+    """Pass a stop on to the executor's workers; return when it was asked."""
+    if hasattr(executor, "stop"):
+        executor.stop(signals.requested())
+    return time.monotonic()
+
+
+def _result(future):
+    """(status, error, wall_s) of a finished task; status ``died`` when its worker died."""
+    try:
+        return future.result()
+    except WorkerDied as err:
+        return "died", str(err), 0.0
+    except Exception as err:  # noqa: BLE001 - a worker that died must not stop the sweep
+        return "failed", f"{type(err).__name__}: {err}", 0.0

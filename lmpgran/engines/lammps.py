@@ -190,11 +190,24 @@ class LammpsEngine(Engine):
         return offsets
 
     def check_outputs(self, sp, folder, sampling_blocks):
-        name = layer_file("mean")
-        blocks = lammps_output.read_ave_chunk(folder.file(name))
-        if len(blocks.steps) != sampling_blocks or len(set(blocks.steps.tolist())) != sampling_blocks:
-            raise EngineRunError(f"expected {sampling_blocks} blocks in {name}, found {len(blocks.steps)}",
-                                 folder.file(self.log_name))
+        """Every layer file holds ``sampling_blocks`` whole blocks and the centre-of-mass file a row per
+        sample (one more for the step sampling starts on); raises EngineRunError naming the file."""
+        log = folder.file(self.log_name)
+        for reference in HEIGHT_REFERENCES:
+            name = layer_file(reference)
+            try:
+                blocks = lammps_output.read_ave_chunk(folder.file(name))
+            except (OSError, ValueError) as err:
+                raise EngineRunError(f"{name}: {err}", log) from None
+            if len(blocks.steps) != sampling_blocks or len(set(blocks.steps.tolist())) != sampling_blocks:
+                raise EngineRunError(f"expected {sampling_blocks} blocks in {name}, found {len(blocks.steps)}", log)
+        expected = sampling_blocks * sp.block_steps // sp.sample_every + 1
+        try:
+            steps, _values, _names = lammps_output.read_ave_time(folder.file(RunFolder.COM))
+        except (OSError, ValueError) as err:
+            raise EngineRunError(f"{RunFolder.COM}: {' '.join(str(err).split())}", log) from None
+        if len(steps) != expected:
+            raise EngineRunError(f"expected {expected} rows in {RunFolder.COM}, found {len(steps)}", log)
 
     def has_samples(self, folder):
         return folder.file(layer_file("mean")).is_file()

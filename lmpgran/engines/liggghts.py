@@ -102,8 +102,8 @@ def _failure(rc, errors, finished, tail):
 class _Screen:
     """What the runner learns from LIGGGHTS's screen, line by line."""
 
-    def __init__(self, sp, hooks):
-        self.sp, self.hooks = sp, hooks
+    def __init__(self, sp, hooks, resume_step):
+        self.sp, self.hooks, self.resume_step = sp, hooks, resume_step
         self.errors, self.tail, self.finished, self.vibrating, self.announced = [], [], False, False, False
 
     def line(self, line):
@@ -120,8 +120,8 @@ class _Screen:
             self.hooks.checkpoint(int(mark.group(1)))
         elif text == "lmpgran: finished":
             self.finished = True
-        elif self.vibrating and (thermo := _THERMO.match(line)):
-            self.hooks.progress(int(thermo.group(1)))
+        elif thermo := _THERMO.match(line):  # while relaxing too, so that a stop asked for is seen
+            self.hooks.progress(int(thermo.group(1)) if self.vibrating else self.resume_step)
 
 
 class LiggghtsEngine(Engine):
@@ -189,7 +189,7 @@ class LiggghtsEngine(Engine):
         screen_path = folder.file(SCREEN)
         if not plan.resume_step:
             screen_path.unlink(missing_ok=True)
-        screen = _Screen(sp, hooks)
+        screen = _Screen(sp, hooks, plan.resume_step)
         with open(screen_path, "a") as copy:
             process = liggghts_env.start(self.resume_name if plan.resume_step else self.input_name, folder.path,
                                          None if plan.resume_step else self.log_name)

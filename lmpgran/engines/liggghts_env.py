@@ -83,4 +83,5 @@ def start(input_name, cwd, log_name=None):
     # errors="replace": a damaged input file can make LIGGGHTS echo bytes that are not UTF-8
     return subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             encoding="utf-8", errors="replace",
-                            bufsize=1, env=env, preexec_fn=_die_with_parent)  # noqa: PLW1509 - one prctl call
+                            bufsize=1, env=env, preexec_fn=_die_with_parent,  # noqa: PLW1509 - one prctl call
+                            start_new_session=True)  # a terminal's Ctrl-C reaches lmpgran, which stops it

@@ -44,6 +44,8 @@ from lmpgran.model.params import StatePoint
 PENDING, RUNNING, FINISHED, FAILED = "pending", "running", "finished", "failed"
 #: Shown by ``status`` (never written): a ``running`` manifest whose lock is free.
 INTERRUPTED = "interrupted"
+#: Shown by ``status`` (never written): a file of the folder cannot be read (see :meth:`RunFolder.damage`).
+DAMAGED = "damaged"
 STATES = (PENDING, RUNNING, FINISHED, FAILED)
 
 
@@ -65,6 +67,19 @@ def _read_json(path):
         return None
 
 
+def _json_problem(path):
+    """What is wrong with a JSON file that exists (None if it reads as a JSON object)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except UnicodeDecodeError:
+        return "not text"
+    except OSError as err:
+        return f"unreadable ({err.strerror})"
+    except ValueError as err:
+        return f"not JSON ({err})"
+    return None if isinstance(data, dict) else "not a JSON object"
+
+
 def _try_flock(handle):
     try:
         fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -80,6 +95,10 @@ def _parse_holder(text):
         return json.loads(text) if text.strip() else None
     except ValueError:
         return None
+
+
+def _looks_like_run_id(name):
+    return len(name) == 16 and all(c in "0123456789abcdef" for c in name)
 
 
 @dataclass(frozen=True)
@@ -225,7 +244,9 @@ class RunFolder:
         return run_id is None or manifest.get("run_id") == run_id
 
     def state(self) -> str:
-        """One of :data:`STATES`, or :data:`INTERRUPTED` (running, lock free)."""
+        """One of :data:`STATES`, :data:`INTERRUPTED` (running, lock free) or :data:`DAMAGED` (see :meth:`damage`)."""
+        if self.damage() is not None:
+            return DAMAGED
         manifest = self.read_manifest()
         if manifest is None:
             return PENDING
@@ -233,6 +254,39 @@ class RunFolder:
         if status == RUNNING and self.lock_holder() is None:
             return INTERRUPTED
         return status
+
+    def damage(self, run_id: str | None = None) -> str | None:
+        """What is wrong with the folder's own files, naming the file; None if nothing is.
+
+        A manifest, statepoint or checkpoint record that is there but cannot be read as JSON, a
+        manifest whose status is not a state, a statepoint that does not hash to ``run_id`` (by
+        default the folder's name, when that is a run id), a checkpoint record whose restart file
+        is gone.  The engine's outputs are checked by :func:`lmpgran.driver.damage.damage`.
+        """
+        for name in (self.MANIFEST, self.STATEPOINT, self.CHECKPOINT):
+            if self.file(name).exists() and (problem := _json_problem(self.file(name))):
+                return f"{self.file(name)}: {problem}"
+        manifest = self.read_manifest()
+        if manifest is not None and manifest.get("status") not in STATES:
+            return f"{self.file(self.MANIFEST)}: status {manifest.get('status')!r} is not one of {', '.join(STATES)}"
+        if self.file(self.STATEPOINT).exists():
+            try:
+                sp = self.statepoint()
+            except InputError as err:
+                return str(err)
+            expected = run_id or (self.name if _looks_like_run_id(self.name) else None)
+            if expected is not None and sp.run_id != expected:
+                return f"{self.file(self.STATEPOINT)}: its StatePoint hashes to {sp.run_id}, not {expected}"
+        record = _read_json(self.file(self.CHECKPOINT))
+        if record and not self.file(str(record.get("restart", ""))).is_file():
+            return f"{self.file(self.CHECKPOINT)}: names {record.get('restart')!r}, which is not there"
+        return None
+
+    def set_aside(self, now: str) -> Path:
+        """Move the folder to ``<name>.damaged-<now>`` beside it (never deleted); return where it went."""
+        target = self.path.with_name(f"{self.name}.damaged-{now}")
+        self.path.rename(target)
+        return target
 
     # ------------------------------------------------------------------ the lock
 
