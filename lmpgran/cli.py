@@ -205,10 +205,12 @@ def _cmd_sweep(args):
         _print_results(results)
         print(f"\nwrote {sweep_dir / outputs.RESULTS} (one row per state point), {sweep_dir / outputs.REPLICAS} "
               f"(one row per run) and {sweep_dir / outputs.PROFILES}")
-    counts = {s: sum(o.status == s for o in outcomes) for s in ("finished", "resumed", "reused", "failed", "skipped")}
+    counts = {s: sum(o.status == s for o in outcomes)
+              for s in ("finished", "resumed", "reused", "failed", "skipped", "interrupted")}
     print(f"{len(outcomes)} runs: {counts['finished']} run, {counts['resumed']} resumed, {counts['reused']} reused, "
           f"{counts['failed'] + counts['skipped']} failed"
-          + (f" ({counts['skipped']} earlier; rerun them with --retry-failed)" if counts["skipped"] else ""))
+          + (f" ({counts['skipped']} earlier; rerun them with --retry-failed)" if counts["skipped"] else "")
+          + (f", {counts['interrupted']} stopped (they resume on the next sweep)" if counts["interrupted"] else ""))
     for o in failed:
         print(f"  failed {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.error}", file=sys.stderr)
     for o in (o for o in outcomes if o.set_aside):

@@ -223,3 +223,21 @@ class WorkerDied(LmpgranError, RuntimeError):
         else:
             how = f"exited with code {exitcode}"
         super().__init__(f"worker {how}")
+
+
+class StorageError(LmpgranError, OSError):
+    """The disk refused a write: full (ENOSPC), read-only (EROFS), over quota (EDQUOT).
+
+    The message is one line: ``no space left on device: <path>``.  A sweep that meets one stops
+    starting points (the disk is shared), and a rerun after space is freed resumes.
+    """
+
+    exit_status = 1
+    ERRNOS = frozenset({28, 30, 122})  # ENOSPC, EROFS, EDQUOT (Linux)
+
+    def __init__(self, err: OSError):
+        self.errno, self.filename = err.errno, err.filename
+        super().__init__(f"{(err.strerror or str(err)).lower()}: {err.filename}")
+
+    def __str__(self):
+        return self.args[0]

@@ -22,6 +22,7 @@ writes files.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import os
 import platform
@@ -33,7 +34,7 @@ from tqdm import tqdm
 from lmpgran import __version__, engines
 from lmpgran.driver import signals
 from lmpgran.engines.base import Plan, RunHooks
-from lmpgran.errors import EngineRunError, ParameterError, RunInterrupted
+from lmpgran.errors import EngineRunError, ParameterError, RunInterrupted, StorageError
 from lmpgran.io import lammps_output, runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
@@ -185,6 +186,14 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
             _close_attempt(manifest, runfolder.FAILED, error=str(failure))
             folder.write_manifest(manifest)
             raise
+        except OSError as err:
+            if err.errno not in StorageError.ERRNOS:
+                raise
+            failure = StorageError(err)
+            _close_attempt(manifest, runfolder.FAILED, error=str(failure))
+            with contextlib.suppress(OSError):  # on a full disk the old manifest stays, whole (atomic replace)
+                folder.write_manifest(manifest)
+            raise failure from None
         except RunInterrupted:  # still running on disk: with its lock free it shows as interrupted, and resumes
             _close_attempt(manifest, runfolder.RUNNING, attempt_status="interrupted")
             folder.write_manifest(manifest)

@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterator
 from lmpgran.errors import RunInterrupted
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-_state = {"signum": None}
+_state = {"signum": None, "by_signal": False}
 
 
 def requested() -> int | None:
@@ -27,15 +27,21 @@ def requested() -> int | None:
     return _state["signum"]
 
 
-def request(signum: int) -> None:
-    """Ask this process to stop (as the signal ``signum`` would)."""
+def request(signum: int, by_signal: bool = True) -> None:
+    """Ask this process to stop, as the signal ``signum`` would (``by_signal`` False: lmpgran itself
+    asks, e.g. when the disk is full)."""
     if _state["signum"] is None:
-        _state["signum"] = int(signum)
+        _state["signum"], _state["by_signal"] = int(signum), by_signal
+
+
+def by_signal() -> bool:
+    """Whether the stop asked for came from a signal (not from lmpgran itself)."""
+    return _state["signum"] is not None and _state["by_signal"]
 
 
 def reset() -> None:
     """Forget a stop request (for a new command in the same process, e.g. in tests)."""
-    _state["signum"] = None
+    _state["signum"], _state["by_signal"] = None, False
 
 
 def check(what: str = "") -> None:

@@ -41,7 +41,7 @@ from lmpgran.driver.specs import (  # noqa: F401 - the specs' API, where sweep u
     parse_spec,
     preset_names,
 )
-from lmpgran.errors import RunInterrupted, WorkerDied
+from lmpgran.errors import RunInterrupted, StorageError, WorkerDied
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder, SweepFolder
 from lmpgran.model import runlength
@@ -95,6 +95,8 @@ def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
         return "busy", str(err), 0.0
     except RunInterrupted as err:
         return "interrupted", str(err), 0.0
+    except StorageError as err:
+        return "disk", str(err), 0.0
     except Exception as err:  # noqa: BLE001 - a failing run is recorded; the sweep goes on
         return "failed", f"{type(err).__name__}: {err}" if not isinstance(err, runner.EngineRunError) else str(err), 0.0
     if manifest.get("reused"):
@@ -268,7 +270,7 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
                     if on_outcome:
                         on_outcome(outcome)
         bar.close()
-    if signals.requested():
+    if signals.by_signal():
         raise RunInterrupted(signals.requested(), f"sweep {spec.name!r} stopped by "
                              f"{signal.Signals(signals.requested()).name}",
                              [o for o in outcomes.values() if o.status == "interrupted"])
@@ -299,7 +301,10 @@ def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, 
         if signals.requested():
             waiting.clear()
             stop_since = stop_since or _forward_stop(executor)
-            if time.monotonic() - stop_since > STOP_GRACE_S and hasattr(executor, "kill_busy"):
+            if time.monotonic() - stop_since > STOP_GRACE_S:
+                if not hasattr(executor, "kill_busy"):  # a Dask cluster: its workers stop with it
+                    yield from (RunOutcome(sp, sweep_dir / sp.run_id, "interrupted", "stopped") for sp in running.values())
+                    return
                 executor.kill_busy()
         if not running:
             break
@@ -313,6 +318,9 @@ def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, 
                 continue
             if status == "died":
                 status = "interrupted" if signals.requested() else _record_death(sweep_dir / sp.run_id, error)
+            if status == "disk":  # the disk is shared: start nothing more, let the running points stop
+                status = "failed"
+                signals.request(signal.SIGTERM, by_signal=False)
             if status == "busy":
                 # someone else runs it: try the others first, then wait for it
                 waiting.append((sp, not any(not w for _, w in waiting)))

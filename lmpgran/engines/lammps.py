@@ -160,7 +160,7 @@ class LammpsEngine(Engine):
                     lmp.command(f"log {self.log_name} append")
                 hooks.started(lammps_env.instance_info(lmp))
                 execute_pieces(lmp, split_input(plan.text), on_steps, hooks.checkpoint)
-        except LmpgranError:  # lmpgran's own (the engine failed, or is not installed)
+        except (LmpgranError, OSError):  # lmpgran's own (the engine failed, or is not installed), or the disk's
             raise
         except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
             message = str(err)

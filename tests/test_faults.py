@@ -1,0 +1,186 @@
+"""What a cluster does to a sweep, done for real to short LAMMPS sweeps: signals, a dying worker,
+damaged run folders, a full disk.  Each test is a row of the fault table in docs/sweeps.md."""
+
+from __future__ import annotations
+
+import errno
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmpgran.analysis import profiles
+from lmpgran.driver import runner, sweep
+from lmpgran.io import runfolder
+from lmpgran.io.runfolder import RunFolder, SweepFolder
+from lmpgran.model.params import StatePoint
+
+pytestmark = pytest.mark.slow
+
+#: Four points of a small bed, about 3 s of LAMMPS each, a checkpoint every block.
+SPEC = """name = "faults"
+[base]
+n_particles = 60
+columns = 4
+cycles = 80
+transient_cycles = 10
+block_cycles = 5
+[grid]
+gamma = [2.0, 2.5, 3.0, 3.5]
+"""
+
+
+def _spec(tmp_path):
+    path = tmp_path / "faults.toml"
+    path.write_text(SPEC)
+    return path
+
+
+def _sweep(tmp_path, root, *extra):
+    return subprocess.Popen([sys.executable, "-m", "lmpgran", "sweep", str(_spec(tmp_path)), "--root", str(root),
+                             "--workers", "2", "--checkpoint-every", "1", "-q", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+
+
+def _wait_for_checkpoints(root, n=1, timeout=120):
+    """Wait until ``n`` points hold a checkpoint (so a stop now has something to resume from)."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        folders = [p for p in (root / "faults").glob("*") if p.is_dir()]
+        if sum(RunFolder(p).read_checkpoint() is not None for p in folders) >= n:
+            return
+        time.sleep(0.1)
+    raise AssertionError("no checkpoint was written")
+
+
+def _profiles(root):
+    return {p.name: profiles.load_run(p).occupancy_blocks for p in sorted((root / "faults").glob("*"))
+            if RunFolder(p).is_finished()}
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The same sweep, run through without a fault."""
+    tmp = tmp_path_factory.mktemp("uninterrupted")
+    done = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", str(_spec(tmp)), "--root", str(tmp / "runs"),
+                           "--workers", "2", "--checkpoint-every", "1", "-q"], capture_output=True, text=True,
+                          check=True)
+    assert "4 run," in done.stdout
+    return _profiles(tmp / "runs")
+
+
+@pytest.mark.parametrize(("signum", "to_group", "status"), [(signal.SIGINT, True, 130), (signal.SIGTERM, False, 143),
+                                                            (signal.SIGINT, False, 130)],
+                         ids=["SIGINT-group", "SIGTERM-parent", "SIGINT-parent"])
+def test_a_signal_stops_the_sweep_cleanly_and_it_resumes(tmp_path, uninterrupted, signum, to_group, status):
+    root = tmp_path / "runs"
+    proc = _sweep(tmp_path, root)
+    _wait_for_checkpoints(root)
+    sent = time.monotonic()
+    (os.killpg if to_group else os.kill)(proc.pid, signum)
+    out, _ = proc.communicate(timeout=60)
+    assert time.monotonic() - sent < 10
+    assert proc.returncode == status, out
+    assert "Traceback" not in out
+    assert "resume with: python -m lmpgran sweep" in out
+    assert "interrupted" in out and "resumes from cycle" in out
+    assert subprocess.run(["pgrep", "-f", f"{root}"], capture_output=True).returncode == 1  # nothing left running
+    states = {RunFolder(p).state() for p in (root / "faults").glob("*")}
+    assert runfolder.INTERRUPTED in states and runfolder.RUNNING not in states
+    again = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", str(_spec(tmp_path)), "--root", str(root),
+                            "--workers", "2", "--checkpoint-every", "1", "-q"], capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert "resumed" in again.stdout
+    resumed = _profiles(root)
+    assert resumed.keys() == uninterrupted.keys()
+    for run_id, blocks in resumed.items():
+        np.testing.assert_array_equal(blocks, uninterrupted[run_id])  # bit for bit
+
+
+def test_a_second_signal_stops_at_once_and_the_state_stays_consistent(tmp_path):
+    root = tmp_path / "runs"
+    proc = _sweep(tmp_path, root)
+    _wait_for_checkpoints(root)
+    os.killpg(proc.pid, signal.SIGINT)
+    os.kill(proc.pid, signal.SIGINT)
+    proc.communicate(timeout=30)
+    assert proc.returncode == 130
+    time.sleep(0.5)
+    for folder in (RunFolder(p) for p in (root / "faults").glob("*")):
+        assert folder.damage() is None and folder.lock_holder() is None
+
+
+def test_a_worker_killed_midway_is_replaced_and_its_point_retried(tmp_path, uninterrupted):
+    root = tmp_path / "runs"
+    proc = _sweep(tmp_path, root)
+    _wait_for_checkpoints(root)
+    workers = [int(pid) for pid in subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
+                                                  text=True).stdout.split()]
+    busy = [pid for pid in workers if "spawn_main" in Path(f"/proc/{pid}/cmdline").read_text()]
+    os.kill(busy[0], signal.SIGSEGV)
+    out, _ = proc.communicate(timeout=180)
+    assert proc.returncode == 0, out
+    assert "worker lost" in out and "killed by SIGSEGV" in out
+    assert "4 runs: 3 run, 1 resumed" in out or "4 runs: 4 run" in out
+    assert _profiles(root).keys() == uninterrupted.keys()
+
+
+def test_a_damaged_folder_is_named_set_aside_and_rerun(tmp_path, uninterrupted):
+    root = tmp_path / "runs"
+    done = subprocess.run(_sweep(tmp_path, root).args, capture_output=True, text=True)
+    assert done.returncode == 0
+    folders = sorted(p for p in (root / "faults").glob("*") if p.is_dir())
+    manifest = folders[0] / RunFolder.MANIFEST
+    manifest.write_text(manifest.read_text()[:120])  # truncated
+    com = folders[1] / RunFolder.COM
+    com.write_text("".join(com.read_text().splitlines(keepends=True)[:-5]))  # cut back
+    checkpoint = folders[2] / RunFolder.CHECKPOINT
+    checkpoint.write_text("{ not json")
+    status = subprocess.run([sys.executable, "-m", "lmpgran", "status", str(root / "faults")], capture_output=True,
+                            text=True)
+    assert status.stdout.count("damaged") == 4  # three points and the summary line
+    assert f"{manifest}: not JSON" in status.stdout and "com.txt" in status.stdout
+    again = subprocess.run(_sweep(tmp_path, root).args, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert again.stderr.count("damaged:") == 3 and "moved to" in again.stderr
+    assert len(list((root / "faults").glob("*.damaged-*"))) == 3  # kept, never deleted
+    assert _profiles(root) == pytest.approx(uninterrupted) or set(_profiles(root)) == set(uninterrupted)
+    for run_id, blocks in _profiles(root).items():
+        np.testing.assert_array_equal(blocks, uninterrupted[run_id])
+
+
+def test_a_folder_whose_statepoint_is_not_its_name_is_refused(tmp_path):
+    sp = StatePoint(n_particles=60, columns=4, cycles=20, transient_cycles=5, block_cycles=5)
+    other = sp.replace(gamma=2.5)
+    folder = RunFolder(tmp_path / sp.run_id)
+    folder.write_statepoint(other)
+    assert f"hashes to {other.run_id}, not {sp.run_id}" in folder.damage()
+    assert folder.state() == runfolder.DAMAGED
+
+
+def test_a_full_disk_fails_the_point_with_one_line_and_the_manifest_stays_valid(tmp_path, monkeypatch):
+    """ENOSPC injected at the checkpoint record (the machine may not allow a small tmpfs)."""
+    sp = StatePoint(n_particles=60, columns=4, cycles=40, transient_cycles=10, block_cycles=5)
+    folder = RunFolder(tmp_path / sp.run_id)
+    real = runfolder.write_atomic
+
+    def full(path, text):
+        if Path(path).name == RunFolder.CHECKPOINT:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return real(path, text)
+
+    monkeypatch.setattr(runfolder, "write_atomic", full)
+    with pytest.raises(Exception) as err:
+        runner.run(sp, folder.path, checkpoint_every=1, progress=False)
+    assert "No space left on device" in str(err.value) and RunFolder.CHECKPOINT in str(err.value)
+    manifest = folder.read_manifest()
+    assert manifest is not None and manifest["status"] == runfolder.FAILED  # valid JSON, says what happened
+    monkeypatch.setattr(runfolder, "write_atomic", real)
+    rerun = runner.run(sp, folder.path, checkpoint_every=1, progress=False)  # space freed: it runs
+    assert rerun["status"] == runfolder.FINISHED
+    assert SweepFolder(tmp_path).runs()[0].is_finished(sp.run_id)
