@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -28,6 +29,8 @@ from pathlib import Path
 from lmpgran.model.params import ParameterError, StatePoint
 
 BUILTIN = "quickstart"
+#: A sweep's name names its folder under the root: nothing that could climb out of it.
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
 _SPEC_KEYS = {"name", "base", "grid", "zip", "replicas"}
 
 
@@ -99,8 +102,9 @@ def parse_spec(data, source="spec"):
         raise ParameterError(unknown[0], data[unknown[0]],
                              f"unknown key in {source}; allowed: name, base, grid, zip, replicas")
     name = data.get("name")
-    if not isinstance(name, str) or not name or "/" in name:
-        raise ParameterError("name", name, f"{source} needs a sweep name (a string without '/')")
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise ParameterError("name", name, f"{source} needs a sweep name: letters, digits, '_', '-', '.', "
+                                           "not starting with '.' (it names the sweep's folder)")
     base, grid, zipped = data.get("base", {}), data.get("grid", {}), data.get("zip", {})
     if not isinstance(base, dict):
         raise ParameterError("base", base, "must be a table of parameters")

@@ -120,7 +120,7 @@ def check_writable(folder):
     """Create ``folder`` if needed and make sure files can be written there."""
     folder = Path(folder)
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        runfolder.make_folder(folder)
         probe = folder / f".write-test-{os.getpid()}"
         probe.write_text("")
         probe.unlink()

@@ -49,11 +49,25 @@ DAMAGED = "damaged"
 STATES = (PENDING, RUNNING, FINISHED, FAILED)
 
 
+#: Permissions of what lmpgran writes: nobody but the owner may change it (whatever the umask).
+FILE_MODE, FOLDER_MODE = 0o644, 0o755
+
+
+def make_folder(path) -> Path:
+    """Create a folder (and its parents) writable by its owner only."""
+    path = Path(path)
+    if not path.is_dir():
+        path.mkdir(parents=True, exist_ok=True)
+        os.chmod(path, FOLDER_MODE)
+    return path
+
+
 def write_atomic(path, text):
-    """Write text to ``path`` through a temporary file, fsync and a rename."""
+    """Write text to ``path`` through a temporary file, fsync and a rename (owner-writable only)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w") as handle:
+        os.fchmod(handle.fileno(), FILE_MODE)
         handle.write(text)
         handle.flush()
         os.fsync(handle.fileno())
@@ -216,7 +230,7 @@ class RunFolder:
 
     def write_statepoint(self, sp: StatePoint) -> None:
         """Store the StatePoint (canonical JSON, atomically)."""
-        self.path.mkdir(parents=True, exist_ok=True)
+        make_folder(self.path)
         write_atomic(self.file(self.STATEPOINT), sp.canonical_json() + "\n")
 
     # ------------------------------------------------------------------ the manifest
@@ -309,7 +323,7 @@ class RunFolder:
         RunLockedError
             If another process holds the lock and ``wait`` is false.
         """
-        self.path.mkdir(parents=True, exist_ok=True)
+        make_folder(self.path)
         handle = open(self.file(self.LOCK), "a+")  # noqa: SIM115 - kept open while the lock is held
         try:
             if wait:
@@ -387,7 +401,7 @@ class RunFolder:
 
     def write_text(self, name: str, text: str) -> Path:
         """Write one file of the folder atomically; return its path."""
-        self.path.mkdir(parents=True, exist_ok=True)
+        make_folder(self.path)
         write_atomic(self.file(name), text)
         return self.file(name)
 
@@ -437,7 +451,7 @@ class SweepFolder:
 
     def write_record(self, record: dict) -> None:
         """Replace ``sweep.json`` atomically."""
-        self.path.mkdir(parents=True, exist_ok=True)
+        make_folder(self.path)
         write_atomic(self.path / self.RECORD, json.dumps(record, indent=2) + "\n")
 
     def runs(self) -> list[RunFolder]:
