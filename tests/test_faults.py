@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from lmpgran.analysis import profiles
-from lmpgran.driver import runner, sweep
+from lmpgran.driver import runner
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder, SweepFolder
 from lmpgran.model.params import StatePoint
@@ -41,10 +41,19 @@ def _spec(tmp_path):
     return path
 
 
-def _sweep(tmp_path, root, *extra):
-    return subprocess.Popen([sys.executable, "-m", "lmpgran", "sweep", str(_spec(tmp_path)), "--root", str(root),
-                             "--workers", "2", "--checkpoint-every", "1", "-q", *extra],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+def _command(tmp_path, root):
+    return [sys.executable, "-m", "lmpgran", "sweep", str(_spec(tmp_path)), "--root", str(root), "--workers", "2",
+            "--checkpoint-every", "1", "-q"]
+
+
+def _sweep(tmp_path, root):
+    """The sweep started in a session of its own (SIGINT at its default), as a user's terminal would."""
+    return subprocess.Popen(_command(tmp_path, root), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+
+
+def _run(command):
+    return subprocess.run(command, capture_output=True, text=True, check=False, timeout=300)
 
 
 def _wait_for_checkpoints(root, n=1, timeout=120):
@@ -60,17 +69,15 @@ def _wait_for_checkpoints(root, n=1, timeout=120):
 
 def _profiles(root):
     return {p.name: profiles.load_run(p).occupancy_blocks for p in sorted((root / "faults").glob("*"))
-            if RunFolder(p).is_finished()}
+            if RunFolder(p).is_finished() and ".damaged-" not in p.name}
 
 
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     """The same sweep, run through without a fault."""
     tmp = tmp_path_factory.mktemp("uninterrupted")
-    done = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", str(_spec(tmp)), "--root", str(tmp / "runs"),
-                           "--workers", "2", "--checkpoint-every", "1", "-q"], capture_output=True, text=True,
-                          check=True)
-    assert "4 run," in done.stdout
+    done = _run(_command(tmp, tmp / "runs"))
+    assert done.returncode == 0 and "4 run," in done.stdout, done.stderr
     return _profiles(tmp / "runs")
 
 
@@ -89,11 +96,10 @@ def test_a_signal_stops_the_sweep_cleanly_and_it_resumes(tmp_path, uninterrupted
     assert "Traceback" not in out
     assert "resume with: python -m lmpgran sweep" in out
     assert "interrupted" in out and "resumes from cycle" in out
-    assert subprocess.run(["pgrep", "-f", f"{root}"], capture_output=True).returncode == 1  # nothing left running
+    assert _run(["pgrep", "-f", f"{root}"]).returncode == 1  # nothing of the sweep left running
     states = {RunFolder(p).state() for p in (root / "faults").glob("*")}
     assert runfolder.INTERRUPTED in states and runfolder.RUNNING not in states
-    again = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", str(_spec(tmp_path)), "--root", str(root),
-                            "--workers", "2", "--checkpoint-every", "1", "-q"], capture_output=True, text=True)
+    again = _run(_command(tmp_path, root))
     assert again.returncode == 0, again.stderr
     assert "resumed" in again.stdout
     resumed = _profiles(root)
@@ -119,8 +125,7 @@ def test_a_worker_killed_midway_is_replaced_and_its_point_retried(tmp_path, unin
     root = tmp_path / "runs"
     proc = _sweep(tmp_path, root)
     _wait_for_checkpoints(root)
-    workers = [int(pid) for pid in subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True,
-                                                  text=True).stdout.split()]
+    workers = [int(pid) for pid in _run(["pgrep", "-P", str(proc.pid)]).stdout.split()]
     busy = [pid for pid in workers if "spawn_main" in Path(f"/proc/{pid}/cmdline").read_text()]
     os.kill(busy[0], signal.SIGSEGV)
     out, _ = proc.communicate(timeout=180)
@@ -132,7 +137,7 @@ def test_a_worker_killed_midway_is_replaced_and_its_point_retried(tmp_path, unin
 
 def test_a_damaged_folder_is_named_set_aside_and_rerun(tmp_path, uninterrupted):
     root = tmp_path / "runs"
-    done = subprocess.run(_sweep(tmp_path, root).args, capture_output=True, text=True)
+    done = _run(_command(tmp_path, root))
     assert done.returncode == 0
     folders = sorted(p for p in (root / "faults").glob("*") if p.is_dir())
     manifest = folders[0] / RunFolder.MANIFEST
@@ -141,15 +146,15 @@ def test_a_damaged_folder_is_named_set_aside_and_rerun(tmp_path, uninterrupted):
     com.write_text("".join(com.read_text().splitlines(keepends=True)[:-5]))  # cut back
     checkpoint = folders[2] / RunFolder.CHECKPOINT
     checkpoint.write_text("{ not json")
-    status = subprocess.run([sys.executable, "-m", "lmpgran", "status", str(root / "faults")], capture_output=True,
-                            text=True)
-    assert status.stdout.count("damaged") == 4  # three points and the summary line
+    status = _run([sys.executable, "-m", "lmpgran", "status", str(root / "faults")])
+    states = [line.split()[1] for line in status.stdout.splitlines()[1:-1]]
+    assert states.count("damaged") == 3 and status.stdout.splitlines()[-1].strip().startswith("3 damaged")
     assert f"{manifest}: not JSON" in status.stdout and "com.txt" in status.stdout
-    again = subprocess.run(_sweep(tmp_path, root).args, capture_output=True, text=True)
+    again = _run(_command(tmp_path, root))
     assert again.returncode == 0, again.stderr
     assert again.stderr.count("damaged:") == 3 and "moved to" in again.stderr
     assert len(list((root / "faults").glob("*.damaged-*"))) == 3  # kept, never deleted
-    assert _profiles(root) == pytest.approx(uninterrupted) or set(_profiles(root)) == set(uninterrupted)
+    assert set(_profiles(root)) == set(uninterrupted)
     for run_id, blocks in _profiles(root).items():
         np.testing.assert_array_equal(blocks, uninterrupted[run_id])
 
@@ -177,7 +182,7 @@ def test_a_full_disk_fails_the_point_with_one_line_and_the_manifest_stays_valid(
     monkeypatch.setattr(runfolder, "write_atomic", full)
     with pytest.raises(Exception) as err:
         runner.run(sp, folder.path, checkpoint_every=1, progress=False)
-    assert "No space left on device" in str(err.value) and RunFolder.CHECKPOINT in str(err.value)
+    assert str(err.value).startswith("no space left on device: ") and str(err.value).endswith(RunFolder.CHECKPOINT)
     manifest = folder.read_manifest()
     assert manifest is not None and manifest["status"] == runfolder.FAILED  # valid JSON, says what happened
     monkeypatch.setattr(runfolder, "write_atomic", real)
