@@ -235,9 +235,9 @@ class StorageError(LmpgranError, OSError):
     exit_status = 1
     ERRNOS = frozenset({28, 30, 122})  # ENOSPC, EROFS, EDQUOT (Linux)
 
-    def __init__(self, err: OSError):
-        self.errno, self.filename = err.errno, err.filename
-        super().__init__(f"{(err.strerror or str(err)).lower()}: {err.filename}")
+    def __init__(self, err: OSError, where=None):
+        self.errno, self.filename = err.errno, err.filename or where
+        super().__init__(f"{(err.strerror or str(err)).lower()}: {self.filename}")
 
     def __str__(self):
         return self.args[0]

@@ -184,8 +184,38 @@ def test_a_full_disk_fails_the_point_with_one_line_and_the_manifest_stays_valid(
         runner.run(sp, folder.path, checkpoint_every=1, progress=False)
     assert str(err.value).startswith("no space left on device: ") and str(err.value).endswith(RunFolder.CHECKPOINT)
     manifest = folder.read_manifest()
-    assert manifest is not None and manifest["status"] == runfolder.FAILED  # valid JSON, says what happened
+    assert manifest is not None and manifest["attempts"][-1]["status"] == runfolder.FAILED  # valid JSON
+    assert manifest["error"].startswith("no space left on device") and folder.state() == runfolder.INTERRUPTED
     monkeypatch.setattr(runfolder, "write_atomic", real)
     rerun = runner.run(sp, folder.path, checkpoint_every=1, progress=False)  # space freed: it runs
     assert rerun["status"] == runfolder.FINISHED
     assert SweepFolder(tmp_path).runs()[0].is_finished(sp.run_id)
+
+
+def _mount_tmpfs(path, size):
+    path.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True,
+                          check=False)
+    return done.returncode == 0
+
+
+def test_a_real_full_disk_stops_the_sweep_and_a_rerun_after_space_is_freed_finishes(tmp_path):
+    """A 400 kB tmpfs (needs root, as in CI; elsewhere the injected test above stands for it)."""
+    disk = tmp_path / "disk"
+    if not _mount_tmpfs(disk, "400k"):
+        pytest.skip("cannot mount a tmpfs here (not root); test_a_full_disk_… injects ENOSPC instead")
+    try:
+        root = disk / "runs"
+        full = _run(_command(tmp_path, root))
+        assert full.returncode == 1 and "Traceback" not in full.stdout + full.stderr
+        assert "no space left on device: " in full.stderr and ": None" not in full.stderr
+        for folder in (RunFolder(p) for p in (root / "faults").glob("*")):
+            assert folder.damage() is None or "outputs" in folder.damage()  # manifests stay valid JSON
+        assert not any(RunFolder(p).is_finished() and RunFolder(p).damage() for p in (root / "faults").glob("*"))
+        subprocess.run(["mount", "-o", "remount,size=40m", str(disk)], check=True)  # space freed
+        again = _run(_command(tmp_path, root))
+        assert again.returncode == 0, again.stderr
+        assert all(RunFolder(p).is_finished() for p in (root / "faults").glob("*") if p.is_dir())
+        assert "2 resumed" in again.stdout or "resumed" in again.stdout
+    finally:
+        subprocess.run(["umount", "-l", str(disk)], check=False)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import errno
 import os
 import platform
 import time
@@ -174,37 +175,72 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
         previous = folder.read_manifest()
         if reuse and folder.is_finished(sp.run_id) and satisfies(previous, sp):
             return {**previous, "reused": True}
-        folder.write_statepoint(sp)
-        plan = _prepare(sp, folder, engine, dump_every, checkpoint_every, resume)
-        folder.write_plan(plan.to_json())
-        manifest = _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every)
-        folder.write_manifest(manifest)
         try:
-            _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every,
-                     _progress_bar(sp, plan, progress, label, position))
-        except EngineRunError as failure:
-            _close_attempt(manifest, runfolder.FAILED, error=str(failure))
-            folder.write_manifest(manifest)
+            return _attempt(sp, folder, engine, previous, dump_every, checkpoint_every, resume,
+                            _progress_bar(sp, progress, label, position))
+        except OSError as err:  # the disk refused a write before or after the engine ran
+            if err.errno in StorageError.ERRNOS:
+                raise StorageError(err, where=folder.path) from None
             raise
-        except OSError as err:
-            if err.errno not in StorageError.ERRNOS:
-                raise
-            failure = StorageError(err)
-            _close_attempt(manifest, runfolder.FAILED, error=str(failure))
-            with contextlib.suppress(OSError):  # on a full disk the old manifest stays, whole (atomic replace)
-                folder.write_manifest(manifest)
-            raise failure from None
-        except RunInterrupted:  # still running on disk: with its lock free it shows as interrupted, and resumes
-            _close_attempt(manifest, runfolder.RUNNING, attempt_status="interrupted")
-            folder.write_manifest(manifest)
+
+
+def _attempt(sp, folder, engine, previous, dump_every, checkpoint_every, resume, bar):
+    """One attempt, holding the lock: set the folder up, run the engine, record how it ended."""
+    folder.write_statepoint(sp)
+    plan = _prepare(sp, folder, engine, dump_every, checkpoint_every, resume)
+    folder.write_plan(plan.to_json())
+    manifest = _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every)
+    folder.write_manifest(manifest)
+    bar.n = bar.initial = round(plan.resume_step / sp.steps_per_cycle)
+    try:
+        _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, bar)
+    except EngineRunError as engine_failure:
+        failure = engine_failure  # an engine writing to a full disk fails in its own words, or not at all:
+        if _disk_full(folder):
+            failure = StorageError(OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(folder.path)))
+        _record_failure(folder, manifest, failure)
+        raise failure from None
+    except OSError as err:
+        if err.errno not in StorageError.ERRNOS:
             raise
-        _close_attempt(manifest, runfolder.FINISHED)
-        _finish_manifest(sp, folder, manifest)
+        failure = StorageError(err, where=folder.path)
+        _record_failure(folder, manifest, failure)
+        raise failure from None
+    except RunInterrupted:  # still running on disk: with its lock free it shows as interrupted, and resumes
+        _close_attempt(manifest, runfolder.RUNNING, attempt_status="interrupted")
         folder.write_manifest(manifest)
-        if not sp.converges:  # a run that converges keeps its last restart file: it may be extended later
-            folder.clear_checkpoints()
-        folder.clear_plan()
+        raise
+    _close_attempt(manifest, runfolder.FINISHED)
+    _finish_manifest(sp, folder, manifest)
+    folder.write_manifest(manifest)
+    if not sp.converges:  # a run that converges keeps its last restart file: it may be extended later
+        folder.clear_checkpoints()
+    folder.clear_plan()
     return manifest
+
+
+#: Below this many free bytes a folder's file system counts as full.
+_FULL_BYTES = 256 * 1024
+
+
+def _disk_full(folder):
+    try:
+        stats = os.statvfs(folder.path)
+    except OSError:
+        return False
+    return stats.f_bavail * stats.f_frsize < _FULL_BYTES
+
+
+def _record_failure(folder, manifest, failure):
+    """Mark the attempt failed; on a full disk the previous manifest stays, whole (it is replaced atomically).
+
+    A run the disk stopped is not the point's failure: it stays *running* on disk (with its lock free,
+    interrupted), so the next sweep resumes it once there is space.
+    """
+    status = runfolder.RUNNING if isinstance(failure, StorageError) else runfolder.FAILED
+    _close_attempt(manifest, status, error=str(failure), attempt_status=runfolder.FAILED)
+    with contextlib.suppress(OSError):
+        folder.write_manifest(manifest)
 
 
 def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, bar):
@@ -264,9 +300,9 @@ def _record_checkpoint(sp, folder, engine, step, dump_every, checkpoint_every):
     })
 
 
-def _progress_bar(sp, plan, progress, label, position):
+def _progress_bar(sp, progress, label, position):
     steps_total = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
-    return tqdm(total=round(steps_total / sp.steps_per_cycle), initial=round(plan.resume_step / sp.steps_per_cycle),
+    return tqdm(total=round(steps_total / sp.steps_per_cycle), initial=0,
                 unit="cycle", desc=label or f"Γ={sp.gamma:g} {sp.waveform}", disable=not progress, leave=False,
                 position=position)
 

@@ -43,6 +43,8 @@ def _detail(folder, state, manifest, problem):
         if state == runfolder.RUNNING:
             holder = folder.lock_holder() or {}
             detail += f", pid {holder.get('pid')} on {holder.get('host')}"
+        elif error := manifest.get("error"):
+            detail += f" (last attempt: {error})"
         return detail
     if state != runfolder.FINISHED:
         return ""
