@@ -219,3 +219,24 @@ def test_a_real_full_disk_stops_the_sweep_and_a_rerun_after_space_is_freed_finis
         assert "2 resumed" in again.stdout or "resumed" in again.stdout
     finally:
         subprocess.run(["umount", "-l", str(disk)], check=False)
+
+
+def test_a_rank_that_fails_under_mpiexec_takes_the_others_with_it(tmp_path):
+    """Rank 0 cannot take the run's lock (another process holds it) before LAMMPS opens: every rank
+    stops at once with the message, instead of rank 1 waiting for rank 0 forever."""
+    from helpers import mpiexec_executable
+
+    run_dir = tmp_path / "point"
+    code = ("import time; from lmpgran.io.runfolder import RunFolder\n"
+            f"with RunFolder({str(run_dir)!r}).lock():\n    print('locked', flush=True); time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        started = time.monotonic()
+        done = subprocess.run([mpiexec_executable(), "-n", "2", sys.executable, "-m", "lmpgran", "run", "--cycles", "30",
+                               "--transient-cycles", "10", "--block-cycles", "5", "-o", str(run_dir), "-q"],
+                              capture_output=True, text=True, check=False, timeout=60)
+        assert time.monotonic() - started < 30
+        assert done.returncode != 0 and "is being run by" in done.stderr and "Traceback" not in done.stderr
+    finally:
+        holder.kill()

@@ -27,6 +27,7 @@ import datetime as _dt
 import errno
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
@@ -169,8 +170,21 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
                                  "runs that stop when converged run on one process, not under mpiexec")
         checkpoint_every = 1  # it may stop, or be extended, after any block
     engine.check_available()
-    if engine.launcher_rank() != 0:
-        return engine.follow(sp, folder)
+    if not engine.under_launcher():
+        return _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, resume, reuse, wait, position)
+    try:  # under mpiexec a rank that fails takes every rank with it: none may wait for it forever
+        if engine.launcher_rank() != 0:
+            return engine.follow(sp, folder)
+        return _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, resume, reuse, wait, position)
+    except Exception as err:
+        print(f"lmpgran: error on MPI rank {engine.launcher_rank()}: {' '.join(str(err).split())}", file=sys.stderr,
+              flush=True)
+        engine.abort_launch(getattr(err, "exit_status", 1))
+        raise
+
+
+def _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, resume, reuse, wait, position):
+    """Rank 0 (or the only process): lock the folder, reuse a finished run or run an attempt."""
     with folder.lock(wait=wait):
         previous = folder.read_manifest()
         if reuse and folder.is_finished(sp.run_id) and satisfies(previous, sp):

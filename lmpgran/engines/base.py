@@ -191,6 +191,9 @@ class Engine(abc.ABC):
     def execute(self, sp: StatePoint, folder: RunFolder, plan: Plan, hooks: RunHooks) -> None:
         """Run the plan in the run folder; raise EngineRunError if the engine fails."""
 
+    def abort_launch(self, code: int) -> None:
+        """Stop every process of this launch (MPI ranks) after this one failed, so none waits forever."""
+
     def follow(self, sp: StatePoint, folder: RunFolder) -> dict:
         """MPI rank > 0: take part in the run rank 0 leads, writing nothing."""
         raise NotImplementedError(f"{self.label} does not run under an MPI launcher")

@@ -145,6 +145,10 @@ class LammpsEngine(Engine):
     def under_launcher(self):
         return lammps_env.under_launcher()
 
+    def abort_launch(self, code):
+        if self.under_launcher():
+            lammps_env.abort_world(code)
+
     def execute(self, sp: StatePoint, folder: RunFolder, plan: Plan, hooks: RunHooks) -> None:
         steps = [plan.resume_step]
 

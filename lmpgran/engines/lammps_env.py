@@ -137,3 +137,22 @@ def lmp_executable():
     if beside.is_file() and os.access(beside, os.X_OK):
         return str(beside)
     return shutil.which("lmp")
+
+
+#: MPICH's handle of MPI_COMM_WORLD (mpi.h: ``#define MPI_COMM_WORLD ((MPI_Comm)0x44000000)``).
+_MPICH_COMM_WORLD = 0x44000000
+
+
+def abort_world(code: int) -> None:
+    """MPI_Abort every rank of this ``mpiexec`` launch (MPICH from the ``mpich`` wheel), so that none waits
+    for a rank that failed; does nothing when MPI cannot be reached."""
+    path = _preload_mpi()
+    if path is None:
+        return
+    lib = ctypes.CDLL(str(path), mode=ctypes.RTLD_GLOBAL)
+    initialized = ctypes.c_int(0)
+    lib.MPI_Initialized(ctypes.byref(initialized))
+    if not initialized.value:
+        lib.MPI_Init(None, None)
+    lib.MPI_Abort(ctypes.c_int(_MPICH_COMM_WORLD), ctypes.c_int(code))
+
