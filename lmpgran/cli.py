@@ -196,6 +196,7 @@ def _cmd_sweep(args):
     outcomes = sweep.run_sweep(spec, root=args.root, workers=args.workers, progress=not args.quiet,
                                dump_every=args.dump_every, checkpoint_every=args.checkpoint_every or None,
                                dask=args.dask, retry_failed=args.retry_failed, run_bars=args.run_bars,
+                               tls=_tls_option(args),
                                on_outcome=lambda o: tqdm.write(_headline(o)))
     sweep_dir = Path(args.root) / spec.name
     failed = [o for o in outcomes if not o.done]
@@ -220,6 +221,19 @@ def _cmd_sweep(args):
         print(f"  worker lost: {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.retried_after}; run again: "
               f"{o.status}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _tls_option(args):
+    """--tls-ca-file, --tls-cert, --tls-key: all three, or none."""
+    from lmpgran.driver.sweep import DaskTLS
+
+    given = {name: getattr(args, f"tls_{name}") for name in ("ca_file", "cert", "key")}
+    if not any(given.values()):
+        return None
+    if missing := [name for name, value in given.items() if not value]:
+        raise params.ParameterError(f"tls-{missing[0].replace('_', '-')}", None, "give --tls-ca-file, --tls-cert "
+                                    "and --tls-key together")
+    return DaskTLS(**given)
 
 
 def _print_results(results):
@@ -390,8 +404,12 @@ def build_parser():
     swp.add_argument("--dump-every", type=_at_least(1), default=None, help="also write dumps every N steps")
     swp.add_argument("--checkpoint-every", type=_at_least(0), default=5,
                      help="blocks of vibration between checkpoints (default 5; 0 = none)")
-    swp.add_argument("--dask", default=None, metavar="local|tcp://HOST:PORT",
-                     help="run on Dask: 'local' starts a LocalCluster, else a scheduler's address")
+    swp.add_argument("--dask", default=None, metavar="local|tls://HOST:PORT",
+                     help="run on Dask: 'local' starts a LocalCluster, else a scheduler's address (tls:// with "
+                          "--tls-*; plain tcp:// is unauthenticated: trusted networks only)")
+    for name, what in (("ca-file", "the CA that signed the scheduler's certificate"),
+                       ("cert", "this client's certificate"), ("key", "its private key")):
+        swp.add_argument(f"--tls-{name}", default=None, metavar="PEM", help=f"tls:// scheduler: {what}")
     swp.add_argument("--replicas", type=int, default=None, metavar="K",
                      help="independent runs per state point (default: the spec's replicas, else 1)")
     swp.add_argument("--retry-failed", action="store_true", help="rerun only the points that failed")

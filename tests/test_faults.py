@@ -240,3 +240,46 @@ def test_a_rank_that_fails_under_mpiexec_takes_the_others_with_it(tmp_path):
         assert done.returncode != 0 and "is being run by" in done.stderr and "Traceback" not in done.stderr
     finally:
         holder.kill()
+
+
+def _certificates(folder, name):
+    """A CA and a certificate it signed for 127.0.0.1 (made with openssl, valid one day)."""
+    folder.mkdir()
+
+    def ssl(*args):
+        subprocess.run(["openssl", *args], cwd=folder, capture_output=True, check=True)
+
+    ssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", "ca.key", "-out", "ca.crt", "-days", "1",
+        "-subj", f"/CN={name}-ca")
+    ssl("req", "-newkey", "rsa:2048", "-nodes", "-keyout", "node.key", "-out", "node.csr", "-subj", "/CN=127.0.0.1")
+    (folder / "san.ext").write_text("subjectAltName=IP:127.0.0.1,DNS:localhost\n")
+    ssl("x509", "-req", "-in", "node.csr", "-CA", "ca.crt", "-CAkey", "ca.key", "-CAcreateserial", "-out", "node.crt",
+        "-days", "1", "-extfile", "san.ext")
+    return {"ca": folder / "ca.crt", "cert": folder / "node.crt", "key": folder / "node.key"}
+
+
+def test_a_sweep_over_tls_finishes_and_wrong_certificates_fail_in_one_line(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    good, wrong = _certificates(tmp_path / "good", "good"), _certificates(tmp_path / "wrong", "wrong")
+    security = distributed.Security(tls_ca_file=str(good["ca"]), tls_scheduler_cert=str(good["cert"]),
+                                    tls_scheduler_key=str(good["key"]), tls_worker_cert=str(good["cert"]),
+                                    tls_worker_key=str(good["key"]), tls_client_cert=str(good["cert"]),
+                                    tls_client_key=str(good["key"]), require_encryption=True)
+    spec = tmp_path / "tls.toml"
+    spec.write_text(SPEC.replace('name = "faults"', 'name = "tls"').replace("[2.0, 2.5, 3.0, 3.5]", "[2.0, 3.0]"))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, protocol="tls",
+                                  host="127.0.0.1", security=security, dashboard_address=":0") as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tls://")
+
+        def sweep_with(certs):
+            return _run([sys.executable, "-m", "lmpgran", "sweep", str(spec), "--root", str(tmp_path / "runs"),
+                         "--dask", address, "--tls-ca-file", str(certs["ca"]), "--tls-cert", str(certs["cert"]),
+                         "--tls-key", str(certs["key"]), "-q"])
+
+        refused = sweep_with(wrong)
+        assert refused.returncode == 2 and "Traceback" not in refused.stderr
+        assert [line for line in refused.stderr.splitlines() if line.startswith("lmpgran: error: dask = ")]
+        done = sweep_with(good)
+        assert done.returncode == 0, done.stderr
+        assert "2 runs: 2 run" in done.stdout

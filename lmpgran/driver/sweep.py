@@ -148,18 +148,63 @@ def load_sweep_record(sweep_dir):
     return SweepFolder(sweep_dir).read_record()
 
 
+@dataclass(frozen=True)
+class DaskTLS:
+    """Certificates for a ``tls://`` Dask scheduler (paths to PEM files).
+
+    Attributes
+    ----------
+    ca_file : str
+        The certificate authority that signed the scheduler's and workers' certificates.
+    cert, key : str
+        This client's certificate and its private key.
+    """
+
+    ca_file: str
+    cert: str
+    key: str
+
+    def security(self):
+        """The ``distributed.Security`` of these certificates (encryption required)."""
+        import distributed
+
+        for name, path in (("tls-ca-file", self.ca_file), ("tls-cert", self.cert), ("tls-key", self.key)):
+            if not Path(path).is_file():
+                raise ParameterError(name, path, "no such file")
+        return distributed.Security(tls_ca_file=self.ca_file, tls_client_cert=self.cert, tls_client_key=self.key,
+                                    require_encryption=True)
+
+
+def _connect(distributed, address, tls):
+    """A Client of a running scheduler; one line naming the address when it cannot be reached."""
+    if address.startswith("tls://"):
+        security = tls.security() if tls else distributed.Security()  # else: the certificates of the Dask config
+    elif tls is not None:
+        raise ParameterError("dask", address, "certificates were given: the address must be tls://HOST:PORT")
+    else:
+        security = None  # plain tcp:// has no authentication: for trusted networks only
+    try:
+        return distributed.Client(address, security=security, timeout="15s")
+    except (OSError, TimeoutError, ValueError, TypeError) as err:
+        raise ParameterError("dask", address, f"cannot connect: {' '.join(str(err).split())[:300]}") from None
+
+
 @contextlib.contextmanager
-def open_executor(workers, dask=None):
-    """A concurrent.futures executor: a local spawn process pool, or a Dask cluster's.
+def open_executor(workers, dask=None, tls=None):
+    """A concurrent.futures executor: a local pool of worker processes, or a Dask cluster's.
 
     Parameters
     ----------
     workers : int
         Worker processes (local pool, or the LocalCluster's workers).
     dask : None, "local" or str
-        None: local process pool; ``"local"``: start a ``distributed.LocalCluster``
-        (TCP on 127.0.0.1, one thread per worker); otherwise the address of a running
-        Dask scheduler (``tcp://host:port``), whose workers must have lmpgran installed.
+        None: the local :class:`~lmpgran.driver.pool.WorkerPool`; ``"local"``: start a
+        ``distributed.LocalCluster`` (TCP on 127.0.0.1, one thread per worker); otherwise the
+        address of a running Dask scheduler whose workers have lmpgran installed: ``tls://host:port``
+        (with ``tls``, or the certificates of the Dask config), or ``tcp://host:port`` on a trusted
+        network only (no authentication: whoever reaches the port can run code on the workers).
+    tls : DaskTLS or None
+        Certificates for a ``tls://`` scheduler.
 
     Yields
     ------
@@ -183,7 +228,7 @@ def open_executor(workers, dask=None):
                 dashboard_address=":0", env={"OMP_NUM_THREADS": "1"}))
             client = stack.enter_context(distributed.Client(cluster))
         else:
-            client = stack.enter_context(distributed.Client(dask))
+            client = stack.enter_context(_connect(distributed, dask, tls))
         yield client.get_executor(pure=False)
 
 
@@ -208,7 +253,7 @@ def _select(points, sweep_dir, retry_failed):
 
 
 def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_every=None,
-              checkpoint_every=runner.CHECKPOINT_EVERY, dask=None, retry_failed=False, run_bars=False,
+              checkpoint_every=runner.CHECKPOINT_EVERY, dask=None, retry_failed=False, run_bars=False, tls=None,
               on_outcome=None):
     """Run every point of a sweep that is not finished yet.
 
@@ -227,6 +272,8 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
         Blocks between checkpoints of each run.
     dask : None, "local" or str
         Executor (see :func:`open_executor`).
+    tls : DaskTLS or None
+        Certificates for a ``tls://`` scheduler.
     retry_failed : bool
         Run only the points that failed before (default: run the pending and
         interrupted ones, and leave failed ones as they are).
@@ -257,7 +304,7 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     executors = []
     with signals.stopping(on_second=lambda signum: [getattr(e, "kill_busy", lambda: None)() for e in executors]):
         if todo:
-            with open_executor(workers, dask) as executor:
+            with open_executor(workers, dask, tls) as executor:
                 executors.append(executor)
                 for outcome in _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every,
                                          run_bars and not dask):
