@@ -156,35 +156,12 @@ def _cmd_run(args):
     return 0
 
 
-def _headline(outcome):
-    """One line for a completed run: state, Γ, fit headline numbers, wall time."""
-    from lmpgran import report
-
-    sp = outcome.statepoint
-    text = f"{outcome.status:9s} {sp.run_id}  Γ = {sp.gamma:<5g} {sp.waveform:8s}"
-    if sp.engine != "lammps":
-        text += f" {sp.engine}"
-    if not outcome.done:
-        return f"{text} {outcome.error}"
-    try:
-        summary = report.analyse_run(outcome.run_dir).summary
-    except Exception as err:  # noqa: BLE001 - a line of progress must not stop the sweep
-        return f"{text} (analysis failed: {err})"
-    if (fermi := summary.fermi) is not None:
-        text += (f" T_f = {fermi.t_f:.3g} ± {fermi.t_f_err:.2g} cm  μ/(μ0 D) = {fermi.mu_over_mu0d:.3f}"
-                 f"  R² = {fermi.r_squared:.3f}")
-    if (c := summary.convergence) is not None:
-        text += (f"  {summary.cycles_run:g} cycles, " + (f"not converged (error {c.t_f_relative_error:.3g} > target "
-                 f"{c.target_error:g} at max_cycles)" if c.not_converged else
-                 f"converged (error {c.t_f_relative_error:.3g} ≤ {c.target_error:g})"))
-    return f"{text}  {outcome.wall_s:.1f} s" if outcome.wall_s else text
-
-
 def _cmd_sweep(args):
     from tqdm import tqdm
 
     from lmpgran.driver import sweep
     from lmpgran.report import outputs
+    from lmpgran.report.runs import headline
 
     spec = sweep.find_spec(args.spec)
     if args.replicas is not None:
@@ -197,7 +174,7 @@ def _cmd_sweep(args):
                                dump_every=args.dump_every, checkpoint_every=args.checkpoint_every or None,
                                dask=args.dask, retry_failed=args.retry_failed, run_bars=args.run_bars,
                                tls=_tls_option(args),
-                               on_outcome=lambda o: tqdm.write(_headline(o)))
+                               on_outcome=lambda o: tqdm.write(headline(o)))
     sweep_dir = Path(args.root) / spec.name
     failed = [o for o in outcomes if not o.done]
     if done := [o for o in outcomes if o.done]:

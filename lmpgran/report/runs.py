@@ -222,3 +222,25 @@ def write_fit_json(analysis: RunAnalysis, path: str | Path) -> None:
         "fit_error": analysis.fit_error,
     }
     write_atomic(path, json.dumps(payload, indent=2) + "\n")
+
+
+def headline(outcome) -> str:
+    """One line for a completed run: state, Γ, fit headline numbers, wall time."""
+    sp = outcome.statepoint
+    text = f"{outcome.status:9s} {sp.run_id}  Γ = {sp.gamma:<5g} {sp.waveform:8s}"
+    if sp.engine != "lammps":
+        text += f" {sp.engine}"
+    if not outcome.done:
+        return f"{text} {outcome.error}"
+    try:
+        summary = analyse_run(outcome.run_dir).summary
+    except Exception as err:  # noqa: BLE001 - a line of progress must not stop the sweep
+        return f"{text} (analysis failed: {err})"
+    if (fermi := summary.fermi) is not None:
+        text += (f" T_f = {fermi.t_f:.3g} ± {fermi.t_f_err:.2g} cm  μ/(μ0 D) = {fermi.mu_over_mu0d:.3f}"
+                 f"  R² = {fermi.r_squared:.3f}")
+    if (c := summary.convergence) is not None:
+        text += (f"  {summary.cycles_run:g} cycles, " + (f"not converged (error {c.t_f_relative_error:.3g} > target "
+                 f"{c.target_error:g} at max_cycles)" if c.not_converged else
+                 f"converged (error {c.t_f_relative_error:.3g} ≤ {c.target_error:g})"))
+    return f"{text}  {outcome.wall_s:.1f} s" if outcome.wall_s else text
