@@ -135,7 +135,7 @@ def _cmd_run(args):
     if engine.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
         runner.run(sp, run_dir, dump_every=args.dump_every, progress=False)
         return 0
-    print(f"run {sp.run_id}: Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, Ω = {sp.columns}, "
+    print(f"run {sp.run_id}: {sp.dimension}D, Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, Ω = {sp.degeneracy}, "
           f"dt = {sp.timestep:.4g} s → {run_dir}")
     _print_collisions(sp, engine)
     try:
@@ -201,7 +201,7 @@ def _cmd_sweep(args):
     failed = [o for o in outcomes if not o.done]
     if done := [o for o in outcomes if o.done]:
         results = outputs.write_sweep_results([o.run_dir for o in done], sweep_dir, title=(
-            f"{spec.name}: N = {points[0].n_particles}, Ω = {points[0].columns}, {points[0].waveform}"))
+            f"{spec.name}: N = {points[0].n_particles}, Ω = {points[0].degeneracy}, {points[0].waveform}"))
         _print_results(results)
         print(f"\nwrote {sweep_dir / outputs.RESULTS} (one row per state point), {sweep_dir / outputs.REPLICAS} "
               f"(one row per run) and {sweep_dir / outputs.PROFILES}")
@@ -424,7 +424,7 @@ def build_parser():
                      help="dump files or glob patterns (one trajectory, in order), a trajectory MDAnalysis reads "
                           "(.dcd, .xtc, .h5md …), or lmpgran run folders (their live profiles)")
     ana.add_argument("--axis", choices=("x", "y", "z"), default=None,
-                     help="vertical axis (default y for 2D dumps and lmpgran runs, else z)")
+                     help="vertical axis (default y for 2D dumps and 2D lmpgran runs, else z)")
     ana.add_argument("--layer-width", type=float, default=None,
                      help="layer width D (default the particle diameter from a radius/diameter column)")
     ana.add_argument("--columns", type=_at_least(1), default=None, help="number of columns Ω (default 1, or the run's)")

@@ -29,6 +29,10 @@ OBSERVABLES = (
     ("z [cm]", "z err [cm]"),
     ("dz [cm]", "dz err [cm]"),
     ("dz2 [cm2]", "dz2 err [cm2]"),
+    ("T_kin x [cm]", "T_kin x err [cm]"),
+    ("T_kin y [cm]", "T_kin y err [cm]"),
+    ("T_kin z [cm]", "T_kin z err [cm]"),
+    ("T_kin z/x", "T_kin z/x err"),
 )
 #: Column naming the state point a replica belongs to.
 POINT = "point_id"

@@ -194,7 +194,7 @@ def load_run(run_dir, reference: str = "mean") -> Profile:
     sp = folder.statepoint()
     blocks = engines.get(sp.engine).block_counts(sp, folder, reference)
     floor_top = sp.amplitude if reference == "mean" else 0.0
-    return from_blocks(blocks.counts, blocks.layer, sp.diameter, sp.columns, sp.block_steps // sp.sample_every,
+    return from_blocks(blocks.counts, blocks.layer, sp.diameter, sp.degeneracy, sp.block_steps // sp.sample_every,
                        reference, floor_top)
 
 

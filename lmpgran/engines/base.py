@@ -88,6 +88,56 @@ class BlockCounts:
 
 
 @dataclass(frozen=True)
+class BlockMoments:
+    """Velocity moments per layer a run accumulated, one row per block (what the kinetic temperature is made of).
+
+    Each value is, like :attr:`BlockCounts.counts`, a mean per sample of a sum over the particles in the layer.
+
+    Attributes
+    ----------
+    counts : ndarray of float64, shape (n_blocks, n_layers)
+        Mean count per sample.
+    first : ndarray of float64, shape (n_components, n_blocks, n_layers)
+        Mean per sample of Σ v_c over the layer, cm/s.
+    second : ndarray of float64, shape (n_components, n_blocks, n_layers)
+        Mean per sample of Σ v_c², cm²/s².
+    components : tuple of str
+        The analysis's names of the components (``("x", "z")`` in 2D, ``("x", "y", "z")`` in 3D; z is vertical).
+    layer : ndarray of int64, shape (n_layers,)
+        Layer index i of each column.
+    """
+
+    counts: np.ndarray
+    first: np.ndarray
+    second: np.ndarray
+    components: tuple[str, ...]
+    layer: np.ndarray
+
+
+def moments_per_block(samples, per_block: int, components: tuple[str, ...], layer: np.ndarray) -> BlockMoments:
+    """Per-sample (count, Σv, Σv²) of each layer (:func:`lmpgran.model.layers.moments_in_window`) as means per
+    sample in each block of ``per_block`` consecutive samples (a trailing incomplete block is dropped), as LAMMPS's
+    layer files hold them.
+
+    Raises
+    ------
+    ValueError
+        With fewer samples than one block.
+    """
+    n_blocks = len(samples) // per_block
+    if n_blocks < 1:
+        raise ValueError(f"{len(samples)} samples: fewer than one block of {per_block}")
+    used = samples[:n_blocks * per_block]
+
+    def blocks(k):  # (n_samples, ...) → (n_blocks, ...)
+        stacked = np.asarray([sample[k] for sample in used], dtype=float)
+        return stacked.reshape(n_blocks, per_block, *stacked.shape[1:]).mean(axis=1)
+
+    return BlockMoments(blocks(0), np.moveaxis(blocks(1), 1, 0), np.moveaxis(blocks(2), 1, 0), tuple(components),
+                        np.asarray(layer, dtype=np.int64))
+
+
+@dataclass(frozen=True)
 class ComSamples:
     """The centre-of-mass series a run left (lab frame).
 
@@ -152,7 +202,7 @@ class Engine(abc.ABC):
         ----------
         sp : StatePoint
         dump_every : int or None
-            Also write a dump (id x y vx vy radius, sorted by id) every so many steps of vibration.
+            Also write a dump (id, positions, velocities, radius; sorted by id) every so many steps of vibration.
         checkpoint_every : int or None
             Write a restart file every so many blocks of vibration; None writes none.
         resume_step : int or None
@@ -212,6 +262,11 @@ class Engine(abc.ABC):
     @abc.abstractmethod
     def block_counts(self, sp: StatePoint, folder: RunFolder, reference: str) -> BlockCounts:
         """The layer counts per block for one height reference (``mean``, ``floor``, ``lowest``)."""
+
+    def block_moments(self, sp: StatePoint, folder: RunFolder, reference: str = "mean") -> BlockMoments | None:
+        """The velocity moments per layer and block for one height reference; None when the run did not record
+        velocities (a run folder made before they were)."""
+        return None
 
     @abc.abstractmethod
     def com_samples(self, sp: StatePoint, folder: RunFolder) -> ComSamples:

@@ -1,6 +1,6 @@
 """The LAMMPS engine: the bed run in-process through LAMMPS's Python module (under ``mpiexec`` too).
 
-The input (``templates/bed2d.lmp.j2``) runs unchanged with ``lmp -in in.lammps``.  The runner
+The input (``templates/bed.lmp.j2``) runs unchanged with ``lmp -in in.lammps``.  The runner
 executes it as rendered, except that each ``run`` marked ``# lmpgran: chunked-run K`` is split
 into runs of K steps (``pre no post no`` after the first) so that a progress bar can follow
 the cycles, and each ``write_restart`` marked ``# lmpgran: checkpoint STEP`` is reported as a
@@ -18,9 +18,12 @@ import contextlib
 import re
 from dataclasses import dataclass
 
+import numpy as np
+
 from lmpgran.engines import lammps_env, render
 from lmpgran.engines.base import (
     BlockCounts,
+    BlockMoments,
     ComSamples,
     Engine,
     Plan,
@@ -43,6 +46,31 @@ _RUN_LINE = re.compile(r"^run\s+(\d+)\s*$")
 def layer_file(reference: str) -> str:
     """The live profile file of one height reference."""
     return f"layers_{reference}.txt"
+
+
+#: Values of a layer file before the velocity moments: the count and the height.
+_MOMENTS_FROM = 2
+
+
+def chunk_values(space, reference: str) -> list[str]:
+    """The per-atom values a layer file averages, in the file's order: the count (``v_one``), the height, then
+    for each velocity component of ``space`` (:attr:`~lmpgran.model.geometry.Space.components`) the
+    velocity and its square.  With ``norm none`` each is the mean per sample of its sum over the layer."""
+    values = ["v_one", f"v_h_{reference}"]
+    for _name, axis in space.components:
+        values += [f"v{axis}", f"v_v{axis}2"]
+    return values
+
+
+def moments_of(blocks: lammps_output.ChunkBlocks, space, layer) -> BlockMoments | None:
+    """The velocity moments of a layer file's blocks (None for a file written before they were recorded)."""
+    n = len(space.components)
+    if blocks.values.shape[2] < _MOMENTS_FROM + 2 * n:
+        return None
+    first = blocks.values[:, :, _MOMENTS_FROM::2][:, :, :n]
+    second = blocks.values[:, :, _MOMENTS_FROM + 1::2][:, :, :n]
+    return BlockMoments(blocks.values[:, :, 0], np.moveaxis(first, 2, 0).copy(), np.moveaxis(second, 2, 0).copy(),
+                        tuple(name for name, _axis in space.components), layer)
 
 
 @dataclass(frozen=True)
@@ -116,7 +144,7 @@ class LammpsEngine(Engine):
 
     name = "lammps"
     label = "LAMMPS"
-    template = "bed2d.lmp.j2"
+    template = "bed.lmp.j2"
     input_name, resume_name, log_name = "in.lammps", "in.resume.lammps", "log.lammps"
     outputs = (*(layer_file(ref) for ref in HEIGHT_REFERENCES), RunFolder.COM, "dump.lammpstrj")
     supports_convergence = True
@@ -133,6 +161,7 @@ class LammpsEngine(Engine):
             "layers_below": sp.layers_below,
             "n_layers": sp.n_layers,
             "layer_formula": lambda ref: layers.lammps_chunk_formula(f"v_h_{ref}", sp.diameter, sp.layers_below),
+            "chunk_values": lambda ref: chunk_values(sp.geometry.space, ref),
         })
         return render.environment().get_template(self.template).render(**context)
 
@@ -203,6 +232,10 @@ class LammpsEngine(Engine):
         blocks = lammps_output.read_ave_chunk(folder.file(layer_file(reference)))
         # v_one with norm none: the mean count per sample, at full precision
         return BlockCounts(blocks.values[:, :, 0], layers.window_layers(sp.layers_below, blocks.counts.shape[1]))
+
+    def block_moments(self, sp, folder, reference="mean"):
+        blocks = lammps_output.read_ave_chunk(folder.file(layer_file(reference)))
+        return moments_of(blocks, sp.geometry.space, layers.window_layers(sp.layers_below, blocks.counts.shape[1]))
 
     def com_samples(self, sp, folder):
         steps, values, _names = lammps_output.read_ave_time(folder.file(RunFolder.COM))

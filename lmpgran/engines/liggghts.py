@@ -1,9 +1,9 @@
 """The LIGGGHTS engine: the same bed run by LIGGGHTS 3.8 (Debian's ``liggghts`` command) as a child process.
 
-The input (``templates/bed2d.liggghts.j2``) runs unchanged with ``liggghts -in in.liggghts``
+The input (``templates/bed.liggghts.j2``) runs unchanged with ``liggghts -in in.liggghts``
 next to the floor mesh ``floor.stl``.  LIGGGHTS has no ``fix ave/chunk``: it dumps every
-disc's position every ``sample_every`` steps of sampling (``samples.liggghts``), and the
-layer counts and centre of mass are computed from that dump (:meth:`LiggghtsEngine.samples`,
+particle's position and velocity every ``sample_every`` steps of sampling (``samples.liggghts``), and the
+layer counts, the centre of mass and the velocity moments are computed from that dump (:meth:`LiggghtsEngine.samples`,
 with the layer rule of :mod:`lmpgran.model.layers`), cached in the run folder.  The runner
 follows LIGGGHTS's screen: its ``lmpgran: checkpoint STEP`` lines are checkpoints, its
 ``ERROR`` lines the failure's message.  The contact law goes into LIGGGHTS's material
@@ -21,21 +21,23 @@ import numpy as np
 from lmpgran.engines import liggghts_env, render
 from lmpgran.engines.base import (
     BlockCounts,
+    BlockMoments,
     ComSamples,
     Engine,
     Plan,
     RunHooks,
     count_frames,
+    moments_per_block,
     offset_of_frames_from,
 )
 from lmpgran.engines.liggghts_params import LIGGGHTS_MAX_SEED, liggghts_contact, liggghts_seeds
 from lmpgran.errors import EngineRunError, InputError, ParameterError, RelaxationError
 from lmpgran.io import dump
 from lmpgran.io.runfolder import RunFolder
-from lmpgran.model import layers
+from lmpgran.model import geometry, layers
 from lmpgran.model.params import StatePoint
 
-#: The sampling dump (id x y every ``sample_every`` steps of sampling).
+#: The sampling dump (id, positions and velocities every ``sample_every`` steps of sampling).
 SAMPLES = "samples.liggghts"
 SCREEN = "screen.liggghts"
 FLOOR_MESH = "floor.stl"
@@ -45,7 +47,7 @@ FLOOR_TEMPLATE = "floor.stl.j2"
 HALF_THICKNESS = 2.5
 _SAMPLES_CACHE = ".samples_counts.npz"
 #: Bump when what :meth:`LiggghtsEngine.samples` computes changes, so older caches are recomputed.
-_SAMPLES_CACHE_VERSION = 1
+_SAMPLES_CACHE_VERSION = 2
 _CHECKPOINT = re.compile(r"^lmpgran: checkpoint (\d+)\s*$")
 _THERMO = re.compile(r"^\s*(\d+)\s+\S+\s+\d+\s")
 REFERENCES = ("mean", "floor", "lowest")
@@ -81,11 +83,33 @@ def floor_displacement(sp: StatePoint, steps: int) -> float:
     return 4.0 * sp.amplitude * sp.frequency * sp.timestep * total
 
 
-def floor_mesh(sp: StatePoint) -> str:
-    """The floor of a LIGGGHTS bed as an ASCII STL (``floor.stl``): the plane y = 0 across the box."""
+def floor_facets(sp: StatePoint) -> list[list[tuple]]:
+    """The two triangles of a LIGGGHTS bed's floor, each three lab vertices (x, y, z) in cm, ordered so their
+    normal points up: the plane at height 0 across the box's lateral extent (a 2D bed's across 0.8 of its thin
+    periodic thickness, inside the box)."""
+    geo = sp.geometry
     half = HALF_THICKNESS * sp.diameter
-    return render.environment().get_template(FLOOR_TEMPLATE).render(x_lo=0.0, x_hi=sp.width, z_lo=-0.8 * half,
-                                                                     z_hi=0.8 * half)
+    spans = {axis: (0.0, width) for axis, width in geo.lateral_extents}
+    if geo.space.thin_axis:
+        spans[geo.space.thin_axis] = (-0.8 * half, 0.8 * half)
+    (u, (u_lo, u_hi)), (w, (w_lo, w_hi)) = spans.items()
+
+    def vertex(u_value, w_value):
+        at = {u: u_value, w: w_value, geo.space.vertical: 0}
+        return tuple(at[axis] for axis in geometry.AXES)
+
+    corners = [(u_lo, w_lo), (u_hi, w_hi), (u_hi, w_lo)], [(u_lo, w_lo), (u_lo, w_hi), (u_hi, w_hi)]
+    triangles = [[vertex(*c) for c in triangle] for triangle in corners]
+    a, b, c = (np.asarray(v, dtype=float) for v in triangles[0])
+    if np.cross(b - a, c - a)[geometry.AXES.index(geo.space.vertical)] < 0:
+        triangles = [[t[0], t[2], t[1]] for t in triangles]
+    return triangles
+
+
+def floor_mesh(sp: StatePoint) -> str:
+    """The floor of a LIGGGHTS bed as an ASCII STL (``floor.stl``): the plane at height 0 across the box."""
+    return render.environment().get_template(FLOOR_TEMPLATE).render(
+        facets=floor_facets(sp), normal=sp.geometry.space.along_vertical(1))
 
 
 def _failure(rc, errors, finished, tail):
@@ -129,7 +153,7 @@ class LiggghtsEngine(Engine):
 
     name = "liggghts"
     label = "LIGGGHTS"
-    template = "bed2d.liggghts.j2"
+    template = "bed.liggghts.j2"
     input_name, resume_name, log_name = "in.liggghts", "in.resume.liggghts", "log.liggghts"
     outputs = (SAMPLES, "dump.liggghts")
 
@@ -229,6 +253,14 @@ class LiggghtsEngine(Engine):
         counts = per_sample[:n_blocks * per_block].reshape(n_blocks, per_block, -1).mean(axis=1)
         return BlockCounts(counts, layers.window_layers(sp.layers_below, sp.n_layers))
 
+    def block_moments(self, sp, folder, reference="mean"):
+        samples = self.samples(sp, folder)
+        if reference != "mean" or "moments_counts" not in samples:
+            return None  # velocities are binned for the floor's mean position only; older runs dumped none
+        return BlockMoments(samples["moments_counts"], samples["moments_first"], samples["moments_second"],
+                            tuple(name for name, _axis in sp.geometry.space.components),
+                            layers.window_layers(sp.layers_below, sp.n_layers))
+
     def com_samples(self, sp, folder):
         samples = self.samples(sp, folder)  # the dump starts after the transient
         return ComSamples(samples["steps"], samples["com"], samples["floor_y"])
@@ -243,7 +275,10 @@ class LiggghtsEngine(Engine):
         dict
             ``"steps"`` (n_samples,) int64; ``"mean"``, ``"floor"``, ``"lowest"``
             (n_samples, n_layers) int32 counts; ``"com"`` and ``"lowest_y"`` (n_samples,)
-            float64 lab positions in cm; ``"floor_y"`` (n_samples,) the floor in cm.
+            float64 lab positions in cm; ``"floor_y"`` (n_samples,) the floor in cm; and when the dump has
+            velocities, ``"moments_counts"`` (n_blocks, n_layers), ``"moments_first"`` and ``"moments_second"``
+            (n_components, n_blocks, n_layers): per block, the mean per sample of the count, Σ v and Σ v² of
+            each layer (floor's mean reference; see :class:`~lmpgran.engines.base.BlockMoments`).
         """
         path = folder.file(SAMPLES)
         stat = path.stat()
@@ -263,9 +298,11 @@ class LiggghtsEngine(Engine):
 
 
 def _count_samples(sp, path):
-    """Bin every frame of the sampling dump after the transient, for the three height references."""
+    """Bin every frame of the sampling dump after the transient, for the three height references, and the
+    velocity moments per block for the ``mean`` one (when the dump has velocities)."""
     transient = sp.transient_blocks * sp.block_steps
-    steps, tables, com, lowest = [], {ref: [] for ref in REFERENCES}, [], []
+    space = sp.geometry.space
+    steps, tables, com, lowest, moments = [], {ref: [] for ref in REFERENCES}, [], [], []
 
     def count(heights):
         return layers.count_in_window(heights, sp.diameter, sp.layers_below, sp.n_layers)
@@ -273,7 +310,7 @@ def _count_samples(sp, path):
     for frame in dump.read(path):
         if frame.step <= transient:
             continue
-        y = frame.position("y")
+        y = frame.position(space.vertical)
         floor_y = float(sp.floor_position(frame.step))
         steps.append(frame.step)
         tables["mean"].append(count(y - sp.floor_mean))
@@ -281,9 +318,23 @@ def _count_samples(sp, path):
         tables["lowest"].append(count(y - y.min() + sp.radius))
         com.append(y.mean())
         lowest.append(y.min())
+        if all(f"v{axis}" in frame for _name, axis in space.components):
+            velocities = np.stack([frame[f"v{axis}"] for _name, axis in space.components])
+            moments.append(layers.moments_in_window(y - sp.floor_mean, velocities, sp.diameter, sp.layers_below,
+                                                    sp.n_layers))
     if not steps:
         raise InputError(path, f"no frames after the transient (step {transient})")
     steps = np.asarray(steps, dtype=np.int64)
-    return {"steps": steps, "com": np.asarray(com), "lowest_y": np.asarray(lowest),
-            "floor_y": np.asarray(sp.floor_position(steps), dtype=float),
-            **{ref: np.asarray(t, dtype=np.int32) for ref, t in tables.items()}}
+    out = {"steps": steps, "com": np.asarray(com), "lowest_y": np.asarray(lowest),
+           "floor_y": np.asarray(sp.floor_position(steps), dtype=float),
+           **{ref: np.asarray(t, dtype=np.int32) for ref, t in tables.items()}}
+    if len(moments) == len(steps):
+        out.update(_per_block(sp, moments))
+    return out
+
+
+def _per_block(sp, moments):
+    """The per-sample moments as means per sample in each block (as LAMMPS writes them), for the cache."""
+    blocks = moments_per_block(moments, sp.block_steps // sp.sample_every, ("",) * len(moments[0][1]),
+                               layers.window_layers(sp.layers_below, sp.n_layers))
+    return {"moments_counts": blocks.counts, "moments_first": blocks.first, "moments_second": blocks.second}

@@ -143,18 +143,23 @@ def _check_options(sp, dump_every, checkpoint_every, resume_step):
 
 def bed_context(sp: StatePoint, template_name: str, dump_every: int | None, checkpoint_every: int | None,
                 resume_step: int | None, checkpoint_at_end: bool = False) -> dict:
-    """What every engine's template needs: the bed, the box, the run's segments."""
+    """What every engine's template needs: the bed, its geometry (``geo``, ``space``, the ``vertical`` axis), the box,
+    the run's segments."""
     every = _check_options(sp, dump_every, checkpoint_every, resume_step)
-    full_layers, extra = divmod(sp.n_particles, sp.columns)
+    geo = sp.geometry
+    full_layers, extra = divmod(sp.n_particles, geo.degeneracy)
     return {
         "sp": sp,
+        "geo": geo,
+        "space": geo.space,
+        "vertical": geo.space.vertical,
         "version": __version__,
         "run_id": sp.run_id,
         "template_name": template_name,
         "amplitude": sp.amplitude,
         "full_layers": full_layers,
         "extra_particles": extra,
-        "extra_sites": [((j + 0.5) * sp.diameter, (full_layers + 0.5) * sp.diameter) for j in range(extra)],
+        "extra_sites": geo.layer_sites(extra, full_layers),
         "box_lo": -(2.0 * sp.amplitude + sp.diameter),
         "initial_speed": INITIAL_SPEED_FRACTION * math.sqrt(sp.gravity * sp.diameter),
         "skin": 0.1 * sp.diameter,

@@ -3,7 +3,7 @@
 Layer i (i = …, 0, 1, 2, …) holds particle centres at heights h ∈ [(i − 1)·D, i·D) above a
 floor reference and is reported at z_i = (i − ½)·D.  The LAMMPS input bins live with the
 same rule (:func:`lammps_chunk_formula` writes it as a LAMMPS variable), a LIGGGHTS run's
-sampling dump is binned with :func:`count_in_window`, and dumps of any origin with
+sampling dump is binned with :func:`count_in_window` and :func:`moments_in_window` (its velocities), and dumps of any origin with
 :func:`layer_index` (through :class:`lmpgran.analysis.profiles.LayerCounter`).
 """
 
@@ -52,6 +52,43 @@ def count_in_window(heights: np.ndarray, width: float, layers_below: int, n_laye
     chunk = layer_index(heights, width) + layers_below
     inside = (chunk >= 1) & (chunk <= n_layers)
     return np.bincount(chunk[inside] - 1, minlength=n_layers)
+
+
+def moments_in_window(heights: np.ndarray, velocities: np.ndarray, width: float, layers_below: int,
+                      n_layers: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Counts and velocity sums per layer in the window of :func:`count_in_window` (one sample).
+
+    What the live LAMMPS layer files accumulate per sample: the count, Σ v_c and Σ v_c² of each component
+    c over the particles whose height falls in the layer.
+
+    Parameters
+    ----------
+    heights : ndarray of float64, shape (n,)
+        Heights above the floor reference, cm.
+    velocities : ndarray of float64, shape (n_components, n)
+        Velocity components, cm/s.
+    width : float
+        Layer width D, cm.
+    layers_below, n_layers : int
+        The window (see :func:`count_in_window`).
+
+    Returns
+    -------
+    counts : ndarray of float64, shape (n_layers,)
+    first : ndarray of float64, shape (n_components, n_layers)
+        Σ v_c per layer.
+    second : ndarray of float64, shape (n_components, n_layers)
+        Σ v_c² per layer.
+    """
+    velocities = np.atleast_2d(np.asarray(velocities, dtype=float))
+    chunk = layer_index(heights, width) + layers_below
+    inside = (chunk >= 1) & (chunk <= n_layers)
+    index = chunk[inside] - 1
+    v = velocities[:, inside]
+    counts = np.bincount(index, minlength=n_layers).astype(float)
+    first = np.stack([np.bincount(index, weights=vc, minlength=n_layers) for vc in v])
+    second = np.stack([np.bincount(index, weights=vc * vc, minlength=n_layers) for vc in v])
+    return counts, first, second
 
 
 def window_layers(layers_below: int, n_layers: int) -> np.ndarray:

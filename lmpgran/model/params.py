@@ -22,13 +22,14 @@ from typing import Any
 import numpy as np
 
 from lmpgran.errors import ParameterError
-from lmpgran.model import contact, theory, validation
+from lmpgran.model import contact, geometry, theory, validation
 from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED, replica_seed  # noqa: F401 - where users look
 from lmpgran.model.validation import ENGINES, WAVEFORMS  # noqa: F401 - the allowed values, where users look
 
 #: Parameters added after run ids were first published: left out of the canonical JSON
 #: (hence of the run id) while they hold these defaults, so earlier runs keep their ids.
-_ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0}
+_ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0, "dimension": 2, "lateral": "walls",
+                        "columns_y": None}
 #: Run controls: how long a run goes on, not what it simulates.  Never part of the canonical JSON
 #: (so not of the run id): a run asked for a tighter target later is the same run, extended.
 RUN_CONTROLS = ("target_error", "max_cycles")
@@ -41,9 +42,9 @@ class StatePoint:
     Parameters
     ----------
     n_particles : int
-        N, number of discs.
+        N, number of discs (spheres in 3D).
     columns : int
-        Ω, number of columns; the box is Ω·D wide.
+        Sites of a layer along x: the box is columns·D wide.  In 2D the degeneracy Ω = columns.
     diameter : float
         D in cm.
     mass : float
@@ -111,6 +112,13 @@ class StatePoint:
         Index of an independent realization of the same physics (≥ 0).  Replica 0 runs with
         ``seed`` itself, replica r ≥ 1 with a seed derived from (seed, r) (:attr:`run_seed`),
         so replicas are different trajectories and each is its own run.
+    dimension : {2, 3}
+        2: discs in a vertical plane (the paper's bed); 3: spheres in a box of ``columns`` ×
+        ``columns_y`` sites, so Ω = columns · columns_y and μ0 = N/Ω (see :mod:`lmpgran.model.geometry`).
+    columns_y : int or None
+        3D only: sites along y (the box is columns_y·D deep); None → ``columns``.  Refused in 2D.
+    lateral : {"walls", "periodic"}
+        Flat granular side walls (as the paper's bed) or periodic lateral boundaries.
     """
 
     n_particles: int = 100
@@ -140,6 +148,9 @@ class StatePoint:
     engine: str = "lammps"
     poisson_ratio: float = 0.3
     replica: int = 0
+    dimension: int = 2
+    columns_y: int | None = None
+    lateral: str = "walls"
     target_error: float | None = None
     max_cycles: int | None = None
 
@@ -148,6 +159,8 @@ class StatePoint:
         validation.check_ranges(self)
         if self.target_error is not None and self.max_cycles is None:
             object.__setattr__(self, "max_cycles", 10 * self.cycles)
+        if self.columns_y is None:
+            object.__setattr__(self, "columns_y", validation.auto_columns_y(self))
         if self.stiffness is None:
             object.__setattr__(self, "stiffness", contact.DEFAULT_STIFFNESS[self.contact_model])
         if self.timestep is None:
@@ -178,13 +191,23 @@ class StatePoint:
         return theory.amplitude(self.gamma, self.frequency, self.gravity)
 
     @property
+    def geometry(self):
+        """The bed's :class:`~lmpgran.model.geometry.BedGeometry`: box, lattice, axes, lateral boundaries."""
+        return geometry.geometry(self.dimension, self.lateral, self.columns, self.columns_y, self.diameter)
+
+    @property
+    def degeneracy(self):
+        """Ω, the sites of one layer: ``columns`` in 2D, ``columns · columns_y`` in 3D."""
+        return self.geometry.degeneracy
+
+    @property
     def mu0(self):
         """μ0 = N/Ω, the rest thickness of the bed in layers."""
-        return self.n_particles / self.columns
+        return self.n_particles / self.degeneracy
 
     @property
     def width(self):
-        """Box width Ω·D in cm."""
+        """Box width columns·D along x in cm."""
         return self.columns * self.diameter
 
     @property
@@ -325,6 +348,7 @@ class StatePoint:
             ("stiffness", contact.DEFAULT_STIFFNESS[self.contact_model]),
             ("timestep", validation.auto_timestep(self)),
             ("box_height", validation.auto_box_height(self)),
+            ("columns_y", validation.auto_columns_y(self)),
         ):
             if values[name] == auto:
                 values[name] = None

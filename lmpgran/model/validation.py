@@ -12,13 +12,13 @@ import math
 
 from lmpgran import engines
 from lmpgran.errors import ParameterError
-from lmpgran.model import contact, theory
+from lmpgran.model import contact, geometry, theory
 from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED
 
 WAVEFORMS = ("sine", "triangle")
 #: The engines a StatePoint can name (:data:`lmpgran.engines.NAMES`; the first is the default).
 ENGINES = engines.NAMES
-_OPTIONAL = {"stiffness", "timestep", "box_height", "target_error", "max_cycles"}
+_OPTIONAL = {"stiffness", "timestep", "box_height", "target_error", "max_cycles", "columns_y"}
 
 
 def coerce_types(sp):
@@ -57,8 +57,7 @@ def check_ranges(sp):
         _require(sp, name, getattr(sp, name) > 0, "must be > 0")
     for name in ("damping", "tangential_damping_ratio", "friction", "relax_drag"):
         _require(sp, name, getattr(sp, name) >= 0, "must be ≥ 0")
-    _require(sp, "columns", sp.columns >= 1, "must be ≥ 1")
-    _require(sp, "n_particles", sp.n_particles >= sp.columns, f"must be ≥ columns ({sp.columns}): at least one full layer")
+    _check_shape(sp)
     _require(sp, "waveform", sp.waveform in WAVEFORMS, f"must be one of {', '.join(WAVEFORMS)}")
     _require(sp, "engine", sp.engine in ENGINES, f"must be one of {', '.join(ENGINES)}")
     _require(sp, "poisson_ratio", 0.0 <= sp.poisson_ratio < 0.5, "must be ≥ 0 and < 0.5")
@@ -82,6 +81,30 @@ def check_ranges(sp):
         value = getattr(sp, name)
         _require(sp, name, value is None or value > 0, "must be > 0 (or omitted for the automatic value)")
     _check_run_controls(sp)
+
+
+def _check_shape(sp):
+    """Dimension, lateral boundaries, the sites of a layer, and enough particles for one layer."""
+    _require(sp, "dimension", sp.dimension in geometry.DIMENSIONS,
+             f"must be one of {', '.join(map(str, geometry.DIMENSIONS))}")
+    _require(sp, "lateral", sp.lateral in geometry.LATERAL_NAMES, f"must be one of {', '.join(geometry.LATERAL_NAMES)}")
+    space, lateral = geometry.SPACES[sp.dimension], geometry.LATERALS[sp.lateral]
+    depth = len(space.lateral_axes) > 1
+    _require(sp, "columns_y", sp.columns_y is None or depth,
+             f"is for dimension = 3 only (a {sp.dimension}D bed has one lateral axis, x); leave it out")
+    least = lateral.minimum_columns
+    why = f" with lateral = '{sp.lateral}' (a particle must not touch its own image)" if least > 1 else ""
+    for name in ("columns", "columns_y") if depth else ("columns",):
+        value = getattr(sp, name)
+        _require(sp, name, value is None or value >= least, f"must be ≥ {least}{why}")
+    omega = _degeneracy(sp)
+    sites = "Ω = columns · columns_y" if depth else "columns"
+    _require(sp, "n_particles", sp.n_particles >= omega, f"must be ≥ {sites} ({omega}): at least one full layer")
+
+
+def auto_columns_y(sp):
+    """``columns_y`` when not given: ``columns`` for a bed with a second lateral axis (3D), else None."""
+    return sp.columns if len(geometry.SPACES[sp.dimension].lateral_axes) > 1 else None
 
 
 def _check_run_controls(sp):
@@ -139,15 +162,19 @@ def auto_box_height(sp):
     a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)
     jump = theory.jump_height_cm(sp.gamma, sp.frequency, sp.gravity, "plate_mean")
     t_f = float(theory.fermi_temperature_eq1a(sp.gamma, sp.diameter, sp.frequency, sp.gravity, "plate_mean"))
-    layers = math.ceil(sp.n_particles / sp.columns)
+    layers = math.ceil(sp.n_particles / _degeneracy(sp))
     room = max(4.0 * jump + 10.0 * sp.diameter, BOX_HEIGHT_TEMPERATURES * t_f)
     return layers * sp.diameter + 2.0 * a + room
+
+
+def _degeneracy(sp):
+    return geometry.geometry(sp.dimension, sp.lateral, sp.columns, sp.columns_y, sp.diameter).degeneracy
 
 
 def _required_box_height(sp):
     a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)
     jump = theory.jump_height_cm(sp.gamma, sp.frequency, sp.gravity, "plate_mean")
-    layers = math.ceil(sp.n_particles / sp.columns)
+    layers = math.ceil(sp.n_particles / _degeneracy(sp))
     return layers * sp.diameter + 2.0 * a + jump + 2.0 * sp.diameter
 
 

@@ -68,7 +68,8 @@ def _run_folder_defaults(first_file) -> dict:
         return {}
     sp = folder.statepoint()
     manifest = folder.manifest()
-    out = {"axis": "y", "layer_width": sp.diameter, "columns": sp.columns, "floor": sp.floor_mean,
+    out = {"axis": sp.geometry.space.vertical, "layer_width": sp.diameter, "columns": sp.degeneracy,
+           "floor": sp.floor_mean,
            "skip_steps": sp.transient_blocks * sp.block_steps, "floor_top": sp.amplitude, "reference": "mean"}
     dump_every = manifest.get("dump_every") if manifest is not None else None
     if dump_every:

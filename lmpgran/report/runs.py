@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran.analysis import confinement, ensemble, fits, observables, profiles
+from lmpgran.analysis import confinement, ensemble, fits, kinetic, observables, profiles
 from lmpgran.analysis.ensemble import count_range
 from lmpgran.io.runfolder import RunFolder, write_atomic
 from lmpgran.model.params import StatePoint
@@ -24,6 +24,7 @@ from lmpgran.report.summary import (
     BoltzmannSummary,
     CentreOfMassSummary,
     FermiSummary,
+    KineticSummary,
     RunSummary,
     convergence_of,
     eq1a_takeoff_and_plate_mean,
@@ -46,6 +47,8 @@ TABLE_COLUMNS = [
     "T_f eq1a takeoff [cm]",
     "T_f eq1a plate-mean [cm]",
 ]
+#: Columns :func:`format_table` adds when some run has them (the kinetic temperature).
+KINETIC_COLUMNS = ["T_kin x [cm]", "T_kin z [cm]", "T_kin z/x"]
 #: Columns :func:`format_table` adds when some point has more than one replica.
 ENSEMBLE_COLUMNS = ["replicas", "T_f err within [cm]", "T_f err ratio"]
 
@@ -66,6 +69,10 @@ class RunAnalysis:
         Centre of mass, Δz, ⟨(Δz)²⟩ with their within-run errors (None when the fits failed).
     ceiling : lmpgran.analysis.confinement.CeilingCheck or None
         Whether the box's ceiling shapes the profile.
+    kinetic : lmpgran.analysis.kinetic.KineticProfile or None
+        Mean velocity and kinetic temperature per layer (None for runs that recorded no velocities).
+    bulk : lmpgran.analysis.kinetic.BulkTemperature or None
+        The kinetic temperature of the fluidized layers.
     summary : RunSummary
         The results-table row of the run, typed.
     """
@@ -78,6 +85,8 @@ class RunAnalysis:
     fit_error: str
     observables: observables.RunObservables | None
     ceiling: confinement.CeilingCheck | None
+    kinetic: kinetic.KineticProfile | None
+    bulk: kinetic.BulkTemperature | None
     summary: RunSummary
 
 
@@ -119,14 +128,25 @@ def analyse_run(run_dir: str | Path, reference: str = "mean") -> RunAnalysis:
     ceiling = confinement.check_ceiling(mean_profile, sp)
     cycles_run, convergence = convergence_of(folder.manifest())
     takeoff, plate_mean = eq1a_takeoff_and_plate_mean(sp)
+    kinetic_profile, bulk = _kinetic(folder.path, reference, prof, fermi)
     summary = RunSummary(
         statepoint=sp, blocks=prof.n_blocks, reference=prof.reference, t_f_eq1a_takeoff=takeoff,
         t_f_eq1a_plate_mean=plate_mean, fit_error=error,
         fermi=FermiSummary.of(fermi, sp.mu0 * sp.diameter) if fermi is not None else None,
         boltzmann=BoltzmannSummary.of(boltz) if boltz is not None else None,
         centre_of_mass=CentreOfMassSummary.of(obs) if obs is not None else None,
-        ceiling=ceiling, cycles_run=cycles_run, convergence=convergence)
-    return RunAnalysis(folder.path, sp, prof, fermi, boltz, error, obs, ceiling, summary)
+        ceiling=ceiling, cycles_run=cycles_run, convergence=convergence,
+        kinetic=KineticSummary.of(bulk) if bulk is not None else None)
+    return RunAnalysis(folder.path, sp, prof, fermi, boltz, error, obs, ceiling, kinetic_profile, bulk, summary)
+
+
+def _kinetic(run_dir, reference, prof, fermi):
+    """(kinetic profile, bulk temperature over the fluidized layers) of a run; (None, None) without velocities."""
+    profile = kinetic.load_run(run_dir, reference)
+    if profile is None:
+        return None, None
+    mu, t_f = (fermi.params["mu"], fermi.params["T_f"]) if fermi is not None else (None, None)
+    return profile, profile.bulk(kinetic.fluidized_from(mu, t_f, prof.floor_top))
 
 
 def results_table(rows: Sequence[dict]) -> pd.DataFrame:
@@ -140,10 +160,10 @@ def results_table(rows: Sequence[dict]) -> pd.DataFrame:
 
 
 def analyse_runs(run_dirs: Iterable[str | Path], reference: str = "mean") -> list[RunAnalysis]:
-    """:func:`analyse_run` of each folder, sorted by waveform, N, Ω and Γ (the tables' order)."""
+    """:func:`analyse_run` of each folder, sorted by dimension, waveform, N, Ω and Γ (the tables' order)."""
     analyses = [analyse_run(d, reference) for d in run_dirs]
-    analyses.sort(key=lambda a: (a.statepoint.waveform, a.statepoint.n_particles, a.statepoint.columns,
-                                 a.statepoint.gamma))
+    analyses.sort(key=lambda a: (a.statepoint.dimension, a.statepoint.waveform, a.statepoint.n_particles,
+                                 a.statepoint.degeneracy, a.statepoint.columns, a.statepoint.gamma))
     return analyses
 
 
@@ -209,6 +229,9 @@ def format_table(table: pd.DataFrame) -> str:
         columns[at:at] = ENSEMBLE_COLUMNS
     if "engine" in table and set(table["engine"].dropna()) - {"lammps"}:
         columns.insert(1, "engine")
+    if "dimension" in table and set(table["dimension"].dropna()) - {2}:
+        columns[1:1] = ["dimension", "Omega"]
+    columns += [c for c in KINETIC_COLUMNS if c in table and table[c].notna().any()]
     return table[columns].to_string(index=False, float_format=lambda v: f"{v:.4g}")
 
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass, fields
 
 from lmpgran.analysis import confinement
 from lmpgran.analysis.fits import FitResult
+from lmpgran.analysis.kinetic import BulkTemperature
 from lmpgran.analysis.observables import RunObservables
 from lmpgran.io.runfolder import Manifest
 from lmpgran.model import theory
@@ -137,6 +138,45 @@ class CentreOfMassSummary:
 
 
 @dataclass(frozen=True)
+class KineticSummary:
+    """The kinetic temperature of a run's fluidized layers, in the units of T_f (:mod:`lmpgran.analysis.kinetic`).
+
+    Attributes
+    ----------
+    t_kin_x, t_kin_x_err, t_kin_y, t_kin_y_err, t_kin_z, t_kin_z_err : float
+        ⟨δv_c²⟩/g per component over the bulk and its jackknife error over blocks (cm; y is NaN in 2D, z vertical).
+    anisotropy, anisotropy_err : float
+        T_kin z / T_kin x and its error.
+    bulk_from : float
+        Lowest layer centre of the bulk, cm above the floor's mean (μ − 2 T_f, not below the floor's reach).
+    bulk_particles : float
+        Mean number of particles per sample in the bulk.
+    """
+
+    t_kin_x: float
+    t_kin_x_err: float
+    t_kin_y: float
+    t_kin_y_err: float
+    t_kin_z: float
+    t_kin_z_err: float
+    anisotropy: float
+    anisotropy_err: float
+    bulk_from: float
+    bulk_particles: float
+
+    COLUMNS = (("t_kin_x", "T_kin x [cm]"), ("t_kin_x_err", "T_kin x err [cm]"), ("t_kin_y", "T_kin y [cm]"),
+               ("t_kin_y_err", "T_kin y err [cm]"), ("t_kin_z", "T_kin z [cm]"), ("t_kin_z_err", "T_kin z err [cm]"),
+               ("anisotropy", "T_kin z/x"), ("anisotropy_err", "T_kin z/x err"), ("bulk_from", "T_kin from z [cm]"),
+               ("bulk_particles", "T_kin particles"))
+
+    @classmethod
+    def of(cls, bulk: BulkTemperature) -> KineticSummary:
+        """From a :class:`~lmpgran.analysis.kinetic.BulkTemperature`."""
+        return cls(*bulk.of("x"), *bulk.of("y"), *bulk.of("z"), bulk.anisotropy, bulk.anisotropy_error, bulk.z_min,
+                   bulk.particles)
+
+
+@dataclass(frozen=True)
 class ConvergenceSummary:
     """How a run that stops when converged ended (from its manifest's ``convergence``).
 
@@ -183,6 +223,8 @@ class RunSummary:
         Cycles of vibration the run did (from its manifest; None if not recorded).
     convergence : ConvergenceSummary or None
         For runs that stop when converged.
+    kinetic : KineticSummary or None
+        The bulk kinetic temperature (None for runs that recorded no velocities).
     """
 
     statepoint: StatePoint
@@ -197,6 +239,7 @@ class RunSummary:
     ceiling: confinement.CeilingCheck | None = None
     cycles_run: float | None = None
     convergence: ConvergenceSummary | None = None
+    kinetic: KineticSummary | None = None
 
     @property
     def amplitude_over_diameter(self) -> float:
@@ -216,8 +259,9 @@ class RunSummary:
         columns out, so a table of runs that all lack them has no such columns.
         """
         sp = self.statepoint
-        row = {"Gamma": sp.gamma, "engine": sp.engine, "waveform": sp.waveform, "N": sp.n_particles,
-               "Omega": sp.columns, "f [Hz]": sp.frequency, "g [cm/s2]": sp.gravity, "D [cm]": sp.diameter,
+        row = {"Gamma": sp.gamma, "engine": sp.engine, "waveform": sp.waveform, "dimension": sp.dimension,
+               "lateral": sp.lateral, "N": sp.n_particles, "Omega": sp.degeneracy,
+               "sites": " x ".join(map(str, sp.geometry.sites)), "f [Hz]": sp.frequency, "g [cm/s2]": sp.gravity, "D [cm]": sp.diameter,
                "m [g]": sp.mass, "K [dyn/cm1.5]": sp.stiffness, "gamma_n [1/s]": sp.damping, "A [cm]": sp.amplitude,
                "A/D": self.amplitude_over_diameter, "R": self.fermi_criterion, "mu0 D [cm]": sp.mu0 * sp.diameter,
                "cycles": sp.cycles, "blocks": self.blocks, "reference": self.reference,
@@ -227,7 +271,7 @@ class RunSummary:
         row.update(confinement.table_columns(self.ceiling))
         if self.cycles_run is not None:
             row["cycles run"] = self.cycles_run
-        for group in (self.convergence, self.fermi, self.boltzmann, self.centre_of_mass):
+        for group in (self.convergence, self.fermi, self.boltzmann, self.centre_of_mass, self.kinetic):
             if group is not None:
                 row.update(_row(group, group.COLUMNS))
         return row
@@ -252,7 +296,7 @@ def convergence_of(manifest: Manifest | None) -> tuple[float | None, Convergence
 
 def _check_columns():
     """Every field of every group has its column (run at import: a missing one fails at once)."""
-    for group in (FermiSummary, BoltzmannSummary, CentreOfMassSummary, ConvergenceSummary):
+    for group in (FermiSummary, BoltzmannSummary, CentreOfMassSummary, ConvergenceSummary, KineticSummary):
         if [f.name for f in fields(group)] != [name for name, _column in group.COLUMNS]:
             raise TypeError(f"{group.__name__}.COLUMNS does not name every field in order")
 
