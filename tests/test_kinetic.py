@@ -182,3 +182,51 @@ def test_analyze_on_a_3d_dump_bins_heights_along_z_as_the_live_profile(run_3d_wi
     # a foreign copy of the dump (no run folder beside it): z is the vertical of a 3D dump
     (tmp_path / "copy.lammpstrj").write_bytes((run_dir / "dump.lammpstrj").read_bytes())
     assert report.analyse_dump(tmp_path / "copy.lammpstrj").settings["axis"] == ("z", "dump")
+
+
+# --------------------------------------------------------------------------- velocity distributions
+
+
+def test_velocity_histograms_are_normalised_and_their_variance_is_the_live_t_kin(sine_run):
+    from lmpgran.analysis import velocity
+
+    sp, run_dir = sine_run
+    folder = RunFolder(run_dir)
+    engine = engines.get("lammps")
+    histograms, moments = engine.band_histograms(sp, folder), engine.block_moments(sp, folder)
+    assert histograms.components == ("x", "z") and histograms.counts.shape[:3] == (3, 2, sp.n_blocks)
+    found = velocity.distributions(histograms, moments)
+    assert {(d.band.name, d.component) for d in found} >= {("floor", "x"), ("floor", "z"), ("surface", "x")}
+    for d in found:
+        dc = np.diff(d.c)[0]
+        assert d.in_range == pytest.approx(1.0, abs=1e-12)  # every velocity of the band's layers, once
+        assert d.pdf.sum() * dc == pytest.approx(d.in_range, rel=1e-12)  # a density in c
+        # the histogram's variance is the band's ⟨δv²⟩ from the live moments, to its bin width
+        assert d.variance_histogram == pytest.approx(d.sigma**2, rel=0.02)
+        assert np.isfinite(d.kurtosis) and d.kurtosis_error > 0
+
+
+def test_tail_measures_are_those_of_a_gaussian_for_a_gaussian():
+    from lmpgran.analysis import velocity
+    from lmpgran.engines.base import BandHistograms
+    from lmpgran.model import bands
+
+    rng = np.random.default_rng(7)
+    edges = bands.histogram_edges(8.0)
+    band = bands.Band("surface", 1, 1)
+    n_blocks, per_block = 10, 20000
+    v = rng.standard_normal((n_blocks, per_block))
+    counts = np.array([np.histogram(b, edges)[0] for b in v], dtype=float)[None, None]
+    moments = BlockMoments(np.full((n_blocks, 1), per_block / 10.0), v.sum(axis=1)[None, :, None] / 10.0,
+                           (v**2).sum(axis=1)[None, :, None] / 10.0, ("z",), np.array([1]))
+    (d,) = velocity.distributions(BandHistograms((band,), ("z",), edges, counts, 10), moments)
+    assert abs(d.kurtosis - 3.0) < 4 * d.kurtosis_error and d.kurtosis_error < 0.05
+    assert abs(d.tail_ratio - 1.0) < 4 * d.tail_ratio_error
+    assert abs(d.tail_exponent - 2.0) < 4 * d.tail_exponent_error
+    core = np.abs(d.c) < 2
+    pull = (d.pdf[core] - velocity.gaussian(d.c[core])) / d.pdf_error[core]
+    assert np.mean(pull**2) < 2.0  # f(c) is the Gaussian within its error bars
+    c = np.linspace(-12, 12, 24001)
+    for law in (velocity.gaussian, velocity.stretched):  # both references are unit-variance densities
+        assert np.trapezoid(law(c), c) == pytest.approx(1.0, rel=1e-6)
+        assert np.trapezoid(c**2 * law(c), c) == pytest.approx(1.0, rel=1e-4)

@@ -114,6 +114,30 @@ class BlockMoments:
     layer: np.ndarray
 
 
+@dataclass(frozen=True)
+class BandHistograms:
+    """Velocity histograms a run accumulated in height bands (:mod:`lmpgran.model.bands`), one per block.
+
+    Attributes
+    ----------
+    bands : tuple of lmpgran.model.bands.Band
+    components : tuple of str
+        Analysis names of the components (z vertical).
+    edges : ndarray of float64, shape (n_bins + 1,)
+        Bin edges, cm/s.
+    counts : ndarray of float64, shape (n_bands, n_components, n_blocks, n_bins)
+        Velocities per bin, summed over each block's samples.
+    samples_per_block : int
+        Samples behind each block.
+    """
+
+    bands: tuple
+    components: tuple[str, ...]
+    edges: np.ndarray
+    counts: np.ndarray
+    samples_per_block: int
+
+
 def moments_per_block(samples, per_block: int, components: tuple[str, ...], layer: np.ndarray) -> BlockMoments:
     """Per-sample (count, Σv, Σv²) of each layer (:func:`lmpgran.model.layers.moments_in_window`) as means per
     sample in each block of ``per_block`` consecutive samples (a trailing incomplete block is dropped), as LAMMPS's
@@ -262,6 +286,10 @@ class Engine(abc.ABC):
     @abc.abstractmethod
     def block_counts(self, sp: StatePoint, folder: RunFolder, reference: str) -> BlockCounts:
         """The layer counts per block for one height reference (``mean``, ``floor``, ``lowest``)."""
+
+    def band_histograms(self, sp: StatePoint, folder: RunFolder) -> BandHistograms | None:
+        """The velocity histograms in the bed's height bands; None when the run recorded none."""
+        return None
 
     def block_moments(self, sp: StatePoint, folder: RunFolder, reference: str = "mean") -> BlockMoments | None:
         """The velocity moments per layer and block for one height reference; None when the run did not record

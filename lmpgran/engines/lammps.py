@@ -22,6 +22,7 @@ import numpy as np
 
 from lmpgran.engines import lammps_env, render
 from lmpgran.engines.base import (
+    BandHistograms,
     BlockCounts,
     BlockMoments,
     ComSamples,
@@ -33,7 +34,7 @@ from lmpgran.engines.base import (
 from lmpgran.errors import EngineRunError, LmpgranError, RelaxationError
 from lmpgran.io import lammps_output
 from lmpgran.io.runfolder import RunFolder
-from lmpgran.model import layers
+from lmpgran.model import bands, layers
 from lmpgran.model.params import StatePoint
 
 #: Height references of the live profile, one ``layers_<reference>.txt`` each.
@@ -46,6 +47,15 @@ _RUN_LINE = re.compile(r"^run\s+(\d+)\s*$")
 def layer_file(reference: str) -> str:
     """The live profile file of one height reference."""
     return f"layers_{reference}.txt"
+
+
+def velocity_file(band: str, component: str) -> str:
+    """The live velocity histogram of one band and component (analysis name: z is vertical)."""
+    return f"velocities_{band}_{component}.txt"
+
+
+#: Every velocity histogram a bed may write (3D beds write all, 2D beds those of x and z).
+VELOCITY_FILES = tuple(velocity_file(band, c) for band in ("floor", "surface", "above") for c in ("x", "y", "z"))
 
 
 #: Values of a layer file before the velocity moments: the count and the height.
@@ -146,7 +156,7 @@ class LammpsEngine(Engine):
     label = "LAMMPS"
     template = "bed.lmp.j2"
     input_name, resume_name, log_name = "in.lammps", "in.resume.lammps", "log.lammps"
-    outputs = (*(layer_file(ref) for ref in HEIGHT_REFERENCES), RunFolder.COM, "dump.lammpstrj")
+    outputs = (*(layer_file(ref) for ref in HEIGHT_REFERENCES), RunFolder.COM, "dump.lammpstrj", *VELOCITY_FILES)
     supports_convergence = True
 
     def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False):
@@ -162,6 +172,7 @@ class LammpsEngine(Engine):
             "n_layers": sp.n_layers,
             "layer_formula": lambda ref: layers.lammps_chunk_formula(f"v_h_{ref}", sp.diameter, sp.layers_below),
             "chunk_values": lambda ref: chunk_values(sp.geometry.space, ref),
+            "histogram_bins": bands.HISTOGRAM_BINS,
         })
         return render.environment().get_template(self.template).render(**context)
 
@@ -236,6 +247,17 @@ class LammpsEngine(Engine):
     def block_moments(self, sp, folder, reference="mean"):
         blocks = lammps_output.read_ave_chunk(folder.file(layer_file(reference)))
         return moments_of(blocks, sp.geometry.space, layers.window_layers(sp.layers_below, blocks.counts.shape[1]))
+
+    def band_histograms(self, sp, folder):
+        space, found = sp.geometry.space, []
+        for band in sp.velocity_bands:
+            paths = [folder.file(velocity_file(band.name, name)) for name, _axis in space.components]
+            if not all(p.is_file() for p in paths):
+                return None  # a run folder made before the histograms were recorded
+            found.append([lammps_output.read_ave_histo(p).counts for p in paths])
+        return BandHistograms(tuple(sp.velocity_bands), tuple(name for name, _axis in space.components),
+                              bands.histogram_edges(sp.velocity_range), np.asarray(found, dtype=float),
+                              sp.block_steps // sp.sample_every)
 
     def com_samples(self, sp, folder):
         steps, values, _names = lammps_output.read_ave_time(folder.file(RunFolder.COM))

@@ -83,6 +83,58 @@ def read_ave_chunk(path) -> ChunkBlocks:
     return ChunkBlocks(np.array(steps, np.int64), np.array(totals), data[:, :, 1].copy(), data[:, :, 2:].copy())
 
 
+@dataclass(frozen=True)
+class HistogramBlocks:
+    """The histograms a ``fix ave/histo … mode vector … file`` wrote, one per output step.
+
+    Attributes
+    ----------
+    steps : ndarray of int64, shape (n_blocks,)
+    total : ndarray of float64, shape (n_blocks,)
+        Values inside the range, per block.
+    missing : ndarray of float64, shape (n_blocks,)
+        Values outside it (with ``beyond ignore``), per block.
+    counts : ndarray of float64, shape (n_blocks, n_bins)
+        Values per bin, summed over the block's samples.
+    """
+
+    steps: np.ndarray
+    total: np.ndarray
+    missing: np.ndarray
+    counts: np.ndarray
+
+
+def read_ave_histo(path) -> HistogramBlocks:
+    """Read a ``fix ave/histo`` output file (``#`` lines anywhere: a resumed run appends its header again).
+
+    LAMMPS prints counts with ``%g``: exact below 10⁶ per bin and block.
+
+    Raises
+    ------
+    OutputFormatError
+        If a block header or row is malformed or the last block is incomplete.
+    """
+    path = Path(path)
+    lines = [ln.split() for ln in path.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+    steps, total, missing, blocks = [], [], [], []
+    i = 0
+    while i < len(lines):
+        head = lines[i]
+        if len(head) != 6:
+            raise OutputFormatError(f"{path}: expected 'STEP NBINS TOTAL MISSING MIN MAX', got {' '.join(head)!r}")
+        n_bins = int(head[1])
+        rows = lines[i + 1:i + 1 + n_bins]
+        if len(rows) < n_bins or any(len(r) != 4 for r in rows):
+            raise OutputFormatError(f"{path}: block at step {head[0]} has {len(rows)} of {n_bins} rows")
+        steps.append(int(head[0]))
+        total.append(float(head[2]))
+        missing.append(float(head[3]))
+        blocks.append([float(r[2]) for r in rows])
+        i += 1 + n_bins
+    return HistogramBlocks(np.array(steps, np.int64), np.array(total), np.array(missing),
+                           np.array(blocks, dtype=float).reshape(len(blocks), -1))
+
+
 def read_ave_time(path):
     """Read a ``fix ave/time … file`` with scalar values.
 

@@ -152,6 +152,8 @@ class RunFolder:
     RELAX = "relax.txt"
     #: The profile ``analyze`` writes of a run folder.
     PROFILE = "profile.csv"
+    #: The kinetic temperature per layer a sweep writes of a run folder that recorded velocities.
+    KINETIC = "kinetic.csv"
 
     def __post_init__(self):
         object.__setattr__(self, "path", Path(self.path))

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from lmpgran.errors import ParameterError
-from lmpgran.model import contact, geometry, theory, validation
+from lmpgran.model import bands, contact, geometry, theory, validation
 from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED, replica_seed  # noqa: F401 - where users look
 from lmpgran.model.validation import ENGINES, WAVEFORMS  # noqa: F401 - the allowed values, where users look
 
@@ -199,6 +199,16 @@ class StatePoint:
     def degeneracy(self):
         """Ω, the sites of one layer: ``columns`` in 2D, ``columns · columns_y`` in 3D."""
         return self.geometry.degeneracy
+
+    @property
+    def velocity_bands(self):
+        """The height bands of the velocity histograms (:func:`lmpgran.model.bands.bands`)."""
+        return bands.bands(self.amplitude, self.mu0, self.diameter)
+
+    @property
+    def velocity_range(self):
+        """Half-width of the velocity histograms in cm/s (:func:`lmpgran.model.bands.histogram_range`)."""
+        return bands.histogram_range(self.gamma, self.gravity, self.omega)
 
     @property
     def mu0(self):

@@ -70,7 +70,8 @@ def record_ceiling(analysis: RunAnalysis) -> None:
 
 def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, title: str | None = None) -> Results:
     """A sweep's finished runs → ``results.csv``, ``replicas.csv``, ``profiles.png`` in its folder, and in each
-    run folder its ``profile.csv`` and ``fit.json`` (and the ceiling check in its manifest)."""
+    run folder its ``profile.csv``, ``kinetic.csv`` (T_kin per layer, when it recorded velocities) and ``fit.json``
+    (and the ceiling check in its manifest)."""
     sweep_dir = Path(sweep_dir)
     table, replicas, analyses = summarize_ensemble(run_dirs)
     written = [write_table(table, sweep_dir / RESULTS), write_table(replicas, sweep_dir / REPLICAS),
@@ -78,6 +79,8 @@ def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, t
     for a in analyses:
         folder = RunFolder(a.run_dir)
         write_table(a.profile.to_frame(), folder.file(RunFolder.PROFILE))
+        if a.kinetic is not None:
+            write_table(a.kinetic.to_frame(), folder.file(RunFolder.KINETIC))
         write_fit_json(a, folder.file("fit.json"))
         record_ceiling(a)
     return Results(table, replicas, analyses, written)
@@ -95,5 +98,7 @@ def write_run_analysis(run_dirs: Sequence[str | Path], out_dir: str | Path | Non
                    plot.save_figure(plot.profiles_figure(analyses, table=table), out / PROFILES)]
         for a in analyses:
             written.append(write_table(a.profile.to_frame(), out / f"profile_{a.statepoint.run_id}.csv"))
+            if a.kinetic is not None:
+                written.append(write_table(a.kinetic.to_frame(), out / f"kinetic_{a.statepoint.run_id}.csv"))
             write_fit_json(a, out / f"fit_{a.statepoint.run_id}.json")
     return Results(table, replicas, analyses, written)
