@@ -26,6 +26,8 @@ def paper_root(tmp_path_factory):
          {"stiffness": [1e6, 1e7], "mass": [4.188e-3]}),
         ("beyond_damping_quick", {"n_particles": 100, "columns": 4, "waveform": "sine", "gamma": 2.0},
          {"damping": [1000.0, 2500.0]}),
+        ("beyond_3d_n400_w4_quick", {"dimension": 3, "n_particles": 96, "columns": 4, "waveform": "sine"},
+         {"gamma": [2.0, 3.0]}),
     ):
         outcomes = sweep.run_sweep(sweep.SweepSpec(name, {**base, **TINY}, grid), root=root, workers=2, progress=False)
         assert all(o.done for o in outcomes)
@@ -54,6 +56,12 @@ def test_report_writes_the_figures_and_the_tables(paper_root):
     assert "| 100 | 1000 | 2 |" in damping and "| 100 | 2500 | 2 |" in damping
     assert "## μ-sensitivity of C" in text and "| paper_sine_n100_w4 | " in text.split("μ-sensitivity")[1]
     assert not list(out.glob(".*tmp*"))
+    kinetic = text.split("## Beyond the paper: the Fermi temperature against the kinetic temperature")[1]
+    assert kinetic.count("| 2D, N = 100, Ω = 4 | ") >= 3 + 2 and kinetic.count("| 3D, N = 400, Ω = 4 × 4 | ") >= 2 + 2
+    assert "### The 3D bed" in kinetic and "### Velocity distributions" in kinetic
+    assert "| 2D, N = 100, Ω = 4 | 2 | surface | x |" in kinetic  # the Γ nearest 2.5 of each bed: the first
+    for name in ("fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png"):
+        assert (out / name).read_bytes()[:4] == b"\x89PNG", name
 
 
 def test_line_fits_recover_known_slopes_with_intervals():

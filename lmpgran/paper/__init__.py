@@ -21,6 +21,7 @@ from pathlib import Path
 from lmpgran.io.runfolder import SweepFolder
 from lmpgran.paper.report import paper_markdown, write_paper_report
 from lmpgran.paper.study import (
+    BEYOND_3D,
     BEYOND_DAMPING,
     BEYOND_PRESETS,
     BEYOND_STIFFNESS,
@@ -30,6 +31,7 @@ from lmpgran.paper.study import (
     GAMMA_SETS,
     JUMP_SWEEP,
     JUMP_TABLE,
+    KINETIC_SETS,
     PAPER_C,
     PAPER_DAMPING,
     PAPER_PRESETS,
@@ -41,8 +43,8 @@ from lmpgran.paper.study import (
 from lmpgran.paper.tables import com_fits, mu_sensitivity, paper_tables, scaling_fits, stiffness_fits
 
 __all__ = [
-    "BEYOND_DAMPING", "BEYOND_PRESETS", "BEYOND_STIFFNESS", "BEYOND_STIFFNESS_E", "FIG1", "FIG2", "GAMMA_SETS",
-    "JUMP_SWEEP", "JUMP_TABLE", "PAPER_C", "PAPER_DAMPING", "PAPER_PRESETS", "PRESETS", "SCALING_SETS",
+    "BEYOND_3D", "BEYOND_DAMPING", "BEYOND_PRESETS", "BEYOND_STIFFNESS", "BEYOND_STIFFNESS_E", "FIG1", "FIG2", "GAMMA_SETS",
+    "JUMP_SWEEP", "JUMP_TABLE", "KINETIC_SETS", "PAPER_C", "PAPER_DAMPING", "PAPER_PRESETS", "PRESETS", "SCALING_SETS",
     "STIFFNESS_SETS", "com_fits", "jump_spec", "mu_sensitivity", "paper_markdown", "paper_tables", "run_all",
     "scaling_fits", "stiffness_fits", "write", "write_paper_report",
 ]

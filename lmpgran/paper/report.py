@@ -16,9 +16,20 @@ import pandas as pd
 from lmpgran.analysis.ensemble import count_range
 from lmpgran.io.runfolder import write_atomic
 from lmpgran.model import theory
-from lmpgran.paper.study import BEYOND_DAMPING, FIG1, FIG2, GAMMA_SETS, PAPER_C, SCALING_SETS, STIFFNESS_SETS
+from lmpgran.paper import kinetic
+from lmpgran.paper.study import (
+    BEYOND_3D,
+    BEYOND_DAMPING,
+    FIG1,
+    FIG2,
+    GAMMA_SETS,
+    KINETIC_SETS,
+    PAPER_C,
+    SCALING_SETS,
+    STIFFNESS_SETS,
+)
 from lmpgran.paper.tables import Tables, com_fits, jump_h0, paper_tables, scaling_fits, stiffness_fits
-from lmpgran.plot import paper_figures, profiles_figure, save_figure
+from lmpgran.plot import kinetic_figures, paper_figures, profiles_figure, save_figure
 
 #: The template of ``report.md`` (package data of :mod:`lmpgran.paper`).
 TEMPLATE = "report.md.j2"
@@ -149,7 +160,7 @@ def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
     return {**_error_context(tables), "ratio_rows": _ratio_rows(tables), "ceiling_bound": _ceiling_bound(tables),
             "chi2_rows": _chi2_rows(tables), "eq1_rows": _eq1_rows(tables, jump_table), "scaling_rows": scaling,
             **_com_context(tables), "stiffness": _stiffness_sections(tables), "damping_rows": _damping_rows(tables),
-            "figures": figures}
+            **kinetic.kinetic_context(tables), "figures": figures}
 
 
 def _environment() -> jinja2.Environment:
@@ -188,6 +199,27 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
              for stem, how in STIFFNESS_SETS.items() if stiffness_fits(tables, stem)]
     if stiff:
         figures["fig7_stiffness.png"] = paper_figures.figure7(stiff)
+    figures.update(kinetic_figures_of(tables))
+    return figures
+
+
+def kinetic_figures_of(tables: Tables) -> dict:
+    """The figures of the kinetic section: T_f against T_kin, the T_kin(z) profiles, the velocity distributions,
+    the 3D density profiles."""
+    present = {label: stem for stem, label in KINETIC_SETS.items()
+               if stem in tables and "T_kin x [cm]" in tables[stem][0]}
+    figures = {}
+    if present:
+        factors = {(label, c): f.mean for label, stem in present.items() for c in kinetic.COMPONENTS
+                   if (f := kinetic.factor(tables[stem][0], c)) is not None}
+        figures["fig8_tkin.png"] = kinetic_figures.tkin_figure(
+            {label: tables[stem][0] for label, stem in present.items()}, factors)
+        figures["fig9_tkin_profiles.png"] = kinetic_figures.tkin_profiles_figure(
+            {label: tables[stem][1] for label, stem in present.items()})
+        figures["fig10_velocities.png"] = kinetic_figures.velocity_figure(
+            {label: kinetic.velocity_distributions(kinetic.nearest(tables[stem][1])) for label, stem in present.items()})
+    if BEYOND_3D in tables:
+        figures["fig11_3d_profiles.png"] = profiles_figure(tables[BEYOND_3D][1], title=KINETIC_SETS[BEYOND_3D])
     return figures
 
 
@@ -214,7 +246,8 @@ def write_paper_report(root: str | Path, out_dir: str | Path, suffix: str = "",
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tables = paper_tables(root, suffix)
-    order = ["fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png", "fig4.png", "fig7_stiffness.png"]
+    order = ["fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png", "fig4.png", "fig7_stiffness.png",
+             "fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png"]
     figures = paper_figures_of(tables, jump_table)
     written = [save_figure(figures[name], out / name) for name in order if name in figures]
     write_atomic(out / "report.md", paper_markdown(tables, jump_table, sorted(p.name for p in written)))

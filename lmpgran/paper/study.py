@@ -41,9 +41,14 @@ STIFFNESS_SETS = {BEYOND_STIFFNESS: "at fixed damping γ_n", BEYOND_STIFFNESS_E:
 #: Beyond the paper: T_f against the contact damping γ_n, for two bed depths.
 BEYOND_DAMPING = "beyond_damping"
 
+#: Beyond the paper: a 3D bed (N = 400 spheres on 4 × 4 sites, μ0 = 25), sine floor, Γ = 1.5 … 4.
+BEYOND_3D = "beyond_3d_n400_w4"
+#: The sweeps whose kinetic temperature and velocity distributions the report compares: stem → label.
+KINETIC_SETS = {FIG2: "2D, N = 100, Ω = 4", BEYOND_3D: "3D, N = 400, Ω = 4 × 4"}
+
 #: The paper's sweeps, run first, then the single-ball jumps, then the sweeps beyond the paper.
 PAPER_PRESETS = [FIG1, *GAMMA_SETS, *SCALING_SETS]
-BEYOND_PRESETS = [*STIFFNESS_SETS, BEYOND_DAMPING]
+BEYOND_PRESETS = [*STIFFNESS_SETS, BEYOND_DAMPING, BEYOND_3D]
 PRESETS = PAPER_PRESETS + BEYOND_PRESETS
 #: The single-ball jumps' sweep (``paper_jump`` or ``paper_jump_quick``) and their table in it.
 JUMP_SWEEP = "paper_jump"

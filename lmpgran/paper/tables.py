@@ -16,7 +16,15 @@ import pandas as pd
 from lmpgran.analysis import fits, observables
 from lmpgran.io.runfolder import SweepFolder
 from lmpgran.model import theory
-from lmpgran.paper.study import BEYOND_DAMPING, BEYOND_STIFFNESS, FIG1, GAMMA_SETS, SCALING_SETS, STIFFNESS_SETS
+from lmpgran.paper.study import (
+    BEYOND_3D,
+    BEYOND_DAMPING,
+    BEYOND_STIFFNESS,
+    FIG1,
+    GAMMA_SETS,
+    SCALING_SETS,
+    STIFFNESS_SETS,
+)
 from lmpgran.report.runs import RunAnalysis, analyse_runs, per_point, results_table
 
 #: Per-run columns of the paper's tables beyond the generic results: the Fermi fit with μ = μ0·D
@@ -74,7 +82,7 @@ def paper_tables(root: str | Path, suffix: str = "") -> Tables:
         Keyed by preset stem; sweeps with no finished run are absent.
     """
     out = {}
-    for stem in [FIG1, *GAMMA_SETS, *SCALING_SETS, *STIFFNESS_SETS, BEYOND_DAMPING]:
+    for stem in [FIG1, *GAMMA_SETS, *SCALING_SETS, *STIFFNESS_SETS, BEYOND_DAMPING, BEYOND_3D]:
         runs = SweepFolder(Path(root) / f"{stem}{suffix}").finished_runs()
         if runs:
             out[stem] = sweep_table(runs)

@@ -245,3 +245,17 @@ def write_fit_json(analysis: RunAnalysis, path: str | Path) -> None:
         "fit_error": analysis.fit_error,
     }
     write_atomic(path, json.dumps(payload, indent=2) + "\n")
+
+
+def velocity_distributions(analysis: RunAnalysis) -> list:
+    """The velocity distributions of a run in its height bands (:func:`lmpgran.analysis.velocity.distributions`);
+    [] for a run that recorded none."""
+    from lmpgran import engines
+    from lmpgran.analysis import velocity
+
+    sp, folder = analysis.statepoint, RunFolder(analysis.run_dir)
+    engine = engines.get(sp.engine)
+    histograms, moments = engine.band_histograms(sp, folder), engine.block_moments(sp, folder)
+    if histograms is None or moments is None:
+        return []
+    return velocity.distributions(histograms, moments)
