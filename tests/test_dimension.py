@@ -226,4 +226,7 @@ def test_a_killed_3d_run_resumes_as_if_uninterrupted(tmp_path, engine):
     assert [f for s, f in a if s < step] == [f for s, f in b if s < step]  # the same run up to the checkpoint
     if engine == "lammps":  # one process: the resumed run repeats the uninterrupted one bit for bit
         assert (full / name).read_bytes() == (cut / name).read_bytes()
+        data = lambda p: [ln for ln in p.read_text().splitlines() if not ln.startswith("#")]
+        for output in ("layers_mean.txt", "velocities_surface_z.txt", "velocities_floor_y.txt"):
+            assert data(full / output) == data(cut / output), output  # each block once, the same blocks
     assert profiles.load_run(cut).n_blocks == sp.n_blocks
