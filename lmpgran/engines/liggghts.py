@@ -193,7 +193,8 @@ class LiggghtsEngine(Engine):
         lines = [f"  LIGGGHTS model {contact.normal_model}: " + "; ".join(
             f"{name} {', '.join(f'{v:.4g}' for v in values[:2])}" for name, _kind, values in contact.properties)]
         if contact.restitution:
-            lines.append(f"  LIGGGHTS restitution (constant): discs {contact.restitution['particle']:.3f}, "
+            lines.append(f"  LIGGGHTS restitution (constant): {sp.geometry.space.particle} "
+                         f"{contact.restitution['particle']:.3f}, "
                          f"walls {contact.restitution['wall']:.3f}, the paper's law's at v = "
                          f"{contact.matching_speed:.3g} cm/s")
         return lines
