@@ -1,6 +1,6 @@
 """The LAMMPS engine: the bed run in-process through LAMMPS's Python module (under ``mpiexec`` too).
 
-The input (``templates/bed2d.lmp.j2``) runs unchanged with ``lmp -in in.lammps``.  The runner
+The input (``templates/bed.lmp.j2``) runs unchanged with ``lmp -in in.lammps``.  The runner
 executes it as rendered, except that each ``run`` marked ``# lmpgran: chunked-run K`` is split
 into runs of K steps (``pre no post no`` after the first) so that a progress bar can follow
 the cycles, and each ``write_restart`` marked ``# lmpgran: checkpoint STEP`` is reported as a
@@ -18,9 +18,13 @@ import contextlib
 import re
 from dataclasses import dataclass
 
+import numpy as np
+
 from lmpgran.engines import lammps_env, render
 from lmpgran.engines.base import (
+    BandHistograms,
     BlockCounts,
+    BlockMoments,
     ComSamples,
     Engine,
     Plan,
@@ -30,7 +34,7 @@ from lmpgran.engines.base import (
 from lmpgran.errors import EngineRunError, LmpgranError, RelaxationError
 from lmpgran.io import lammps_output
 from lmpgran.io.runfolder import RunFolder
-from lmpgran.model import layers
+from lmpgran.model import bands, layers
 from lmpgran.model.params import StatePoint
 
 #: Height references of the live profile, one ``layers_<reference>.txt`` each.
@@ -43,6 +47,40 @@ _RUN_LINE = re.compile(r"^run\s+(\d+)\s*$")
 def layer_file(reference: str) -> str:
     """The live profile file of one height reference."""
     return f"layers_{reference}.txt"
+
+
+def velocity_file(band: str, component: str) -> str:
+    """The live velocity histogram of one band and component (analysis name: z is vertical)."""
+    return f"velocities_{band}_{component}.txt"
+
+
+#: Every velocity histogram a bed may write (3D beds write all, 2D beds those of x and z).
+VELOCITY_FILES = tuple(velocity_file(band, c) for band in ("floor", "surface", "above") for c in ("x", "y", "z"))
+
+
+#: Values of a layer file before the velocity moments: the count and the height.
+_MOMENTS_FROM = 2
+
+
+def chunk_values(space, reference: str) -> list[str]:
+    """The per-atom values a layer file averages, in the file's order: the count (``v_one``), the height, then
+    for each velocity component of ``space`` (:attr:`~lmpgran.model.geometry.Space.components`) the
+    velocity and its square.  With ``norm none`` each is the mean per sample of its sum over the layer."""
+    values = ["v_one", f"v_h_{reference}"]
+    for _name, axis in space.components:
+        values += [f"v{axis}", f"v_v{axis}2"]
+    return values
+
+
+def moments_of(blocks: lammps_output.ChunkBlocks, space, layer) -> BlockMoments | None:
+    """The velocity moments of a layer file's blocks (None for a file written before they were recorded)."""
+    n = len(space.components)
+    if blocks.values.shape[2] < _MOMENTS_FROM + 2 * n:
+        return None
+    first = blocks.values[:, :, _MOMENTS_FROM::2][:, :, :n]
+    second = blocks.values[:, :, _MOMENTS_FROM + 1::2][:, :, :n]
+    return BlockMoments(blocks.values[:, :, 0], np.moveaxis(first, 2, 0).copy(), np.moveaxis(second, 2, 0).copy(),
+                        tuple(name for name, _axis in space.components), layer)
 
 
 @dataclass(frozen=True)
@@ -116,9 +154,9 @@ class LammpsEngine(Engine):
 
     name = "lammps"
     label = "LAMMPS"
-    template = "bed2d.lmp.j2"
+    template = "bed.lmp.j2"
     input_name, resume_name, log_name = "in.lammps", "in.resume.lammps", "log.lammps"
-    outputs = (*(layer_file(ref) for ref in HEIGHT_REFERENCES), RunFolder.COM, "dump.lammpstrj")
+    outputs = (*(layer_file(ref) for ref in HEIGHT_REFERENCES), RunFolder.COM, "dump.lammpstrj", *VELOCITY_FILES)
     supports_convergence = True
 
     def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False):
@@ -133,6 +171,8 @@ class LammpsEngine(Engine):
             "layers_below": sp.layers_below,
             "n_layers": sp.n_layers,
             "layer_formula": lambda ref: layers.lammps_chunk_formula(f"v_h_{ref}", sp.diameter, sp.layers_below),
+            "chunk_values": lambda ref: chunk_values(sp.geometry.space, ref),
+            "histogram_bins": bands.HISTOGRAM_BINS,
         })
         return render.environment().get_template(self.template).render(**context)
 
@@ -220,6 +260,21 @@ class LammpsEngine(Engine):
         blocks = lammps_output.read_ave_chunk(folder.file(layer_file(reference)))
         # v_one with norm none: the mean count per sample, at full precision
         return BlockCounts(blocks.values[:, :, 0], layers.window_layers(sp.layers_below, blocks.counts.shape[1]))
+
+    def block_moments(self, sp, folder, reference="mean"):
+        blocks = lammps_output.read_ave_chunk(folder.file(layer_file(reference)))
+        return moments_of(blocks, sp.geometry.space, layers.window_layers(sp.layers_below, blocks.counts.shape[1]))
+
+    def band_histograms(self, sp, folder):
+        space, found = sp.geometry.space, []
+        for band in sp.velocity_bands:
+            paths = [folder.file(velocity_file(band.name, name)) for name, _axis in space.components]
+            if not all(p.is_file() for p in paths):
+                return None  # a run folder made before the histograms were recorded
+            found.append([lammps_output.read_ave_histo(p).counts for p in paths])
+        return BandHistograms(tuple(sp.velocity_bands), tuple(name for name, _axis in space.components),
+                              bands.histogram_edges(sp.velocity_range), np.asarray(found, dtype=float),
+                              sp.block_steps // sp.sample_every)
 
     def com_samples(self, sp, folder):
         steps, values, _names = lammps_output.read_ave_time(folder.file(RunFolder.COM))
