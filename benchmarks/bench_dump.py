@@ -76,7 +76,7 @@ run             {steps}
 READERS = {
     "lmpgran": """
 from lmpgran.io import dump
-import pandas  # the text path uses pandas's tokenizer: import it before the clock starts
+import pandas, polars  # the text path uses polars (else pandas): import them before the clock starts
 def run(path):
     n = 0
     for f in dump.read(path, columns=["id", "x", "y", "z"]):

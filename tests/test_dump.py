@@ -449,7 +449,8 @@ def test_liggghts_header_variants():
 def test_columns_subset():
     full = dump.read_frames(DATA / "custom_unwrapped.lammpstrj")
     part = dump.read_frames(DATA / "custom_unwrapped.lammpstrj", columns=["id", "z"])
-    assert set(part[0].names) == {"id", "z", "zu", "iz"}  # an axis brings all its coordinate forms
+    # an axis brings all its coordinate forms; ids and positions are always read
+    assert set(part[0].names) == {"id", "x", "y", "z", "zu", "iz"}
     for f, p in zip(full, part):
         np.testing.assert_array_equal(f["z"], p["z"])
 

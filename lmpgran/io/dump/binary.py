@@ -17,7 +17,7 @@ import numpy as np
 
 from lmpgran.errors import DumpFormatError, DumpFormatWarning
 
-from .binary_layout import _binary_box, _BinaryLayout
+from .binary_layout import _batch_boxes_plausible, _binary_box, _BinaryLayout, _implausible_box
 from .columns import _as_int64, _expand_wanted, _is_int, _read_only, _unique_names
 from .diagnose import _Bad
 from .frame import Frame, _new_frame, _plain_columns
@@ -215,6 +215,9 @@ class _BinaryReader:
         numbers = self.take(("<6d", "<9d", "<12d")[triclinic])  # bounds; + tilt; or a, b, c and origin
         key = (boundary_codes, numbers)
         if self.box_cache is None or self.box_cache[0] != key:  # most dumps keep one box: build it once
+            problem = _implausible_box(numbers, triclinic)
+            if problem is not None:
+                raise _Bad(f"{problem} (a damaged header?)", box_at)
             self.box_cache = (key, _binary_box(boundary_codes, numbers, triclinic))
         return boundary_codes, box_at, len(numbers)
 
@@ -342,10 +345,15 @@ class _BinaryReader:
                     table = table[:count]
             sources.append((name, None, plain.index(name)) if name in plain else (name, values, None))
         lab = table[:, :, _index_or_slice([layout.names.index(c) for c in plain])] if plain else None
+        numbers = layout.field(self.buf, self.pos, count, layout.box_at, "<f8", layout.box_len)
+        count = _batch_boxes_plausible(numbers, layout.triclinic)  # stop before a damaged box: frame() names it
+        if count < 2:
+            self.layout = None
+            return []
+        numbers = numbers[:count]  # (the frames below are the first count; the arrays may hold more)
         steps = layout.field(self.buf, self.pos, count, layout.step_at, "<i8").tolist()
         times = ([None] * count if layout.time_at is None else
                  layout.field(self.buf, self.pos, count, layout.time_at, "<f8").tolist())
-        numbers = layout.field(self.buf, self.pos, count, layout.box_at, "<f8", layout.box_len)
         boxes = self.batch_boxes(layout, numbers)
         self.pos += count * layout.size
         frames = []

@@ -65,6 +65,36 @@ def _fixed_offsets(layout):
     return where
 
 
+def _implausible_box(numbers, triclinic):
+    """What is wrong with the box numbers of a binary header (a reason), or None when they are plausible.
+
+    Every number finite; each lo below its hi (orthogonal and restricted triclinic); the edge
+    vectors of a general-triclinic box spanning a volume.
+    """
+    values = np.asarray(numbers, dtype=float)
+    if not np.isfinite(values).all():
+        return "box numbers that are not finite (nan or inf)"
+    if triclinic == 2:
+        if not abs(np.linalg.det(values[:9].reshape(3, 3))) > 0:
+            return "box edge vectors a, b, c that span no volume"
+        return None
+    lo, hi = values[0:6:2], values[1:6:2]
+    if not (lo < hi).all():
+        axis = "xyz"[int(np.argmin(lo < hi))]
+        return f"box bounds {axis}lo = {lo['xyz'.index(axis)]:g} not below {axis}hi = {hi['xyz'.index(axis)]:g}"
+    return None
+
+
+def _batch_boxes_plausible(numbers, triclinic):
+    """How many leading rows of box numbers (shape (count, box_len)) are plausible (see :func:`_implausible_box`)."""
+    fine = np.isfinite(numbers).all(axis=1)
+    if triclinic != 2:
+        fine &= (numbers[:, 0:6:2] < numbers[:, 1:6:2]).all(axis=1)
+    else:
+        fine &= np.abs(np.linalg.det(numbers[:, :9].reshape(-1, 3, 3))) > 0
+    return len(numbers) if fine.all() else int(np.argmin(fine))
+
+
 def _binary_box(boundary_codes, numbers, triclinic):
     """Box of a binary header: 6 bounds (orthogonal), + 3 tilts (triclinic), or a, b, c, origin (general)."""
     boundary = tuple(_BOUNDARY_CODES.get(a, "?") + _BOUNDARY_CODES.get(b, "?")

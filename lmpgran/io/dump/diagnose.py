@@ -36,7 +36,7 @@ def _int_token(tok):
     return value if -(1 << 63) <= value < (1 << 63) else None
 
 
-def _diagnose_block(blob, names, first_line):
+def _diagnose_block(blob, names, first_line, strings=frozenset()):
     """Find the first bad atom line of a block.
 
     Parameters
@@ -47,6 +47,8 @@ def _diagnose_block(blob, names, first_line):
         The columns the header names.
     first_line : int
         File line number of the first atom line.
+    strings : frozenset of str
+        Columns that hold words (any token is fine there).
 
     Returns
     -------
@@ -61,6 +63,8 @@ def _diagnose_block(blob, names, first_line):
         if len(tokens) != len(names):
             return f"atom line has {len(tokens)} values, the header names {len(names)} columns", first_line + k
         for name, tok in zip(names, tokens):
+            if name in strings:
+                continue
             try:
                 float(tok)
             except ValueError:

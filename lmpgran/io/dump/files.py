@@ -18,8 +18,23 @@ import struct
 import typing
 import zlib
 
+from lmpgran.errors import InputError
+
 _MAGIC = [(b"\x1f\x8b", "gz"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"), (b"\x28\xb5\x2f\xfd", "zst")]
 _DECOMPRESSION_ERRORS = (OSError, EOFError, ValueError, lzma.LZMAError, zlib.error)
+
+
+class DumpNotice(UserWarning):
+    """Something about a dump that is read as it should be but is worth saying once (CRLF line ends,
+    files given out of step order); :func:`~lmpgran.report.analyse_dump` puts these in its summary."""
+
+
+class DumpNotFoundError(InputError, FileNotFoundError):
+    """A dump path or pattern that names no file (an :class:`~lmpgran.errors.InputError` and a FileNotFoundError)."""
+
+
+class MissingDecompressorError(InputError, ModuleNotFoundError):
+    """A compressed dump whose decompressor is not installed (``.zst`` without the ``zstandard`` package)."""
 
 
 def _natural_key(path):
@@ -44,8 +59,8 @@ def expand_paths(paths: str | os.PathLike | typing.Iterable[str | os.PathLike]) 
 
     Raises
     ------
-    FileNotFoundError
-        A path or pattern that names no file.
+    DumpNotFoundError
+        A path or pattern that names no file (an InputError and a FileNotFoundError).
     """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
@@ -57,8 +72,7 @@ def expand_paths(paths: str | os.PathLike | typing.Iterable[str | os.PathLike]) 
             continue
         matches = sorted(glob.glob(p), key=_natural_key) if glob.has_magic(p) else []
         if not matches:
-            raise FileNotFoundError(f"dump {p!r}: no such file" + (" (the pattern matches nothing)" if
-                                                                      glob.has_magic(p) else ""))
+            raise DumpNotFoundError(p, "no such file" + (" (the pattern matches nothing)" if glob.has_magic(p) else ""))
         files.extend(matches)
     return files
 
@@ -78,8 +92,9 @@ def open_stream(path: str | os.PathLike) -> typing.BinaryIO:
 
     Raises
     ------
-    ModuleNotFoundError
-        A ``.zst`` file without the ``zstandard`` package (the message says how to install it).
+    MissingDecompressorError
+        A zstd file without the ``zstandard`` package (the message says how to install it); an
+        InputError and a ModuleNotFoundError.
     """
     with open(path, "rb") as f:
         head = f.read(6)
@@ -94,20 +109,30 @@ def open_stream(path: str | os.PathLike) -> typing.BinaryIO:
         try:
             import zstandard
         except ModuleNotFoundError:
-            raise ModuleNotFoundError(f"{path}: a zstd-compressed dump needs the zstandard package: "
-                                      "pip install zstandard") from None
+            raise MissingDecompressorError(path, "a zstd-compressed dump needs the zstandard package: "
+                                                 "pip install zstandard") from None
         return zstandard.ZstdDecompressor().stream_reader(open(path, "rb"), closefd=True)
     return open(path, "rb", buffering=0)
 
 
 def _is_binary(head):
-    """Whether the first bytes of an (uncompressed) dump are a LAMMPS binary header."""
+    """Whether the first bytes of an (uncompressed) dump are a LAMMPS binary header.
+
+    A new-style header starts with a negative length and ``DUMP…``; an old-style one with the
+    step as a little-endian int64, whose high bytes are zero: text holds no NUL byte.
+    """
     if head.startswith(b"ITEM:") or len(head) < 8:
         return False
     (first,) = struct.unpack("<q", head[:8])
     if first < 0:
         return head[8:8 + min(-first, 8)].startswith(b"DUMP")
-    return head.lstrip()[:5] != b"ITEM:"
+    return b"\0" in head[:64]
+
+
+def _first_line(head):
+    """The first non-blank line of ``head`` (bytes), shortened, for messages."""
+    text = head.lstrip()[:200].split(b"\n", 1)[0].rstrip(b"\r")
+    return text[:60].decode("ascii", "replace") + ("…" if len(text) > 60 else "")
 
 
 class _Peek:

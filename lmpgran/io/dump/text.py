@@ -5,6 +5,13 @@ atom blocks of the complete frames in a chunk of the file; :meth:`_TextReader.em
 the atom lines of all frames with the same columns in one call (:mod:`.text_atoms`).  A
 damaged header or block raises :class:`DumpFormatError`, or (``strict=False``) warns and
 goes on with the next frame.
+
+Runs of frames whose headers repeat the last one but for the step (every frame of most
+dumps) are found by :meth:`_TextReader.fast_run` with a few byte comparisons per frame and
+no line counting: their blocks are parsed with a sentinel line after each, and the sentinels'
+places check each frame's number of lines (:mod:`.text_atoms`).  When they do not check out,
+the reader goes back to the run's start and reads it frame by frame, counting lines, so that
+the error names the line.
 """
 
 from __future__ import annotations
@@ -18,10 +25,11 @@ import numpy as np
 
 from lmpgran.errors import DumpFormatError, DumpFormatWarning
 
-from .columns import _expand_wanted, _read_only
+from .columns import _expand_wanted, _read_only, _string_columns
 from .diagnose import _Bad, _diagnose_block
+from .files import DumpNotice, _first_line
 from .frame import _new_frame, _plain_columns
-from .text_atoms import _count_byte, _parse_block, _parse_block_slow
+from .text_atoms import SENTINEL_ID, _count_byte, _parse_block, _parse_block_slow
 from .text_header import _Header, _parse_header
 
 _NON_SPACE = re.compile(rb"\S")
@@ -44,6 +52,19 @@ class _Pending(typing.NamedTuple):
     start: int  # offset of the atom lines in the buffer
     end: int
     line: int  # file line of the first atom line
+
+
+class _Run(typing.NamedTuple):
+    """Frames found by :meth:`_TextReader.fast_run`: the header of each repeats ``header`` but for its step.
+
+    Their numbers of lines are not counted yet: :meth:`_TextReader.emit_run` checks them.
+    """
+
+    header: _Header  # the remembered header (its step is the first frame's)
+    steps: list
+    spans: list  # (start, end) of each frame's atom lines in the buffer
+    start: int  # offset of the first frame's header
+    line: int  # file line of the first frame's header
 
 
 # What stops a batch of frames at ``pos`` (_Stop.what)
@@ -76,6 +97,13 @@ class _TextReader:
         self.units = None
         self.box_cache = None
         self.repeat = None  # (header bytes after the step line, the header they came with)
+        self.careful_until = 0  # buffer offset before which frames are read one by one (after a failed run)
+        self.strings = {}  # column names → the columns among them that hold words (decided at the first atom line)
+        if stream.data.lstrip()[:5] != b"ITEM:":
+            raise DumpFormatError(self.path, f"not a LAMMPS dump: first line {_first_line(stream.data)!r}", line=1)
+        eol = stream.data.find(b"\n")
+        if eol > 0 and stream.data[eol - 1] == 13:
+            warnings.warn(f"{self.path}: CRLF (Windows) line ends, read as LF", DumpNotice, stacklevel=4)
 
     def fill(self):
         """Drop consumed bytes and append another chunk; False at the end of the file."""
@@ -83,6 +111,7 @@ class _TextReader:
             return False
         rest = self.buf[self.pos:]
         data = self.stream.read(max(self.chunk, len(rest)))
+        self.careful_until = max(0, self.careful_until - self.pos)
         self.buf, self.pos = rest + data, 0
         self.codes = np.frombuffer(self.buf, dtype=np.uint8)
         if not data:
@@ -113,6 +142,15 @@ class _TextReader:
         """
         batch = []
         while True:
+            if self.repeat is not None and self.pos >= self.careful_until:
+                run = self.fast_run(batch[0].start if batch else self.pos)
+                if run is not None:
+                    batch.append(run)
+                    self.line = run.line + len(run.steps) * (run.header.lines + run.header.n_atoms)
+                    self.pos = run.spans[-1][1]
+                    if self.pos - run.start > self.chunk:
+                        return batch
+                    continue
             found = self.locate()
             if found.__class__ is _Pending:
                 batch.append(found)
@@ -211,6 +249,35 @@ class _TextReader:
             return None  # the pattern names the damage
         return _Header(step, None, None, header.n_atoms, header.box, header.names, step_end + len(tail), header.lines), None
 
+    def fast_run(self, batch_start):
+        """The frames at ``pos`` whose headers repeat the remembered one but for the step: a _Run, or None.
+
+        Per frame: two byte comparisons, the step, and a search for the next ``ITEM:``; the
+        frame's lines are not counted (:meth:`emit_run` checks them).  Stops before anything
+        else (a new header, blank lines, the end of the buffer, a batch of ``chunk`` bytes).
+        """
+        tail, header = self.repeat
+        buf, pos, size = self.buf, self.pos, len(tail)
+        limit = batch_start + self.chunk
+        steps, spans = [], []
+        while pos < limit and buf.startswith(b"ITEM: TIMESTEP\n", pos):
+            step_end = buf.find(b"\n", pos + 15) + 1
+            if step_end <= 0 or not buf.startswith(tail, step_end):
+                break
+            start = step_end + size
+            end = _next_item(buf, start)
+            if end < 0 or (end > start and buf[end - 2] == 10):
+                break  # the buffer may end inside the block; or blank lines (counted one by one)
+            try:
+                steps.append(int(buf[pos + 15:step_end]))
+            except ValueError:
+                break
+            spans.append((start, end))
+            pos = end
+        if len(steps) < 2:
+            return None
+        return _Run(header, steps, spans, self.pos, self.line)
+
     def _nth_line_end(self, start, n):
         """Offset just past the n-th newline from ``start`` (or the buffer end)."""
         end = start
@@ -269,12 +336,59 @@ class _TextReader:
         """Parse the atom lines of a batch, one call per run of equal columns, and yield Frames."""
         k = 0
         while k < len(batch):
+            if batch[k].__class__ is _Run:
+                frames = self.emit_run(batch[k])
+                if frames is None:  # a line too many or too few somewhere: read the rest again, one by one
+                    return
+                yield from frames
+                k += 1
+                continue
             names = batch[k].header.names
             j = k
-            while j < len(batch) and batch[j].header.names == names:
+            while j < len(batch) and batch[j].__class__ is _Pending and batch[j].header.names == names:
                 j += 1
             yield from self.emit_group(batch[k:j], names)
             k = j
+
+    def strings_of(self, names, start):
+        """The columns of ``names`` that hold words, decided at the first atom line (at ``start``) read with them."""
+        known = self.strings.get(names)
+        if known is None:
+            eol = self.buf.find(b"\n", start)
+            known = self.strings[names] = _string_columns(names, self.buf[start:eol if eol >= 0 else None].split())
+        return known
+
+    def emit_run(self, run):
+        """The Frames of a _Run (a list), or None after rewinding to its start when its lines do not check out."""
+        header, k = run.header, len(run.steps)
+        names, n = header.names, header.n_atoms
+        use = _expand_wanted(self.wanted, names)
+        strings = self.strings_of(names, run.spans[0][0]) if n else frozenset()
+        table, stride = self.parse_run(run, use, strings)
+        if table is None:
+            self.pos, self.line, self.careful_until = run.start, run.line, run.spans[-1][1]
+            return None
+        return self.frames_of([(run.steps[i], i * stride, header) for i in range(k)], table, use)
+
+    def parse_run(self, run, use, strings):
+        """(table, rows per frame) of a _Run's atom lines, the table None when a frame has a line too many or few.
+
+        With an ``id`` column a sentinel line follows each frame's atoms (rows per frame n + 1);
+        without, each frame's lines are counted.
+        """
+        names, n, k = run.header.names, run.header.n_atoms, len(run.steps)
+        view = memoryview(self.buf)
+        if n and "id" in names:
+            sentinel = " ".join(str(SENTINEL_ID) if c == "id" else "0" for c in names).encode()
+            eol = self.buf.find(b"\n", run.spans[0][0])
+            sentinel += b" \n" if self.buf[eol - 1] == 32 else b"\n"
+            pieces = [sentinel] * (2 * k)
+            pieces[::2] = [view[a:b] for a, b in run.spans]
+            rows = np.arange(n, k * (n + 1), n + 1)
+            return _parse_block(b"".join(pieces), names, use, k * (n + 1), strings, rows), n + 1
+        if any(self.buf.count(b"\n", a, b) != n for a, b in run.spans):
+            return None, n
+        return _parse_block(b"".join([view[a:b] for a, b in run.spans]), names, use, k * n, strings), n
 
     def emit_group(self, group, names):
         """Yield the Frames of a run of frames with the same columns ``names``, parsed together."""
@@ -283,7 +397,9 @@ class _TextReader:
             self.frames_bad(group, "'ITEM: ATOMS' names no columns", group[0].line - 1)
             return
         counts = [p.header.n_atoms for p in group]
-        table = _parse_block(self._blob(group), names, use, sum(counts))
+        first = next((p for p in group if p.header.n_atoms), None)
+        strings = self.strings_of(names, first.start) if first is not None else frozenset()
+        table = _parse_block(self._blob(group), names, use, sum(counts), strings)
         if table is None and len(group) > 1:  # find the damaged frame one by one
             for p in group:
                 yield from self.emit_group([p], names)
@@ -291,28 +407,34 @@ class _TextReader:
         if table is None:
             p = group[0]
             blob = self._blob(group)
-            problem = _diagnose_block(blob, names, p.line)
+            problem = _diagnose_block(blob, names, p.line, strings)
             if problem is not None:
                 self.frames_bad(group, *problem)
                 return
-            table = _parse_block_slow(blob, names, use)  # valid, e.g. 'nan' values or odd spacing
+            table = _parse_block_slow(blob, names, use, strings)  # valid, e.g. '1.0' ids or odd spacing
         offsets = np.cumsum([0, *counts]).tolist()
-        plain = _plain_columns(tuple(use), False) or ()
-        # positions() once for the batch, shared by its frames (and their x, y, z): read-only, so that none
-        # changes another's
+        yield from self.frames_of([(p.header.step, offsets[i], p.header) for i, p in enumerate(group)], table, use)
+
+    def frames_of(self, places, table, use):
+        """Frames cut out of a parsed ``table``: ``places`` holds (step, first row, header) per frame.
+
+        The frames share the table's arrays (read-only) and one positions() array, of which
+        their x, y, z are views.
+        """
+        plain = _plain_columns(use, False) or ()
         lab = _read_only(np.column_stack([table[c] for c in plain])) if plain else None
         sources = [(name, None, plain.index(name)) if name in plain else (name, _read_only(table[name]), None)
                    for name in use]
-        for n, p in enumerate(group):
-            h = p.header
+        frames = []
+        for step, a, h in places:
             if h.units is not None:
                 self.units = h.units
-            a, b = offsets[n], offsets[n + 1]
-            own = None if lab is None else lab[a:b]
-            cols = MappingProxyType({name: own[:, k] if v is None else v[a:b] for name, v, k in sources})
-            frame = _new_frame(h.step, h.time, h.box, cols, self.units, self.path, self.frames, h.n_atoms, own)
+            n = h.n_atoms
+            own = None if lab is None else lab[a:a + n]
+            cols = MappingProxyType({name: own[:, k] if v is None else v[a:a + n] for name, v, k in sources})
+            frames.append(_new_frame(step, h.time, h.box, cols, self.units, self.path, self.frames, n, own))
             self.frames += 1
-            yield frame
+        return frames
 
     def _blob(self, group):
         """The atom lines of a group of frames as one bytes object, each block ending in a newline."""

@@ -1,11 +1,18 @@
 """The atom lines of text dump frames → one array per column.
 
-Three parsers, fastest first: pandas's C tokenizer (:func:`_parse_block_pandas`), numpy's
-``loadtxt`` when pandas is missing (:func:`_parse_block_numpy`; both give the same numbers,
-which a test checks), and token by token (:func:`_parse_block_slow`) for valid blocks the
-fast ones reject ('nan' values, ids written as '1.0', odd spacing).  A fast parser returns
-None on anything unusual; the text reader then has the block diagnosed
-(:mod:`~lmpgran.io.dump.diagnose`) and, if it is valid, parsed slowly.
+Four parsers, fastest first: polars's CSV reader (:func:`_parse_block_polars`, when polars is
+installed), pandas's C tokenizer (:func:`_parse_block_pandas`), numpy's ``loadtxt`` when neither
+is there (:func:`_parse_block_numpy`; all give the same numbers, which a test checks), and token
+by token (:func:`_parse_block_slow`) for valid blocks the fast ones reject (ids written as '1.0',
+odd spacing).  A fast parser returns None on anything unusual; the text reader then has the block
+diagnosed (:mod:`~lmpgran.io.dump.diagnose`) and, if it is valid, parsed slowly.
+
+Every fast parser checks that every line holds exactly one value per column, so that a damaged
+line is never read as a value: polars refuses a line with more fields than columns and leaves a
+missing one empty (null), which the null counts show; pandas's path counts the spaces.  Several
+frames go to a parser at once with a *sentinel* line after each frame's atoms (``id`` -1, a
+value LAMMPS never writes); finding the sentinels exactly where the header's atom counts put
+them shows that every frame had its number of lines.
 """
 
 from __future__ import annotations
@@ -18,13 +25,17 @@ from .columns import _as_int64, _is_int
 from .diagnose import _int_token
 
 _BLOCK = 1 << 16
+#: Name of the empty column after a trailing space (LIGGGHTS ends every atom line with one).
+_TRAILING = "\x00trailing"
+#: The value of ``id`` on a sentinel line.
+SENTINEL_ID = -1
 
 
-def _column_dtypes(names):
-    return [np.int64 if _is_int(n) else np.float64 for n in names]
+def _dtype(name, strings):
+    return np.str_ if name in strings else np.int64 if _is_int(name) else np.float64
 
 
-def _parse_block(blob, names, use, n_lines):
+def _parse_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None):
     """Parse atom lines into arrays for the columns in ``use``.
 
     Parameters
@@ -33,49 +44,109 @@ def _parse_block(blob, names, use, n_lines):
         ``n_lines`` atom lines, each ending in a newline.
     names : tuple of str
         The columns of each line.
-    use : list of str
+    use : sequence of str
         The columns to return.
     n_lines : int
+        Lines in ``blob``, sentinel lines included.
+    strings : frozenset of str
+        Columns that hold words (returned as str arrays).
+    sentinels : ndarray of int or None
+        Line indices of the sentinel lines in ``blob`` (then ``use`` holds ``id``), or None.
 
     Returns
     -------
     dict of str to ndarray, each shape (n_lines,), or None when the block is damaged (the caller diagnoses it).
     """
     if n_lines == 0:
-        return {n: np.empty(0, dtype=d) for n, d in zip(use, _column_dtypes(use))}
-    try:
-        import pandas as pd
-    except ModuleNotFoundError:  # pragma: no cover - pandas is a dependency; the numpy path is tested directly
-        return _parse_block_numpy(blob, names, use)
-    return _parse_block_pandas(pd, blob, names, use, n_lines)
+        return {n: np.empty(0, dtype=_dtype(n, strings)) for n in use}
+    table = _fast_parser()(blob, names, use, n_lines, strings)
+    if table is None or sentinels is None:
+        return table
+    return table if np.array_equal(np.flatnonzero(table["id"] == SENTINEL_ID), sentinels) else None
 
 
-def _parse_block_pandas(pd, blob, names, use, n_lines):
-    """:func:`_parse_block` with pandas's C tokenizer (``pd``: the pandas module)."""
-    # pandas's C tokenizer on the single spaces LAMMPS and LIGGGHTS write, with or without a
-    # trailing space.  Every line is checked to hold exactly one value per column: the last
-    # column is always parsed (a short line leaves it empty, which is an error without NA
-    # filtering), and the spaces add up to n_lines × (columns − 1 + trailing), so with no
-    # line short, no line can be long either.
-    eol = blob.find(b"\n")
-    trailing = eol > 0 and blob[eol - 1] == 32
-    if _count_byte(blob, np.frombuffer(blob, dtype=np.uint8), 32) != n_lines * (len(names) - 1 + trailing) or blob[0] <= 32:
+_PARSER = []
+
+
+def _fast_parser():
+    """The fastest parser installed: polars, else pandas, else numpy (a function like :func:`_parse_block`)."""
+    if not _PARSER:
+        try:
+            import polars
+        except ModuleNotFoundError:
+            polars = None
+        if polars is not None:
+            _PARSER.append(lambda *args: _parse_block_polars(polars, *args))
+        else:
+            try:
+                import pandas
+            except ModuleNotFoundError:  # pragma: no cover - pandas is a dependency; the numpy path is tested directly
+                _PARSER.append(lambda blob, names, use, n_lines, strings: _parse_block_numpy(blob, names, use, strings))
+            else:
+                _PARSER.append(lambda *args: _parse_block_pandas(pandas, *args))
+    return _PARSER[0]
+
+
+def _layout(blob, names):
+    """(names as the parser reads them, trailing) for atom lines that may end in a space; None for a leading space."""
+    if blob[0] <= 32:
         return None
-    read_names = [*names, "\x00trailing"] if trailing else list(names)
+    eol = blob.find(b"\n")
+    trailing = eol > 0 and blob[eol - 1 - (blob[eol - 1] == 13)] == 32
+    return ([*names, _TRAILING] if trailing else list(names)), trailing
+
+
+def _parse_block_polars(pl, blob, names, use, n_lines, strings=frozenset()):
+    """:func:`_parse_block` with polars's CSV reader (``pl``: the polars module)."""
+    layout = _layout(blob, names)
+    if layout is None:
+        return None
+    read_names, trailing = layout
+    wanted = list(dict.fromkeys([*use, names[-1], *([_TRAILING] if trailing else [])]))
+    kinds = {n: (pl.String if n in strings or n not in wanted or n == _TRAILING else
+                 pl.Int64 if _is_int(n) else pl.Float64) for n in read_names}
+    try:
+        table = pl.read_csv(blob, has_header=False, separator=" ", quote_char=None, new_columns=read_names,
+                            columns=[read_names.index(n) for n in wanted], schema_overrides=kinds,
+                            infer_schema=False, raise_if_empty=False)
+    except (pl.exceptions.PolarsError, ValueError, OverflowError, pl.exceptions.PanicException):
+        return None  # a line too long, a value that is not a number: the caller diagnoses
+    if table.height != n_lines:
+        return None
+    nulls = dict(zip(table.columns, table.null_count().row(0)))  # an empty or missing value is null
+    if any(nulls[n] for n in wanted if n != _TRAILING) or (trailing and nulls[_TRAILING] != n_lines):
+        return None
+    return {n: table.get_column(n).to_numpy().astype(np.str_) if n in strings else table.get_column(n).to_numpy()
+            for n in use}
+
+
+def _parse_block_pandas(pd, blob, names, use, n_lines, strings=frozenset()):
+    """:func:`_parse_block` with pandas's C tokenizer (``pd``: the pandas module)."""
+    # The spaces add up to n_lines × (columns − 1 + trailing) and the last column is always
+    # parsed (a short line leaves it empty, which is an error without NA filtering), so with
+    # no line short, no line can be long either.
+    layout = _layout(blob, names)
+    if layout is None:
+        return None
+    read_names, trailing = layout
+    if _count_byte(blob, np.frombuffer(blob, dtype=np.uint8), 32) != n_lines * (len(names) - 1 + trailing):
+        return None
     usecols = list(dict.fromkeys([*use, names[-1]]))
-    dtypes = {n: (np.int64 if _is_int(n) else np.float64) for n in usecols}
+    dtypes = {n: (object if n in strings else np.int64 if _is_int(n) else np.float64) for n in usecols}
     try:
         table = pd.read_csv(io.BytesIO(blob), sep=" ", header=None, names=read_names, usecols=usecols, dtype=dtypes,
                             engine="c", na_filter=False)
     except (ValueError, pd.errors.ParserError, OverflowError):
         return None  # a value that is not a number (or is 'nan'): the slow path decides
-    if len(table) != n_lines:
+    if len(table) != n_lines or any((table[n] == "").any() for n in usecols if n in strings):
         return None
-    return {n: table[n].to_numpy() for n in use}
+    return {n: table[n].to_numpy().astype(np.str_) if n in strings else table[n].to_numpy() for n in use}
 
 
-def _parse_block_numpy(blob, names, use):
-    """The same as the pandas path with numpy only (slower)."""
+def _parse_block_numpy(blob, names, use, strings=frozenset()):
+    """The same as the pandas path with numpy only (slower; no string columns)."""
+    if strings:
+        return None
     idx = [names.index(n) for n in use]
     try:
         table = np.loadtxt(io.BytesIO(blob), dtype=np.float64, ndmin=2, comments=None)
@@ -94,8 +165,8 @@ def _parse_block_numpy(blob, names, use):
     return out
 
 
-def _parse_block_slow(blob, names, use):
-    """Token by token (for blocks the fast paths reject but that are valid, e.g. 'nan' values or '1.0' ids).
+def _parse_block_slow(blob, names, use, strings=frozenset()):
+    """Token by token (for blocks the fast paths reject but that are valid, e.g. '1.0' ids).
 
     Integer columns are converted from their tokens, exactly (not through float64).
     """
@@ -103,7 +174,9 @@ def _parse_block_slow(blob, names, use):
     out = {}
     for n in use:
         i = names.index(n)
-        if _is_int(n):
+        if n in strings:
+            out[n] = np.array([r[i].decode("utf-8", "replace") for r in rows], dtype=np.str_)
+        elif _is_int(n):
             out[n] = np.array([_int_token(r[i]) for r in rows], dtype=np.int64)
         else:
             out[n] = np.array([r[i] for r in rows], dtype=np.float64)

@@ -13,6 +13,7 @@ import typing
 
 import numpy as np
 
+from .binary_layout import _implausible_box
 from .columns import _unique_names
 from .diagnose import _Bad
 from .frame import Box
@@ -75,6 +76,9 @@ def _parse_box(text, pos):
         bad = next(k for k, r in enumerate(rows) if len(r) != width)
         raise _Bad(f"box bounds: expected {width} numbers per line, got {len(rows[bad])}", pos + bad + 1)
     m = np.array(rows)
+    problem = _implausible_box([*m[:, :2].ravel(), *m[:, 2:].ravel()], int(triclinic))
+    if problem is not None:
+        raise _Bad(f"box bounds: {problem.removeprefix('box ')}", pos + 1)
     boundary = tuple(flags[3:6] if triclinic else flags[:3]) or None
     if boundary is not None and (len(boundary) != 3 or any(len(b) != 2 or set(b) - set("pfsm") for b in boundary)):
         raise _Bad(f"box bounds: boundary flags {' '.join(flags)!r} are not three of pp/ff/ss/mm…", pos)
@@ -87,6 +91,9 @@ def _general_box(rows, flags, pos):
     if any(len(r) != 4 for r in rows):
         raise _Bad("box bounds abc origin: expected 4 numbers per line", pos + 1)
     m = np.array(rows)
+    problem = _implausible_box([*m[:, :3].ravel(), *m[:, 3]], 2)
+    if problem is not None:
+        raise _Bad(f"box bounds abc origin: {problem.removeprefix('box ')}", pos + 1)
     boundary = tuple(flags[2:5]) if len(flags) >= 5 else None
     vectors, origin = m[:, :3].copy(), m[:, 3].copy()
     lo = origin
