@@ -331,15 +331,25 @@ def _cmd_analyze(args):
         if value is not None and value <= (0 if name != "skip_frames" else -1):
             raise params.ParameterError(name.replace("_", "-"), value, "must be positive" if name != "skip_frames"
                                         else "must be ≥ 0")
-    try:
-        analysis = report.analyse_dump(paths, axis=args.axis, layer_width=args.layer_width, columns=args.columns,
-                                       floor=_floor_option(args), skip_frames=args.skip_frames or 0,
-                                       skip_steps=args.skip_steps, samples_per_block=args.block_frames,
-                                       blocks=args.blocks, strict=not args.lenient, unwrap=args.unwrap,
-                                       topology=args.topology, progress=not args.quiet)
-    except (FileNotFoundError, ValueError) as err:  # a missing or damaged dump, or a bad option: bad input
-        print(f"lmpgran: error: {err}", file=sys.stderr)
-        return _EXIT_BAD_INPUT
+    import warnings
+
+    with warnings.catch_warnings():  # the reader's warnings: one line each, without lmpgran's source line
+        warnings.showwarning = lambda message, *_: print(f"lmpgran: warning: {_one_line(message)}", file=sys.stderr)
+        try:
+            analysis = report.analyse_dump(paths, axis=args.axis, layer_width=args.layer_width, columns=args.columns,
+                                           floor=_floor_option(args), skip_frames=args.skip_frames or 0,
+                                           skip_steps=args.skip_steps, samples_per_block=args.block_frames,
+                                           blocks=args.blocks, strict=not args.lenient, unwrap=args.unwrap,
+                                           topology=args.topology, progress=not args.quiet, names=args.names,
+                                           dedupe=None if args.dedupe == "none" else args.dedupe,
+                                           notes_as_warnings=False)
+        except (FileNotFoundError, ValueError) as err:  # a missing or damaged dump, or a bad option: bad input
+            print(f"lmpgran: error: {_one_line(err)}", file=sys.stderr)
+            return _EXIT_BAD_INPUT
+        except Exception as err:  # noqa: BLE001 - no traceback reaches a user: one line naming the files
+            print(f"lmpgran: error: {' '.join(paths)}: cannot be analysed ({type(err).__name__}: {_one_line(err)})",
+                  file=sys.stderr)
+            return _EXIT_BAD_INPUT
     out = Path(args.output) if args.output else Path("analysis")
     report.write_dump_analysis(analysis, out)
     print(report.format_dump_summary(analysis))
@@ -421,8 +431,8 @@ def build_parser():
     ana = sub.add_parser("analyze", help="profile and fits of dumps (any LAMMPS/LIGGGHTS dump, MDAnalysis formats) "
                          "or of finished run folders")
     ana.add_argument("paths", nargs="+", metavar="DUMP|RUN_DIR",
-                     help="dump files or glob patterns (one trajectory, in order), a trajectory MDAnalysis reads "
-                          "(.dcd, .xtc, .h5md …), or lmpgran run folders (their live profiles)")
+                     help="dump files or glob patterns (one trajectory, read in step order), a trajectory "
+                          "MDAnalysis reads (.dcd, .xtc, .h5md …), or lmpgran run folders (their live profiles)")
     ana.add_argument("--axis", choices=("x", "y", "z"), default=None,
                      help="vertical axis (default y for 2D dumps and lmpgran runs, else z)")
     ana.add_argument("--layer-width", type=float, default=None,
@@ -442,6 +452,11 @@ def build_parser():
     ana.add_argument("--unwrap", action="store_true", help="heights from unwrapped positions")
     ana.add_argument("--lenient", action="store_true", help="skip damaged frames with a warning instead of stopping")
     ana.add_argument("--topology", default=None, help="topology file for MDAnalysis formats that need one")
+    ana.add_argument("--names", default=None, metavar="id,type,x,y,z,…",
+                     help="column names of an old-style binary dump (LIGGGHTS writes them without names)")
+    ana.add_argument("--dedupe", choices=("first", "last", "none"), default="first",
+                     help="where steps repeat or go back (a dump appended to, a restarted run): keep the first frame "
+                          "of each step (default), the frames written last, or every frame")
     ana.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     ana.add_argument("--reference", default="mean", choices=("mean", "floor", "lowest"),
                      help="run folders: height reference (default: the floor's mean position)")

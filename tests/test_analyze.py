@@ -117,7 +117,9 @@ def test_cli_damaged_dump_strict_and_lenient(tmp_path):
     res = _cli(cut, "-o", tmp_path / "x")
     assert res.returncode == 2 and "truncated" in res.stderr and "line" in res.stderr and not (tmp_path / "x").exists()
     res = _cli(cut, "--lenient", "-o", tmp_path / "y")
-    assert res.returncode == 0 and "DumpFormatWarning" in res.stderr and "8 frames read" in res.stdout
+    assert res.returncode == 0 and "8 frames read" in res.stdout
+    (line,) = res.stderr.splitlines()  # one line, without lmpgran's own source line
+    assert line.startswith("lmpgran: warning: ") and "cut.lammpstrj: line" in line and "truncated" in line
 
 
 def test_mdanalysis_formats_give_the_same_profile(tmp_path, sine_run):

@@ -198,11 +198,11 @@ def test_binary_frames_read_together_equal_frames_read_one_by_one(tmp_path):
     repeated = tmp_path / "repeated.bin"
     repeated.write_bytes((DATA / "custom_binary_units_time.bin").read_bytes() * 20)  # 60 frames, units and time
     for path in (repeated, DATA / "pour.bin", DATA / "triclinic_general.bin", DATA / "atom_binary.bin"):
-        together = dump.read_frames(path)
-        _same_frames(together, dump.read_frames(path, chunk_bytes=1024))
-        _same_frames(dump.read_frames(path, columns=["id", "x"]), dump.read_frames(path, columns=["id", "x"],
-                                                                                   chunk_bytes=1024))
-    assert len(dump.read_frames(repeated)) == 60
+        together = dump.read_frames(path, dedupe=None)  # (the steps of ``repeated`` go back 19 times)
+        _same_frames(together, dump.read_frames(path, chunk_bytes=1024, dedupe=None))
+        _same_frames(dump.read_frames(path, columns=["id", "x"], dedupe=None),
+                     dump.read_frames(path, columns=["id", "x"], chunk_bytes=1024, dedupe=None))
+    assert len(dump.read_frames(repeated, dedupe=None)) == 60
 
 
 def test_frames_of_a_batch_own_their_arrays(tmp_path):
@@ -269,7 +269,7 @@ def test_truncated_gzip_keeps_the_frames_before_the_damage(tmp_path):
     path = tmp_path / "cut.bin.gz"
     path.write_bytes(packed[:len(packed) * 3 // 4])
     with pytest.warns(dump.DumpFormatWarning, match="damaged"):
-        frames = dump.read_frames(path, strict=False)
+        frames = dump.read_frames(path, strict=False, dedupe=None)
     import zlib
 
     decodable = len(zlib.decompressobj(wbits=31).decompress(packed[:len(packed) * 3 // 4]))  # bytes before the cut
@@ -414,8 +414,9 @@ def test_series_glob_in_numeric_order_and_several_paths():
     frames = dump.read_frames(str(DATA / "series" / "dump.*.txt"))
     assert [f.step for f in frames] == [0, 50, 100, 1000]  # a string sort would put 1000 before 50
     assert [Path(f.source).name for f in frames] == ["dump.0.txt", "dump.50.txt", "dump.100.txt", "dump.1000.txt"]
-    both = dump.read_frames([DATA / "atom_scaled.lammpstrj", str(DATA / "series" / "dump.*.txt")])
-    assert len(both) == 3 + 4
+    with pytest.warns(dump.DumpFormatWarning, match="go back from 500 to 50"):
+        both = dump.read_frames([DATA / "atom_scaled.lammpstrj", str(DATA / "series" / "dump.*.txt")], dedupe=None)
+    assert [f.step for f in both] == [0, 250, 500, 0, 50, 100, 1000]  # (equal first steps keep their order)
     with pytest.raises(FileNotFoundError, match="matches nothing"):
         dump.read_frames(str(DATA / "series" / "nothing.*.txt"))
 

@@ -68,6 +68,9 @@ class DensityProfile(AnalysisBase):
 
     def _single_frame(self):
         z = self._ag.positions[:, self._axis].astype(np.float64)
+        if not np.isfinite(z).all():  # before the floor: one nan would make every height nan
+            raise ValueError(f"frame {self._ts.frame}: {np.count_nonzero(~np.isfinite(z))} of {z.size} particles have "
+                             f"a {'xyz'[self._axis]} position that is not finite (nan or inf)")
         step = self._ts.data.get("step", self._ts.frame)
         self._counter.add(profiles.heights_above(z, self._floor, self._layer_width, step))
 

@@ -332,8 +332,10 @@ class LayerCounter:
         """Count one sample's heights (ndarray, shape (n,))."""
         heights = np.asarray(heights, dtype=float)
         if not np.all(np.isfinite(heights)):
-            raise ValueError(f"heights: {np.count_nonzero(~np.isfinite(heights))} of {heights.size} are not finite "
-                             "(nan or inf positions in the dump?)")
+            bad = np.count_nonzero(~np.isfinite(heights))
+            raise ValueError(f"heights: {bad} of {heights.size} particles' heights are not finite (nan or inf "
+                             + ("positions, or a floor that is not finite: with floor='lowest' one nan position "
+                                "spoils them all)" if bad == heights.size else "positions in the dump)"))
         layer = layers.layer_index(heights, self.layer_width)
         lo = int(layer.min()) if layer.size else 1
         self._samples.append((lo, np.bincount(layer - lo).astype(np.int32)))

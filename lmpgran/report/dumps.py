@@ -9,14 +9,19 @@ and records where each came from; :func:`write_dump_analysis` writes ``profile.c
 
 from __future__ import annotations
 
+import gc
 import json
+import os
+import sys
+import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from lmpgran.analysis import fits, profiles
+from lmpgran.errors import InputError, LmpgranError, ParameterError
 from lmpgran.io.runfolder import RunFolder, write_atomic
 from lmpgran.report.runs import fit_both
 
@@ -44,6 +49,12 @@ class DumpAnalysis:
     fit_error : str
     length_unit : str
         ``cm`` for lmpgran's own runs, else the dump's own length unit.
+    warnings : tuple of str
+        What the reader warned about (damaged frames skipped, steps that repeat or go back,
+        empty files), each once.
+    notes : tuple of str
+        What is worth saying about dumps read as they should be (CRLF line ends, files given
+        out of step order), each once; the summary prints them.
     """
 
     sources: tuple
@@ -54,6 +65,8 @@ class DumpAnalysis:
     boltzmann: fits.FitResult | None
     fit_error: str = ""
     length_unit: str = "length units of the dump"
+    warnings: tuple = ()
+    notes: tuple = ()
 
     @property
     def unit_tag(self) -> str:
@@ -92,13 +105,14 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
                  layer_width: float | None = None, columns: int | None = None, floor=None, skip_frames: int = 0,
                  skip_steps: int | None = None, samples_per_block: int | None = None, blocks: int | None = None,
                  strict: bool = True, unwrap: bool = False, topology: str | None = None,
-                 progress: bool = False) -> DumpAnalysis:
+                 progress: bool = False, names: str | Sequence[str] | None = None,
+                 dedupe: str | None = "first", notes_as_warnings: bool = True) -> DumpAnalysis:
     """Density profile and fits of a trajectory.
 
     Parameters
     ----------
     paths : str, Path or sequence of them
-        Dump files or glob patterns (one trajectory, read in order), or one trajectory in a
+        Dump files or glob patterns (one trajectory, read in step order), or one trajectory in a
         format MDAnalysis reads (see :data:`MDANALYSIS_SUFFIXES`, or any file with ``topology``).
     axis : {"x", "y", "z"} or None
         Vertical axis; default y for a 2D dump (no z column) or a lmpgran run, else z.
@@ -123,15 +137,66 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
         Topology file for MDAnalysis formats that need one.
     progress : bool
         Show a progress bar of the frames read (on stderr, when it is a terminal).
+    names : str, sequence of str or None
+        Column names of an old-style binary dump (LIGGGHTS writes them; they store none), or
+        one string of them separated by commas (``"id,type,x,y,z"``).
+    dedupe : {"first", "last", None}
+        Where steps repeat or go back: keep the first frame of each step, the frames written
+        last, or all (see :func:`lmpgran.io.dump.read`).
+    notes_as_warnings : bool
+        Issue the notes again as warnings (False: they are only in the result's ``notes``, which
+        the summary prints).
 
     Returns
     -------
     DumpAnalysis
+        With the reader's warnings and notes, each once; they are issued again, once each, when
+        the analysis is done or fails.
+
+    Raises
+    ------
+    lmpgran.errors.InputError
+        A missing or damaged file, one MDAnalysis cannot read, a frame with positions that are
+        not finite; ValueError for settings that do not fit the dump.
     """
     from lmpgran.io import dump
 
-    names = [paths] if isinstance(paths, (str, Path)) else list(paths)
-    files = dump.expand_paths(names)
+    names = _column_names(names)
+    caught = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            analysis = _analyse(dump, [paths] if isinstance(paths, (str, Path)) else list(paths), axis=axis,
+                                layer_width=layer_width, columns=columns, floor=floor, skip_frames=skip_frames,
+                                skip_steps=skip_steps, samples_per_block=samples_per_block, blocks=blocks,
+                                strict=strict, unwrap=unwrap, topology=topology, progress=progress, names=names,
+                                dedupe=dedupe)
+    finally:
+        said = {}
+        for w in caught:
+            said.setdefault((w.category, str(w.message)), w)
+        for (category, message) in said:
+            if notes_as_warnings or not issubclass(category, dump.DumpNotice):
+                warnings.warn(message, category, stacklevel=2)
+    notes = tuple(m for (c, m) in said if issubclass(c, dump.DumpNotice))
+    others = tuple(m for (c, m) in said if issubclass(c, dump.DumpFormatWarning))
+    return replace(analysis, warnings=others, notes=notes)
+
+
+def _column_names(names):
+    """``names`` as a list of column names (a string is split at its commas), or None."""
+    if names is None:
+        return None
+    names = [n.strip() for n in names.split(",")] if isinstance(names, str) else list(names)
+    if not names or not all(names):
+        raise ParameterError("names", ",".join(names), "must be column names separated by commas, e.g. id,type,x,y,z")
+    return names
+
+
+def _analyse(dump, names_given, *, axis, layer_width, columns, floor, skip_frames, skip_steps, samples_per_block,
+             blocks, strict, unwrap, topology, progress, names, dedupe):
+    """:func:`analyse_dump` without the warnings' bookkeeping."""
+    files = dump.expand_paths(names_given)
     given = {"axis": axis, "layer_width": layer_width, "columns": columns, "floor": floor, "skip_steps": skip_steps,
              "samples_per_block": samples_per_block}
     settings = {k: (v, "option") for k, v in given.items() if v is not None}
@@ -147,10 +212,18 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
                 raise ValueError(f"{name}: not available for trajectories read through MDAnalysis "
                                  "(use skip_frames; MDAnalysis formats carry no image flags here)")
         settings.pop("skip_steps", None)
+        for path in files:
+            if os.path.isfile(path) and os.path.getsize(path) == 0:
+                raise InputError(path, "the file is empty")
         return _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks)
-    first = next((f for f in dump.read(files, strict=strict) if f.n_atoms), None)  # pouring starts empty
+    files = dump.in_step_order(files)
+    options = {"strict": strict, "names": names, "dedupe": dedupe}
+    frames = dump.read(files, columns=["radius", "diameter"], **options)
+    first = next((f for f in frames if f.n_atoms), None)  # pouring starts empty
+    frames.close()
     if first is None:
-        raise ValueError(f"{files[0]}: no frame with particles in the dump")
+        raise InputError(files[0], "no frame with particles in the dump" + (f" (nor in the {len(files) - 1} other "
+                                                                              "files)" if len(files) > 1 else ""))
     for key, value in _first_frame_defaults(first).items():
         settings.setdefault(key, (value, "dump"))
     if "layer_width" not in settings:
@@ -158,7 +231,7 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
     settings.setdefault("columns", (1, "default"))
     settings.setdefault("floor", ("lowest", "default"))
     value = {k: v for k, (v, _src) in settings.items()}
-    frames = dump.read(files, columns=[value["axis"], "radius", "diameter"], strict=strict)
+    frames = _finite(dump.read(files, columns=[value["axis"]], **options), value["axis"], unwrap)
     if progress:
         from tqdm import tqdm
 
@@ -172,12 +245,34 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
     return _fit(files, settings, read, prof, "cm" if run_defaults else "length units of the dump")
 
 
+def _finite(frames, axis, unwrap):
+    """``frames``, each checked to have a finite position along ``axis`` for every particle.
+
+    Raises
+    ------
+    lmpgran.errors.InputError
+        Naming the file, the frame and how many particles' positions are nan or inf (or that
+        the dump has no coordinate along ``axis``).
+    """
+    for frame in frames:
+        try:
+            heights = frame.position(axis, unwrap=unwrap)
+        except ValueError as err:
+            raise InputError(frame.source, f"frame {frame.index} (step {frame.step}): {err}") from None
+        if not np.isfinite(heights).all():
+            bad = int(np.count_nonzero(~np.isfinite(heights)))
+            raise InputError(frame.source, f"frame {frame.index} (step {frame.step}): {bad} of {frame.n_atoms} "
+                                           f"particles have a {axis} position that is not finite (nan or inf)")
+        yield frame
+
+
 def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
     import MDAnalysis as mda
 
     from lmpgran.analysis import mdanalysis
 
-    universe = mda.Universe(topology, *files) if topology else _universe_without_topology(mda, files)
+    universe = _mda_call(files, topology, "cannot read it",
+                         lambda: mda.Universe(topology, *files) if topology else _universe_without_topology(mda, files))
     settings.setdefault("axis", ("z", "default"))
     settings.setdefault("columns", (1, "default"))
     settings.setdefault("floor", ("lowest", "default"))
@@ -190,12 +285,44 @@ def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
     analysis = mdanalysis.DensityProfile(universe.atoms, value["axis"], value["layer_width"], value["columns"],
                                          value["floor"], value.get("samples_per_block"), blocks,
                                          value.get("floor_top", 0.0))
-    analysis.run(start=skip_frames)
+    _mda_call(files, topology, "failed reading it", lambda: analysis.run(start=skip_frames))
     prof = analysis.results.profile
     n_frames = len(universe.trajectory)
     read = profiles.FramesRead(n_frames, analysis.results.frames_used, None, None, universe.atoms.n_atoms,
                                universe.atoms.n_atoms)
     return _fit(files, settings, read, prof, "length units of the trajectory")
+
+
+def _mda_call(files, topology, what, call):
+    """``call()``, any error in it (MDAnalysis raises EOFError, AttributeError … on a bad file) an InputError
+    naming the files."""
+    failure = None
+    try:
+        return call()
+    except LmpgranError:
+        raise
+    except Exception as err:  # noqa: BLE001 - whatever MDAnalysis raises for a file it cannot read is bad input
+        failure = _mda_failure(files, topology, what, err)
+        hook, sys.unraisablehook = sys.unraisablehook, _ignore  # a half-made reader's __del__ fails in turn
+    try:  # (out of the except block: the error, its traceback and the half-made readers are gone)
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
+    raise failure
+
+
+def _ignore(_unraisable):
+    """An unraisable-exception hook that says nothing."""
+
+
+def _mda_failure(files, topology, what, err):
+    """The InputError for an error MDAnalysis raised on ``files``."""
+    where = ", ".join(map(str, files)) + (f" (topology {topology})" if topology else "")
+    reason = " ".join(str(err).split())[:200] or "no message"
+    if isinstance(err, ValueError) and "not finite" in reason:
+        return InputError(where, reason)
+    return InputError(where, f"MDAnalysis {what} as {Path(files[0]).suffix or 'a trajectory'} "
+                             f"({type(err).__name__}: {reason})")
 
 
 def _universe_without_topology(mda, files):
@@ -226,6 +353,8 @@ def fit_payload(analysis: DumpAnalysis) -> dict:
     f = analysis.frames
     return {
         "sources": list(analysis.sources),
+        "warnings": list(analysis.warnings),
+        "notes": list(analysis.notes),
         "settings": {k: {"value": _jsonable(v), "from": s} for k, (v, s) in analysis.settings.items()},
         "frames": {"read": f.frames_read, "used": f.frames_used, "first_step": f.first_step,
                    "last_step": f.last_step, "atoms_min": f.atoms_min, "atoms_max": f.atoms_max},
@@ -274,4 +403,5 @@ def format_dump_summary(analysis: DumpAnalysis) -> str:
                      "independent realizations give the scatter between them")
     else:
         lines.append(f"fits: {analysis.fit_error}")
+    lines.extend(f"note: {note}" for note in analysis.notes)
     return "\n".join(lines)

@@ -1,6 +1,6 @@
 """Streaming reader of LAMMPS and LIGGGHTS dumps → :class:`Frame`.
 
-``read(paths)`` yields one :class:`Frame` per snapshot, in file order, from
+``read(paths)`` yields one :class:`Frame` per snapshot, in step order, from
 
 * text dumps written by ``dump atom`` and ``dump custom`` (LAMMPS, LIGGGHTS): any
   columns in any order; the optional ``ITEM: UNITS`` and ``ITEM: TIME`` items;
@@ -10,13 +10,22 @@
 * LAMMPS binary dumps (``dump … custom … file.bin``), old and new (``DUMPCUSTOM`` /
   ``DUMPATOM`` magic) headers;
 * plain files or ``.gz``, ``.bz2``, ``.xz`` and (with the ``zstandard`` package) ``.zst``
-  files, recognised by their first bytes; a glob pattern; several paths or patterns,
-  read one after another, numbered series (``dump.*.txt``) in the order of their numbers.
+  files, recognised by their first bytes; a glob pattern; several paths or patterns.
+
+Several files (a series ``dump.*.txt``, a glob, several paths) are read in the order of
+their first steps, whatever order they came in (a :class:`DumpNotice` says so when it was
+not that one); an empty file is left out with a warning.  Where steps repeat or go back
+(a dump appended to after a ``change_box``, a run restarted from an earlier restart file)
+the reader warns once per file and keeps the first frame of each step (``dedupe="first"``,
+the default), the frames written last (``"last"``: reads the steps first, in a quick pass
+of its own), or every frame (None).
 
 Columns come back as ``float64`` or, for integer quantities (``id``, ``type``, ``mol``,
-image flags …), ``int64`` arrays of shape ``(n_atoms,)``.  Positions are not shifted:
-:meth:`Frame.positions` converts whichever of ``x``/``xs``/``xu``/``xsu`` (and image
-flags) a dump has into lab coordinates.
+image flags …), ``int64`` arrays of shape ``(n_atoms,)``; columns of words (``element``,
+``typelabel``) as ``str`` arrays.  Positions are not shifted: :meth:`Frame.positions`
+converts whichever of ``x``/``xs``/``xu``/``xsu`` (and image flags) a dump has into lab
+coordinates.  ``columns=[…]`` converts only the columns asked for, ``id`` and the columns
+of the positions always among them.
 
 Memory is bounded by a chunk of the file (``chunk_bytes``, default 8 MiB) or by one
 frame if that is larger, never by the file.
@@ -26,9 +35,10 @@ offset (binary) and how many frames were complete before it.  With ``strict=Fals
 reader warns (:class:`DumpFormatWarning`) and goes on with the next complete frame, or
 stops at a truncated end; it never drops a frame without a warning.
 
-The text fast path uses pandas's C tokenizer when pandas is importable and numpy's
-``loadtxt`` otherwise; both give the same numbers (they are tested against each other).
-Apart from that optional accelerator this package needs nothing but numpy.
+The text fast path uses polars's CSV reader when polars is importable, else pandas's C
+tokenizer, else numpy's ``loadtxt``; all give the same numbers (they are tested against each
+other), and each checks that every line holds one value per column.  Apart from those
+optional accelerators this package needs nothing but numpy.
 
 The package, one thing per module:
 
@@ -38,13 +48,15 @@ The package, one thing per module:
 * :mod:`.text` — the text reader; :mod:`.text_header` its frame headers, :mod:`.text_atoms`
   its atom-line parsers (pandas, numpy, token by token);
 * :mod:`.diagnose` — what is wrong with a damaged block (the messages of the errors);
-* :mod:`.binary` — the binary reader; :mod:`.binary_layout` the layout of its frame records.
+* :mod:`.binary` — the binary reader; :mod:`.binary_layout` the layout of its frame records;
+* :mod:`.series` — files in step order, steps that repeat or go back.
 """
 
 from __future__ import annotations
 
 import os
 import typing
+import warnings
 from types import MappingProxyType
 
 import numpy as np
@@ -52,10 +64,12 @@ import numpy as np
 from lmpgran.errors import DumpFormatError, DumpFormatWarning
 
 from .binary import _binary_frames
-from .columns import AXES, _read_only
+from .columns import AXES, NO_COLUMNS, _read_only
 from .columns import INTEGER_COLUMNS as INTEGER_COLUMNS
-from .files import _is_binary, _peek, expand_paths, open_stream
+from .columns import STRING_COLUMNS as STRING_COLUMNS
+from .files import DumpNotFoundError, DumpNotice, MissingDecompressorError, _is_binary, _peek, expand_paths, open_stream
 from .frame import Box, Frame, _plain_columns
+from .series import DEDUPE, _StepFilter, first_step, in_step_order, kept_last
 from .text import _text_frames
 from .text_atoms import _parse_block_numpy as _parse_block_numpy  # (tests compare the two fast parsers)
 from .text_atoms import _parse_block_pandas as _parse_block_pandas
@@ -66,17 +80,19 @@ CHUNK_BYTES = 8 << 20
 
 def read(paths: str | os.PathLike | typing.Iterable[str | os.PathLike], *, columns: typing.Iterable[str] | None = None,
          sort: bool = False, strict: bool = True, names: typing.Sequence[str] | None = None,
-         chunk_bytes: int = CHUNK_BYTES) -> typing.Iterator[Frame]:
-    """Yield the frames of one or more dumps.
+         chunk_bytes: int = CHUNK_BYTES, dedupe: str | None = "first") -> typing.Iterator[Frame]:
+    """Yield the frames of one or more dumps, in step order.
 
     Parameters
     ----------
     paths : str, Path, or iterable of them
-        Files or glob patterns (see :func:`expand_paths`), read in order.
+        Files or glob patterns (see :func:`expand_paths`); several files are read in the
+        order of their first steps.
     columns : iterable of str or None
-        Columns to read (None: all).  Asking for an axis (``"x"``) brings every coordinate
-        column of that axis the dump has (``x``, ``xs``, ``xu``, ``xsu``, ``ix``).  Reading
-        fewer columns is faster.
+        Columns to read (None: all).  ``id`` and the coordinate columns that
+        :meth:`Frame.positions` needs are always read; asking for an axis (``"x"``) brings
+        every coordinate column of that axis the dump has (``x``, ``xs``, ``xu``, ``xsu``,
+        ``ix``).  Reading fewer columns is faster.
     sort : bool
         Sort the atoms of each frame by ``id``.
     strict : bool
@@ -87,26 +103,53 @@ def read(paths: str | os.PathLike | typing.Iterable[str | os.PathLike], *, colum
         ``id type xs ys zs``, the ``dump atom`` layout, when it has 5 columns).
     chunk_bytes : int
         Bytes read at a time; memory use is a small multiple of this or of one frame.
+    dedupe : {"first", "last", None}
+        Where a step repeats or steps go back (warned once per file): keep the first frame
+        of each step, the frames written last (a restart's), or every frame.
 
     Yields
     ------
     Frame
+
+    Raises
+    ------
+    DumpNotFoundError, DumpFormatError, MissingDecompressorError
+        A path that names no file, a damaged dump or one that is not a dump, a ``.zst``
+        without ``zstandard`` (all :class:`~lmpgran.errors.InputError`).
     """
     if chunk_bytes < 1024:
         raise ValueError(f"chunk_bytes = {chunk_bytes}: must be at least 1024")
+    if dedupe not in DEDUPE:
+        raise ValueError(f"dedupe = {dedupe!r}: must be 'first', 'last' or None")
     wanted = None if columns is None else frozenset(columns)
-    for path in expand_paths(paths):
-        with open_stream(path) as stream:
-            head = _peek(stream, 64)
-            if _is_binary(head.data):
-                frames = _binary_frames(head, path, wanted, strict, names, chunk_bytes)
-            else:
-                frames = _text_frames(head, path, wanted, strict, chunk_bytes)
-            if not sort:
-                yield from frames  # (delegated in C: no Python step per frame)
-                continue
-            for frame in frames:
-                yield _sorted(frame) if "id" in frame.columns else frame
+    files = in_step_order(expand_paths(paths))
+    keep = None
+    if dedupe == "last":
+        with warnings.catch_warnings():  # the main pass says it all
+            warnings.simplefilter("ignore")
+            steps = [f.step for path in files for f in _file_frames(path, NO_COLUMNS, strict, names, chunk_bytes)]
+        keep = kept_last(steps)
+    order = _StepFilter(dedupe, keep)
+    for path in files:
+        frames = order.frames(_file_frames(path, wanted, strict, names, chunk_bytes), path)
+        if not sort:
+            yield from frames
+            continue
+        for frame in frames:
+            yield _sorted(frame) if "id" in frame.columns else frame
+
+
+def _file_frames(path, wanted, strict, names, chunk_bytes):
+    """The frames of one file, text or binary; an empty file gives none, with a warning."""
+    with open_stream(path) as stream:
+        head = _peek(stream, 64)
+        if not head.data:
+            warnings.warn(f"{path}: the file is empty (no frames)", DumpFormatWarning, stacklevel=3)
+            return
+        if _is_binary(head.data):
+            yield from _binary_frames(head, path, wanted, strict, names, chunk_bytes)
+        else:
+            yield from _text_frames(head, path, wanted, strict, chunk_bytes)
 
 
 def read_frames(paths: str | os.PathLike | typing.Iterable[str | os.PathLike], **options) -> list[Frame]:
@@ -127,6 +170,6 @@ def _sorted(frame):
     return Frame(frame.step, frame.time, frame.box, cols, frame.units, frame.source, frame.index, frame.n_atoms, lab)
 
 
-__all__ = ["AXES", "Box", "DumpFormatError", "DumpFormatWarning", "Frame", "expand_paths", "open_stream", "read",
-           "read_frames"]
+__all__ = ["AXES", "Box", "DumpFormatError", "DumpFormatWarning", "DumpNotFoundError", "DumpNotice", "Frame",
+           "MissingDecompressorError", "expand_paths", "first_step", "in_step_order", "open_stream", "read", "read_frames"]
 

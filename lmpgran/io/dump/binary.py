@@ -242,7 +242,8 @@ class _BinaryReader:
         """The column names as a tuple, ``id type xs ys zs`` for an old-style dump of 5 values per atom."""
         if names is None:
             if size_one != len(_DUMP_ATOM_BINARY_COLUMNS):
-                raise _Bad(f"an old-style binary dump with {size_one} columns: pass names=… (it stores none)", 0)
+                raise _Bad(f"an old-style binary dump with {size_one} columns stores no column names: give them "
+                           "(names=[…], or analyze --names id,type,x,y,z,…)", 0)
             names = _DUMP_ATOM_BINARY_COLUMNS
         names = tuple(names)
         if len(names) != size_one:

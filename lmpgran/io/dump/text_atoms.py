@@ -59,7 +59,8 @@ def _parse_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None)
     """
     if n_lines == 0:
         return {n: np.empty(0, dtype=_dtype(n, strings)) for n in use}
-    table = _fast_parser()(blob, names, use, n_lines, strings)
+    parsed = use if sentinels is None or "id" in use else (*use, "id")
+    table = _fast_parser()(blob, names, parsed, n_lines, strings)
     if table is None or sentinels is None:
         return table
     return table if np.array_equal(np.flatnonzero(table["id"] == SENTINEL_ID), sentinels) else None
