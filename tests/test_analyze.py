@@ -159,3 +159,88 @@ def test_default_axis_is_y_for_2d_dumps():
     assert report_dumps._first_frame_defaults(dump.Frame(0, None, box, xy, n_atoms=3))["axis"] == "y"
     deep = dump.Frame(0, None, box, {**xy, "z": np.array([0.0, 0.05, -0.05])}, n_atoms=3)
     assert report_dumps._first_frame_defaults(deep)["axis"] == "z"
+
+
+# --------------------------------------------------------------------------- the dumps users have (issue 18)
+
+
+def test_cli_reads_string_columns_and_ignores_them(tmp_path):
+    res = _cli(DATA / "element.lammpstrj", "--layer-width", "0.84", "-q", "-o", tmp_path / "e")
+    assert res.returncode == 0, res.stderr
+    assert "3 frames read, 3 counted (steps 0…500), 108–108 particles" in res.stdout
+
+
+def test_cli_series_in_lexicographic_order_skips_the_right_frames(tmp_path):
+    """What an unquoted shell glob hands over (steps 0, 100, 1000, 50): read in step order, the first skipped."""
+    files = [DATA / "series_bin" / f"dump.{s}.bin" for s in ("0", "100", "1000", "50")]
+    res = _cli(*files, "--layer-width", "0.84", "--skip-frames", "1", "-q", "-o", tmp_path / "s")
+    assert res.returncode == 0, res.stderr
+    assert "4 frames read, 3 counted (steps 50…1000)" in res.stdout
+    assert res.stdout.count("note: 4 files given out of step order, read by their first steps: dump.0.bin (0), "
+                            "dump.50.bin (50)") == 1
+    fit = json.loads((tmp_path / "s" / "fit.json").read_text())
+    assert fit["frames"]["first_step"] == 50 and [Path(p).name for p in fit["sources"]][1] == "dump.50.bin"
+
+
+def test_cli_repeated_step_warns_on_one_line_and_dedupes(tmp_path):
+    for mode, counted in (("first", 5), ("last", 5), ("none", 6)):
+        res = _cli(DATA / "repeat_step.lammpstrj", "--layer-width", "0.84", "--dedupe", mode, "-q", "-o", tmp_path / mode)
+        assert res.returncode == 0, res.stderr
+        (line,) = res.stderr.splitlines()
+        assert line.startswith("lmpgran: warning: ") and "step 500 repeats at frame 3" in line
+        assert f"{counted} frames read" in res.stdout
+
+
+def test_cli_crlf_said_once_in_the_summary(tmp_path):
+    crlf = tmp_path / "pour_crlf.lammpstrj"
+    crlf.write_bytes((DATA / "pour.lammpstrj").read_bytes().replace(b"\n", b"\r\n"))
+    res = _cli(crlf, "--skip-frames", "1", "-q", "-o", tmp_path / "c")
+    assert res.returncode == 0 and res.stderr == ""
+    assert "9 frames read, 8 counted" in res.stdout and res.stdout.count("CRLF") == 1
+    assert f"note: {crlf}: CRLF (Windows) line ends, read as LF" in res.stdout
+
+
+def test_cli_old_style_binary_with_names(tmp_path):
+    res = _cli(DATA / "liggghts_binary.bin", "--names", "id,type,x,y,z,vx,vy,vz,radius", "--floor", "0",
+               "--blocks", "3", "-q", "-o", tmp_path / "b")
+    assert res.returncode == 0, res.stderr
+    text = _cli(DATA / "liggghts_custom.liggghts", "--floor", "0", "--blocks", "3", "-q", "-o", tmp_path / "t")
+    assert "68–68 particles" in res.stdout
+    assert res.stdout.splitlines()[2] == text.stdout.splitlines()[2]  # the same profile line
+
+
+def test_cli_zst_without_zstandard_is_one_line(tmp_path, monkeypatch, capsys):
+    from lmpgran import cli
+
+    monkeypatch.setitem(sys.modules, "zstandard", None)  # as if it were not installed
+    path = tmp_path / "pour.lammpstrj.zst"
+    path.write_bytes(b"\x28\xb5\x2f\xfd" + b"\0" * 16)
+    assert cli.main(["analyze", str(path), "-q", "-o", str(tmp_path / "z")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"lmpgran: error: {path}: a zstd-compressed dump needs the zstandard package: pip install zstandard\n"
+
+
+def test_cli_unexpected_failure_is_one_line(tmp_path, monkeypatch, capsys):
+    """Whatever goes wrong inside the analysis (here a library error) ends in one line naming the files."""
+    from lmpgran import cli
+
+    def broken(*_args, **_kwargs):
+        raise AttributeError("'NoneType' object has no attribute 'n_atoms'")
+
+    monkeypatch.setattr(report, "analyse_dump", broken)
+    assert cli.main(["analyze", str(DATA / "pour.lammpstrj"), "-q", "-o", str(tmp_path / "u")]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith(f"lmpgran: error: {DATA / 'pour.lammpstrj'}: cannot be analysed (AttributeError")
+
+
+def test_analyze_reads_only_the_columns_it_uses(monkeypatch):
+    asked = []
+    real = dump.read
+
+    def spy(paths, **options):
+        asked.append(options.get("columns"))
+        return real(paths, **options)
+
+    monkeypatch.setattr(dump, "read", spy)
+    report.analyse_dump(DATA / "pour.lammpstrj", skip_frames=1)
+    assert asked == [["radius", "diameter"], ["z"]]  # the defaults' first frame, then the heights

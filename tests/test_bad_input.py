@@ -36,6 +36,13 @@ def _folders(tmp_path):
     frames = (REPO_DATA / "bed2d.lammpstrj").read_text().splitlines(keepends=True)
     (tmp_path / "cut.lammpstrj").write_text("".join(frames[: len(frames) // 2 + 3]) + "1 1 0.5")
     (tmp_path / "a_file").write_text("x\n")
+    (tmp_path / "empty.xyz").touch()
+    (tmp_path / "text.dcd").write_bytes((REPO_DATA / "bed2d.lammpstrj").read_bytes())  # a text dump, not a DCD
+    (tmp_path / "text.xtc").write_bytes((REPO_DATA / "bed2d.lammpstrj").read_bytes())
+    lines = (REPO_DATA / "pour.lammpstrj").read_text().splitlines()
+    k = [i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS")][3] + 1
+    lines[k] = " ".join(lines[k].split()[:4] + ["nan"] + lines[k].split()[5:])  # one z of step 3000
+    (tmp_path / "nan.lammpstrj").write_text("\n".join(lines) + "\n")
     return tmp_path
 
 
@@ -75,7 +82,15 @@ CASES = [
     (["analyze", "{tmp}/bare"], "bare"),
     (["analyze", "{tmp}/plain", f"{DATA}/bed2d.lammpstrj"], "not both"),
     (["analyze", "{tmp}/cut.lammpstrj", "-o", "{tmp}/out"], "cut.lammpstrj"),
-    (["analyze", "{tmp}/log.lammps", "-o", "{tmp}/out"], "log.lammps"),
+    (["analyze", "{tmp}/log.lammps", "-o", "{tmp}/out"], "log.lammps: line 1: not a LAMMPS dump: first line 'LAMMPS"),
+    (["analyze", "{tmp}/empty.xyz", "-o", "{tmp}/out"], "empty.xyz: the file is empty"),
+    (["analyze", "{tmp}/text.dcd", "-o", "{tmp}/out"], "text.dcd: MDAnalysis cannot read it as .dcd"),
+    (["analyze", "{tmp}/text.xtc", "-o", "{tmp}/out"], "text.xtc: MDAnalysis cannot read it as .xtc"),
+    (["analyze", "{tmp}/nan.lammpstrj", "-o", "{tmp}/out"], "step 3000): 1 of 40 particles have a z position that"),
+    (["analyze", f"{DATA}/liggghts_binary.bin", "-o", "{tmp}/out"], "--names id,type,x,y,z"),
+    (["analyze", f"{DATA}/liggghts_binary.bin", "--names", "id,,x", "-o", "{tmp}/out"], "names = 'id,,x'"),
+    (["analyze", f"{DATA}/liggghts_binary.bin", "--names", "id,x", "-o", "{tmp}/out"], "2 column names for 9 values"),
+    (["analyze", f"{DATA}/bed2d.lammpstrj", "--dedupe", "middle", "-o", "{tmp}/out"], "dedupe"),
     (["analyze", f"{DATA}/bed2d.lammpstrj", "--layer-width", "-1", "-o", "{tmp}/out"], "layer-width"),
     (["analyze", f"{DATA}/bed2d.lammpstrj", "--axis", "w", "-o", "{tmp}/out"], "axis"),
     (["analyze", f"{DATA}/bed2d.lammpstrj", "--floor", "low", "-o", "{tmp}/out"], "floor"),
@@ -105,7 +120,8 @@ def test_bad_input_is_one_line_and_exit_2(argv, fragment, tmp_path, capsys, monk
 
 
 @pytest.mark.parametrize("argv", [["analyze", "{tmp}/plain"], ["status", "{tmp}/root/damaged"],
-                                  ["sweep", "--replicas", "x"]])
+                                  ["sweep", "--replicas", "x"], ["analyze", "{tmp}/empty.xyz"],
+                                  ["analyze", "{tmp}/text.dcd"]])
 def test_bad_input_through_the_command(argv, tmp_path):
     tmp = _folders(tmp_path)
     done = subprocess.run([sys.executable, "-m", "lmpgran", *[a.replace("{tmp}", str(tmp)) for a in argv]], check=False,

@@ -33,7 +33,8 @@ def _expected_atoms(entry, frame_record):
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_frames_match_what_the_program_printed(name):
     entry = EXPECTED[name]
-    frames = dump.read_frames(DATA / name if "*" not in name else str(DATA / name), sort=True)
+    names = entry["columns"] if "old-style" in entry["format"] else None  # (such a dump stores none)
+    frames = dump.read_frames(DATA / name if "*" not in name else str(DATA / name), sort=True, names=names)
     assert [f.step for f in frames] == [r["timestep"] for r in entry["frames"]]
     assert [f.n_atoms for f in frames] == [r["natoms"] for r in entry["frames"]]
     expected_columns = [c if entry["columns"].index(c) == k else f"{c}#2" for k, c in enumerate(entry["columns"])]

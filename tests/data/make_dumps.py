@@ -48,8 +48,18 @@ LAMMPS_CASES = {
     "series": ["series/dump.*.txt"],
     "bed2d": ["bed2d.lammpstrj"],
     "pour": ["pour.lammpstrj", "pour.bin"],
+    "element": ["element.lammpstrj", "type_labels.lammpstrj"],
+    "series_bin": ["series_bin/dump.*.bin"],
+}
+# LAMMPS inputs whose dumps hold a step twice or steps that go back: run, not in expected.json
+# (their refs would merge frames of one step); tests/data/README.md says what they hold.
+EDGE_CASES = {
+    "repeat_step": ["repeat_step.lammpstrj"],
+    "restart_overlap": ["restart_overlap.lammpstrj"],
 }
 LIGGGHTS_FILES = ["liggghts_custom.liggghts", "liggghts_custom_scaled.liggghts"]
+# in.packing_binary = in.packing plus one binary dump (old-style header: no column names)
+LIGGGHTS_BINARY = "liggghts_binary.bin"
 COMPRESSED_SRC = "custom_units_time.lammpstrj"
 COMPRESSED = [COMPRESSED_SRC + ext for ext in (".gz", ".bz2", ".xz")]
 
@@ -67,11 +77,13 @@ def run(cmd, cwd):
 
 
 def clean():
-    for files in LAMMPS_CASES.values():
+    for files in [*LAMMPS_CASES.values(), *EDGE_CASES.values()]:
         for f in files:
             if "*" not in f:
                 (HERE / f).unlink(missing_ok=True)
     shutil.rmtree(HERE / "series", ignore_errors=True)
+    shutil.rmtree(HERE / "series_bin", ignore_errors=True)
+    (HERE / LIGGGHTS_BINARY).unlink(missing_ok=True)
     shutil.rmtree(HERE / "_refs", ignore_errors=True)
     for f in LIGGGHTS_FILES + COMPRESSED + ["expected.json"]:
         (HERE / f).unlink(missing_ok=True)
@@ -120,7 +132,7 @@ def run_lammps(refs: Path):
     if not lmp:
         raise SystemExit("lmp not found beside python or on PATH (use the venv with the lammps wheel)")
     (HERE / "series").mkdir(exist_ok=True)
-    for name in LAMMPS_CASES:
+    for name in [*LAMMPS_CASES, *EDGE_CASES]:
         run([lmp, "-in", f"inputs/in.{name}.lmp", "-log", "none", "-screen", "none",
              "-var", "REFS", str(refs)], cwd=HERE)
 
@@ -132,9 +144,13 @@ def run_liggghts():
     with tempfile.TemporaryDirectory(prefix="lmpgran_liggghts_") as tmp:
         tmp = Path(tmp)
         shutil.copy(INPUTS / "liggghts_packing" / "in.packing", tmp / "in.packing")
+        shutil.copy(INPUTS / "liggghts_packing" / "in.packing_binary", tmp / "in.packing_binary")
         (tmp / "post").mkdir()
         # NB: LIGGGHTS 3.8.0 segfaults with "-screen none" (it still writes insertion
         # progress to the screen), so its screen output is captured instead.
+        run([exe, "-in", "in.packing_binary", "-log", "log.binary"], cwd=tmp)  # the same run, one dump more
+        shutil.copy(tmp / "post" / LIGGGHTS_BINARY, HERE / LIGGGHTS_BINARY)
+        (tmp / "post" / "refs.txt").unlink()
         run([exe, "-in", "in.packing", "-log", "log.liggghts"], cwd=tmp)
         for f in LIGGGHTS_FILES:
             shutil.copy(tmp / "post" / f, HERE / f)
@@ -250,14 +266,15 @@ def build_expected(refs: Path, liggghts_refs):
     cmds = dump_lines(lig_inp)
     lig_frames = [{"timestep": f["step"], "natoms": f["natoms"], "box": box_entry(f["box"]),
                    "atoms": f["atoms"]} for f in liggghts_refs]
-    for fname in LIGGGHTS_FILES:
-        cols, dcmd, _ = columns_for(cmds, "post/" + fname)
+    for fname in [*LIGGGHTS_FILES, LIGGGHTS_BINARY]:
+        cols, dcmd, _ = columns_for(cmds if fname != LIGGGHTS_BINARY else dump_lines(lig_inp.with_name(
+            "in.packing_binary")), "post/" + fname)
         exp["files"][fname] = {
             "program": LIGGGHTS_VERSION,
             "input": "inputs/liggghts_packing/in.packing",
             "dump_command": dcmd,
             "dump_modify": None,
-            "format": "text",
+            "format": "binary (old-style header: no column names)" if fname == LIGGGHTS_BINARY else "text",
             "columns": cols,
             "units_item": False,
             "time_item": False,
