@@ -88,8 +88,7 @@ class _TextReader:
     def __init__(self, stream, path, wanted, strict, chunk_bytes):
         self.stream, self.path, self.wanted, self.strict = stream, str(path), wanted, strict
         self.chunk = chunk_bytes
-        self.buf = b""
-        self.codes = np.frombuffer(self.buf, dtype=np.uint8)
+        self.buf = b""  # a bytearray refilled in place once reading starts (fresh buffers cost page faults)
         self.pos = 0
         self.line = 1  # file line number at self.pos
         self.eof = False
@@ -106,18 +105,26 @@ class _TextReader:
             warnings.warn(f"{self.path}: CRLF (Windows) line ends, read as LF", DumpNotice, stacklevel=4)
 
     def fill(self):
-        """Drop consumed bytes and append another chunk; False at the end of the file."""
+        """Drop consumed bytes and read on into the rest of the buffer; False at the end of the file.
+
+        The buffer keeps its size (the bytes after ``pos`` moved to its front, a chunk or
+        more read after them), growing only for a frame larger than a chunk, and is cut to
+        what was read only at the end of the file.
+        """
         if self.eof:
             return False
-        rest = self.buf[self.pos:]
-        data = self.stream.read(max(self.chunk, len(rest)))
-        self.careful_until = max(0, self.careful_until - self.pos)
-        self.buf, self.pos = rest + data, 0
-        self.codes = np.frombuffer(self.buf, dtype=np.uint8)
-        if not data:
+        rest = len(self.buf) - self.pos
+        size = rest + max(self.chunk, rest)
+        store = self.buf if isinstance(self.buf, bytearray) and len(self.buf) >= size else bytearray(size)
+        store[:rest] = self.buf[self.pos:]
+        with memoryview(store) as view, view[rest:] as free:
+            got = self.stream.readinto(free)
+        if rest + got < len(store):  # the end of the file (or of what a damaged stream gives)
+            del store[rest + got:]
             self.eof = True
-            return False
-        return True
+        self.careful_until = max(0, self.careful_until - self.pos)
+        self.buf, self.pos = store, 0
+        return got > 0
 
     def error(self, reason, line):
         return DumpFormatError(self.path, reason, line=line, frames_complete=self.frames)
@@ -204,7 +211,7 @@ class _TextReader:
             return _Stop(_READ_ON)
         first_line = self.line + (header.lines or self.buf.count(b"\n", self.pos, start))
         end = len(self.buf) if nxt < 0 else nxt
-        block_lines = _count_byte(self.buf, self.codes, 10, start, end)
+        block_lines = _count_byte(self.buf, None, 10, start, end)
         if end > start and self.buf[end - 1] != 10:
             block_lines += 1  # a last line without its newline
         if block_lines != header.n_atoms:

@@ -185,7 +185,7 @@ def _parse_block_slow(blob, names, use, strings=frozenset()):
 
 
 def _count_byte(buf, codes, byte, start=0, end=None):
-    """Occurrences of ``byte`` in ``buf[start:end]``; ``codes`` is the same buffer as a uint8 array.
+    """Occurrences of ``byte`` in ``buf[start:end]``; ``codes`` is the same buffer as a uint8 array (or None).
 
     Large ranges are counted by numpy in cache-sized blocks (about 3× ``bytes.count``), small
     ones by ``bytes.count`` (no per-call numpy overhead).
@@ -193,6 +193,7 @@ def _count_byte(buf, codes, byte, start=0, end=None):
     end = len(buf) if end is None else end
     if end - start <= _BLOCK:
         return buf.count(bytes((byte,)), start, end)
+    codes = np.frombuffer(buf, dtype=np.uint8) if codes is None else codes
     total = 0
     for lo in range(start, end, _BLOCK):
         total += int(np.count_nonzero(codes[lo:min(lo + _BLOCK, end)] == byte))

@@ -140,7 +140,7 @@ def _parse_header(buf, pos, line, previous_box):
             box = _parse_box(box_text, ln + 4)
         units = m.group("units")
         time = m.group("time")
-        names = _names(m.group("names"))
+        names = _names(bytes(m.group("names")))
         n_atoms = _int(m.group("natoms"), "number of atoms", ln + 3)
         if n_atoms < 0:
             raise _Bad(f"number of atoms: {n_atoms} is negative", ln + 3)
