@@ -7,10 +7,12 @@ LAMMPS itself writes the dumps (text and binary, columns ``id type x y z vx vy v
 * ``bed10``: the bed dump ten times over (a 2 GB file, for the memory comparison).
 
 Each reader then reads ``id`` and the positions of every frame into numpy arrays, in a fresh
-process so that its peak memory is its own; the time excludes imports.  Prints MB/s (median
-of ``--repeats``), peak resident memory, and ratios: lmpgran / MDAnalysis and lmpgran / pandas.
+process so that its peak memory is its own; the time excludes imports.  The readers take turns
+(lmpgran, pandas, lmpgran, pandas …), so that a busy machine slows both alike; MDAnalysis runs
+once per text dump.  Prints MB/s (median of ``--repeats``), peak resident memory, and the ratios
+of the medians: lmpgran ÷ MDAnalysis and lmpgran ÷ pandas, and the parser lmpgran used.
 
-    python benchmarks/bench_dump.py [--mb 200] [--repeats 3] [--keep DIR]
+    python benchmarks/bench_dump.py [--mb 200] [--repeats 5] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -159,6 +161,17 @@ def measure(reader, path):
     return float(dt), int(n), (int(peak) - int(base)) / 1024, int(peak) / 1024
 
 
+def _parser_name():
+    """Which text parser lmpgran's reader uses here, with its version."""
+    try:
+        import polars
+    except ModuleNotFoundError:
+        import pandas
+
+        return f"pandas {pandas.__version__} (polars is not installed)"
+    return f"polars {polars.__version__}, {polars.thread_pool_size()} threads"
+
+
 def measure_cat(path):
     t0 = time.perf_counter()
     subprocess.run(f"cat '{path}' > /dev/null", shell=True, check=True)
@@ -173,7 +186,7 @@ def median_rate(fn, size, repeats):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--mb", type=float, default=200, help="size of each dump in MB (default 200)")
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--keep", default=None, help="folder for the dumps (kept; reused when present)")
     parser.add_argument("--skip-mdanalysis", action="store_true", help="MDAnalysis takes minutes on 200 MB")
     args = parser.parse_args(argv)
@@ -188,13 +201,17 @@ def main(argv=None):
                 row = {"MB": size / 1e6}
                 rate, _ = median_rate(lambda p=path: measure_cat(p), size, args.repeats)
                 row["cat MB/s"] = rate
-                readers = ["lmpgran"] + ([] if kind == "bin" else ["pandas.read_csv"] +
-                                         ([] if args.skip_mdanalysis else ["MDAnalysis"]))
-                for reader in readers:
-                    runs = [measure(reader, path) for _ in range(args.repeats if reader != "MDAnalysis" else 1)]
-                    row[f"{reader} MB/s"] = size / 1e6 / statistics.median(r[0] for r in runs)
-                    row[f"{reader} peak MB"] = max(r[2] for r in runs)
-                    row[f"{reader} atoms"] = runs[0][1]
+                turns = ["lmpgran"] + ([] if kind == "bin" else ["pandas.read_csv"])
+                runs = {reader: [] for reader in turns}
+                for _ in range(args.repeats):  # taking turns
+                    for reader in turns:
+                        runs[reader].append(measure(reader, path))
+                if kind == "txt" and not args.skip_mdanalysis:
+                    runs["MDAnalysis"] = [measure("MDAnalysis", path)]
+                for reader, done in runs.items():
+                    row[f"{reader} MB/s"] = size / 1e6 / statistics.median(r[0] for r in done)
+                    row[f"{reader} peak MB"] = max(r[2] for r in done)
+                    row[f"{reader} atoms"] = done[0][1]
                 results[f"{case}.{kind}"] = row
                 print(f"{case}.{kind}: " + ", ".join(f"{k} {v:.4g}" for k, v in row.items()), flush=True)
         for name in ("bed.txt", "bed10.txt", "bed.bin"):
@@ -205,6 +222,8 @@ def main(argv=None):
             results[f"memory {name}"]["lmpgran MB/s"] = os.path.getsize(path) / 1e6 / statistics.median(
                 r[0] for r in runs)
         print()
+        print(f"text parser: {_parser_name()}; {os.cpu_count()} cores, load average "
+              f"{' '.join(f'{v:.1f}' for v in os.getloadavg())}")
         print(f"{'dump':10s} {'MB':>6s} {'cat':>8s} {'lmpgran':>8s} {'pandas':>8s} {'MDAnalysis':>10s}"
               f" {'÷MDA':>6s} {'÷pandas':>7s} {'peak MB lmpgran/pandas':>24s}")
         for name, row in results.items():

@@ -254,3 +254,20 @@ def test_analyze_summary_and_fit_json_say_what_was_read(tmp_path):
     assert "note: 4 files given out of step order" in report_dumps.format_dump_summary(analysis)
     payload = report_dumps.fit_payload(analysis)
     assert json.loads(json.dumps(payload))["notes"] == list(analysis.notes)
+
+
+def test_without_polars_the_pandas_path_reads_the_same(monkeypatch):
+    """polars is the fast parser; without it pandas's (the fallback) gives the same frames, runs and errors."""
+    import sys
+
+    names = ("bed2d.lammpstrj", "element.lammpstrj", "liggghts_custom.liggghts", "pour.lammpstrj",
+             "custom_unwrapped.lammpstrj")
+    expected = {name: dump.read_frames(DATA / name) for name in names}
+    monkeypatch.setitem(sys.modules, "polars", None)
+    monkeypatch.setattr(text_atoms, "_PARSER", [])
+    for name in names:
+        for a, b in zip(dump.read_frames(DATA / name), expected[name], strict=True):
+            assert a.step == b.step and a.names == b.names
+            for c in a.names:
+                np.testing.assert_array_equal(a[c], b[c])
+    assert "pandas" in repr(text_atoms._PARSER[0].__code__.co_names)

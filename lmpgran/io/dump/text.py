@@ -16,6 +16,7 @@ the error names the line.
 
 from __future__ import annotations
 
+import concurrent.futures
 import re
 import typing
 import warnings
@@ -28,7 +29,7 @@ from lmpgran.errors import DumpFormatError, DumpFormatWarning
 from .columns import _expand_wanted, _read_only, _string_columns
 from .diagnose import _Bad, _diagnose_block
 from .files import DumpNotice, _first_line
-from .frame import _new_frame, _plain_columns
+from .frame import Frame, _new_frame, _plain_columns
 from .text_atoms import SENTINEL_ID, _count_byte, _parse_block, _parse_block_slow
 from .text_header import _Header, _parse_header
 
@@ -133,29 +134,47 @@ class _TextReader:
         warnings.warn(f"{self.error(reason, line)}; {then}", DumpFormatWarning, stacklevel=5)
 
     def frames_iter(self):
-        """Yield the frames of the file."""
+        """Yield the frames of the file.
+
+        The atom lines of a batch's last run are parsed in a worker thread (polars releases
+        the GIL) while the next batch is found in the same buffer; the run's frames are
+        yielded before that batch's, and the buffer is not refilled while they are pending.
+        """
+        pending = None  # (the parse under way, its run) of the frames that come next
         while True:
-            batch = self.scan()
+            batch = self.scan(can_fill=pending is None)
+            if pending is not None:
+                frames, pending = self.finish_run(*pending), None
+                if frames is None:
+                    continue  # the run did not check out: the reader went back to its start (batch dropped)
+                yield from frames
             if batch is None:
                 return
+            last = batch[-1] if batch and batch[-1].__class__ is _Run else None
+            if last is not None:
+                batch = batch[:-1]
             yield from self.emit(batch)
+            if last is not None and self.pos >= last.spans[-1][1]:  # (emit did not go back)
+                pending = (self.start_run(last, _worker()), last)
 
     # ----------------------------------------------------------------------- finding frames
 
-    def scan(self):
+    def scan(self, can_fill=True):
         """Headers and atom-block extents of the next complete frames in the buffer.
 
-        Returns a non-empty list of _Pending, or None at the end of the file.
+        Returns a non-empty list of _Pending and _Run, or None at the end of the file; with
+        ``can_fill`` False (frames before these are still being parsed), only what the buffer
+        holds, possibly an empty list, and no damage is acted on yet.
         """
-        batch = []
+        batch, size = [], self.chunk // 2
         while True:
             if self.repeat is not None and self.pos >= self.careful_until:
-                run = self.fast_run(batch[0].start if batch else self.pos)
+                run = self.fast_run(batch[0].start if batch else self.pos, size)
                 if run is not None:
                     batch.append(run)
                     self.line = run.line + len(run.steps) * (run.header.lines + run.header.n_atoms)
                     self.pos = run.spans[-1][1]
-                    if self.pos - run.start > self.chunk:
+                    if self.pos - batch[0].start > size:
                         return batch
                     continue
             found = self.locate()
@@ -163,10 +182,10 @@ class _TextReader:
                 batch.append(found)
                 self.line = found.line + found.header.n_atoms
                 self.pos = found.end
-                if found.end - batch[0].start > self.chunk:
+                if found.end - batch[0].start > size:
                     return batch
                 continue
-            if batch:
+            if batch or not can_fill:
                 return batch  # emit the complete frames first
             what, reason, line = found
             if what == _DAMAGED:
@@ -256,22 +275,22 @@ class _TextReader:
             return None  # the pattern names the damage
         return _Header(step, None, None, header.n_atoms, header.box, header.names, step_end + len(tail), header.lines), None
 
-    def fast_run(self, batch_start):
+    def fast_run(self, batch_start, size):
         """The frames at ``pos`` whose headers repeat the remembered one but for the step: a _Run, or None.
 
         Per frame: two byte comparisons, the step, and a search for the next ``ITEM:``; the
         frame's lines are not counted (:meth:`emit_run` checks them).  Stops before anything
-        else (a new header, blank lines, the end of the buffer, a batch of ``chunk`` bytes).
+        else (a new header, blank lines, the end of the buffer, a batch of ``size`` bytes).
         """
         tail, header = self.repeat
-        buf, pos, size = self.buf, self.pos, len(tail)
-        limit = batch_start + self.chunk
+        buf, pos, length = self.buf, self.pos, len(tail)
+        limit = batch_start + size
         steps, spans = [], []
         while pos < limit and buf.startswith(b"ITEM: TIMESTEP\n", pos):
             step_end = buf.find(b"\n", pos + 15) + 1
             if step_end <= 0 or not buf.startswith(tail, step_end):
                 break
-            start = step_end + size
+            start = step_end + length
             end = _next_item(buf, start)
             if end < 0 or (end > start and buf[end - 2] == 10):
                 break  # the buffer may end inside the block; or blank lines (counted one by one)
@@ -367,23 +386,17 @@ class _TextReader:
 
     def emit_run(self, run):
         """The Frames of a _Run (a list), or None after rewinding to its start when its lines do not check out."""
-        header, k = run.header, len(run.steps)
-        names, n = header.names, header.n_atoms
-        use = _expand_wanted(self.wanted, names)
-        strings = self.strings_of(names, run.spans[0][0]) if n else frozenset()
-        table, stride = self.parse_run(run, use, strings)
-        if table is None:
-            self.pos, self.line, self.careful_until = run.start, run.line, run.spans[-1][1]
-            return None
-        return self.frames_of([(run.steps[i], i * stride, header) for i in range(k)], table, use)
+        return self.finish_run(self.start_run(run), run)
 
-    def parse_run(self, run, use, strings):
-        """(table, rows per frame) of a _Run's atom lines, the table None when a frame has a line too many or few.
+    def start_run(self, run, worker=None):
+        """Start parsing a _Run's atom lines: (table or a future of it, rows per frame, columns, word columns).
 
         With an ``id`` column a sentinel line follows each frame's atoms (rows per frame n + 1);
-        without, each frame's lines are counted.
+        without, each frame's lines are counted first (table None when they do not match).
         """
         names, n, k = run.header.names, run.header.n_atoms, len(run.steps)
+        use = _expand_wanted(self.wanted, names)
+        strings = self.strings_of(names, run.spans[0][0]) if n else frozenset()
         view = memoryview(self.buf)
         if n and "id" in names:
             sentinel = " ".join(str(SENTINEL_ID) if c == "id" else "0" for c in names).encode()
@@ -391,11 +404,40 @@ class _TextReader:
             sentinel += b" \n" if self.buf[eol - 1] == 32 else b"\n"
             pieces = [sentinel] * (2 * k)
             pieces[::2] = [view[a:b] for a, b in run.spans]
-            rows = np.arange(n, k * (n + 1), n + 1)
-            return _parse_block(b"".join(pieces), names, use, k * (n + 1), strings, rows), n + 1
-        if any(self.buf.count(b"\n", a, b) != n for a, b in run.spans):
-            return None, n
-        return _parse_block(b"".join([view[a:b] for a, b in run.spans]), names, use, k * n, strings), n
+            job = (b"".join(pieces), names, use, k * (n + 1), strings, np.arange(n, k * (n + 1), n + 1))
+            stride = n + 1
+        elif all(self.buf.count(b"\n", a, b) == n for a, b in run.spans):
+            job, stride = (b"".join([view[a:b] for a, b in run.spans]), names, use, k * n, strings), n
+        else:
+            return None, n, use
+        view.release()
+        return (_parse_block(*job) if worker is None else worker.submit(_parse_block, *job)), stride, use
+
+    def finish_run(self, started, run):
+        """The Frames of a _Run from :meth:`start_run`'s result, or None after going back to the run's start."""
+        table, stride, use = started
+        table = table.result() if isinstance(table, concurrent.futures.Future) else table
+        if table is None:
+            self.pos, self.line, self.careful_until = run.start, run.line, run.spans[-1][1]
+            return None
+        return self.frames_of_run(run, table, stride, use)
+
+    def frames_of_run(self, run, table, stride, use):
+        """The Frames of a parsed _Run: its frames' rows lie ``stride`` apart, so each column is a (frames, atoms)
+        view, whose rows are the frames' columns (no slicing per frame)."""
+        k, n, h = len(run.steps), run.header.n_atoms, run.header
+        plain = _plain_columns(use, False) or ()
+        lab = _read_only(np.column_stack([table[c] for c in plain])).reshape(k, stride, len(plain))[:, :n] if plain else None
+        rows = [lab[:, :, plain.index(c)] if c in plain else _read_only(table[c]).reshape(k, stride)[:, :n] for c in use]
+        new, path, units, first = object.__new__, self.path, self.units, self.frames
+        frames = []
+        for i, (step, own, *values) in enumerate(zip(run.steps, lab if lab is not None else [None] * k, *rows)):
+            frame = new(Frame)
+            frame.__dict__.update(step=step, time=h.time, box=h.box, columns=MappingProxyType(dict(zip(use, values))),
+                                  units=units, source=path, index=first + i, n_atoms=n, lab=own)
+            frames.append(frame)
+        self.frames += k
+        return frames
 
     def emit_group(self, group, names):
         """Yield the Frames of a run of frames with the same columns ``names``, parsed together."""
@@ -451,6 +493,16 @@ class _TextReader:
             if p.end > p.start and buf[p.end - 1] != 10:  # a last line without its newline (end of the file)
                 pieces[k] = bytes(pieces[k]) + b"\n"
         return b"".join(pieces)
+
+
+_WORKER = []
+
+
+def _worker():
+    """The thread that parses runs of frames while the reader finds the next ones (one per process)."""
+    if not _WORKER:
+        _WORKER.append(concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="lmpgran-dump"))
+    return _WORKER[0]
 
 
 def _text_frames(stream, path, wanted, strict, chunk_bytes):
