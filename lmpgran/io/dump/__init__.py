@@ -143,7 +143,7 @@ def _file_frames(path, wanted, strict, names, chunk_bytes):
     """The frames of one file, text or binary; an empty file gives none, with a warning."""
     with open_stream(path) as stream:
         head = _peek(stream, 64)
-        if not head.data:
+        if not head.data.strip():
             warnings.warn(f"{path}: the file is empty (no frames)", DumpFormatWarning, stacklevel=3)
             return
         if _is_binary(head.data):

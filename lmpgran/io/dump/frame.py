@@ -102,8 +102,9 @@ class Frame:
         Simulated time from ``ITEM: TIME`` (None when the dump has none).
     box : Box
     columns : mapping of str to ndarray, each shape (n_atoms,)
-        Per-atom values by the dump's column names, float64 or int64, read-only (a frame is
-        a frozen value; ``np.array(frame["x"])`` gives a copy to change).  When the dump has
+        Per-atom values by the dump's column names, float64 or int64, or str for columns of
+        words (``element``, ``typelabel``), read-only (a frame is a frozen value;
+        ``np.array(frame["x"])`` gives a copy to change).  When the dump has
         ``x``, ``y`` (and ``z``), those columns are views of :meth:`positions`.
     units : str or None
         LAMMPS unit style from ``ITEM: UNITS`` (it is written once, so later frames of

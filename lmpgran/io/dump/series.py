@@ -38,7 +38,7 @@ def first_step(path: str) -> int | str | None:
     """
     with open_stream(path) as stream:
         data = _peek(stream, 1 << 16).data
-    if not data:
+    if not data.strip():
         return _EMPTY
     if not _is_binary(data):
         found = _TEXT_STEP.search(data)
