@@ -264,10 +264,26 @@ def test_without_polars_the_pandas_path_reads_the_same(monkeypatch):
              "custom_unwrapped.lammpstrj")
     expected = {name: dump.read_frames(DATA / name) for name in names}
     monkeypatch.setitem(sys.modules, "polars", None)
-    monkeypatch.setattr(text_atoms, "_PARSER", [])
+    monkeypatch.setattr(text_atoms, "_PARSER", {})
     for name in names:
         for a, b in zip(dump.read_frames(DATA / name), expected[name], strict=True):
             assert a.step == b.step and a.names == b.names
             for c in a.names:
                 np.testing.assert_array_equal(a[c], b[c])
-    assert "pandas" in repr(text_atoms._PARSER[0].__code__.co_names)
+    assert "_parse_block_pandas" in text_atoms._fast_parser().__code__.co_names
+
+
+def test_a_forked_child_reads_without_polars_threads(tmp_path):
+    """After the parent read with polars (and its worker thread), a forked child reads with pandas and its own
+    worker: no deadlock."""
+    import multiprocessing
+
+    dump.read_frames(DATA / "bed2d.lammpstrj")  # polars and the worker thread in use here
+    with multiprocessing.get_context("fork").Pool(1) as pool:
+        steps, parser = pool.apply_async(_steps_in_child, (str(DATA / "bed2d.lammpstrj"),)).get(timeout=60)
+    assert steps == [0, 2500, 5000, 7500, 10000] and parser == "_parse_block_pandas"
+
+
+def _steps_in_child(path):
+    steps = [f.step for f in dump.read(path)]
+    return steps, next(n for n in text_atoms._fast_parser().__code__.co_names if n.startswith("_parse_block"))

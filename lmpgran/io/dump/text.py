@@ -17,6 +17,7 @@ the error names the line.
 from __future__ import annotations
 
 import concurrent.futures
+import os
 import re
 import typing
 import warnings
@@ -495,14 +496,17 @@ class _TextReader:
         return b"".join(pieces)
 
 
-_WORKER = []
+_WORKER = {}
 
 
 def _worker():
-    """The thread that parses runs of frames while the reader finds the next ones (one per process)."""
-    if not _WORKER:
-        _WORKER.append(concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="lmpgran-dump"))
-    return _WORKER[0]
+    """The thread that parses runs of frames while the reader finds the next ones: one per process (a forked
+    child has none of its parent's threads, so it starts its own)."""
+    pid = os.getpid()
+    if pid not in _WORKER:
+        _WORKER.clear()
+        _WORKER[pid] = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="lmpgran-dump")
+    return _WORKER[pid]
 
 
 def _text_frames(stream, path, wanted, strict, chunk_bytes):

@@ -18,6 +18,7 @@ them shows that every frame had its number of lines.
 from __future__ import annotations
 
 import io
+import os
 
 import numpy as np
 
@@ -66,26 +67,37 @@ def _parse_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None)
     return table if np.array_equal(np.flatnonzero(table["id"] == SENTINEL_ID), sentinels) else None
 
 
-_PARSER = []
+_PARSER = {}  # process id → the parser chosen in that process
 
 
 def _fast_parser():
-    """The fastest parser installed: polars, else pandas, else numpy (a function like :func:`_parse_block`)."""
-    if not _PARSER:
+    """The fastest parser installed: polars, else pandas, else numpy (a function like :func:`_parse_block`).
+
+    In a process forked after its parent chose one, never polars: polars's thread pool does
+    not survive a fork (its threads are not in the child).
+    """
+    pid = os.getpid()
+    parser = _PARSER.get(pid)
+    if parser is None:
+        forked = bool(_PARSER)
+        _PARSER.clear()
+        parser = _PARSER[pid] = _choose_parser(polars_ok=not forked)
+    return parser
+
+
+def _choose_parser(polars_ok):
+    if polars_ok:
         try:
             import polars
         except ModuleNotFoundError:
-            polars = None
-        if polars is not None:
-            _PARSER.append(lambda *args: _parse_block_polars(polars, *args))
+            pass
         else:
-            try:
-                import pandas
-            except ModuleNotFoundError:  # pragma: no cover - pandas is a dependency; the numpy path is tested directly
-                _PARSER.append(lambda blob, names, use, n_lines, strings: _parse_block_numpy(blob, names, use, strings))
-            else:
-                _PARSER.append(lambda *args: _parse_block_pandas(pandas, *args))
-    return _PARSER[0]
+            return lambda *args: _parse_block_polars(polars, *args)
+    try:
+        import pandas
+    except ModuleNotFoundError:  # pragma: no cover - pandas is a dependency; the numpy path is tested directly
+        return lambda blob, names, use, n_lines, strings: _parse_block_numpy(blob, names, use, strings)
+    return lambda *args: _parse_block_pandas(pandas, *args)
 
 
 def _layout(blob, names):
