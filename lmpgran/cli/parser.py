@@ -1,0 +1,166 @@
+"""The ``lmpgran`` command's parser: sub-commands, their options, and StatePoint parameters as options."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import typing
+
+from lmpgran import __version__
+from lmpgran.cli import commands as _commands
+from lmpgran.cli.commands import _base_type
+from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import params
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose errors are one line on stderr."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"lmpgran: error: {message}\n")
+
+
+_METAVARS = {int: "INT", float: "NUM", str: "TEXT"}
+
+
+def _at_least(minimum):
+    """An argparse type: an integer ≥ ``minimum`` (argparse prints the one-line error)."""
+
+    def convert(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"{value} must be ≥ {minimum}")
+        return value
+
+    convert.__name__ = f"integer ≥ {minimum}"
+    return convert
+
+
+
+def _statepoint_options(parser):
+    group = parser.add_argument_group("run parameters (cgs units; defaults are the paper's)")
+    hints = typing.get_type_hints(params.StatePoint)
+    for f in dataclasses.fields(params.StatePoint):
+        kind = hints[f.name]
+        shown = "auto" if f.default is None else f.default
+        group.add_argument(
+            f"--{f.name.replace('_', '-')}",
+            dest=f"sp_{f.name}",
+            metavar=_METAVARS.get(_base_type(kind), "VALUE"),
+            default=None,
+            help=f"default {shown}",
+        )
+    group.add_argument("--spec", dest="sp_spec", default=None, help="read base parameters from a sweep spec's [base]")
+
+
+def build_parser():
+    """The argparse parser of the ``lmpgran`` command."""
+    parser = _Parser(prog="lmpgran", description="LAMMPS driver and post-processor for vibrated granular beds")
+    parser.add_argument("--version", action="version", version=f"lmpgran {__version__}")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    gen = sub.add_parser("generate", help="render a LAMMPS input for one StatePoint")
+    _statepoint_options(gen)
+    gen.add_argument("-o", "--output", default="in.lammps", help="output file ('-' for stdout)")
+    gen.add_argument("--dump-every", type=_at_least(1), default=None, help="also write a dump every N steps")
+    gen.set_defaults(func=_commands._cmd_generate)
+
+    run = sub.add_parser("run", help="run one StatePoint in-process")
+    _statepoint_options(run)
+    run.add_argument("-o", "--output", default=None, help="run folder (default runs/single/<run-id>)")
+    run.add_argument("--dump-every", type=_at_least(1), default=None, help="also write a dump every N steps")
+    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=_commands._cmd_run)
+
+    swp = sub.add_parser("sweep", help="run a sweep (default: the built-in quickstart)")
+    swp.add_argument("spec", nargs="?", default=None,
+                     help="sweep spec (a TOML file, or a preset name such as paper_sine_n100_w4_quick); "
+                          "default the built-in quickstart")
+    swp.add_argument("--root", default="runs", help="results folder (default runs/)")
+    swp.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
+    swp.add_argument("--dump-every", type=_at_least(1), default=None, help="also write dumps every N steps")
+    swp.add_argument("--checkpoint-every", type=_at_least(0), default=5,
+                     help="blocks of vibration between checkpoints (default 5; 0 = none)")
+    swp.add_argument("--dask", default=None, metavar="local|tls://HOST:PORT",
+                     help="run on Dask: 'local' starts a LocalCluster, else a scheduler's address (tls:// with "
+                          "--tls-*; plain tcp:// is unauthenticated: trusted networks only)")
+    for name, what in (("ca-file", "the CA that signed the scheduler's certificate"),
+                       ("cert", "this client's certificate"), ("key", "its private key")):
+        swp.add_argument(f"--tls-{name}", default=None, metavar="PEM", help=f"tls:// scheduler: {what}")
+    swp.add_argument("--replicas", type=int, default=None, metavar="K",
+                     help="independent runs per state point (default: the spec's replicas, else 1)")
+    swp.add_argument("--retry-failed", action="store_true", help="rerun only the points that failed")
+    swp.add_argument("--run-bars", action="store_true", help="also show a progress bar per run")
+    swp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    swp.set_defaults(func=_commands._cmd_sweep)
+
+    jmp = sub.add_parser("jump", help="single-ball MD: jump heights h̄0(Γ) on sine and triangle floors (for eq. 1b)")
+    jmp.add_argument("--gamma", nargs="+", type=float, default=None,
+                     help="values of Γ (default 1.2 1.6 … 4.0)")
+    jmp.add_argument("--waveform", nargs="+", choices=("sine", "triangle"), default=["sine", "triangle"])
+    jmp.add_argument("--cycles", type=_at_least(2), default=200, help="vibration cycles per run (default 200)")
+    jmp.add_argument("--root", default="runs", help="results folder (default runs/; the sweep is runs/jump)")
+    jmp.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
+    jmp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    jmp.set_defaults(func=_commands._cmd_jump)
+
+    rep = sub.add_parser("report", help="run the paper's sweeps (quick variants by default) and write figures 1–6 "
+                         "and report.md")
+    rep.add_argument("--full", action="store_true", help="the paper's length (2000 cycles) instead of the quick variants")
+    rep.add_argument("--no-run", action="store_true", help="only write the report from the runs already finished")
+    rep.add_argument("--root", default="runs", help="results folder (default runs/)")
+    rep.add_argument("-o", "--output", default=None, help="report folder (default <root>/report_quick or report)")
+    rep.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
+    rep.add_argument("--replicas", type=int, default=None, metavar="K",
+                     help="independent runs per state point of every bed sweep (default 1); intervals then "
+                          "come from the scatter between them")
+    rep.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    rep.set_defaults(func=_commands._cmd_report)
+
+    sts = sub.add_parser("status", help="every point of a sweep and its state")
+    sts.add_argument("sweep_dir", help="a sweep folder, e.g. runs/quickstart")
+    sts.set_defaults(func=_commands._cmd_status)
+
+    ana = sub.add_parser("analyze", help="profile and fits of dumps (any LAMMPS/LIGGGHTS dump, MDAnalysis formats) "
+                         "or of finished run folders")
+    ana.add_argument("paths", nargs="+", metavar="DUMP|RUN_DIR",
+                     help="dump files or glob patterns (one trajectory, read in step order), a trajectory "
+                          "MDAnalysis reads (.dcd, .xtc, .h5md …), or lmpgran run folders (their live profiles)")
+    ana.add_argument("--axis", choices=("x", "y", "z"), default=None,
+                     help="vertical axis (default y for 2D dumps and 2D lmpgran runs, else z)")
+    ana.add_argument("--layer-width", type=float, default=None,
+                     help="layer width D (default the particle diameter from a radius/diameter column)")
+    ana.add_argument("--columns", type=_at_least(1), default=None, help="number of columns Ω (default 1, or the run's)")
+    ana.add_argument("--floor", default=None, metavar="POSITION|lowest",
+                     help="height zero: a position along the axis, or 'lowest' (lowest centre at D/2; the default "
+                          "for foreign dumps; lmpgran runs default to the floor's mean position)")
+    ana.add_argument("--floor-series", default=None, metavar="FILE[:COL]",
+                     help="floor position over time: timestep in column 0, position in COL (default 1; "
+                          f"an lmpgran {RunFolder.COM} has it in column 2)")
+    ana.add_argument("--skip-frames", type=_at_least(0), default=None, help="leading frames to leave out as transient")
+    ana.add_argument("--skip-steps", type=_at_least(0), default=None,
+                     help="leave out frames at or before this timestep (default the run's transient)")
+    ana.add_argument("--block-frames", type=_at_least(1), default=None, help="frames per block for the error bars")
+    ana.add_argument("--blocks", type=_at_least(1), default=None, help="number of blocks instead (default 10)")
+    ana.add_argument("--unwrap", action="store_true", help="heights from unwrapped positions")
+    ana.add_argument("--lenient", action="store_true", help="skip damaged frames with a warning instead of stopping")
+    ana.add_argument("--topology", default=None, help="topology file for MDAnalysis formats that need one")
+    ana.add_argument("--names", default=None, metavar="id,type,x,y,z,…",
+                     help="column names of an old-style binary dump (LIGGGHTS writes them without names)")
+    ana.add_argument("--dedupe", choices=("first", "last", "none"), default="first",
+                     help="where steps repeat or go back (a dump appended to, a restarted run): keep the first frame "
+                          "of each step (default), the frames written last, or every frame")
+    ana.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    ana.add_argument("--reference", default="mean", choices=("mean", "floor", "lowest"),
+                     help="run folders: height reference (default: the floor's mean position)")
+    ana.add_argument("-o", "--output", default=None,
+                     help="output folder (dumps: default ./analysis; run folders: results.csv, profiles.png, fits)")
+    ana.set_defaults(func=_commands._cmd_analyze)
+    return parser
+
+
