@@ -109,14 +109,14 @@ class _TextReader:
     def fill(self):
         """Drop consumed bytes and read on into the rest of the buffer; False at the end of the file.
 
-        The buffer keeps its size (the bytes after ``pos`` moved to its front, a chunk or
-        more read after them), growing only for a frame larger than a chunk, and is cut to
-        what was read only at the end of the file.
+        The buffer keeps its size (the bytes after ``pos`` moved to its front, two chunks or
+        more read after them, so that one batch is parsed while the next is found), growing
+        only for a frame larger than that, and is cut to what was read only at the end of the file.
         """
         if self.eof:
             return False
         rest = len(self.buf) - self.pos
-        size = rest + max(self.chunk, rest)
+        size = rest + max(2 * self.chunk, rest)
         store = self.buf if isinstance(self.buf, bytearray) and len(self.buf) >= size else bytearray(size)
         store[:rest] = self.buf[self.pos:]
         with memoryview(store) as view, view[rest:] as free:
@@ -301,8 +301,8 @@ class _TextReader:
                 break
             spans.append((start, end))
             pos = end
-        if len(steps) < 2:
-            return None
+        if len(steps) < 2 and not (steps and spans[0][1] - spans[0][0] > size // 4):
+            return None  # (a small frame alone: the general path batches it with its neighbours)
         return _Run(header, steps, spans, self.pos, self.line)
 
     def _nth_line_end(self, start, n):
