@@ -81,7 +81,7 @@ from lmpgran.io import dump
 import pandas, polars  # the text path uses polars (else pandas): import them before the clock starts
 def run(path):
     n = 0
-    for f in dump.read(path, columns=["id", "x", "y", "z"]):
+    for f in dump.read(path, columns=["id", "x", "y", "z"], dedupe=None):  # (bed10 is the bed ten times over)
         ids, xyz = f["id"], f.positions()
         n += ids.size
     return n

@@ -116,7 +116,19 @@ class _StepFilter:
 
     def frames(self, frames, path):
         """Yield the frames of one file that ``dedupe`` keeps; warn once at the end of the file."""
-        first_back, dropped = None, 0
+        first_back, dropped, highest = None, 0, self.highest
+        if self.keep is None and self.dedupe is not None:  # the usual case, per frame one comparison
+            for frame in frames:
+                if highest is None or frame.step > highest:
+                    highest = frame.step
+                    yield frame
+                    continue
+                first_back = first_back or (highest, frame.step, frame.index)
+                dropped += 1
+            self.highest = highest
+            if first_back is not None:
+                self.warn(path, first_back, dropped)
+            return
         for frame in frames:
             index, self.index = self.index, self.index + 1
             back = self.highest is not None and frame.step <= self.highest
@@ -124,7 +136,7 @@ class _StepFilter:
                 self.highest = frame.step
             elif first_back is None:
                 first_back = (self.highest, frame.step, frame.index)
-            if (back and self.dedupe == "first") or (self.keep is not None and not self.keep[index]):
+            if self.keep is not None and not self.keep[index]:
                 dropped += 1
                 continue
             yield frame

@@ -407,7 +407,7 @@ class _TextReader:
             pieces[::2] = [view[a:b] for a, b in run.spans]
             job = (b"".join(pieces), names, use, k * (n + 1), strings, np.arange(n, k * (n + 1), n + 1))
             stride = n + 1
-        elif all(self.buf.count(b"\n", a, b) == n for a, b in run.spans):
+        elif names and all(self.buf.count(b"\n", a, b) == n for a, b in run.spans):
             job, stride = (b"".join([view[a:b] for a, b in run.spans]), names, use, k * n, strings), n
         else:
             return None, n, use
@@ -430,12 +430,18 @@ class _TextReader:
         plain = _plain_columns(use, False) or ()
         lab = _read_only(np.column_stack([table[c] for c in plain])).reshape(k, stride, len(plain))[:, :n] if plain else None
         rows = [lab[:, :, plain.index(c)] if c in plain else _read_only(table[c]).reshape(k, stride)[:, :n] for c in use]
-        new, path, units, first = object.__new__, self.path, self.units, self.frames
+        # each Frame's fields: a copy of one dict, its own four set (a third of the time of keyword arguments)
+        template = {"step": 0, "time": h.time, "box": h.box, "columns": None, "units": self.units, "source": self.path,
+                    "index": 0, "n_atoms": n, "lab": None}
+        new, set_dict, proxy, first = object.__new__, object.__setattr__, MappingProxyType, self.frames
         frames = []
-        for i, (step, own, *values) in enumerate(zip(run.steps, lab if lab is not None else [None] * k, *rows)):
+        per_frame = zip(*rows) if rows else [()] * k  # (no columns: a pass for the steps alone)
+        for i, (step, own, values) in enumerate(zip(run.steps, lab if lab is not None else [None] * k, per_frame)):
+            fields = template.copy()
+            fields["step"], fields["index"], fields["lab"] = step, first + i, own
+            fields["columns"] = proxy(dict(zip(use, values)))
             frame = new(Frame)
-            frame.__dict__.update(step=step, time=h.time, box=h.box, columns=MappingProxyType(dict(zip(use, values))),
-                                  units=units, source=path, index=first + i, n_atoms=n, lab=own)
+            set_dict(frame, "__dict__", fields)
             frames.append(frame)
         self.frames += k
         return frames
