@@ -46,7 +46,8 @@ The package, one thing per module:
 * :mod:`.columns` — column names and values (integer columns, which columns to read);
 * :mod:`.files` — :func:`expand_paths`, :func:`open_stream` (decompression), text or binary;
 * :mod:`.text` — the text reader; :mod:`.text_header` its frame headers, :mod:`.text_atoms`
-  its atom-line parsers (pandas, numpy, token by token);
+  its atom-line parsers (polars, pandas, numpy, token by token), :mod:`.text_run` runs of
+  frames that repeat a header (found, parsed and cut in bulk);
 * :mod:`.diagnose` — what is wrong with a damaged block (the messages of the errors);
 * :mod:`.binary` — the binary reader; :mod:`.binary_layout` the layout of its frame records;
 * :mod:`.series` — files in step order, steps that repeat or go back.

@@ -7,17 +7,14 @@ damaged header or block raises :class:`DumpFormatError`, or (``strict=False``) w
 goes on with the next frame.
 
 Runs of frames whose headers repeat the last one but for the step (every frame of most
-dumps) are found by :meth:`_TextReader.fast_run` with a few byte comparisons per frame and
-no line counting: their blocks are parsed with a sentinel line after each, and the sentinels'
-places check each frame's number of lines (:mod:`.text_atoms`).  When they do not check out,
-the reader goes back to the run's start and reads it frame by frame, counting lines, so that
-the error names the line.
+dumps) are found with a few byte comparisons per frame and no line counting (:mod:`.text_run`):
+their blocks are parsed with a sentinel line after each, and the sentinels' places check each
+frame's number of lines.  When they do not check out, the reader goes back to the run's start
+and reads it frame by frame, counting lines, so that the error names the line.
 """
 
 from __future__ import annotations
 
-import concurrent.futures
-import os
 import re
 import typing
 import warnings
@@ -30,21 +27,13 @@ from lmpgran.errors import DumpFormatError, DumpFormatWarning
 from .columns import _expand_wanted, _read_only, _string_columns
 from .diagnose import _Bad, _diagnose_block
 from .files import DumpNotice, _first_line
-from .frame import Frame, _new_frame, _plain_columns
-from .text_atoms import SENTINEL_ID, _count_byte, _parse_block, _parse_block_slow
+from .frame import _new_frame, _plain_columns
+from .text_atoms import _count_byte, _parse_block, _parse_block_slow
 from .text_header import _Header, _parse_header
+from .text_run import _next_item, _Run, _RunReader, _worker
 
 _NON_SPACE = re.compile(rb"\S")
 _FRAME_START = re.compile(rb"(?m)^ITEM: (?:UNITS|TIME|TIMESTEP)\b")
-
-
-def _next_item(buf, start):
-    """Offset of the next line starting with ``ITEM:`` at or after ``start``, or -1."""
-    while True:
-        i = buf.find(b"I", start)  # a one-byte search (memchr); numbers never hold an 'I'
-        if i < 0 or (buf.startswith(b"ITEM:", i) and (i == 0 or buf[i - 1] == 10)):
-            return i
-        start = i + 1
 
 
 class _Pending(typing.NamedTuple):
@@ -54,19 +43,6 @@ class _Pending(typing.NamedTuple):
     start: int  # offset of the atom lines in the buffer
     end: int
     line: int  # file line of the first atom line
-
-
-class _Run(typing.NamedTuple):
-    """Frames found by :meth:`_TextReader.fast_run`: the header of each repeats ``header`` but for its step.
-
-    Their numbers of lines are not counted yet: :meth:`_TextReader.emit_run` checks them.
-    """
-
-    header: _Header  # the remembered header (its step is the first frame's)
-    steps: list
-    spans: list  # (start, end) of each frame's atom lines in the buffer
-    start: int  # offset of the first frame's header
-    line: int  # file line of the first frame's header
 
 
 # What stops a batch of frames at ``pos`` (_Stop.what)
@@ -84,7 +60,7 @@ class _Stop(typing.NamedTuple):
     line: int | None = None
 
 
-class _TextReader:
+class _TextReader(_RunReader):
     """One text dump being read: its buffer, line count and the frames done so far."""
 
     def __init__(self, stream, path, wanted, strict, chunk_bytes):
@@ -276,35 +252,6 @@ class _TextReader:
             return None  # the pattern names the damage
         return _Header(step, None, None, header.n_atoms, header.box, header.names, step_end + len(tail), header.lines), None
 
-    def fast_run(self, batch_start, size):
-        """The frames at ``pos`` whose headers repeat the remembered one but for the step: a _Run, or None.
-
-        Per frame: two byte comparisons, the step, and a search for the next ``ITEM:``; the
-        frame's lines are not counted (:meth:`emit_run` checks them).  Stops before anything
-        else (a new header, blank lines, the end of the buffer, a batch of ``size`` bytes).
-        """
-        tail, header = self.repeat
-        buf, pos, length = self.buf, self.pos, len(tail)
-        limit = batch_start + size
-        steps, spans = [], []
-        while pos < limit and buf.startswith(b"ITEM: TIMESTEP\n", pos):
-            step_end = buf.find(b"\n", pos + 15) + 1
-            if step_end <= 0 or not buf.startswith(tail, step_end):
-                break
-            start = step_end + length
-            end = _next_item(buf, start)
-            if end < 0 or (end > start and buf[end - 2] == 10):
-                break  # the buffer may end inside the block; or blank lines (counted one by one)
-            try:
-                steps.append(int(buf[pos + 15:step_end]))
-            except ValueError:
-                break
-            spans.append((start, end))
-            pos = end
-        if len(steps) < 2 and not (steps and spans[0][1] - spans[0][0] > size // 4):
-            return None  # (a small frame alone: the general path batches it with its neighbours)
-        return _Run(header, steps, spans, self.pos, self.line)
-
     def _nth_line_end(self, start, n):
         """Offset just past the n-th newline from ``start`` (or the buffer end)."""
         end = start
@@ -385,67 +332,6 @@ class _TextReader:
             known = self.strings[names] = _string_columns(names, self.buf[start:eol if eol >= 0 else None].split())
         return known
 
-    def emit_run(self, run):
-        """The Frames of a _Run (a list), or None after rewinding to its start when its lines do not check out."""
-        return self.finish_run(self.start_run(run), run)
-
-    def start_run(self, run, worker=None):
-        """Start parsing a _Run's atom lines: (table or a future of it, rows per frame, columns, word columns).
-
-        With an ``id`` column a sentinel line follows each frame's atoms (rows per frame n + 1);
-        without, each frame's lines are counted first (table None when they do not match).
-        """
-        names, n, k = run.header.names, run.header.n_atoms, len(run.steps)
-        use = _expand_wanted(self.wanted, names)
-        strings = self.strings_of(names, run.spans[0][0]) if n else frozenset()
-        view = memoryview(self.buf)
-        if n and "id" in names:
-            sentinel = " ".join(str(SENTINEL_ID) if c == "id" else "0" for c in names).encode()
-            eol = self.buf.find(b"\n", run.spans[0][0])
-            sentinel += b" \n" if self.buf[eol - 1] == 32 else b"\n"
-            pieces = [sentinel] * (2 * k)
-            pieces[::2] = [view[a:b] for a, b in run.spans]
-            job = (b"".join(pieces), names, use, k * (n + 1), strings, np.arange(n, k * (n + 1), n + 1))
-            stride = n + 1
-        elif names and all(self.buf.count(b"\n", a, b) == n for a, b in run.spans):
-            job, stride = (b"".join([view[a:b] for a, b in run.spans]), names, use, k * n, strings), n
-        else:
-            return None, n, use
-        view.release()
-        return (_parse_block(*job) if worker is None else worker.submit(_parse_block, *job)), stride, use
-
-    def finish_run(self, started, run):
-        """The Frames of a _Run from :meth:`start_run`'s result, or None after going back to the run's start."""
-        table, stride, use = started
-        table = table.result() if isinstance(table, concurrent.futures.Future) else table
-        if table is None:
-            self.pos, self.line, self.careful_until = run.start, run.line, run.spans[-1][1]
-            return None
-        return self.frames_of_run(run, table, stride, use)
-
-    def frames_of_run(self, run, table, stride, use):
-        """The Frames of a parsed _Run: its frames' rows lie ``stride`` apart, so each column is a (frames, atoms)
-        view, whose rows are the frames' columns (no slicing per frame)."""
-        k, n, h = len(run.steps), run.header.n_atoms, run.header
-        plain = _plain_columns(use, False) or ()
-        lab = _read_only(np.column_stack([table[c] for c in plain])).reshape(k, stride, len(plain))[:, :n] if plain else None
-        rows = [lab[:, :, plain.index(c)] if c in plain else _read_only(table[c]).reshape(k, stride)[:, :n] for c in use]
-        # each Frame's fields: a copy of one dict, its own four set (a third of the time of keyword arguments)
-        template = {"step": 0, "time": h.time, "box": h.box, "columns": None, "units": self.units, "source": self.path,
-                    "index": 0, "n_atoms": n, "lab": None}
-        new, set_dict, proxy, first = object.__new__, object.__setattr__, MappingProxyType, self.frames
-        frames = []
-        per_frame = zip(*rows) if rows else [()] * k  # (no columns: a pass for the steps alone)
-        for i, (step, own, values) in enumerate(zip(run.steps, lab if lab is not None else [None] * k, per_frame)):
-            fields = template.copy()
-            fields["step"], fields["index"], fields["lab"] = step, first + i, own
-            fields["columns"] = proxy(dict(zip(use, values)))
-            frame = new(Frame)
-            set_dict(frame, "__dict__", fields)
-            frames.append(frame)
-        self.frames += k
-        return frames
-
     def emit_group(self, group, names):
         """Yield the Frames of a run of frames with the same columns ``names``, parsed together."""
         use = _expand_wanted(self.wanted, names)
@@ -500,19 +386,6 @@ class _TextReader:
             if p.end > p.start and buf[p.end - 1] != 10:  # a last line without its newline (end of the file)
                 pieces[k] = bytes(pieces[k]) + b"\n"
         return b"".join(pieces)
-
-
-_WORKER = {}
-
-
-def _worker():
-    """The thread that parses runs of frames while the reader finds the next ones: one per process (a forked
-    child has none of its parent's threads, so it starts its own)."""
-    pid = os.getpid()
-    if pid not in _WORKER:
-        _WORKER.clear()
-        _WORKER[pid] = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="lmpgran-dump")
-    return _WORKER[pid]
 
 
 def _text_frames(stream, path, wanted, strict, chunk_bytes):
