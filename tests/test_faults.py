@@ -283,3 +283,22 @@ def test_a_sweep_over_tls_finishes_and_wrong_certificates_fail_in_one_line(tmp_p
         done = sweep_with(good)
         assert done.returncode == 0, done.stderr
         assert "2 runs: 2 run" in done.stdout
+
+
+def test_a_dask_worker_killed_midway_is_restarted_by_its_nanny_and_the_point_resumes(tmp_path, uninterrupted):
+    distributed = pytest.importorskip("distributed")
+    root = tmp_path / "runs"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=":0") as cluster:
+        proc = subprocess.Popen([*_command(tmp_path, root), "--dask", cluster.scheduler_address],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        _wait_for_checkpoints(root)
+        victim = next(iter(cluster.workers.values())).process.pid  # the nanny's worker process
+        os.kill(victim, signal.SIGKILL)
+        out, _ = proc.communicate(timeout=240)
+    assert proc.returncode == 0, out
+    assert "4 runs:" in out and "0 failed" in out
+    finished = _profiles(root)
+    assert finished.keys() == uninterrupted.keys()
+    for run_id, blocks in finished.items():
+        np.testing.assert_array_equal(blocks, uninterrupted[run_id])
