@@ -52,8 +52,10 @@ class _RunReader:
         """The frames at ``pos`` whose headers repeat the remembered one but for the step: a _Run, or None.
 
         Per frame: two byte comparisons, the step, and a search for the next ``ITEM:``; the
-        frame's lines are not counted (:meth:`emit_run` checks them).  Stops before anything
+        frame's lines are not counted (:meth:`finish_run` checks them).  Stops before anything
         else (a new header, blank lines, the end of the buffer, a batch of ``size`` bytes).
+        Headers with ``ITEM: TIME`` or ``ITEM: UNITS`` are not remembered: such frames are read
+        one by one (:meth:`~lmpgran.io.dump.text._TextReader.locate`).
         """
         tail, header = self.repeat
         buf, pos, length = self.buf, self.pos, len(tail)
@@ -82,7 +84,7 @@ class _RunReader:
         return self.finish_run(self.start_run(run), run)
 
     def start_run(self, run, worker=None):
-        """Start parsing a _Run's atom lines: (table or a future of it, rows per frame, columns, word columns).
+        """Start parsing a _Run's atom lines: (table, or a future of it, or None; rows per frame; the columns read).
 
         With an ``id`` column a sentinel line follows each frame's atoms (rows per frame n + 1);
         without, each frame's lines are counted first (table None when they do not match).
