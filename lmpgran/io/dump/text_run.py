@@ -99,14 +99,14 @@ class _RunReader:
             sentinel += b" \n" if self.buf[eol - 1] == 32 else b"\n"
             pieces = [sentinel] * (2 * k)
             pieces[::2] = [view[a:b] for a, b in run.spans]
-            job = (b"".join(pieces), names, use, k * (n + 1), strings, np.arange(n, k * (n + 1), n + 1))
+            job = (pieces, names, use, k * (n + 1), strings, np.arange(n, k * (n + 1), n + 1))
             stride = n + 1
         elif names and all(self.buf.count(b"\n", a, b) == n for a, b in run.spans):
-            job, stride = (b"".join([view[a:b] for a, b in run.spans]), names, use, k * n, strings), n
+            job, stride = ([view[a:b] for a, b in run.spans], names, use, k * n, strings, None), n
         else:
             return None, n, use
-        view.release()
-        return (_parse_block(*job) if worker is None else worker.submit(_parse_block, *job)), stride, use
+        # (the buffer is not refilled before finish_run: the pieces stay valid while the worker joins them)
+        return (_join_and_parse(*job) if worker is None else worker.submit(_join_and_parse, *job)), stride, use
 
     def finish_run(self, started, run):
         """The Frames of a _Run from :meth:`start_run`'s result, or None after going back to the run's start."""
@@ -122,7 +122,7 @@ class _RunReader:
         view, whose rows are the frames' columns (no slicing per frame)."""
         k, n, h = len(run.steps), run.header.n_atoms, run.header
         plain = _plain_columns(use, False) or ()
-        lab = _read_only(np.column_stack([table[c] for c in plain])).reshape(k, stride, len(plain))[:, :n] if plain else None
+        lab = table["\x00lab"].reshape(k, stride, len(plain))[:, :n] if plain else None
         rows = [lab[:, :, plain.index(c)] if c in plain else _read_only(table[c]).reshape(k, stride)[:, :n] for c in use]
         # each Frame's fields: a copy of one dict, its own four set (a third of the time of keyword arguments)
         template = {"step": 0, "time": h.time, "box": h.box, "columns": None, "units": self.units, "source": self.path,
@@ -139,6 +139,16 @@ class _RunReader:
             frames.append(frame)
         self.frames += k
         return frames
+
+
+def _join_and_parse(pieces, names, use, n_lines, strings, sentinels):
+    """:func:`~lmpgran.io.dump.text_atoms._parse_block` of the joined pieces, and the positions stacked
+    (``table["\x00lab"]``); the join and the copies release the GIL, so the worker does them."""
+    table = _parse_block(b"".join(pieces), names, use, n_lines, strings, sentinels)
+    plain = _plain_columns(use, False)
+    if table is not None and plain:
+        table["\x00lab"] = _read_only(np.column_stack([table[c] for c in plain]))
+    return table
 
 
 _WORKER = {}
