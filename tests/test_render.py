@@ -59,3 +59,22 @@ def test_generated_input_runs_with_lmp(tmp_path, waveform):
     assert not any(line.startswith("ERROR") for line in log.splitlines())
     assert log.count("Loop time") >= 4
     assert (tmp_path / "layers_mean.txt").read_text().count("\n") > 10
+
+
+@pytest.mark.slow
+def test_engine_runs_what_lmp_runs(tmp_path):
+    # the engine splits the relaxation and the vibration into chunks (to show progress, and to stop at a
+    # checkpoint): the trajectory must be the one `lmp -in` runs from the same input, to the last bit
+    lmp = lmp_executable()
+    args = ["--gamma", "2.5", "--cycles", "4", "--transient-cycles", "2", "--block-cycles", "1"]
+    subprocess.run([sys.executable, "-m", "lmpgran", "generate", *args, "-o", str(tmp_path / "in.lammps")],
+                   check=True, capture_output=True, text=True)
+    done = subprocess.run([lmp, "-in", "in.lammps", "-nocite", "-screen", "none"], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    subprocess.run([sys.executable, "-m", "lmpgran", "run", *args, "-q", "-o", str(tmp_path / "engine")],
+                   check=True, capture_output=True, text=True)
+    for name in ("relax.txt", "layers_mean.txt", "com.txt"):
+        assert (tmp_path / "engine" / name).read_text() == (tmp_path / name).read_text(), name
+    steps = int((tmp_path / "relax.txt").read_text().split()[1])
+    assert steps > StatePoint().relax_check_every  # the relaxation ran more than one chunk

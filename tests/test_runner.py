@@ -2,7 +2,6 @@
 
 import contextlib
 import json
-import math
 
 import numpy as np
 import pytest
@@ -71,11 +70,11 @@ def _floor_contacts(tmp_path, sp, cycles=3, chunk=20):
     text = text.replace(f"wiggle y {sp.amplitude} {sp.period}", f"wiggle y {sp.amplitude} {sp.period} contacts")
     text = text.replace("region floor_region\n", "region floor_region contacts\n")
     pieces = lammps_engine.split_input(text)
-    setup = [p for p in pieces[:3] if not p.run_steps]  # up to the transient run: relax + floor definition
+    first = next(i for i, p in enumerate(pieces) if p.run_steps and not p.relax_below)
+    setup = [p for p in pieces[:first + 2] if p.relax_below or not p.run_steps]  # relax + floor definition
     times, ys = [], []
     with contextlib.chdir(tmp_path), lammps_env.open_lammps(log_path=tmp_path / "log.lammps") as lmp:
-        for piece in setup:
-            lmp.commands_string(piece.commands)
+        lammps_engine.execute_pieces(lmp, setup, lambda n: None, lambda step: None)
         lmp.command("run 0 post no")
         for _ in range(int(cycles * sp.steps_per_cycle / chunk)):
             lmp.command(f"run {chunk} pre no post no")
@@ -138,8 +137,11 @@ def test_split_input_keeps_every_command():
     text = engines.render_input(StatePoint(**SHORT))
     pieces = lammps_engine.split_input(text)
     runs = [p for p in pieces if p.run_steps]
-    assert len(runs) == 2
+    assert len(runs) == 3
     sp = StatePoint(**SHORT)
-    assert runs[1].run_steps == sp.n_blocks * sp.block_steps and runs[1].chunk_steps == sp.block_steps
+    relax = runs[0]
+    assert relax.run_steps == sp.relax_max_steps and relax.chunk_steps == sp.relax_check_every
+    assert relax.relax_below == sp.relax_threshold
+    assert runs[2].run_steps == sp.n_blocks * sp.block_steps and runs[2].chunk_steps == sp.block_steps
     joined = "\n".join(p.commands for p in pieces if not p.run_steps)
-    assert math.isclose(len([ln for ln in joined.splitlines() if ln.startswith("run")]), 2)  # relax + run 0
+    assert [ln.split()[:2] for ln in joined.splitlines() if ln.startswith("run")] == [["run", "0"]]

@@ -262,9 +262,15 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
     base_steps = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
 
     def progress(step):
+        if getattr(bar, "postfix", None):
+            bar.set_postfix_str("", refresh=False)
         bar.n = round(step / sp.steps_per_cycle)
         bar.refresh()
         signals.check(f"run {sp.run_id}")  # a stop asked for ends the run here, keeping its last checkpoint
+
+    def relaxing(step, ke_ratio):
+        bar.set_postfix_str(relaxation_progress(sp, step, ke_ratio))
+        signals.check(f"run {sp.run_id}")
 
     def checkpoint(step):
         _record_checkpoint(sp, folder, engine, step, dump_every, checkpoint_every)
@@ -279,11 +285,22 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
 
     t_start = time.perf_counter()
     try:
-        engine.execute(sp, folder, plan, RunHooks(progress=progress, checkpoint=checkpoint, started=started))
+        engine.execute(sp, folder, plan, RunHooks(progress=progress, checkpoint=checkpoint, started=started,
+                                                   relaxing=relaxing))
     finally:
         bar.close()
     manifest["attempts"][-1]["wall_s"] = time.perf_counter() - t_start
     engine.check_outputs(sp, folder, sampling_blocks(sp, manifest))
+
+
+def relaxation_progress(sp: StatePoint, step: int, ke_ratio: float) -> str:
+    """What the progress bar says while the bed relaxes: the kinetic energy against the threshold.
+
+    >>> relaxation_progress(StatePoint(), 5000, 3.2e-6)
+    'relaxing: KE 3.2e-06 → 1e-08 m g D per particle, 5,000 of ≤ 168,000 steps'
+    """
+    return (f"relaxing: KE {ke_ratio:.2g} → {sp.relax_threshold:.2g} m g D per particle, "
+            f"{step:,} of ≤ {sp.relax_max_steps:,} steps")
 
 
 def _close_attempt(manifest, status, error=None, attempt_status=None):

@@ -64,11 +64,15 @@ class RunHooks:
         run may stop there (a run that converged).
     started : callable(dict) → None
         With what the engine reports about itself (version, executable, MPI layout), once.
+    relaxing : callable(int, float) → None
+        While the bed relaxes, at each check: the step and the kinetic energy per particle in m g D
+        (translational and rotational), which the relaxation brings below ``relax_threshold``.
     """
 
     progress: Callable[[int], None]
     checkpoint: Callable[[int], bool]
     started: Callable[[dict], None]
+    relaxing: Callable[[int, float], None] = lambda step, ke_ratio: None
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,9 @@
 The input (``templates/bed.lmp.j2``) runs unchanged with ``lmp -in in.lammps``.  The runner
 executes it as rendered, except that each ``run`` marked ``# lmpgran: chunked-run K`` is split
 into runs of K steps (``pre no post no`` after the first) so that a progress bar can follow
-the cycles, and each ``write_restart`` marked ``# lmpgran: checkpoint STEP`` is reported as a
+the cycles, the relaxation run marked ``# lmpgran: relax-run K below THRESHOLD`` is split into runs of
+K steps, its kinetic energy reported after each and stopped once it is below THRESHOLD (where
+the input's ``fix halt`` stops it too), and each ``write_restart`` marked ``# lmpgran: checkpoint STEP`` is reported as a
 checkpoint.  The split does not change the trajectory.  LAMMPS accumulates the layer profile
 live (``fix ave/chunk``, one file per height reference) and the centre of mass
 (``fix ave/time``): no dump is needed.
@@ -40,6 +42,7 @@ from lmpgran.model.params import StatePoint
 #: Height references of the live profile, one ``layers_<reference>.txt`` each.
 HEIGHT_REFERENCES = ("mean", "floor", "lowest")
 _CHUNK_MARK = re.compile(r"^#\s*lmpgran:\s*chunked-run\s+(\d+)\s*$")
+_RELAX_MARK = re.compile(r"^#\s*lmpgran:\s*relax-run\s+(\d+)\s+below\s+(\S+)\s*$")
 _CHECKPOINT_MARK = re.compile(r"^#\s*lmpgran:\s*checkpoint\s+(\d+)\s*$")
 _RUN_LINE = re.compile(r"^run\s+(\d+)\s*$")
 
@@ -98,21 +101,28 @@ class Piece:
     checkpoint_step : int
         For a checkpoint piece (its commands write the restart file): the vibration
         step of the checkpoint; else 0.
+    relax_below : float
+        For the relaxation run: the kinetic energy per particle (in m g D, the input's ``v_ke_ratio``)
+        below which it stops; else 0.
     """
 
     commands: str = ""
     run_steps: int = 0
     chunk_steps: int = 0
     checkpoint_step: int = 0
+    relax_below: float = 0.0
 
 
 def split_input(text: str) -> list[Piece]:
-    """Split a rendered input at its ``chunked-run`` and ``checkpoint`` marks."""
-    pieces, pending, chunk, checkpoint = [], [], None, None
+    """Split a rendered input at its ``chunked-run``, ``relax-run`` and ``checkpoint`` marks."""
+    pieces, pending, chunk, checkpoint, below = [], [], None, None, 0.0
     for line in text.splitlines():
         stripped = line.strip()
         if mark := _CHUNK_MARK.match(stripped):
             chunk = int(mark.group(1))
+            continue
+        if mark := _RELAX_MARK.match(stripped):
+            chunk, below = int(mark.group(1)), float(mark.group(2))
             continue
         if mark := _CHECKPOINT_MARK.match(stripped):
             pieces.append(Piece(commands="\n".join(pending)))
@@ -121,8 +131,8 @@ def split_input(text: str) -> list[Piece]:
         run_line = _RUN_LINE.match(stripped)
         if chunk is not None and run_line:
             pieces.append(Piece(commands="\n".join(pending)))
-            pieces.append(Piece(run_steps=int(run_line.group(1)), chunk_steps=chunk))
-            pending, chunk = [], None
+            pieces.append(Piece(run_steps=int(run_line.group(1)), chunk_steps=chunk, relax_below=below))
+            pending, chunk, below = [], None, 0.0
             continue
         if checkpoint is not None and stripped.startswith("write_restart"):
             pieces.append(Piece(commands=stripped, checkpoint_step=checkpoint))
@@ -133,10 +143,13 @@ def split_input(text: str) -> list[Piece]:
     return [p for p in pieces if p.run_steps or p.commands.strip()]
 
 
-def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint) -> None:
-    """Execute pieces in order: ``on_steps(n)`` after each chunk; stop early when ``on_checkpoint(step)`` is True."""
+def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint, on_relax=lambda step, ke: None) -> None:
+    """Execute pieces in order: ``on_steps(n)`` after each chunk of a vibration run, ``on_relax(step, ke_ratio)``
+    after each of the relaxation; stop early when ``on_checkpoint(step)`` is True."""
     for piece in pieces:
-        if piece.run_steps:
+        if piece.relax_below:
+            _relax(lmp, piece, on_relax)
+        elif piece.run_steps:
             done = 0
             while done < piece.run_steps:
                 n = min(piece.chunk_steps, piece.run_steps - done)
@@ -147,6 +160,22 @@ def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint) -> None:
             lmp.commands_string(piece.commands)
             if piece.checkpoint_step and on_checkpoint(piece.checkpoint_step):
                 return
+
+
+def _relax(lmp, piece: Piece, on_relax) -> None:
+    """The relaxation run in chunks of its check interval, until the kinetic energy is below the threshold.
+
+    The input's ``fix halt`` checks the same variable on the same steps (the chunk ends), so the run
+    stops where the single ``run`` of ``lmp -in`` stops."""
+    done = 0
+    while done < piece.run_steps:
+        n = min(piece.chunk_steps, piece.run_steps - done)
+        lmp.command(f"run {n} post no" if done == 0 else f"run {n} pre no post no")
+        done += n
+        ke_ratio = lmp.extract_variable("ke_ratio")
+        on_relax(int(lmp.extract_global("ntimestep")), ke_ratio)
+        if ke_ratio < piece.relax_below:
+            return
 
 
 class LammpsEngine(Engine):
@@ -203,7 +232,7 @@ class LammpsEngine(Engine):
                 if plan.resume_step:  # a resumed attempt continues the run's log
                     lmp.command(f"log {self.log_name} append")
                 hooks.started(lammps_env.instance_info(lmp))
-                execute_pieces(lmp, split_input(plan.text), on_steps, hooks.checkpoint)
+                execute_pieces(lmp, split_input(plan.text), on_steps, hooks.checkpoint, hooks.relaxing)
         except (LmpgranError, OSError):  # lmpgran's own (the engine failed, or is not installed), or the disk's
             raise
         except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text

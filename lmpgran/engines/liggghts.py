@@ -49,7 +49,8 @@ _SAMPLES_CACHE = ".samples_counts.npz"
 #: Bump when what :meth:`LiggghtsEngine.samples` computes changes, so older caches are recomputed.
 _SAMPLES_CACHE_VERSION = 2
 _CHECKPOINT = re.compile(r"^lmpgran: checkpoint (\d+)\s*$")
-_THERMO = re.compile(r"^\s*(\d+)\s+\S+\s+\d+\s")
+#: A thermo line (``step time atoms v_ke_ratio c_com``): the step and the kinetic energy per particle in m g D.
+_THERMO = re.compile(r"^\s*(\d+)\s+\S+\s+\d+\s+(\S+)")
 REFERENCES = ("mean", "floor", "lowest")
 
 
@@ -145,7 +146,16 @@ class _Screen:
         elif text == "lmpgran: finished":
             self.finished = True
         elif thermo := _THERMO.match(line):  # while relaxing too, so that a stop asked for is seen
-            self.hooks.progress(int(thermo.group(1)) if self.vibrating else self.resume_step)
+            if self.vibrating or self.resume_step:
+                self.hooks.progress(int(thermo.group(1)) if self.vibrating else self.resume_step)
+            else:
+                self._relaxing(int(thermo.group(1)), thermo.group(2))
+
+    def _relaxing(self, step, ke_text):
+        try:
+            self.hooks.relaxing(step, float(ke_text))
+        except ValueError:  # not a number: a line that only looks like thermo
+            self.hooks.progress(self.resume_step)
 
 
 class LiggghtsEngine(Engine):
