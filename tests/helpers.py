@@ -2,43 +2,30 @@
 
 from __future__ import annotations
 
-import shutil
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from lmpgran.analysis import fits, profiles
+from lmpgran.engines import lammps_env
 from lmpgran.io.runfolder import RunFolder
 
 #: A short but real run: 100 discs, 30 vibration cycles (about 2 s of LAMMPS).
 SHORT = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
 
 
-def command_beside_python(name: str) -> str | None:
-    """Path of the command ``name`` installed beside the running interpreter (a virtual environment's
-    ``bin/``, where the ``lammps[mpi]`` wheel puts ``lmp`` and ``mpiexec``), else on ``PATH``, else None.
-
-    Looking beside ``sys.executable`` first finds the environment's own commands when it is not
-    activated (``.venv/bin/python -m pytest``).
-    """
-    beside = Path(sys.executable).parent / name
-    if beside.is_file():
-        return str(beside)
-    return shutil.which(name)
-
-
 def lmp_executable() -> str | None:
-    """The ``lmp`` command of the lammps wheel."""
-    return command_beside_python("lmp")
+    """The ``lmp`` command of the lammps wheel (beside the interpreter first: ``.venv/bin/python -m pytest``
+    finds the environment's own commands when it is not activated)."""
+    return lammps_env.lmp_executable()
 
 
 def mpiexec_executable() -> str | None:
     """The ``mpiexec`` of the mpich wheel that ``lammps[mpi]`` installs."""
-    return command_beside_python("mpiexec")
+    return lammps_env.mpiexec_executable()
 
 
 def kill_after_checkpoint(sp, run_dir, min_step, dump_every=500):

@@ -133,10 +133,19 @@ def lmp_executable():
     Looked for beside the running interpreter first (a virtual environment used without
     activating it), then on the PATH.
     """
-    beside = Path(sys.executable).parent / "lmp"
+    return _beside_python("lmp")
+
+
+def mpiexec_executable():
+    """Path of the ``mpiexec`` that comes with the ``mpich`` wheel (beside the interpreter, then on the PATH), or None."""
+    return _beside_python("mpiexec")
+
+
+def _beside_python(name):
+    beside = Path(sys.executable).parent / name
     if beside.is_file() and os.access(beside, os.X_OK):
         return str(beside)
-    return shutil.which("lmp")
+    return shutil.which(name)
 
 
 #: MPICH's handle of MPI_COMM_WORLD (mpi.h: ``#define MPI_COMM_WORLD ((MPI_Comm)0x44000000)``).

@@ -167,6 +167,22 @@ class BedGeometry:
             kinds[self.space.thin_axis] = "p"
         return " ".join(kinds[axis] for axis in AXES)
 
+    def processors(self) -> str:
+        """LAMMPS's ``processors`` grid: ranks only across the bed (``*`` on the lateral axes), one along the
+        height and the thin axis.
+
+        A vibrated bed is homogeneous across its width on average but not up its height (dense at the
+        floor, a dilute gas above, breathing with every cycle), so cuts across the width share the
+        particles evenly at every phase, where LAMMPS's default (the fewest cut faces) cuts a tall box
+        across its height.
+
+        >>> geometry(2, "walls", 40, None, 0.2).processors()
+        '* 1 1'
+        >>> geometry(3, "walls", 4, 4, 0.2).processors()
+        '* * 1'
+        """
+        return " ".join("*" if axis in self.space.lateral_axes else "1" for axis in AXES)
+
     def side_walls(self) -> tuple[tuple[str, float], ...]:
         """(axis, width) of each pair of flat side walls (at 0 and at the width); none when periodic."""
         return () if self.lateral.periodic else self.lateral_extents
