@@ -48,3 +48,16 @@ def test_two_ranks_share_the_bed_evenly(tmp_path, dimension):
     assert len(balances) >= 3  # the relaxation, the transient and the sampling runs
     for most, fewest in balances:  # the relaxation and the vibration alike: within 10 % of 200 each
         assert most + fewest == 400 and most <= 220, balances
+
+
+def test_narrow_slabs_are_said():
+    from lmpgran.driver.runner import decomposition_note
+    from lmpgran.model.params import StatePoint
+
+    assert geometry(2, "walls", 40, None, 0.2).columns_per_rank(2) == 20
+    assert geometry(3, "walls", 10, 4, 0.2).columns_per_rank(2) == 5  # cut across the longer side
+    assert geometry(3, "walls", 10, 10, 0.2).columns_per_rank(4) == 5  # 2 by 2
+    assert decomposition_note(StatePoint(columns=40, n_particles=400), 2) is None
+    assert decomposition_note(StatePoint(columns=4), 1) is None
+    note = decomposition_note(StatePoint(columns=4), 2)
+    assert "2 MPI ranks" in note and "slabs of 2 columns" in note

@@ -39,6 +39,7 @@ from lmpgran.engines.base import Plan, RunHooks
 from lmpgran.errors import EngineRunError, ParameterError, RunInterrupted, StorageError
 from lmpgran.io import lammps_output, runfolder
 from lmpgran.io.runfolder import RunFolder
+from lmpgran.model import geometry
 from lmpgran.model.params import StatePoint
 from lmpgran.model.runlength import rendered_length, sampling_blocks, satisfies
 
@@ -282,6 +283,8 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
     def started(info):
         manifest[engine.name] = info
         folder.write_manifest(manifest)
+        if (note := decomposition_note(sp, info.get("processes", 1))) is not None:
+            print(f"lmpgran: {note}", file=sys.stderr, flush=True)
 
     t_start = time.perf_counter()
     try:
@@ -291,6 +294,18 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
         bar.close()
     manifest["attempts"][-1]["wall_s"] = time.perf_counter() - t_start
     engine.check_outputs(sp, folder, sampling_blocks(sp, manifest))
+
+
+def decomposition_note(sp: StatePoint, ranks: int) -> str | None:
+    """A warning when ``ranks`` MPI ranks cut the bed into slabs narrower than
+    :data:`~lmpgran.model.geometry.MIN_COLUMNS_PER_RANK` columns (None when they do not, or on one rank)."""
+    width = sp.geometry.columns_per_rank(ranks)
+    if ranks < 2 or width >= geometry.MIN_COLUMNS_PER_RANK:
+        return None
+    return (f"run {sp.run_id}: {ranks} MPI ranks cut its {' x '.join(map(str, sp.geometry.sites))} columns into slabs "
+            f"of {width:g} columns; below {geometry.MIN_COLUMNS_PER_RANK} the particles a slab copies from its "
+            f"neighbours cost about what the extra ranks save: run it on fewer ranks, and small beds side by side "
+            f"(sweep --workers)")
 
 
 def relaxation_progress(sp: StatePoint, step: int, ke_ratio: float) -> str:

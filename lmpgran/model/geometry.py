@@ -109,6 +109,10 @@ class Lateral:
     minimum_columns: int
 
 
+#: Fewest columns per MPI rank that still pays: a slab's ghost particles (one column from each neighbour)
+#: and the contacts across its faces, computed on both ranks, cost about 1/columns each.
+MIN_COLUMNS_PER_RANK = 4
+
 #: The spaces, by ``dimension``.
 SPACES = {
     2: Space(2, "y", ("x",), "discs", "sq", "square", "z"),
@@ -182,6 +186,20 @@ class BedGeometry:
         '* * 1'
         """
         return " ".join("*" if axis in self.space.lateral_axes else "1" for axis in AXES)
+
+    def columns_per_rank(self, ranks: int) -> float:
+        """The width, in columns, of the narrowest slab :meth:`processors` gives each of ``ranks`` MPI ranks
+        (the best split of the ranks over the lateral axes).
+
+        >>> geometry(2, "walls", 40, None, 0.2).columns_per_rank(2)
+        20.0
+        >>> geometry(3, "walls", 10, 10, 0.2).columns_per_rank(4)
+        5.0
+        """
+        if len(self.sites) == 1:
+            return self.sites[0] / ranks
+        splits = [(p, ranks // p) for p in range(1, ranks + 1) if ranks % p == 0]
+        return max(min(self.sites[0] / px, self.sites[1] / py) for px, py in splits)
 
     def side_walls(self) -> tuple[tuple[str, float], ...]:
         """(axis, width) of each pair of flat side walls (at 0 and at the width); none when periodic."""
