@@ -188,8 +188,8 @@ class BedGeometry:
         return " ".join("*" if axis in self.space.lateral_axes else "1" for axis in AXES)
 
     def columns_per_rank(self, ranks: int) -> float:
-        """The width, in columns, of the narrowest slab :meth:`processors` gives each of ``ranks`` MPI ranks
-        (the best split of the ranks over the lateral axes).
+        """The width, in columns across a cut, of the narrowest slab :meth:`processors` gives each of ``ranks``
+        MPI ranks (the best split of the ranks over the lateral axes; inf on one rank).
 
         >>> geometry(2, "walls", 40, None, 0.2).columns_per_rank(2)
         20.0
@@ -199,7 +199,8 @@ class BedGeometry:
         if len(self.sites) == 1:
             return self.sites[0] / ranks
         splits = [(p, ranks // p) for p in range(1, ranks + 1) if ranks % p == 0]
-        return max(min(self.sites[0] / px, self.sites[1] / py) for px, py in splits)
+        return max(min(n / p if p > 1 else math.inf for n, p in zip(self.sites, split, strict=True))
+                   for split in splits)
 
     def side_walls(self) -> tuple[tuple[str, float], ...]:
         """(axis, width) of each pair of flat side walls (at 0 and at the width); none when periodic."""
