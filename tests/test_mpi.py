@@ -31,7 +31,7 @@ def test_two_ranks_give_the_physics_of_one(tmp_path):
     mpi, serial = RunFolder(mpi_dir).read_manifest(), RunFolder(serial_dir).read_manifest()
     assert mpi["status"] == "finished" and mpi["run_id"] == sp.run_id
     assert mpi["lammps"]["processes"] == 2 and serial["lammps"]["processes"] == 1
-    assert "2 by 1 by 1" in (mpi_dir / "log.lammps").read_text() or "1 by 2 by 1" in (mpi_dir / "log.lammps").read_text()
+    assert "2 by 1 by 1" in (mpi_dir / "log.lammps").read_text()  # ranks across the bed, not up its height
     # the same bed at rest (the decomposition only reorders sums), and the same profile within errors
     assert mpi["relaxation"]["com_rest_cm"] == pytest.approx(serial["relaxation"]["com_rest_cm"], abs=1e-4 * sp.diameter)
     a, b = profiles.load_run(mpi_dir), profiles.load_run(serial_dir)
@@ -41,3 +41,18 @@ def test_two_ranks_give_the_physics_of_one(tmp_path):
     for name in ("T_f", "mu"):
         assert abs(fa.params[name] - fb.params[name]) <= 3 * np.hypot(fa.errors[name], fb.errors[name]), name
     assert not (mpi_dir / ".plan.json").exists() and json.loads((mpi_dir / "statepoint.json").read_text())
+
+
+def test_a_run_under_mpiexec_stops_when_converged_on_every_rank(tmp_path):
+    # rank 0 judges the error at each checkpoint; every rank stops at the block it chose (none hangs)
+    options = ["--gamma", "2.5", "--cycles", str(SHORT["cycles"]), "--transient-cycles", str(SHORT["transient_cycles"]),
+               "--block-cycles", str(SHORT["block_cycles"]), "--target-error", "0.06", "--max-cycles", "150"]
+    done = subprocess.run([mpiexec_executable(), "-n", "2", sys.executable, "-m", "lmpgran", "run", *options, "-o",
+                           str(tmp_path / "run"), "-q"], capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    manifest = RunFolder(tmp_path / "run").read_manifest()
+    assert manifest["status"] == "finished" and manifest["lammps"]["processes"] == 2
+    reached = manifest["convergence"]
+    assert reached["converged"] and reached["relative_error"] <= 0.06 and reached["cycles_run"] < 150
+    assert manifest["vibration"]["blocks"] == reached["blocks"]
+    assert len(profiles.load_run(tmp_path / "run").occupancy_blocks) == reached["blocks"]

@@ -36,7 +36,7 @@ from tqdm import tqdm
 from lmpgran import __version__, engines
 from lmpgran.driver import signals
 from lmpgran.engines.base import Plan, RunHooks
-from lmpgran.errors import EngineRunError, ParameterError, RunInterrupted, StorageError
+from lmpgran.errors import EngineRunError, RunInterrupted, StorageError
 from lmpgran.io import lammps_output, runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import geometry
@@ -166,9 +166,6 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
     folder = RunFolder(Path(run_dir).resolve())
     engine = engines.get(sp.engine)
     if sp.converges:
-        if engine.under_launcher():
-            raise ParameterError("target_error", sp.target_error,
-                                 "runs that stop when converged run on one process, not under mpiexec")
         checkpoint_every = 1  # it may stop, or be extended, after any block
     engine.check_available()
     if not engine.under_launcher():

@@ -178,6 +178,26 @@ def _relax(lmp, piece: Piece, on_relax) -> None:
             return
 
 
+def shared_decision(lmp, decide, rank: int):
+    """A checkpoint callback whose answer every MPI rank shares: rank 0's.
+
+    Rank 0 asks ``decide(step)`` (whether a run that converges may stop there) and writes its answer to
+    :attr:`RunFolder.STOP_VOTE` in the working directory; then every rank reads it back through a LAMMPS
+    ``file`` variable, which LAMMPS reads on rank 0 and broadcasts, so all ranks stop at the same
+    checkpoint (no rank waits for another that stopped)."""
+
+    def at(step):
+        if rank == 0:
+            with open(RunFolder.STOP_VOTE, "w") as vote:
+                vote.write(f"{int(bool(decide(step)))}\n")
+        lmp.command(f"variable lmpgran_stop file {RunFolder.STOP_VOTE}")
+        stop = str(lmp.extract_variable("lmpgran_stop")).strip() == "1"
+        lmp.command("variable lmpgran_stop delete")
+        return stop
+
+    return at
+
+
 class LammpsEngine(Engine):
     """LAMMPS 22 Jul 2025 (the ``lammps[mpi]`` wheel) through its Python module."""
 
@@ -232,7 +252,9 @@ class LammpsEngine(Engine):
                 if plan.resume_step:  # a resumed attempt continues the run's log
                     lmp.command(f"log {self.log_name} append")
                 hooks.started(lammps_env.instance_info(lmp))
-                execute_pieces(lmp, split_input(plan.text), on_steps, hooks.checkpoint, hooks.relaxing)
+                checkpoint = shared_decision(lmp, hooks.checkpoint, 0) if sp.converges and self.under_launcher() \
+                    else hooks.checkpoint
+                execute_pieces(lmp, split_input(plan.text), on_steps, checkpoint, hooks.relaxing)
         except (LmpgranError, OSError):  # lmpgran's own (the engine failed, or is not installed), or the disk's
             raise
         except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
@@ -247,7 +269,8 @@ class LammpsEngine(Engine):
             plan = Plan.from_json(folder.read_plan())
             try:
                 with contextlib.chdir(folder.path):
-                    execute_pieces(lmp, split_input(plan.text), lambda n: None, lambda step: None)
+                    checkpoint = shared_decision(lmp, None, self.launcher_rank()) if sp.converges else lambda step: None
+                    execute_pieces(lmp, split_input(plan.text), lambda n: None, checkpoint)
             except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
                 raise EngineRunError(str(err)) from None
         return {}

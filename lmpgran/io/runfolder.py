@@ -179,6 +179,8 @@ class RunFolder:
     CHECKPOINT = "checkpoint.json"
     LOCK = ".lock"
     PLAN = ".plan.json"
+    #: Rank 0's word, at a checkpoint of a run under mpiexec that stops when converged: stop (1) or go on (0).
+    STOP_VOTE = ".stop_vote"
     #: Centre of mass, floor and lowest particle every sample (written by the engine's input).
     COM = "com.txt"
     #: Relaxation steps and the rest centre of mass z(0) (written by the engine's input).
