@@ -31,7 +31,7 @@ from lmpgran.model.params import ParameterError, StatePoint
 BUILTIN = "quickstart"
 #: A sweep's name names its folder under the root: nothing that could climb out of it.
 _NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,99}")
-_SPEC_KEYS = {"name", "base", "grid", "zip", "replicas"}
+_SPEC_KEYS = {"name", "base", "grid", "zip", "replicas", "dump_every"}
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,9 @@ class SweepSpec:
     replicas : int
         Independent realizations of every point (the spec's top-level ``replicas``, default 1):
         replica indices 0 … replicas − 1, each its own run (see ``StatePoint.replica``).
+    dump_every : int or None
+        Steps between the frames of the dump every run writes (the spec's top-level ``dump_every``);
+        None: no dump.  Not part of the run ids: a point that finished without a dump is reused as it is.
     """
 
     name: str
@@ -59,6 +62,7 @@ class SweepSpec:
     grid: dict = field(default_factory=dict)
     zipped: dict = field(default_factory=dict)
     replicas: int = 1
+    dump_every: int | None = None
 
     def statepoints(self):
         """All StatePoints of the grid times the zipped rows times the replicas (validated), in grid order.
@@ -100,7 +104,7 @@ def parse_spec(data, source="spec"):
     unknown = sorted(set(data) - _SPEC_KEYS)
     if unknown:
         raise ParameterError(unknown[0], data[unknown[0]],
-                             f"unknown key in {source}; allowed: name, base, grid, zip, replicas")
+                             f"unknown key in {source}; allowed: name, base, grid, zip, replicas, dump_every")
     name = data.get("name")
     if not isinstance(name, str) or not _NAME.fullmatch(name):
         raise ParameterError("name", name, f"{source} needs a sweep name: letters, digits, '_', '-', '.', "
@@ -125,7 +129,10 @@ def parse_spec(data, source="spec"):
         raise ParameterError(f"zip.{both[0]}", zipped[both[0]], "is also in the grid; a parameter goes in one of them")
     replicas = data.get("replicas", 1)
     check_replicas(replicas)
-    spec = SweepSpec(name, dict(base), dict(grid), dict(zipped), replicas)
+    dump_every = data.get("dump_every")
+    if dump_every is not None and (isinstance(dump_every, bool) or not isinstance(dump_every, int) or dump_every < 1):
+        raise ParameterError("dump_every", dump_every, "must be an integer ≥ 1 (steps between dump frames)")
+    spec = SweepSpec(name, dict(base), dict(grid), dict(zipped), replicas, dump_every)
     spec.statepoints()  # validate every point before anything runs
     return spec
 

@@ -132,7 +132,8 @@ def _record_sweep(spec, points, sweep_dir):
     """Write the sweep's record and a pending manifest for every point that has none."""
     sweep = SweepFolder(sweep_dir)
     sweep.write_record({"name": spec.name, "base": spec.base, "grid": spec.grid, "zip": spec.zipped,
-                        "replicas": spec.replicas, "run_ids": [sp.run_id for sp in points]})
+                        "replicas": spec.replicas, "run_ids": [sp.run_id for sp in points],
+                        **({"dump_every": spec.dump_every} if spec.dump_every else {})})
     for sp in points:
         folder = sweep.run(sp.run_id)
         if folder.read_manifest() is not None:
@@ -267,7 +268,7 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     progress : bool
         Show an overall progress bar (runs done / total, failures, ETA).
     dump_every : int or None
-        Also write dumps (see :func:`lmpgran.driver.runner.run`).
+        Also write dumps (see :func:`lmpgran.driver.runner.run`); None: the spec's ``dump_every``.
     checkpoint_every : int or None
         Blocks between checkpoints of each run.
     dask : None, "local" or str
@@ -288,6 +289,7 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
         In grid order; points left alone by ``retry_failed`` are absent.
     """
     points = spec.statepoints()
+    dump_every = spec.dump_every if dump_every is None else dump_every
     sweep_dir = Path(root) / spec.name
     check_writable(sweep_dir)
     moved = {run_id: f"{problem}; moved to {where}" for run_id, where, problem in
