@@ -18,6 +18,7 @@ EngineRunError         the engine stopped with an error        RuntimeError
 RelaxationError        the bed never came to rest              (EngineRunError)
 RunLockedError         another process runs this folder        RuntimeError
 FitError               a fit has too few points or diverged    RuntimeError
+ToolError              an external tool (ffmpeg) failed        RuntimeError
 ====================== ======================================= =====================
 """
 
@@ -174,6 +175,24 @@ class FitError(LmpgranError, RuntimeError):
     """A fit did not converge or the profile has too few points."""
 
 
+class ToolError(LmpgranError, RuntimeError):
+    """An external program lmpgran calls (ffmpeg, writing a movie) stopped with an error.
+
+    Attributes
+    ----------
+    tool : str
+        The program.
+    reason : str
+        What it said.
+    """
+
+    exit_status = 1
+
+    def __init__(self, tool, reason):
+        self.tool, self.reason = tool, reason
+        super().__init__(f"{tool} {reason}")
+
+
 class RunInterrupted(LmpgranError):
     """A run or sweep was stopped by a signal (SIGINT, SIGTERM); its state on disk is consistent.
 
@@ -183,15 +202,19 @@ class RunInterrupted(LmpgranError):
         The signal.
     interrupted : list
         What was interrupted (run outcomes of a sweep; empty for one run).
+    resumes : bool
+        Whether the same command resumes where it stopped (runs and sweeps); False for work that starts anew
+        (a movie).
 
     The command line exits with 128 + the signal's number (130 for SIGINT, 143 for SIGTERM).
     """
 
-    def __init__(self, signum, message="", interrupted=()):
+    def __init__(self, signum, message="", interrupted=(), resumes=True):
         import signal as _signal
 
         self.signum = int(signum)
         self.interrupted = list(interrupted)
+        self.resumes = resumes
         name = _signal.Signals(self.signum).name
         super().__init__(message or f"stopped by {name}")
 

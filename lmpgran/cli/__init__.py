@@ -7,6 +7,8 @@
     report [--full] [--no-run]             the paper's sweeps, figures 1–6 and report.md
     status runs/<sweep>                    every point of a sweep and its state
     analyze DUMP…|RUN_DIR… [options]        profile, fits and a figure of dumps or of finished run folders
+    movie RUN_DIR [-o bed.gif|bed.mp4]     a run's dump as a movie (particles to scale, coloured by speed)
+    snapshot RUN_DIR [-o bed.png]          a run's bed at four phases of one cycle
 """
 
 from __future__ import annotations
@@ -60,6 +62,8 @@ def _print_interrupted(err, argv):
     import shlex
 
     print(f"lmpgran: {_one_line(err)}", file=sys.stderr)
+    if not err.resumes:
+        return
     for outcome in err.interrupted:
         checkpoint = RunFolder(outcome.run_dir).read_checkpoint()
         where = f"resumes from cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet: starts anew"

@@ -8,7 +8,7 @@ import sys
 import typing
 from pathlib import Path
 
-from lmpgran.errors import EngineRunError, EngineUnavailableError
+from lmpgran.errors import EngineRunError, EngineUnavailableError, RunInterrupted
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import params
 
@@ -307,6 +307,39 @@ def _analyze_run_dirs(args, run_dirs):
     from lmpgran.report import outputs
 
     _print_results(outputs.write_run_analysis(run_dirs, args.output, reference=args.reference))
+    return 0
+
+
+def _cmd_movie(args):
+    import signal
+
+    from lmpgran.driver import signals
+    from lmpgran.report import bed
+
+    def check():  # Ctrl-C or SIGTERM: stop between frames, the partial file removed
+        if (signum := signals.requested()) is not None:
+            raise RunInterrupted(signum, f"movie stopped by {signal.Signals(signum).name}: nothing written",
+                                 resumes=False)
+
+    written = bed.write_movie(args.run_dir, args.output, every=args.every, frames=bed.frame_selection(args.frames),
+                              fps=args.fps, progress=not args.quiet, check=check)
+    width, height = written.size
+    print(f"wrote {written.path}: {written.frames} frames of {width} × {height} pixels at {written.fps:g} fps "
+          f"(steps {written.steps[0]}…{written.steps[1]})")
+    return 0
+
+
+def _cmd_snapshot(args):
+    from lmpgran.plot import save_figure
+    from lmpgran.report import bed
+
+    out = Path(args.output)
+    if out.suffix.lower() != ".png":
+        raise params.ParameterError("output", args.output, "the snapshot is a PNG: end it in .png")
+    if not out.parent.is_dir():
+        raise params.ParameterError("output", args.output, f"no such folder: {out.parent}")
+    save_figure(bed.bed_snapshot(args.run_dir), out)
+    print(f"wrote {out}")
     return 0
 
 

@@ -161,6 +161,22 @@ def build_parser():
     ana.add_argument("-o", "--output", default=None,
                      help="output folder (dumps: default ./analysis; run folders: results.csv, profiles.png, fits)")
     ana.set_defaults(func=_commands._cmd_analyze)
+
+    mov = sub.add_parser("movie", help="a run's dump as a movie (.gif, or .mp4 with ffmpeg): particles to scale, "
+                         "coloured by speed, the floor where it is; 3D: a side view and a slice")
+    mov.add_argument("run_dir", metavar="RUN_DIR", help="a run folder whose run wrote a dump (run --dump-every N)")
+    mov.add_argument("-o", "--output", default="bed.gif", help="the movie, .gif or .mp4 (default bed.gif)")
+    mov.add_argument("--every", type=_at_least(1), default=1, metavar="K", help="draw every K-th frame (default 1)")
+    mov.add_argument("--frames", default=None, metavar="A:B",
+                     help="only the dump's frames A to B − 1 (from 0; either may be left out)")
+    mov.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
+    mov.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    mov.set_defaults(func=_commands._cmd_movie)
+
+    snap = sub.add_parser("snapshot", help="a run's bed at four phases of its dump's last whole cycle (PNG)")
+    snap.add_argument("run_dir", metavar="RUN_DIR", help="a run folder whose run wrote a dump (run --dump-every N)")
+    snap.add_argument("-o", "--output", default="bed.png", help="the PNG (default bed.png)")
+    snap.set_defaults(func=_commands._cmd_snapshot)
     return parser
 
 

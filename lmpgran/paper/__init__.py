@@ -7,9 +7,10 @@
 
 ``python -m lmpgran report`` runs (or reuses) the presets of :data:`PAPER_PRESETS` (Fig. 1, the Γ
 and scaling sweeps), then the single-ball jumps for h̄0(Γ) of eq. 1b (under ``paper_jump_quick/``
-or ``paper_jump/``), then the sweeps beyond the paper (:data:`BEYOND_PRESETS`): the ``_quick``
-variants unless ``--full``, as resumable sweeps under the results root (:func:`run_all`); it then
-writes the report (:func:`write`).
+or ``paper_jump/``), then the sweeps beyond the paper (:data:`BEYOND_PRESETS`), then one run with a
+dump (:data:`SNAPSHOT`, the bed drawn at four phases of a cycle): the ``_quick`` variants unless
+``--full``, as resumable sweeps under the results root (:func:`run_all`); it then writes the report
+(:func:`write`).
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from lmpgran.paper.study import (
     PAPER_PRESETS,
     PRESETS,
     SCALING_SETS,
+    SNAPSHOT,
     STIFFNESS_SETS,
     suffix,
 )
@@ -45,7 +47,7 @@ from lmpgran.paper.tables import com_fits, mu_sensitivity, paper_tables, scaling
 __all__ = [
     "BEYOND_3D", "BEYOND_DAMPING", "BEYOND_PRESETS", "BEYOND_STIFFNESS", "BEYOND_STIFFNESS_E", "FIG1", "FIG2", "GAMMA_SETS",
     "JUMP_SWEEP", "JUMP_TABLE", "KINETIC_SETS", "PAPER_C", "PAPER_DAMPING", "PAPER_PRESETS", "PRESETS", "SCALING_SETS",
-    "STIFFNESS_SETS", "com_fits", "jump_spec", "mu_sensitivity", "paper_markdown", "paper_tables", "run_all",
+    "SNAPSHOT", "STIFFNESS_SETS", "com_fits", "jump_spec", "mu_sensitivity", "paper_markdown", "paper_tables", "run_all",
     "scaling_fits", "stiffness_fits", "write", "write_paper_report",
 ]
 
@@ -53,7 +55,8 @@ __all__ = [
 def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None = None, progress: bool = True,
             on_outcome: Callable | None = None, on_sweep: Callable | None = None,
             replicas: int | None = None) -> list:
-    """Run (or reuse) every sweep of the paper, the single-ball jumps, then the sweeps beyond the paper.
+    """Run (or reuse) every sweep of the paper, the single-ball jumps, the sweeps beyond the paper, and the run with
+    a dump the report draws the bed from (:data:`SNAPSHOT`, one point, never replicated).
 
     Parameters
     ----------
@@ -85,7 +88,8 @@ def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None =
         spec = sweep.builtin_spec(stem + suffix(quick))
         return spec.with_replicas(replicas) if replicas is not None else spec
 
-    specs = [bed(stem) for stem in PAPER_PRESETS] + [jump_spec(quick)] + [bed(stem) for stem in BEYOND_PRESETS]
+    specs = ([bed(stem) for stem in PAPER_PRESETS] + [jump_spec(quick)] + [bed(stem) for stem in BEYOND_PRESETS]
+             + [sweep.builtin_spec(SNAPSHOT + suffix(quick))])
     outcomes = []
     for spec in specs:
         t0 = time.perf_counter()

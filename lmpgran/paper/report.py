@@ -1,4 +1,4 @@
-"""The paper's report: figures 1–7 (PNG), ``report.md`` (prose in ``report.md.j2``) and a CSV per sweep.
+"""The paper's report: figures 1–12 (PNG), ``report.md`` (prose in ``report.md.j2``) and a CSV per sweep.
 
 :func:`report_context` turns the paper's tables (:func:`lmpgran.paper.tables.paper_tables`) into
 the template's values, each table of the report as rows of formatted cells; the prose, the
@@ -12,9 +12,11 @@ from pathlib import Path
 import jinja2
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
 from lmpgran.analysis.ensemble import count_range
-from lmpgran.io.runfolder import write_atomic
+from lmpgran.errors import InputError
+from lmpgran.io.runfolder import SweepFolder, write_atomic
 from lmpgran.model import theory
 from lmpgran.paper import kinetic
 from lmpgran.paper.study import (
@@ -25,14 +27,19 @@ from lmpgran.paper.study import (
     GAMMA_SETS,
     KINETIC_SETS,
     PAPER_C,
+    PRESETS,
     SCALING_SETS,
+    SNAPSHOT,
     STIFFNESS_SETS,
 )
 from lmpgran.paper.tables import Tables, com_fits, jump_h0, paper_tables, scaling_fits, stiffness_fits
 from lmpgran.plot import kinetic_figures, paper_figures, profiles_figure, save_figure
+from lmpgran.report import bed
 
 #: The template of ``report.md`` (package data of :mod:`lmpgran.paper`).
 TEMPLATE = "report.md.j2"
+#: The snapshot of the bed (drawn in its own section, not among the figures at the end).
+SNAPSHOT_FIGURE = "fig12_bed.png"
 
 
 def _fmt_fit(fit, digits=3):
@@ -143,7 +150,34 @@ def _damping_rows(tables: Tables) -> list | None:
              f"{r['mu/(mu0 D)']:.3f}", f"{r['chi2r Fermi']:.3g}"] for _, r in rows.iterrows()]
 
 
-def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: list[str]) -> dict:
+def snapshot_of(root: str | Path, suffix: str = "") -> tuple[Figure | None, dict]:
+    """The bed drawn from the first finished run of the study that wrote a dump (the snapshot sweep first).
+
+    Returns
+    -------
+    (Figure or None, dict)
+        The figure (None when no run has a readable dump) and the template's ``snapshot`` values: where it
+        came from, or the commands that make one.
+    """
+    command = f"python -m lmpgran sweep {SNAPSHOT}{suffix} --root {root}"
+    redraw = f"python -m lmpgran report --no-run --root {root}" + ("" if suffix else " --full")
+    problems = []
+    for stem in [SNAPSHOT, *PRESETS]:
+        for run in SweepFolder(Path(root) / f"{stem}{suffix}").finished_runs():
+            try:
+                sp, _path = bed.run_dump(run.path)
+                figure = bed.bed_snapshot(run.path)
+            except InputError as err:  # no dump (the usual case in a sweep), or a damaged one: said, not fatal
+                if "wrote no dump" not in str(err):
+                    problems.append(str(err))
+                continue
+            return figure, {"figure": SNAPSHOT_FIGURE, "sweep": f"{stem}{suffix}", "run_id": run.name,
+                            "bed": bed.describe(sp), "command": command, "redraw": redraw, "problems": problems}
+    return None, {"figure": None, "command": command, "redraw": redraw, "problems": problems}
+
+
+def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: list[str],
+                   snapshot: dict | None = None) -> dict:
     """The values of ``report.md.j2``: counts, and each table of the report as rows of formatted cells.
 
     Parameters
@@ -154,13 +188,17 @@ def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
         The single-ball jumps (:func:`lmpgran.driver.jump.table`) for eq. 1b.
     figures : list of str
         File names of the figures written, linked at the end.
+    snapshot : dict or None
+        :func:`snapshot_of`'s values (None: no run with a dump, and no command given).
     """
     scaling = [[label, _fmt_fit(fit), f"{SCALING_SETS[stem][1]:.3g}", f"{SCALING_SETS[stem][2]:+.2g}"]
                for stem, (fit, _t) in scaling_fits(tables).items() for label in [SCALING_SETS[stem][3]]]
     return {**_error_context(tables), "ratio_rows": _ratio_rows(tables), "ceiling_bound": _ceiling_bound(tables),
             "chi2_rows": _chi2_rows(tables), "eq1_rows": _eq1_rows(tables, jump_table), "scaling_rows": scaling,
             **_com_context(tables), "stiffness": _stiffness_sections(tables), "damping_rows": _damping_rows(tables),
-            **kinetic.kinetic_context(tables), "figures": figures}
+            **kinetic.kinetic_context(tables), "figures": [f for f in figures if f != SNAPSHOT_FIGURE],
+            "snapshot": snapshot or {"figure": None, "command": f"python -m lmpgran sweep {SNAPSHOT}_quick",
+                                     "redraw": "python -m lmpgran report --no-run", "problems": []}}
 
 
 def _environment() -> jinja2.Environment:
@@ -168,9 +206,10 @@ def _environment() -> jinja2.Environment:
                               trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True, autoescape=False)
 
 
-def paper_markdown(tables: Tables, jump_table: pd.DataFrame | None, figures: list[str]) -> str:
-    """The report as Markdown: what was run, every claim of the paper as a row, and the figures."""
-    return _environment().get_template(TEMPLATE).render(**report_context(tables, jump_table, figures))
+def paper_markdown(tables: Tables, jump_table: pd.DataFrame | None, figures: list[str],
+                   snapshot: dict | None = None) -> str:
+    """The report as Markdown: what was run, the bed itself, every claim of the paper as a row, and the figures."""
+    return _environment().get_template(TEMPLATE).render(**report_context(tables, jump_table, figures, snapshot))
 
 
 def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
@@ -225,7 +264,7 @@ def kinetic_figures_of(tables: Tables) -> dict:
 
 def write_paper_report(root: str | Path, out_dir: str | Path, suffix: str = "",
                        jump_table: pd.DataFrame | None = None) -> list[Path]:
-    """Figures 1–7 (PNG), report.md and a CSV per sweep from the paper's sweeps under ``root``.
+    """Figures 1–12 (PNG), report.md and a CSV per sweep from the paper's sweeps under ``root``.
 
     Parameters
     ----------
@@ -250,7 +289,10 @@ def write_paper_report(root: str | Path, out_dir: str | Path, suffix: str = "",
              "fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png"]
     figures = paper_figures_of(tables, jump_table)
     written = [save_figure(figures[name], out / name) for name in order if name in figures]
-    write_atomic(out / "report.md", paper_markdown(tables, jump_table, sorted(p.name for p in written)))
+    snapshot_figure, snapshot = snapshot_of(root, suffix)
+    if snapshot_figure is not None:
+        written.append(save_figure(snapshot_figure, out / SNAPSHOT_FIGURE))
+    write_atomic(out / "report.md", paper_markdown(tables, jump_table, sorted(p.name for p in written), snapshot))
     written.append(out / "report.md")
     for stem, (t, _a) in tables.items():
         t.to_csv(out / f"{stem}{suffix}.csv", index=False)

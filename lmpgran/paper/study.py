@@ -50,6 +50,9 @@ KINETIC_SETS = {FIG2: "2D, N = 100, Ω = 4", BEYOND_3D: "3D, N = 400, Ω = 4 × 
 PAPER_PRESETS = [FIG1, *GAMMA_SETS, *SCALING_SETS]
 BEYOND_PRESETS = [*STIFFNESS_SETS, BEYOND_DAMPING, BEYOND_3D]
 PRESETS = PAPER_PRESETS + BEYOND_PRESETS
+#: The bed itself: one run with a dump, drawn at four phases of a cycle (``fig12_bed.png``).
+SNAPSHOT = "bed_snapshot"
+
 #: The single-ball jumps' sweep (``paper_jump`` or ``paper_jump_quick``) and their table in it.
 JUMP_SWEEP = "paper_jump"
 JUMP_TABLE = "jump_heights.csv"
