@@ -10,6 +10,7 @@ The public API, imported lazily (``import lmpgran`` loads neither LAMMPS nor pan
     profile = lmpgran.load_profile("runs/single/" + sp.run_id)
     fit = lmpgran.fit_fermi(profile)                    # μ and T_f with their errors
     frames = lmpgran.read_dump("dump.lammpstrj")        # any LAMMPS/LIGGGHTS dump
+    lmpgran.write_movie("runs/single/" + sp.run_id, "bed.gif")  # a run's dump (run(..., dump_every=N)) as a movie
 
 The data flow and what each package may import: ``docs/architecture.md``.
 """
@@ -42,6 +43,8 @@ _PUBLIC = {
     "summarize": ("lmpgran.report.runs", "summarize"),
     "RunSummary": ("lmpgran.report.summary", "RunSummary"),
     "analyse_dump": ("lmpgran.report.dumps", "analyse_dump"),
+    "bed_snapshot": ("lmpgran.report.bed", "bed_snapshot"),
+    "write_movie": ("lmpgran.report.bed", "write_movie"),
     "write_paper_report": ("lmpgran.paper.report", "write_paper_report"),
 }
 
@@ -58,6 +61,7 @@ __all__ = [
     "SweepSpec",
     "__version__",
     "analyse_dump",
+    "bed_snapshot",
     "count_frames",
     "fit_boltzmann",
     "fit_fermi",
@@ -67,6 +71,7 @@ __all__ = [
     "run",
     "run_sweep",
     "summarize",
+    "write_movie",
     "write_paper_report",
 ]
 

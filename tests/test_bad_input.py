@@ -1,7 +1,7 @@
 """Every sub-command, given bad input, prints one line naming what is wrong and exits 2 — never a traceback.
 
 Bad arguments, missing files, a folder that is not a run, a damaged sweep folder and a damaged
-dump, for generate, run, sweep, status, report, jump and analyze.  In-process through
+dump, for generate, run, sweep, status, report, jump, analyze, movie and snapshot.  In-process through
 ``cli.main`` (fast), and a few through ``python -m lmpgran`` as a user runs it.
 """
 
@@ -96,6 +96,12 @@ CASES = [
     (["analyze", f"{DATA}/bed2d.lammpstrj", "--floor", "low", "-o", "{tmp}/out"], "floor"),
     (["analyze", f"{DATA}/bed2d.lammpstrj", "--floor-series", "{tmp}/missing.txt", "-o", "{tmp}/out"], "missing.txt"),
     (["analyze"], "DUMP|RUN_DIR"),
+    (["movie", "{tmp}/plain", "-o", "{tmp}/bed.gif"], "not an lmpgran run folder"),
+    (["movie", "{tmp}/missing", "-o", "{tmp}/bed.gif"], "no such run folder"),
+    (["movie", "{tmp}/bare", "-o", "{tmp}/bed.gif"], "run it with --dump-every N"),
+    (["movie", "{tmp}/bare", "-o", "{tmp}/bed.avi"], "a movie ends in .gif or .mp4"),
+    (["movie", "{tmp}/bare", "--every", "0"], "every"),
+    (["snapshot", "{tmp}/plain", "-o", "{tmp}/bed.png"], "not an lmpgran run folder"),
     (["nonsense"], "nonsense"),
 ]
 

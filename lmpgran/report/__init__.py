@@ -5,10 +5,13 @@
 ``summary``  :class:`RunSummary` and its groups, the one place that spells a per-run column name
 ``dumps``    a trajectory → :class:`DumpAnalysis` (:func:`analyse_dump`) → ``profile.csv``, ``fit.json``,
              ``profile.png`` (:func:`write_dump_analysis`)
+``bed``      a run folder's dump drawn: the snapshot at four phases of a cycle (:func:`bed_snapshot`) and the
+             movie (:func:`write_movie`)
 
 Figures are drawn by :mod:`lmpgran.plot`; the paper's study and report are :mod:`lmpgran.paper`.
 """
 
+from lmpgran.report.bed import MovieWritten, bed_snapshot, write_movie
 from lmpgran.report.dumps import (
     MDANALYSIS_SUFFIXES,
     DumpAnalysis,
@@ -48,11 +51,13 @@ __all__ = [
     "ConvergenceSummary",
     "DumpAnalysis",
     "FermiSummary",
+    "MovieWritten",
     "RunAnalysis",
     "RunSummary",
     "analyse_dump",
     "analyse_run",
     "analyse_runs",
+    "bed_snapshot",
     "error_legend",
     "fit_both",
     "format_dump_summary",
@@ -63,4 +68,5 @@ __all__ = [
     "summarize_ensemble",
     "write_dump_analysis",
     "write_fit_json",
+    "write_movie",
 ]
