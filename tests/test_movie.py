@@ -118,16 +118,22 @@ def test_mp4_reads_back_with_its_frames_and_size(run_2d, tmp_path, capsys):
     assert _leftovers(tmp_path) == []
 
 
-def test_a_stopped_movie_leaves_no_file(run_2d, tmp_path):
-    drawn = []
+@pytest.mark.parametrize("suffix", [".gif", ".mp4"])
+def test_a_stopped_movie_leaves_no_file(run_2d, tmp_path, suffix):
+    if suffix == ".mp4" and movies.ffmpeg_executable() is None:
+        pytest.skip("no ffmpeg on PATH and imageio-ffmpeg not installed")
+    calls, seen = [], []
 
-    def check():
-        drawn.append(1)
-        if len(drawn) > 3:
+    def check():  # called once per frame read in the first pass, then once per frame drawn
+        calls.append(1)
+        if len(calls) == FRAMES + 4:
+            seen.extend(p.name for p in tmp_path.iterdir())
             raise KeyboardInterrupt
 
     with pytest.raises(KeyboardInterrupt):
-        bed.write_movie(run_2d, tmp_path / "bed.gif", every=8, progress=False, check=check)
+        bed.write_movie(run_2d, tmp_path / f"bed{suffix}", every=8, progress=False, check=check)
+    if suffix == ".mp4":
+        assert [name for name in seen if name.endswith(f".tmp{suffix}")], seen  # ffmpeg was writing it
     assert list(tmp_path.iterdir()) == []
 
 
@@ -199,6 +205,23 @@ def test_views_come_from_the_geometry():
     positions[:, AXES.index("y")] = [0.1, 0.5, 0.3]
     assert side.shown(positions).tolist() == [1, 2, 0]  # farthest first
     assert cut.shown(positions).tolist() == [2, 0]  # |y − 0.2| < 0.2
+
+
+def test_periodic_sides_are_dashed_and_a_triangle_floor_is_where_it_is():
+    sp = StatePoint(n_particles=8, columns=4, lateral="periodic", waveform="triangle")
+    steps = [0, sp.steps_per_cycle // 4, sp.steps_per_cycle // 2]
+    positions = np.zeros((8, 3))
+    positions[:, 0] = np.tile([0.1, 0.3, 0.5, 0.7], 2)
+    positions[:, 1] = np.repeat([0.1, 0.3], 4) + 0.5
+    frames = [beds.BedFrame(positions, np.arange(8.0), np.full(8, sp.radius), float(sp.floor_position(k)),
+                            k * sp.timestep, f"step {k}") for k in steps]
+    fig = beds.snapshot_figure(frames, bed.scene(sp, frames))
+    for ax, k in zip(fig.axes[:3], steps):
+        sides = [line for line in ax.get_lines() if line.get_xdata()[0] == line.get_xdata()[1]]
+        assert len(sides) == 2 and all(line.get_linestyle() == "--" for line in sides)
+        (floor,) = [p for p in ax.patches if p.get_hatch()]
+        assert floor.get_y() + floor.get_height() == pytest.approx(float(sp.floor_position(k)))
+    assert [float(sp.floor_position(k)) for k in steps] == pytest.approx([0.0, sp.amplitude, 0.0], abs=1e-9)
 
 
 def test_phase_frames_picks_the_last_whole_cycle():

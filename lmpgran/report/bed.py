@@ -252,11 +252,13 @@ def frame_selection(text: str | None) -> slice:
         raise ParameterError("frames", text, "must be A:B (frame indices from 0; either may be left out)") from None
 
 
-def _scan(sp: StatePoint, path: Path) -> tuple[list[int], float, float]:
+def _scan(sp: StatePoint, path: Path, check: Callable[[], None] | None) -> tuple[list[int], float, float]:
     """One pass over the dump: its steps, the highest particle top (cm), a colour scale (cm/s)."""
     steps, top, speed = [], -math.inf, 0.0
     vertical = AXES.index(sp.geometry.space.vertical)
     for frame in bed_frames(sp, path):
+        if check is not None:
+            check()
         steps.append(round(frame.time / sp.timestep))
         if len(frame.radii):
             top = max(top, float(np.max(frame.positions[:, vertical] + frame.radii)))
@@ -283,7 +285,7 @@ def write_movie(run_dir: str | os.PathLike, output: str | os.PathLike, every: in
     progress : bool
         A progress bar.
     check : callable or None
-        Called before each frame is drawn; raises to stop (the partial file is removed).
+        Called before each frame is read or drawn; raises to stop (the partial file is removed).
 
     Returns
     -------
@@ -303,7 +305,7 @@ def write_movie(run_dir: str | os.PathLike, output: str | os.PathLike, every: in
         raise ParameterError("fps", fps, "must be a number > 0")
     output = movies.check_output(output)
     sp, path = run_dump(run_dir)
-    steps, top, speed = _scan(sp, path)
+    steps, top, speed = _scan(sp, path, check)
     frames = frames or slice(None)
     chosen = range(len(steps))[frames][::every]
     if not chosen:
