@@ -181,6 +181,14 @@ def test_snapshot_shows_four_phases_to_scale_with_the_floor_where_it_was(run_2d)
         assert floor.get_y() + floor.get_height() == pytest.approx(float(sp.floor_position(frame.step)))
 
 
+def test_snapshot_of_other_phases(run_2d):
+    fig = bed.bed_snapshot(run_2d, phases=(0.1, 0.6))
+    assert [ax.get_title().split("\n")[0] for ax in fig.axes[:2]] == ["phase 0.1 (0.10)", "phase 0.6 (0.60)"]
+    for bad in ((), (1.0,), (-0.1, 0.5)):
+        with pytest.raises(ParameterError, match="phases"):
+            bed.bed_snapshot(run_2d, phases=bad)
+
+
 def test_3d_snapshot_has_a_side_view_and_a_slice_per_phase(run_3d):
     sp = RunFolder(run_3d).statepoint()
     fig = bed.bed_snapshot(run_3d)

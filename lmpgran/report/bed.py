@@ -206,9 +206,13 @@ def bed_snapshot(run_dir: str | os.PathLike, phases: Sequence[float] = PHASES) -
 
     Raises
     ------
+    ParameterError
+        ``phases`` empty or outside [0, 1).
     InputError
         Not a run folder, no dump, a damaged dump (:class:`~lmpgran.errors.DumpFormatError`).
     """
+    if not phases or not all(0.0 <= phase < 1.0 for phase in phases):
+        raise ParameterError("phases", list(phases), "one or more fractions of the period, each in [0, 1)")
     sp, path = run_dump(run_dir)
     chosen = phase_frames(bed_frames(sp, path), sp.period, phases)
     labelled = [BedFrame(f.positions, f.speeds, f.radii, f.floor, f.time, _snapshot_label(sp, f, phase))
