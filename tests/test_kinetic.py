@@ -230,3 +230,21 @@ def test_tail_measures_are_those_of_a_gaussian_for_a_gaussian():
     for law in (velocity.gaussian, velocity.stretched):  # both references are unit-variance densities
         assert np.trapezoid(law(c), c) == pytest.approx(1.0, rel=1e-6)
         assert np.trapezoid(c**2 * law(c), c) == pytest.approx(1.0, rel=1e-4)
+
+
+def test_velocity_histograms_from_a_dump_are_the_live_ones(sine_run):
+    # what the LIGGGHTS engine computes from its samples (bands.histogram_sample per sample, summed per block)
+    # is what LAMMPS's fix ave/histo accumulates live, bin for bin
+    from lmpgran.model import bands, layers
+
+    sp, run_dir = sine_run
+    folder = RunFolder(run_dir)
+    live = engines.get("lammps").band_histograms(sp, folder)
+    transient, per_block = sp.transient_blocks * sp.block_steps, sp.block_steps // sp.sample_every
+    samples = [bands.histogram_sample(layers.layer_index(f.position("y") - sp.floor_mean, sp.diameter),
+                                      np.stack([f["vx"], f["vy"]]), sp.velocity_bands, sp.velocity_range)
+               for f in dump.read(folder.file("dump.lammpstrj")) if f.step > transient]
+    n_blocks = len(samples) // per_block
+    summed = np.asarray(samples[:n_blocks * per_block]).reshape(n_blocks, per_block, *samples[0].shape).sum(axis=1)
+    assert n_blocks == sp.n_blocks and summed.sum() > 0
+    np.testing.assert_array_equal(np.moveaxis(summed, 0, 2), live.counts)

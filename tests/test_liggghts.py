@@ -295,3 +295,18 @@ def test_generate_writes_the_liggghts_input_and_its_floor_mesh(tmp_path, capsys)
     assert cli.main(["generate", "--engine", "liggghts", "-o", str(out)]) == 0
     assert "pair_style      gran model hertz" in out.read_text()
     assert (tmp_path / "floor.stl").read_text() == liggghts.floor_mesh(StatePoint(engine="liggghts"))
+
+
+def test_liggghts_velocity_histograms_come_from_its_samples(liggghts_run):
+    from lmpgran.analysis import velocity
+
+    sp, run_dir, _ = liggghts_run
+    folder = RunFolder(run_dir)
+    engine = engines.get("liggghts")
+    histograms, moments = engine.band_histograms(sp, folder), engine.block_moments(sp, folder)
+    assert histograms.components == ("x", "z") and histograms.counts.shape == (3, 2, sp.n_blocks, 400)
+    found = velocity.distributions(histograms, moments)
+    assert {(d.band.name, d.component) for d in found} >= {("floor", "x"), ("floor", "z")}
+    for d in found:  # every velocity of the band's layers in range, once; the variance that of the moments
+        assert d.in_range == pytest.approx(1.0, abs=1e-12)
+        assert d.variance_histogram == pytest.approx(d.sigma**2, rel=0.02)

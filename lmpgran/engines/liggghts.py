@@ -20,6 +20,7 @@ import numpy as np
 
 from lmpgran.engines import liggghts_env, render
 from lmpgran.engines.base import (
+    BandHistograms,
     BlockCounts,
     BlockMoments,
     ComSamples,
@@ -34,7 +35,7 @@ from lmpgran.engines.liggghts_params import LIGGGHTS_MAX_SEED, liggghts_contact,
 from lmpgran.errors import EngineRunError, InputError, ParameterError, RelaxationError
 from lmpgran.io import dump
 from lmpgran.io.runfolder import RunFolder
-from lmpgran.model import geometry, layers
+from lmpgran.model import bands, geometry, layers
 from lmpgran.model.params import StatePoint
 
 #: The sampling dump (id, positions and velocities every ``sample_every`` steps of sampling).
@@ -47,7 +48,7 @@ FLOOR_TEMPLATE = "floor.stl.j2"
 HALF_THICKNESS = 2.5
 _SAMPLES_CACHE = ".samples_counts.npz"
 #: Bump when what :meth:`LiggghtsEngine.samples` computes changes, so older caches are recomputed.
-_SAMPLES_CACHE_VERSION = 2
+_SAMPLES_CACHE_VERSION = 3
 _CHECKPOINT = re.compile(r"^lmpgran: checkpoint (\d+)\s*$")
 #: A thermo line (``step time atoms v_ke_ratio c_com``): the step and the kinetic energy per particle in m g D.
 _THERMO = re.compile(r"^\s*(\d+)\s+\S+\s+\d+\s+(\S+)")
@@ -272,6 +273,14 @@ class LiggghtsEngine(Engine):
                             tuple(name for name, _axis in sp.geometry.space.components),
                             layers.window_layers(sp.layers_below, sp.n_layers))
 
+    def band_histograms(self, sp, folder):
+        samples = self.samples(sp, folder)
+        if "histograms" not in samples:
+            return None  # a run that dumped no velocities
+        return BandHistograms(tuple(sp.velocity_bands), tuple(name for name, _axis in sp.geometry.space.components),
+                              bands.histogram_edges(sp.velocity_range), samples["histograms"].astype(float),
+                              sp.block_steps // sp.sample_every)
+
     def com_samples(self, sp, folder):
         samples = self.samples(sp, folder)  # the dump starts after the transient
         return ComSamples(samples["steps"], samples["com"], samples["floor_y"])
@@ -289,7 +298,9 @@ class LiggghtsEngine(Engine):
             float64 lab positions in cm; ``"floor_y"`` (n_samples,) the floor in cm; and when the dump has
             velocities, ``"moments_counts"`` (n_blocks, n_layers), ``"moments_first"`` and ``"moments_second"``
             (n_components, n_blocks, n_layers): per block, the mean per sample of the count, Σ v and Σ v² of
-            each layer (floor's mean reference; see :class:`~lmpgran.engines.base.BlockMoments`).
+            each layer (floor's mean reference; see :class:`~lmpgran.engines.base.BlockMoments`), and
+            ``"histograms"`` (n_bands, n_components, n_blocks, n_bins): the velocity histograms of the height bands,
+            summed over each block's samples (see :class:`~lmpgran.engines.base.BandHistograms`).
         """
         path = folder.file(SAMPLES)
         stat = path.stat()
@@ -313,7 +324,7 @@ def _count_samples(sp, path):
     velocity moments per block for the ``mean`` one (when the dump has velocities)."""
     transient = sp.transient_blocks * sp.block_steps
     space = sp.geometry.space
-    steps, tables, com, lowest, moments = [], {ref: [] for ref in REFERENCES}, [], [], []
+    steps, tables, com, lowest, moments, histograms = [], {ref: [] for ref in REFERENCES}, [], [], [], []
 
     def count(heights):
         return layers.count_in_window(heights, sp.diameter, sp.layers_below, sp.n_layers)
@@ -333,6 +344,8 @@ def _count_samples(sp, path):
             velocities = np.stack([frame[f"v{axis}"] for _name, axis in space.components])
             moments.append(layers.moments_in_window(y - sp.floor_mean, velocities, sp.diameter, sp.layers_below,
                                                     sp.n_layers))
+            histograms.append(bands.histogram_sample(layers.layer_index(y - sp.floor_mean, sp.diameter), velocities,
+                                                     sp.velocity_bands, sp.velocity_range))
     if not steps:
         raise InputError(path, f"no frames after the transient (step {transient})")
     steps = np.asarray(steps, dtype=np.int64)
@@ -341,6 +354,10 @@ def _count_samples(sp, path):
            **{ref: np.asarray(t, dtype=np.int32) for ref, t in tables.items()}}
     if len(moments) == len(steps):
         out.update(_per_block(sp, moments))
+        per_block = sp.block_steps // sp.sample_every
+        n_blocks = len(histograms) // per_block
+        summed = np.asarray(histograms[:n_blocks * per_block]).reshape(n_blocks, per_block, *histograms[0].shape)
+        out["histograms"] = np.moveaxis(summed.sum(axis=1), 0, 2)  # (bands, components, blocks, bins)
     return out
 
 

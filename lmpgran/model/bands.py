@@ -62,3 +62,35 @@ def histogram_range(gamma: float, gravity: float, omega: float) -> float:
 def histogram_edges(half_width: float) -> np.ndarray:
     """The bin edges, shape (HISTOGRAM_BINS + 1,), cm/s, from −V to V."""
     return np.linspace(-half_width, half_width, HISTOGRAM_BINS + 1)
+
+
+def histogram_sample(layer: np.ndarray, velocities: np.ndarray, of_bands: tuple[Band, ...],
+                     half_width: float) -> np.ndarray:
+    """One sample's velocity histograms in each band, binned as LAMMPS's ``fix ave/histo`` bins them.
+
+    Parameters
+    ----------
+    layer : ndarray of int64, shape (n_particles,)
+        Each particle's layer index i (:func:`lmpgran.model.layers.layer_index` of its height above the floor's mean).
+    velocities : ndarray of float64, shape (n_components, n_particles)
+        Each velocity component, cm/s.
+    of_bands : tuple of Band
+    half_width : float
+        V: the bins span −V … V cm/s in :data:`HISTOGRAM_BINS` equal bins; velocities outside are left out
+        (``beyond ignore``), V itself falls in the last bin.
+
+    Returns
+    -------
+    ndarray of int64, shape (n_bands, n_components, HISTOGRAM_BINS)
+    """
+    velocities = np.asarray(velocities, dtype=float)
+    lo, hi = -half_width, half_width
+    bin_inverse = 1.0 / ((hi - lo) / HISTOGRAM_BINS)  # as fix ave/histo computes it, so edges fall alike
+    out = np.zeros((len(of_bands), velocities.shape[0], HISTOGRAM_BINS), dtype=np.int64)
+    for b, band in enumerate(of_bands):
+        inside = (layer >= band.first) & (layer <= band.last)
+        for c, values in enumerate(velocities[:, inside]):
+            kept = values[(values >= lo) & (values <= hi)]
+            index = np.minimum(((kept - lo) * bin_inverse).astype(np.int64), HISTOGRAM_BINS - 1)
+            out[b, c] = np.bincount(index, minlength=HISTOGRAM_BINS)
+    return out
