@@ -204,8 +204,8 @@ def _cmd_report(args):
     from lmpgran import paper
     from lmpgran.driver import sweep
 
-    if args.replicas is not None:
-        sweep.check_replicas(args.replicas, "--replicas")
+    replicas = paper.REPORT_REPLICAS if args.replicas is None else args.replicas
+    sweep.check_replicas(replicas, "--replicas")
     t0 = time.perf_counter()
     failed = []
     if not args.no_run:
@@ -213,7 +213,7 @@ def _cmd_report(args):
             print(f"{name}: {len(done)} runs ({sum(not o.done for o in done)} failed) in {seconds:.0f} s", flush=True)
 
         outcomes = paper.run_all(args.root, quick=not args.full, workers=args.workers, progress=not args.quiet,
-                                 on_sweep=sweep_done, replicas=args.replicas)
+                                 on_sweep=sweep_done, replicas=replicas)
         failed = [o for o in outcomes if not o.done]
         for o in failed:
             print(f"  failed {o.statepoint.run_id}: {o.error}", file=sys.stderr)

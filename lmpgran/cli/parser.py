@@ -117,8 +117,8 @@ def build_parser():
     rep.add_argument("-o", "--output", default=None, help="report folder (default <root>/report_quick or report)")
     rep.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
     rep.add_argument("--replicas", type=int, default=None, metavar="K",
-                     help="independent runs per state point of every bed sweep (default 1); intervals then "
-                          "come from the scatter between them")
+                     help="independent runs per state point of every bed sweep (default 4: every interval "
+                          "comes from the scatter between them; 1 for a quick look, whose intervals are within one run)")
     rep.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_commands._cmd_report)
 

@@ -61,3 +61,7 @@ JUMP_TABLE = "jump_heights.csv"
 def suffix(quick: bool) -> str:
     """``"_quick"`` for the quick variants of the presets, else ``""``."""
     return "_quick" if quick else ""
+
+#: Independent runs per state point that ``lmpgran report`` runs unless told otherwise: enough for every interval
+#: of the report to come from the scatter between realizations (a Student t over 3 degrees of freedom).
+REPORT_REPLICAS = 4
