@@ -5,6 +5,10 @@
 for a run its manifest calls finished, the engine's outputs (layer and centre-of-mass files cut
 mid-line, a sampling dump short of frames).  A sweep moves each damaged folder of its points to
 ``<run-id>.damaged-<UTC time>/`` and runs the point anew.
+
+A damaged latest checkpoint with an intact one before it does not damage the folder: the run
+resumes from the previous checkpoint (the runner moves the damaged restart file and record aside,
+to ``<name>.damaged-<UTC time>`` in the folder), and :func:`what_is_damaged` says so.
 """
 
 from __future__ import annotations
@@ -16,8 +20,30 @@ from pathlib import Path
 from lmpgran import engines
 from lmpgran.errors import EngineRunError, LmpgranError
 from lmpgran.io import runfolder
+from lmpgran.io.checkpoints import Checkpoint, falls_back
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.runlength import sampling_blocks
+
+
+def stamp() -> str:
+    """The UTC time in the names of what is moved aside (``20250101T120000Z``)."""
+    return _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+
+
+def what_is_damaged(checkpoints: list[Checkpoint]) -> str:
+    """Which checkpoint is damaged and how (``checkpoint at step S damaged (<the file>: <what>)``), for a folder
+    whose latest checkpoint is damaged (``checkpoints`` as :meth:`RunFolder.checkpoints` gives them)."""
+    latest = checkpoints[0]
+    return f"{latest.name()} damaged ({latest.problem})"
+
+
+def fallback_note(folder: RunFolder) -> str | None:
+    """For a folder whose run will resume from the previous checkpoint because the latest is damaged: which one is
+    damaged and which one it resumes from; else None."""
+    found = folder.checkpoints()
+    if not falls_back(found):
+        return None
+    return f"{what_is_damaged(found)}; resumes from step {found[1].step} (cycle {found[1].record.get('cycles', 0):g})"
 
 
 def damage(folder: RunFolder, run_id: str | None = None) -> str | None:
@@ -38,7 +64,7 @@ def damage(folder: RunFolder, run_id: str | None = None) -> str | None:
 
 def set_aside_damaged(sweep_dir: str | Path, run_ids: Iterable[str]) -> list[tuple[str, Path, str]]:
     """Move the damaged folders among ``run_ids`` aside; return (run id, where it went, what was wrong)."""
-    now = _dt.datetime.now(_dt.UTC).strftime("%Y%m%dT%H%M%SZ")
+    now = stamp()
     moved = []
     for run_id in run_ids:
         folder = RunFolder(Path(sweep_dir) / run_id)

@@ -34,10 +34,10 @@ from pathlib import Path
 from tqdm import tqdm
 
 from lmpgran import __version__, engines
-from lmpgran.driver import signals
+from lmpgran.driver import damage, signals
 from lmpgran.engines.base import Plan, RunHooks
 from lmpgran.errors import EngineRunError, ParameterError, RunInterrupted, StorageError
-from lmpgran.io import lammps_output, runfolder
+from lmpgran.io import checkpoints, lammps_output, runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
 from lmpgran.model.runlength import rendered_length, sampling_blocks, satisfies
@@ -50,20 +50,47 @@ def _now():
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
-def _usable_checkpoint(folder, sp, engine, dump_every, checkpoint_every):
-    """The checkpoint record to resume from, or None (no checkpoint, or one of another setup)."""
-    record = folder.read_checkpoint()
-    if not record:
-        return None
-    same = (record.get("run_id") == sp.run_id and record.get("template_sha256") == engine.template_hash()
+def _same_setup(record, sp, engine, dump_every, checkpoint_every):
+    """Whether a checkpoint was written by this run (same StatePoint, template, dump and checkpoint intervals)."""
+    return (record.get("run_id") == sp.run_id and record.get("template_sha256") == engine.template_hash()
             and record.get("dump_every") == dump_every and record.get("checkpoint_every") == checkpoint_every)
-    if not same:
-        return None
-    for name, size in record["offsets"].items():
+
+
+def _outputs_reach(folder, record):
+    """Whether every output the checkpoint recorded is at least as long as it was then."""
+    offsets = record.get("offsets")
+    if not isinstance(offsets, dict):
+        return False
+    for name, size in offsets.items():
         path = folder.file(name)
         if not path.exists() or path.stat().st_size < size:
-            return None
-    return record
+            return False
+    return True
+
+
+def _usable_checkpoint(folder, sp, engine, dump_every, checkpoint_every):
+    """The checkpoint record to resume from, or None (no checkpoint intact, or one of another setup).
+
+    When the latest checkpoint is damaged and the one before it is usable, the damaged one's files
+    are moved aside, the run resumes from the previous one, and one line on stderr says so.
+
+    Returns
+    -------
+    (dict or None, str or None)
+        The record, and the line saying which checkpoint was damaged (None when the latest is used).
+    """
+    found = folder.checkpoints()
+    back = checkpoints.falls_back(found)
+    chosen = found[1] if back else (found[0] if found and found[0].intact else None)
+    if chosen is None or not _same_setup(chosen.record, sp, engine, dump_every, checkpoint_every) \
+            or not _outputs_reach(folder, chosen.record):
+        return None, None
+    if not back:
+        return chosen.record, None
+    folder.fall_back_checkpoint(damage.stamp())
+    note = f"{sp.run_id}: {damage.what_is_damaged(found)}, resuming from step {chosen.step}"
+    print(note, file=sys.stderr, flush=True)
+    return chosen.record, note
 
 
 def _cut_outputs_back(folder, record, engine):
@@ -81,8 +108,9 @@ def _render(sp, engine, dump_every, checkpoint_every, resume_step=None):
 
 
 def _prepare(sp, folder, engine, dump_every, checkpoint_every, resume):
-    """Rank 0: decide fresh start or resume, set files up, return the plan."""
-    record = _usable_checkpoint(folder, sp, engine, dump_every, checkpoint_every) if resume else None
+    """Rank 0: decide fresh start or resume, set files up; return the plan and the line saying which damaged
+    checkpoint was passed over (or None)."""
+    record, note = _usable_checkpoint(folder, sp, engine, dump_every, checkpoint_every) if resume else (None, None)
     for name, text in engine.companion_files(sp).items():
         folder.write_text(name, text)
     if record is None:
@@ -91,17 +119,17 @@ def _prepare(sp, folder, engine, dump_every, checkpoint_every, resume):
         folder.write_text(engine.input_name, text)
         for name in (*engine.outputs, RunFolder.RELAX, engine.log_name):
             folder.file(name).unlink(missing_ok=True)
-        return Plan(text, 0)
+        return Plan(text, 0), None
     _cut_outputs_back(folder, record, engine)
     text = _render(sp, engine, dump_every, checkpoint_every, resume_step=record["step"])
     folder.write_text(engine.resume_name, text)
-    return Plan(text, record["step"])
+    return Plan(text, record["step"]), note
 
 
-def _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every):
+def _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every, note=None):
     attempts = list(previous.get("attempts", [])) if previous and previous.get("run_id") == sp.run_id else []
     attempts.append({"started": _now(), "host": platform.node(), "pid": os.getpid(),
-                     "resumed_from_step": plan.resume_step})
+                     "resumed_from_step": plan.resume_step, **({"checkpoint_damaged": note} if note else {})})
     return {
         "status": runfolder.RUNNING,
         "run_id": sp.run_id,
@@ -201,9 +229,9 @@ def _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, res
 def _attempt(sp, folder, engine, previous, dump_every, checkpoint_every, resume, bar):
     """One attempt, holding the lock: set the folder up, run the engine, record how it ended."""
     folder.write_statepoint(sp)
-    plan = _prepare(sp, folder, engine, dump_every, checkpoint_every, resume)
+    plan, note = _prepare(sp, folder, engine, dump_every, checkpoint_every, resume)
     folder.write_plan(plan.to_json())
-    manifest = _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every)
+    manifest = _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every, note)
     folder.write_manifest(manifest)
     bar.n = bar.initial = round(plan.resume_step / sp.steps_per_cycle)
     try:
@@ -300,7 +328,7 @@ def _close_attempt(manifest, status, error=None, attempt_status=None):
 
 
 def _record_checkpoint(sp, folder, engine, step, dump_every, checkpoint_every):
-    """Write checkpoint.json for the restart file of vibration step ``step``."""
+    """Record the checkpoint of vibration step ``step`` (its restart file's size and SHA-256 are added)."""
     folder.write_checkpoint({
         "run_id": sp.run_id,
         "step": step,

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from lmpgran.driver.damage import damage
+from lmpgran.driver.damage import damage, fallback_note
 from lmpgran.errors import LmpgranError
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import SweepFolder
@@ -23,7 +23,9 @@ class PointStatus:
     swept : str
         The swept parameters' values (``gamma=2.0 replica=1``).
     detail : str
-        What is wrong with a damaged folder (naming the file), the error of a failed run, the checkpoint of an interrupted one, timings of a finished one.
+        What is wrong with a damaged folder (naming the file), the error of a failed run, the checkpoint of an
+        interrupted one, timings of a finished one; and for a folder whose latest checkpoint is damaged while the
+        one before it is intact, which one is damaged (naming the file) and the step the point resumes from.
     """
 
     run_id: str
@@ -35,17 +37,29 @@ class PointStatus:
 def _detail(folder, state, manifest, problem):
     if problem is not None:
         return problem
+    note = fallback_note(folder)  # the latest checkpoint damaged, the one before it intact
+    if state in (runfolder.RUNNING, runfolder.INTERRUPTED):
+        return _running_detail(folder, state, manifest, note)
+    detail = _settled_detail(state, manifest)
+    return f"{detail}; {note}" if detail and note else detail or note or ""
+
+
+def _running_detail(folder, state, manifest, note):
+    if note is None:
+        checkpoint = folder.read_checkpoint()
+        note = f"checkpoint at cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet"
+    detail = note
+    if state == runfolder.RUNNING:
+        holder = folder.lock_holder() or {}
+        detail += f", pid {holder.get('pid')} on {holder.get('host')}"
+    elif error := manifest.get("error"):
+        detail += f" (last attempt: {error})"
+    return detail
+
+
+def _settled_detail(state, manifest):
     if state == runfolder.FAILED:
         return manifest.get("error", "")
-    if state in (runfolder.RUNNING, runfolder.INTERRUPTED):
-        checkpoint = folder.read_checkpoint()
-        detail = f"checkpoint at cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet"
-        if state == runfolder.RUNNING:
-            holder = folder.lock_holder() or {}
-            detail += f", pid {holder.get('pid')} on {holder.get('host')}"
-        elif error := manifest.get("error"):
-            detail += f" (last attempt: {error})"
-        return detail
     if state != runfolder.FINISHED:
         return ""
     detail = f"{manifest.get('timings', {}).get('wall_s', 0):.1f} s, {len(manifest.get('attempts', []))} attempt(s)"

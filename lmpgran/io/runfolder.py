@@ -18,9 +18,11 @@ manifest whose lock is free is an *interrupted* run, and the next attempt takes 
 lock over and resumes from the last checkpoint.  (On NFS, Linux maps ``flock`` onto
 POSIX byte-range locks, which the NFS lock manager shares between hosts.)
 
-``checkpoint.json`` names the newest complete restart file and the sizes the output
-files had when it was written; it is replaced atomically after the restart file is
-complete, so it never points at a partial one.
+``checkpoint.json`` names the newest complete restart file, its size and SHA-256 and the
+sizes the output files had when it was written; it is replaced atomically after the restart
+file is complete, so it never points at a partial one.  ``checkpoint.previous.json`` is the
+checkpoint before it, kept with its restart file so that a run whose latest checkpoint is
+damaged resumes from that one (:mod:`lmpgran.io.checkpoints`).
 
 A sweep folder ``<root>/<sweep>/`` (:class:`SweepFolder`) holds ``sweep.json`` (the spec
 as it last ran and its run ids) and one run folder per point.
@@ -39,6 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lmpgran.errors import InputError, RunLockedError
+from lmpgran.io import checkpoints as _checkpoints
 from lmpgran.model.params import StatePoint
 
 PENDING, RUNNING, FINISHED, FAILED = "pending", "running", "finished", "failed"
@@ -177,6 +180,8 @@ class RunFolder:
     STATEPOINT = "statepoint.json"
     MANIFEST = "manifest.json"
     CHECKPOINT = "checkpoint.json"
+    #: The checkpoint before the latest (see :mod:`lmpgran.io.checkpoints`).
+    PREVIOUS_CHECKPOINT = "checkpoint.previous.json"
     LOCK = ".lock"
     PLAN = ".plan.json"
     #: Centre of mass, floor and lowest particle every sample (written by the engine's input).
@@ -274,12 +279,14 @@ class RunFolder:
     def damage(self, run_id: str | None = None) -> str | None:
         """What is wrong with the folder's own files, naming the file; None if nothing is.
 
-        A manifest, statepoint or checkpoint record that is there but cannot be read as JSON, a
-        manifest whose status is not a state, a statepoint that does not hash to ``run_id`` (by
-        default the folder's name, when that is a run id), a checkpoint record whose restart file
-        is gone.  The engine's outputs are checked by :func:`lmpgran.driver.damage.damage`.
+        A manifest or statepoint that is there but cannot be read as JSON, a manifest whose status
+        is not a state, a statepoint that does not hash to ``run_id`` (by default the folder's name,
+        when that is a run id), checkpoints none of which is intact (a record that cannot be read,
+        a restart file gone or not of the recorded size and SHA-256; a damaged latest checkpoint
+        with an intact one before it is not damage: the run resumes from that one).  The engine's
+        outputs are checked by :func:`lmpgran.driver.damage.damage`.
         """
-        for name in (self.MANIFEST, self.STATEPOINT, self.CHECKPOINT):
+        for name in (self.MANIFEST, self.STATEPOINT):
             if self.file(name).exists() and (problem := _json_problem(self.file(name))):
                 return f"{self.file(name)}: {problem}"
         manifest = self.read_manifest()
@@ -293,10 +300,7 @@ class RunFolder:
             expected = run_id or (self.name if _looks_like_run_id(self.name) else None)
             if expected is not None and sp.run_id != expected:
                 return f"{self.file(self.STATEPOINT)}: its StatePoint hashes to {sp.run_id}, not {expected}"
-        record = _read_json(self.file(self.CHECKPOINT))
-        if record and not self.file(str(record.get("restart", ""))).is_file():
-            return f"{self.file(self.CHECKPOINT)}: names {record.get('restart')!r}, which is not there"
-        return None
+        return _checkpoints.damage(self)
 
     def set_aside(self, now: str) -> Path:
         """Move the folder to ``<name>.damaged-<now>`` beside it (never deleted); return where it went."""
@@ -359,34 +363,34 @@ class RunFolder:
 
     # ------------------------------------------------------------------ checkpoints and the plan
 
+    def checkpoints(self) -> list[_checkpoints.Checkpoint]:
+        """The latest checkpoint and the one before it, as far as they exist, each checked."""
+        return _checkpoints.found(self)
+
     def read_checkpoint(self) -> dict | None:
-        """The checkpoint record, or None when there is none (or its restart file is gone)."""
-        record = _read_json(self.file(self.CHECKPOINT))
-        if not record or not self.file(record.get("restart", "")).is_file():
-            return None
-        return record
+        """The record of the checkpoint a run resumes from (the latest intact one), or None."""
+        found = _checkpoints.resumable(self)
+        return found.record if found is not None else None
 
     def write_checkpoint(self, record: dict) -> None:
-        """Record a complete checkpoint, then delete the restart files of earlier steps.
+        """Record a complete checkpoint (:func:`lmpgran.io.checkpoints.record`: its restart file's size and
+        SHA-256 added, the latest kept as the previous one, older restart files deleted)."""
+        _checkpoints.record(self, record)
 
-        Later ones are kept: an engine running as a child process may have written them
-        already while the runner was still reading the line that announced this one.
-        """
-        write_atomic(self.file(self.CHECKPOINT), json.dumps(record, indent=2) + "\n")
-        for old, step in self._restart_files():
-            if step < record["step"]:
-                old.unlink(missing_ok=True)
+    def fall_back_checkpoint(self, now: str) -> list[Path]:
+        """Resume from the previous checkpoint: the damaged latest one's files moved aside to
+        ``<name>.damaged-<now>``; returns where they went (:func:`lmpgran.io.checkpoints.fall_back`)."""
+        return _checkpoints.fall_back(self, now)
 
     def clear_checkpoints(self) -> None:
-        """Remove the checkpoint record and every restart file."""
-        self.file(self.CHECKPOINT).unlink(missing_ok=True)
-        for old, _step in self._restart_files():
-            old.unlink(missing_ok=True)
+        """Remove both checkpoint records and every restart file (not those moved aside)."""
+        _checkpoints.clear(self)
 
-    def _restart_files(self):
+    def restart_files(self) -> Iterator[tuple[Path, int]]:
+        """Every ``restart.STEP.bin`` of the folder with its step."""
         for path in self.path.glob("restart.*.bin"):
             step = path.name.split(".")[1]
-            if step.isdigit():
+            if step.isdigit() and path.name == self.restart_name(int(step)):
                 yield path, int(step)
 
     def write_plan(self, text: str) -> None:
