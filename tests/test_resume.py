@@ -80,6 +80,50 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path, waveform):
     np.testing.assert_array_equal(a.occupancy_blocks, b.occupancy_blocks)
 
 
+@pytest.fixture(scope="module")
+def uninterrupted_sine(tmp_path_factory):
+    """A sine run of 40 cycles with a checkpoint every block, run through: (StatePoint, folder)."""
+    sp = StatePoint(**{**SHORT, "cycles": 40})
+    full = tmp_path_factory.mktemp("uninterrupted") / "full"
+    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    return sp, full
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("damaged", ["restart file cut", "record not JSON"])
+def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, uninterrupted_sine, damaged, capsys):
+    """kill -9 after ≥ 3 checkpoints, damage the latest one: the next attempt resumes from the one before it
+    (the sine floor's wiggle defined anew on that step) and repeats the uninterrupted run bit for bit."""
+    sp, full = uninterrupted_sine
+    cut = tmp_path / "cut"
+    kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
+    latest, previous = RunFolder(cut).checkpoints()
+    assert latest.intact and previous.intact and previous.step == latest.step - sp.block_steps
+    assert sorted(p.name for p in cut.glob("restart.*.bin")) == sorted(
+        RunFolder.restart_name(s) for s in (previous.step, latest.step))  # two restart files, no more
+    if damaged == "restart file cut":
+        restart = cut / RunFolder.restart_name(latest.step)
+        os.truncate(restart, restart.stat().st_size // 2)
+        what = f"checkpoint at step {latest.step} damaged ({restart}: {restart.stat().st_size} bytes, but "
+    else:
+        (cut / RunFolder.CHECKPOINT).write_text('{"step": 12')
+        what = f"the latest checkpoint damaged ({cut / RunFolder.CHECKPOINT}: not JSON ("
+    assert RunFolder(cut).state() == runfolder.INTERRUPTED and RunFolder(cut).damage() is None
+    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    [line] = [ln for ln in capsys.readouterr().err.splitlines() if "damaged" in ln]
+    assert line.startswith(f"{sp.run_id}: {what}") and line.endswith(f"), resuming from step {previous.step}")
+    assert manifest["status"] == "finished" and manifest["attempts"][-1]["checkpoint_damaged"] == line
+    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, previous.step]
+    assert f"read_restart    restart.{previous.step}.bin" in (cut / "in.resume.lammps").read_text()
+    aside = sorted(p.name for p in cut.glob("*.damaged-*"))  # kept in the folder, never deleted
+    assert [n.split(".damaged-")[0] for n in aside] == (
+        ["checkpoint.json", RunFolder.restart_name(latest.step)] if damaged == "restart file cut" else ["checkpoint.json"])
+    assert (full / "dump.lammpstrj").read_bytes() == (cut / "dump.lammpstrj").read_bytes()
+    data = lambda p: [ln for ln in p.read_text().splitlines() if not ln.startswith("#")]
+    for name in ("layers_mean.txt", "layers_floor.txt", "layers_lowest.txt", "com.txt"):
+        assert data(full / name) == data(cut / name), name
+
+
 def test_lock_keeps_a_second_process_out(tmp_path):
     run_dir = tmp_path / "point"
     holder = subprocess.Popen([sys.executable, "-c", textwrap.dedent(f"""
