@@ -73,12 +73,18 @@ def _profiles(root):
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
-    """The same sweep, run through without a fault."""
+def uninterrupted_root(tmp_path_factory):
+    """The same sweep, run through without a fault: its root folder."""
     tmp = tmp_path_factory.mktemp("uninterrupted")
     done = _run(_command(tmp, tmp / "runs"))
     assert done.returncode == 0 and "4 run," in done.stdout, done.stderr
-    return _profiles(tmp / "runs")
+    return tmp / "runs"
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(uninterrupted_root):
+    """The uninterrupted sweep's profiles (occupancy blocks per run id)."""
+    return _profiles(uninterrupted_root)
 
 
 @pytest.mark.parametrize(("signum", "to_group", "status"), [(signal.SIGINT, True, 130), (signal.SIGTERM, False, 143),
@@ -157,6 +163,63 @@ def test_a_damaged_folder_is_named_set_aside_and_rerun(tmp_path, uninterrupted):
     assert set(_profiles(root)) == set(uninterrupted)
     for run_id, blocks in _profiles(root).items():
         np.testing.assert_array_equal(blocks, uninterrupted[run_id])
+
+
+def _two_checkpoints(path):
+    found = RunFolder(path).checkpoints()
+    return len(found) == 2 and all(c.intact for c in found)
+
+
+def _data(path):
+    return [line for line in path.read_text().splitlines() if not line.startswith("#")]
+
+
+def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, uninterrupted_root):
+    """Three points stopped with two checkpoints each: the latest restart file of one is cut, the latest record of
+    another is not JSON (both resume from the checkpoint before, bit for bit), the third has both damaged (set
+    aside and run anew)."""
+    root = tmp_path / "runs"
+    command = _command(tmp_path, root)
+    command[command.index("--workers") + 1] = "3"
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    deadline = time.time() + 120
+    while sum(_two_checkpoints(p) for p in (root / "faults").glob("*")) < 3 and time.time() < deadline:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out
+    cut, unreadable, both = [p for p in sorted((root / "faults").glob("*")) if _two_checkpoints(p)][:3]
+    steps = {p.name: [c.step for c in RunFolder(p).checkpoints()] for p in (cut, unreadable, both)}
+    restart = cut / RunFolder.restart_name(steps[cut.name][0])
+    os.truncate(restart, restart.stat().st_size - 100)
+    (unreadable / RunFolder.CHECKPOINT).write_text("{ not json")
+    os.truncate(both / RunFolder.restart_name(steps[both.name][0]), 0)
+    (both / RunFolder.PREVIOUS_CHECKPOINT).write_text("")
+
+    status = _run([sys.executable, "-m", "lmpgran", "status", str(root / "faults")])
+    line = {ln.split()[0]: ln for ln in status.stdout.splitlines()[1:-1]}
+    assert line[cut.name].split()[1] == "interrupted" and line[unreadable.name].split()[1] == "interrupted"
+    assert (f"checkpoint at step {steps[cut.name][0]} damaged ({restart}: {restart.stat().st_size} bytes, but "
+            f"{restart.stat().st_size + 100} were recorded); resumes from step {steps[cut.name][1]}") in line[cut.name]
+    assert (f"the latest checkpoint damaged ({unreadable / RunFolder.CHECKPOINT}: not JSON" in line[unreadable.name]
+            and f"resumes from step {steps[unreadable.name][1]}" in line[unreadable.name])
+    assert line[both.name].split()[1] == "damaged" and "the checkpoint before it: " in line[both.name]
+
+    again = _run(_command(tmp_path, root))
+    assert again.returncode == 0, again.stderr
+    assert f"{cut.name}: checkpoint at step {steps[cut.name][0]} damaged ({restart}: " in again.stderr
+    for folder in (cut, unreadable):
+        assert f"), resuming from step {steps[folder.name][1]}\n" in again.stderr
+        attempt = RunFolder(folder).read_manifest()["attempts"][-1]
+        assert attempt["resumed_from_step"] == steps[folder.name][1] and attempt["checkpoint_damaged"] in again.stderr
+    assert f"damaged: {both.name}" in again.stderr and "moved to" in again.stderr
+    assert [p.name.split(".damaged-")[0] for p in sorted(cut.glob("*.damaged-*"))] == ["checkpoint.json", restart.name]
+    assert [p.name.split(".damaged-")[0] for p in unreadable.glob("*.damaged-*")] == ["checkpoint.json"]
+    assert len(list((root / "faults").glob(f"{both.name}.damaged-*"))) == 1  # kept, never deleted
+    for clean in (p for p in (uninterrupted_root / "faults").glob("*") if p.is_dir()):
+        assert RunFolder(root / "faults" / clean.name).is_finished()
+        for name in ("layers_mean.txt", "layers_floor.txt", "layers_lowest.txt", RunFolder.COM):
+            assert _data(clean / name) == _data(root / "faults" / clean.name / name), name  # bit for bit
 
 
 def test_a_folder_whose_statepoint_is_not_its_name_is_refused(tmp_path):

@@ -5,6 +5,7 @@ Debian); ``.ci/run`` installs it.
 """
 
 import math
+import os
 import shutil
 
 import numpy as np
@@ -271,6 +272,31 @@ def test_killed_liggghts_run_resumes_from_its_checkpoint(tmp_path):
     assert a.n_blocks == b.n_blocks == sp.n_blocks
     # up to the checkpoint the two runs are the same run, frame for frame
     before = lambda p: p.read_bytes().split(b"ITEM: TIMESTEP\n%d\n" % step)[0]
+    assert before(full / "samples.liggghts") == before(cut / "samples.liggghts")
+
+
+@pytest.mark.slow
+@needs_liggghts
+def test_a_liggghts_run_whose_latest_checkpoint_is_damaged_resumes_from_the_one_before_it(tmp_path):
+    """The same protocol as LAMMPS's: the latest restart file cut, the run resumes from the checkpoint before it."""
+    sp = StatePoint(**{**LIGGGHTS, "cycles": 40})
+    full = tmp_path / "full"
+    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    cut = tmp_path / "cut"
+    kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
+    latest, previous = RunFolder(cut).checkpoints()
+    assert latest.intact and previous.intact and previous.step < latest.step
+    restart = cut / RunFolder.restart_name(latest.step)
+    os.truncate(restart, restart.stat().st_size // 2)
+    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, previous.step]
+    assert manifest["attempts"][-1]["checkpoint_damaged"].endswith(f"resuming from step {previous.step}")
+    assert list(cut.glob(f"{restart.name}.damaged-*")) and f"restart.{previous.step}.bin" in (
+        cut / "in.resume.liggghts").read_text()
+    frame_steps = lambda p: [int(b.split(b"\n", 2)[1]) for b in p.read_bytes().split(b"ITEM: TIMESTEP")[1:]]
+    for name in ("samples.liggghts", "dump.liggghts"):
+        assert frame_steps(full / name) == frame_steps(cut / name), name  # every frame once, in order
+    before = lambda p: p.read_bytes().split(b"ITEM: TIMESTEP\n%d\n" % previous.step)[0]
     assert before(full / "samples.liggghts") == before(cut / "samples.liggghts")
 
 
