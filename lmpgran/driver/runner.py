@@ -9,9 +9,12 @@ for LIGGGHTS), a dump when one was asked for, and the manifest (state, attempts,
 timings).
 
 A run holds the folder's lock while it runs.  Every ``checkpoint_every`` blocks the engine
-writes a restart file and the runner records it with the sizes of the output files; an
-attempt that finds a checkpoint of the same run continues from it: output files are cut back
-to the recorded sizes and the rest of the vibration runs from the restart file.  Because the
+writes a restart file and the runner records it with the sizes of the output files (and the
+restart file's size and SHA-256; the checkpoint before it is kept too, see
+:mod:`lmpgran.io.checkpoints`); an attempt that finds a checkpoint of the same run continues
+from it: output files are cut back to the recorded sizes and the rest of the vibration runs
+from the restart file.  When the latest checkpoint is damaged and the one before it intact, the
+attempt continues from that one (the damaged files moved aside, one line on stderr).  Because the
 uninterrupted run also starts a new ``run`` (and, for the sine floor, defines its floor anew)
 on every checkpoint step, a resumed run repeats the uninterrupted one bit for bit on one
 process (tested for both waveforms and both engines).
