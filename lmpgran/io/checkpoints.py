@@ -93,14 +93,18 @@ def _load(path: Path) -> tuple[dict | None, str | None]:
     return data, None
 
 
-@functools.lru_cache(maxsize=256)
-def _sha256_of(path: str, size: int, mtime_ns: int, inode: int) -> str:
-    """The digest of ``path``; size, modification time and inode are there for the cache's key."""
+def _digest(path) -> str:
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         while chunk := handle.read(_HASH_CHUNK):
             digest.update(chunk)
     return digest.hexdigest()
+
+
+@functools.lru_cache(maxsize=256)
+def _sha256_of(path: str, size: int, mtime_ns: int, inode: int) -> str:
+    """The digest of ``path``; size, modification time and inode are there for the cache's key."""
+    return _digest(path)
 
 
 def sha256(path: Path) -> str:
@@ -171,10 +175,11 @@ def damage(folder: RunFolder) -> str | None:
 
 
 def _fingerprint(path: Path) -> dict:
-    """Size and SHA-256 of a complete restart file, after making sure it is on the disk."""
+    """Size and SHA-256 of a complete restart file (read anew, not from the cache), after making sure it is on
+    the disk."""
     with open(path, "rb") as handle:
         os.fsync(handle.fileno())
-    return {"restart_bytes": path.stat().st_size, "restart_sha256": sha256(path)}
+    return {"restart_bytes": path.stat().st_size, "restart_sha256": _digest(path)}
 
 
 def record(folder: RunFolder, entry: dict) -> None:
