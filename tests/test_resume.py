@@ -155,7 +155,8 @@ def test_sweep_killed_midway_resumes(tmp_path):
     deadline = time.time() + 180
     while time.time() < deadline:
         done = [d for d in dirs if RunFolder(d).is_finished()]
-        midway = [d for d in dirs if (RunFolder(d).read_checkpoint() or {}).get("step", 0) >= 2 * points[0].block_steps]
+        midway = [d for d in dirs if d not in done  # a run that just finished may not have cleared its checkpoints yet
+                  and (RunFolder(d).read_checkpoint() or {}).get("step", 0) >= 2 * points[0].block_steps]
         if done and midway:
             break
         time.sleep(0.02)
