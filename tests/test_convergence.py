@@ -15,7 +15,7 @@ from lmpgran.driver import runner
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import runlength
-from lmpgran.model.params import ParameterError, StatePoint
+from lmpgran.model.params import StatePoint
 
 BASE = dict(SHORT, gamma=2.5)  # 30 cycles, 10 of them transient, blocks of 5: 4 sampling blocks
 
@@ -113,5 +113,4 @@ def test_bad_run_controls_are_one_line_errors(tmp_path, args, key):
 
 def test_run_controls_leave_the_run_id_alone():
     assert StatePoint(gamma=2.0, target_error=0.03).run_id == StatePoint(gamma=2.0).run_id
-    with pytest.raises(ParameterError, match="^target_error = "):
-        StatePoint(engine="liggghts", target_error=0.03)
+    assert StatePoint(engine="liggghts", target_error=0.03).run_id == StatePoint(engine="liggghts").run_id

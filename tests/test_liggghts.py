@@ -336,3 +336,39 @@ def test_liggghts_velocity_histograms_come_from_its_samples(liggghts_run):
     for d in found:  # every velocity of the band's layers in range, once; the variance that of the moments
         assert d.in_range == pytest.approx(1.0, abs=1e-12)
         assert d.variance_histogram == pytest.approx(d.sigma**2, rel=0.02)
+
+
+@needs_liggghts
+@pytest.mark.slow
+def test_a_liggghts_run_stops_at_the_first_block_at_or_below_its_target(tmp_path):
+    # LIGGGHTS waits at each checkpoint for the runner's word, so it stops at the block the runner chose
+    from lmpgran.analysis import convergence
+
+    sp = StatePoint(gamma=2.5, **LIGGGHTS, target_error=0.08, max_cycles=150)
+    manifest = runner.run(sp, tmp_path / "run", progress=False)
+    reached = manifest["convergence"]
+    assert manifest["status"] == "finished" and reached["converged"] and reached["relative_error"] <= 0.08
+    assert reached["cycles_run"] < 150 and manifest["vibration"]["blocks"] == reached["blocks"]
+    errors = [convergence.progress(tmp_path / "run", b).relative for b in range(sp.n_blocks, reached["blocks"] + 1)]
+    assert all(e > 0.08 for e in errors[:-1]) and errors[-1] == pytest.approx(reached["relative_error"])
+    assert profiles.load_run(tmp_path / "run").n_blocks == reached["blocks"]
+    assert not list((tmp_path / "run").glob(".stop_vote*"))
+    screen = (tmp_path / "run" / "screen.liggghts").read_text()
+    assert screen.count("lmpgran: checkpoint") == reached["blocks"] + sp.transient_blocks
+    assert "lmpgran: finished" in screen
+    # asked for a tighter target later: extended from its last checkpoint, not run anew
+    tighter = runner.run(sp.replace(target_error=0.06), tmp_path / "run", progress=False)
+    assert tighter["convergence"]["converged"] and tighter["convergence"]["relative_error"] <= 0.06
+    assert tighter["convergence"]["blocks"] > reached["blocks"] and len(tighter["attempts"]) == 2
+    assert tighter["attempts"][-1]["resumed_from_step"] == reached["steps"]
+    assert profiles.load_run(tmp_path / "run").n_blocks == tighter["convergence"]["blocks"]
+
+
+@needs_liggghts
+@pytest.mark.slow
+def test_a_liggghts_run_that_cannot_reach_its_target_stops_at_max_cycles(tmp_path):
+    sp = StatePoint(gamma=2.5, **LIGGGHTS, target_error=0.001, max_cycles=40)
+    manifest = runner.run(sp, tmp_path / "run", progress=False)
+    assert manifest["status"] == "finished" and not manifest["convergence"]["converged"]
+    assert manifest["vibration"]["cycles"] == pytest.approx(40)
+    assert profiles.load_run(tmp_path / "run").n_blocks == 6

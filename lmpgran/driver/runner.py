@@ -108,7 +108,7 @@ def _cut_outputs_back(folder, record, engine):
 
 def _render(sp, engine, dump_every, checkpoint_every, resume_step=None):
     return engine.render(rendered_length(sp), dump_every=dump_every, checkpoint_every=checkpoint_every,
-                         resume_step=resume_step, checkpoint_at_end=sp.converges)
+                         resume_step=resume_step, checkpoint_at_end=sp.converges, converging=sp.converges)
 
 
 def _prepare(sp, folder, engine, dump_every, checkpoint_every, resume):

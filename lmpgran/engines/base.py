@@ -223,7 +223,7 @@ class Engine(abc.ABC):
 
     @abc.abstractmethod
     def render(self, sp: StatePoint, dump_every: int | None = None, checkpoint_every: int | None = None,
-               resume_step: int | None = None, checkpoint_at_end: bool = False) -> str:
+               resume_step: int | None = None, checkpoint_at_end: bool = False, converging: bool = False) -> str:
         """The input of one run (complete, or continuing from ``restart.<resume_step>.bin``).
 
         Parameters
@@ -237,6 +237,10 @@ class Engine(abc.ABC):
             Continue from that checkpoint step instead of building and relaxing the bed.
         checkpoint_at_end : bool
             Also write a restart file at the end (a run that may be extended later).
+        converging : bool
+            The input of a run that stops when converged (``sp`` is then that run at ``max_cycles``): an engine
+            that runs as a child process waits at each checkpoint for the runner's word (LIGGGHTS); one in this
+            process stops where the runner tells it to (LAMMPS) and renders as without it.
         """
 
     def companion_files(self, sp: StatePoint) -> dict[str, str]:

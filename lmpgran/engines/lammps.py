@@ -208,7 +208,8 @@ class LammpsEngine(Engine):
     outputs = (*(layer_file(ref) for ref in HEIGHT_REFERENCES), RunFolder.COM, "dump.lammpstrj", *VELOCITY_FILES)
     supports_convergence = True
 
-    def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False):
+    def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False,
+               converging=False):
         context = render.bed_context(sp, self.template, dump_every, checkpoint_every, resume_step, checkpoint_at_end)
         context.update({
             "seeds": (sp.run_seed, sp.run_seed + 1),

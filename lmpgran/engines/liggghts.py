@@ -125,11 +125,34 @@ def _failure(rc, errors, finished, tail):
     return None
 
 
+#: How long a LIGGGHTS run that stops when converged waits at a checkpoint for the runner's word before it gives
+#: up with an error (so that it never outlives a runner killed meanwhile), and how often it looks, s.
+VOTE_WAIT_S, VOTE_POLL_S = 600.0, 0.02
+
+
+def vote_file(step) -> str:
+    """The file of the runner's word at the checkpoint of vibration step ``step`` (``"*"``: a glob of them)."""
+    return f"{RunFolder.STOP_VOTE}.{step}"
+
+
+def _voter(folder: RunFolder):
+    """Write the runner's word at a checkpoint whole (a temporary name, then renamed): LIGGGHTS reads it once it is
+    there."""
+
+    def vote(step, stop):
+        final = folder.file(vote_file(step))
+        partial = final.with_name(final.name + ".partial")
+        partial.write_text(f"{int(bool(stop))}\n")
+        partial.replace(final)
+
+    return vote
+
+
 class _Screen:
     """What the runner learns from LIGGGHTS's screen, line by line."""
 
-    def __init__(self, sp, hooks, resume_step):
-        self.sp, self.hooks, self.resume_step = sp, hooks, resume_step
+    def __init__(self, sp, hooks, resume_step, vote=None):
+        self.sp, self.hooks, self.resume_step, self.vote = sp, hooks, resume_step, vote
         self.errors, self.tail, self.finished, self.vibrating, self.announced = [], [], False, False, False
 
     def line(self, line):
@@ -143,7 +166,9 @@ class _Screen:
         elif text.startswith("lmpgran: vibration"):
             self.vibrating = True
         elif mark := _CHECKPOINT.match(text):
-            self.hooks.checkpoint(int(mark.group(1)))
+            stop = self.hooks.checkpoint(int(mark.group(1)))
+            if self.vote is not None:  # a run that stops when converged: LIGGGHTS waits for the word
+                self.vote(int(mark.group(1)), stop)
         elif text == "lmpgran: finished":
             self.finished = True
         elif thermo := _THERMO.match(line):  # while relaxing too, so that a stop asked for is seen
@@ -167,6 +192,7 @@ class LiggghtsEngine(Engine):
     template = "bed.liggghts.j2"
     input_name, resume_name, log_name = "in.liggghts", "in.resume.liggghts", "log.liggghts"
     outputs = (SAMPLES, "dump.liggghts")
+    supports_convergence = True
 
     def validate(self, sp):
         """A seed its C ints hold, restitutions at the matching speed."""
@@ -182,8 +208,9 @@ class LiggghtsEngine(Engine):
     def template_hash(self):
         return render.template_hash(self.template, *render.SHARED_TEMPLATES, FLOOR_TEMPLATE)
 
-    def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False):
-        context = render.bed_context(sp, self.template, dump_every, checkpoint_every, resume_step)
+    def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False,
+               converging=False):
+        context = render.bed_context(sp, self.template, dump_every, checkpoint_every, resume_step, checkpoint_at_end)
         contact = materials(sp)
         context.update({
             "half_thickness": HALF_THICKNESS * sp.diameter,
@@ -193,6 +220,10 @@ class LiggghtsEngine(Engine):
             "seeds": liggghts_seeds(sp.run_seed),
             "relax_checks": sp.relax_max_steps // sp.relax_check_every,
             "resume_floor_y": floor_displacement(sp, resume_step) if resume_step else 0.0,
+            "converging": converging,
+            "vote_file": vote_file,
+            "vote_wait_checks": round(VOTE_WAIT_S / VOTE_POLL_S),
+            "vote_poll_s": VOTE_POLL_S,
         })
         return render.environment().get_template(self.template).render(**context)
 
@@ -225,7 +256,7 @@ class LiggghtsEngine(Engine):
         screen_path = folder.file(SCREEN)
         if not plan.resume_step:
             screen_path.unlink(missing_ok=True)
-        screen = _Screen(sp, hooks, plan.resume_step)
+        screen = _Screen(sp, hooks, plan.resume_step, _voter(folder) if sp.converges else None)
         with open(screen_path, "a") as copy:
             process = liggghts_env.start(self.resume_name if plan.resume_step else self.input_name, folder.path,
                                          None if plan.resume_step else self.log_name)
@@ -238,6 +269,8 @@ class LiggghtsEngine(Engine):
                 if process.poll() is None:
                     process.kill()
                     process.wait()
+                for vote in folder.path.glob(vote_file("*")):
+                    vote.unlink(missing_ok=True)
         if (message := _failure(rc, screen.errors, screen.finished, screen.tail)) is not None:
             kind = RelaxationError if "bed not still" in message else EngineRunError
             raise kind(message, screen_path, engine=self.label)
@@ -249,7 +282,7 @@ class LiggghtsEngine(Engine):
                 for name in self.outputs if folder.file(name).exists()}
 
     def check_outputs(self, sp, folder, sampling_blocks):
-        expected = sp.n_blocks * sp.block_steps // sp.sample_every + 1
+        expected = sampling_blocks * sp.block_steps // sp.sample_every + 1
         found = count_frames(folder.file(SAMPLES))
         if found != expected:
             raise EngineRunError(f"expected {expected} frames in {SAMPLES}, found {found}", folder.file(SCREEN),

@@ -184,7 +184,8 @@ class RunFolder:
     PREVIOUS_CHECKPOINT = "checkpoint.previous.json"
     LOCK = ".lock"
     PLAN = ".plan.json"
-    #: Rank 0's word, at a checkpoint of a run under mpiexec that stops when converged: stop (1) or go on (0).
+    #: The runner's word, at a checkpoint of a run that stops when converged: stop (1) or go on (0) (read by every
+    #: MPI rank of a LAMMPS run; by LIGGGHTS, which waits for it, as ``STOP_VOTE.<step>``).
     STOP_VOTE = ".stop_vote"
     #: Centre of mass, floor and lowest particle every sample (written by the engine's input).
     COM = "com.txt"
