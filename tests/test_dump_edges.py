@@ -287,3 +287,57 @@ def test_a_forked_child_reads_without_polars_threads(tmp_path):
 def _steps_in_child(path):
     steps = [f.step for f in dump.read(path)]
     return steps, next(n for n in text_atoms._fast_parser().__code__.co_names if n.startswith("_parse_block"))
+
+
+def _frames_through_runs(monkeypatch):
+    """A list that collects the steps of the frames the text reader cuts out of runs (its fast path)."""
+    from lmpgran.io.dump import text_run
+
+    seen, cut = [], text_run._RunReader.frames_of_run
+
+    def spy(self, run, *args):
+        seen.extend(run.steps)
+        return cut(self, run, *args)
+
+    monkeypatch.setattr(text_run._RunReader, "frames_of_run", spy)
+    return seen
+
+
+def test_dump_modify_time_frames_take_the_fast_path(monkeypatch):
+    """``dump_modify time yes``: the headers after the first repeat it but for time and step (a run)."""
+    from lmpgran.io.dump import text_run
+
+    for name, steps in (("custom_time.lammpstrj", list(range(50, 400, 50))), ("custom_units_time.lammpstrj", [])):
+        path = DATA / name  # LAMMPS-written: time yes (9 frames); units yes time yes (3: no run but of the last)
+        seen = _frames_through_runs(monkeypatch)
+        fast = dump.read_frames(path)
+        assert seen == steps
+        assert [f.time for f in fast] == pytest.approx([f.step * 0.005 for f in fast], abs=1e-12)
+        assert [f.index for f in fast] == list(range(len(fast)))
+        assert {f.units for f in fast} == ({None} if name == "custom_time.lammpstrj" else {"lj"})
+        with monkeypatch.context() as m:
+            m.setattr(text_run._RunReader, "fast_run", lambda self, *args: None)  # frame by frame
+            alone = dump.read_frames(path)
+        assert len(alone) == len(fast)
+        for a, b in zip(fast, alone):
+            assert (a.step, a.time, a.units, a.names, a.n_atoms) == (b.step, b.time, b.units, b.names, b.n_atoms)
+            np.testing.assert_array_equal(a.box.bounds, b.box.bounds)
+            for column in a.names:
+                np.testing.assert_array_equal(a[column], b[column])
+            np.testing.assert_array_equal(a.positions(), b.positions())
+
+
+def test_damage_in_a_timed_run_names_its_line(tmp_path):
+    text = (DATA / "custom_time.lammpstrj").read_bytes()  # 119 lines a frame: 11 of header, 108 atoms
+    bad_time = tmp_path / "bad_time.lammpstrj"
+    bad_time.write_bytes(text.replace(b"ITEM: TIME\n1.25\n", b"ITEM: TIME\n1.25x\n"))
+    with pytest.raises(dump.DumpFormatError, match="time: expected a number") as err:
+        dump.read_frames(bad_time)
+    assert err.value.line == 2 + 5 * 119
+    lines = text.split(b"\n")
+    lines.insert(400, lines.pop(300))  # an atom line of step 100 moved into step 150's
+    moved = tmp_path / "moved.lammpstrj"
+    moved.write_bytes(b"\n".join(lines))
+    with pytest.raises(dump.DumpFormatError, match="step 100 declares 108 atoms but has 107") as err:
+        dump.read_frames(moved)
+    assert err.value.line == 12 + 2 * 119

@@ -56,6 +56,8 @@ LAMMPS_CASES = {
 EDGE_CASES = {
     "repeat_step": ["repeat_step.lammpstrj"],
     "restart_overlap": ["restart_overlap.lammpstrj"],
+    # (and one the reader's fast path is tested on: ITEM: TIME in every frame, 9 frames)
+    "custom_time": ["custom_time.lammpstrj"],
 }
 LIGGGHTS_FILES = ["liggghts_custom.liggghts", "liggghts_custom_scaled.liggghts"]
 # in.packing_binary = in.packing plus one binary dump (old-style header: no column names)

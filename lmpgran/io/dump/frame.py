@@ -8,6 +8,7 @@ flags ``ix``) into lab coordinates.  Lengths are in the dump's own units (``ITEM
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -105,7 +106,10 @@ class Frame:
         Per-atom values by the dump's column names, float64 or int64, or str for columns of
         words (``element``, ``typelabel``), read-only (a frame is a frozen value;
         ``np.array(frame["x"])`` gives a copy to change).  When the dump has
-        ``x``, ``y`` (and ``z``), those columns are views of :meth:`positions`.
+        ``x``, ``y`` (and ``z``), those columns are views of :meth:`positions`.  A read-only
+        mapping (a ``MappingProxyType``, or for the frames of a text run a mapping that cuts
+        each column out of the run's arrays when it is asked for: ``frame["id"]`` is then a
+        new view, of the same memory, at each access).
     units : str or None
         LAMMPS unit style from ``ITEM: UNITS`` (it is written once, so later frames of
         the same file carry it too).
@@ -178,6 +182,46 @@ class Frame:
         if plain:
             return self.columns[plain[axes.index(axis)]]
         return self.positions(unwrap)[:, axes.index(axis)]
+
+
+class _RowColumns(Mapping):
+    """The columns of one frame of a run of text frames: row ``index`` of the run's (frames, atoms) arrays.
+
+    A view is cut when a column is asked for, not when the frame is made: a frame of 100 atoms
+    costs a tenth of a microsecond here against about one for a dict of its views.  Made by
+    :func:`_row_columns`; read-only like the arrays it cuts.
+    """
+
+    __slots__ = ("_index", "_rows")
+
+    def __getitem__(self, name):
+        return self._rows[name][self._index]
+
+    def __contains__(self, name):
+        return name in self._rows
+
+    def __iter__(self):
+        return iter(self._rows)
+
+    def __len__(self):
+        return len(self._rows)
+
+    def __eq__(self, other):
+        if isinstance(other, _RowColumns) and other._rows is self._rows:
+            return other._index == self._index
+        return Mapping.__eq__(self, other)
+
+    __hash__ = None
+
+    def __repr__(self):
+        return f"<columns {', '.join(self._rows)} of frame {self._index} of a run>"
+
+
+def _row_columns(rows, index):
+    """The :class:`_RowColumns` of row ``index`` of ``rows`` (column name → array of shape (frames, atoms))."""
+    columns = object.__new__(_RowColumns)
+    columns._rows, columns._index = rows, index
+    return columns
 
 
 def _new_frame(step, time, box, columns, units, source, index, n_atoms, lab):

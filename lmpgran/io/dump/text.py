@@ -30,7 +30,7 @@ from .files import DumpNotice, _first_line
 from .frame import _new_frame, _plain_columns
 from .text_atoms import _count_byte, _parse_block, _parse_block_slow
 from .text_header import _Header, _parse_header
-from .text_run import _next_item, _Run, _RunReader, _worker
+from .text_run import _next_item, _repeat_head, _Run, _RunReader, _worker
 
 _NON_SPACE = re.compile(rb"\S")
 _FRAME_START = re.compile(rb"(?m)^ITEM: (?:UNITS|TIME|TIMESTEP)\b")
@@ -73,7 +73,7 @@ class _TextReader(_RunReader):
         self.frames = 0  # frames complete (yielded or about to be)
         self.units = None
         self.box_cache = None
-        self.repeat = None  # (header bytes after the step line, the header they came with)
+        self.repeat = None  # (header bytes after the step line, the header they came with, timed)
         self.careful_until = 0  # buffer offset before which frames are read one by one (after a failed run)
         self.strings = {}  # column names → the columns among them that hold words (decided at the first atom line)
         if stream.data.lstrip()[:5] != b"ITEM:":
@@ -227,30 +227,40 @@ class _TextReader(_RunReader):
                                f"{block_lines} atom lines before the next ITEM", first_line)
 
     def remember_header(self, header):
-        """Keep the part of a plain header after its step line, which the next frames usually repeat."""
+        """Keep the part of a header after its step line, which the next frames usually repeat.
+
+        Headers of the usual layout (:data:`~lmpgran.io.dump.text_header._FAST_HEADER`) may
+        start with ``ITEM: UNITS`` (the first frame's) and ``ITEM: TIME``: the next frames are
+        then expected to start with ``ITEM: TIME`` and its line.
+        """
         self.repeat = None
-        if header.time is None and header.units is None and self.buf.startswith(b"ITEM: TIMESTEP\n", self.pos):
-            step_end = self.buf.find(b"\n", self.pos + 15) + 1
-            if 0 < step_end < header.end:
-                self.repeat = (self.buf[step_end:header.end], header)
+        buf, pos = self.buf, self.pos
+        at = buf.find(b"ITEM: TIMESTEP\n", pos, header.end) if header.lines else pos  # (lines: the fast pattern's)
+        if at < 0 or not buf.startswith(b"ITEM: TIMESTEP\n", at):
+            return
+        timed = at > pos and header.time is not None and buf.find(b"ITEM: TIME\n", pos, at) >= 0
+        if at > pos and not timed:
+            return
+        step_end = buf.find(b"\n", at + 15) + 1
+        if 0 < step_end < header.end:
+            tail = bytes(buf[step_end:header.end])
+            lines = 2 + tail.count(b"\n") + 2 * timed  # the header lines of the frames that repeat it
+            self.repeat = (tail, header._replace(units=None, lines=lines), timed)
 
     def repeated_header(self):
-        """The header at ``pos`` if it repeats the remembered one but for its step, else None.
+        """The header at ``pos`` if it repeats the remembered one but for its step (and time), else None.
 
         Two byte comparisons and one int() instead of the header pattern: on dumps of small
         frames the header costs about as much as the atoms.
         """
-        if self.repeat is None or not self.buf.startswith(b"ITEM: TIMESTEP\n", self.pos):
+        if self.repeat is None:
             return None
-        tail, header = self.repeat
-        step_end = self.buf.find(b"\n", self.pos + 15) + 1
-        if step_end <= 0 or not self.buf.startswith(tail, step_end):
-            return None
-        try:
-            step = int(self.buf[self.pos + 15:step_end])
-        except ValueError:
-            return None  # the pattern names the damage
-        return _Header(step, None, None, header.n_atoms, header.box, header.names, step_end + len(tail), header.lines), None
+        tail, header, timed = self.repeat
+        head = _repeat_head(self.buf, self.pos, tail, timed)
+        if head is None:
+            return None  # (the pattern names any damage)
+        step, time, end = head
+        return header._replace(step=step, time=time if timed else header.time, end=end), None
 
     def _nth_line_end(self, start, n):
         """Offset just past the n-th newline from ``start`` (or the buffer end)."""

@@ -13,12 +13,11 @@ from __future__ import annotations
 import concurrent.futures
 import os
 import typing
-from types import MappingProxyType
 
 import numpy as np
 
 from .columns import _expand_wanted, _read_only
-from .frame import Frame, _plain_columns
+from .frame import Frame, _plain_columns, _RowColumns
 from .text_atoms import SENTINEL_ID, _parse_block
 from .text_header import _Header
 
@@ -33,7 +32,8 @@ def _next_item(buf, start):
 
 
 class _Run(typing.NamedTuple):
-    """Frames found by :meth:`_TextReader.fast_run`: the header of each repeats ``header`` but for its step.
+    """Frames found by :meth:`_TextReader.fast_run`: the header of each repeats ``header`` but for its step
+    (and its time, for dumps with ``ITEM: TIME``).
 
     Their numbers of lines are not counted yet: :meth:`_TextReader.emit_run` checks them.
     """
@@ -43,25 +43,64 @@ class _Run(typing.NamedTuple):
     spans: list  # (start, end) of each frame's atom lines in the buffer
     start: int  # offset of the first frame's header
     line: int  # file line of the first frame's header
+    times: list | None = None  # each frame's ITEM: TIME (None: the dump has none)
+
+
+_TIME = b"ITEM: TIME\n"
+_TIMESTEP = b"ITEM: TIMESTEP\n"
+
+
+def _repeat_head(buf, pos, tail, timed):
+    """(step, time, offset of the first atom line) of the frame at ``pos`` if its header is ``ITEM: TIME`` and its
+    line (when ``timed``), ``ITEM: TIMESTEP`` and its line, then ``tail``; else None."""
+    time = None
+    if timed:
+        if not buf.startswith(_TIME, pos):
+            return None
+        eol = buf.find(b"\n", pos + 11) + 1
+        if eol <= 0:
+            return None
+        try:
+            time = float(buf[pos + 11:eol])
+        except ValueError:
+            return None  # the header pattern names the damage
+        pos = eol
+    if not buf.startswith(_TIMESTEP, pos):
+        return None
+    step_end = buf.find(b"\n", pos + 15) + 1
+    if step_end <= 0 or not buf.startswith(tail, step_end):
+        return None
+    try:
+        step = int(buf[pos + 15:step_end])
+    except ValueError:
+        return None
+    return step, time, step_end + len(tail)
 
 
 class _RunReader:
-    """The run-handling methods of the text reader (it supplies ``buf``, ``pos``, ``line``, ``repeat`` …)."""
+    """The run-handling methods of the text reader (it supplies ``buf``, ``pos``, ``line``, ``repeat`` …).
+
+    ``repeat`` is (the header bytes after the step line, the header they came with, whether each header
+    starts with ``ITEM: TIME`` and its line).
+    """
 
     def fast_run(self, batch_start, size):
         """The frames at ``pos`` whose headers repeat the remembered one but for the step: a _Run, or None.
 
-        Per frame: two byte comparisons, the step, and a search for the next ``ITEM:``; the
-        frame's lines are not counted (:meth:`finish_run` checks them).  Stops before anything
-        else (a new header, blank lines, the end of the buffer, a batch of ``size`` bytes).
-        Headers with ``ITEM: TIME`` or ``ITEM: UNITS`` are not remembered: such frames are read
-        one by one (:meth:`~lmpgran.io.dump.text._TextReader.locate`).
+        Per frame: two byte comparisons, the step, and a search for the next ``ITEM:`` (with
+        ``ITEM: TIME``: one comparison and the time more); the frame's lines are not counted
+        (:meth:`finish_run` checks them).  Stops before anything else (a new header, blank
+        lines, the end of the buffer, a batch of ``size`` bytes).  A header with ``ITEM: UNITS``
+        (written once, in the first frame) is not repeated: that frame is read alone
+        (:meth:`~lmpgran.io.dump.text._TextReader.locate`).
         """
-        tail, header = self.repeat
+        tail, header, timed = self.repeat
+        if timed:
+            return self.fast_timed_run(batch_start, size)
         buf, pos, length = self.buf, self.pos, len(tail)
         limit = batch_start + size
         steps, spans = [], []
-        while pos < limit and buf.startswith(b"ITEM: TIMESTEP\n", pos):
+        while pos < limit and buf.startswith(_TIMESTEP, pos):
             step_end = buf.find(b"\n", pos + 15) + 1
             if step_end <= 0 or not buf.startswith(tail, step_end):
                 break
@@ -75,9 +114,31 @@ class _RunReader:
                 break
             spans.append((start, end))
             pos = end
+        return self.as_run(header, steps, spans, size)
+
+    def fast_timed_run(self, batch_start, size):
+        """:meth:`fast_run` for frames whose headers start with ``ITEM: TIME`` (``dump_modify time yes``)."""
+        tail, header, _ = self.repeat
+        buf, pos, limit = self.buf, self.pos, batch_start + size
+        steps, spans, times = [], [], []
+        while pos < limit:
+            head = _repeat_head(buf, pos, tail, True)
+            if head is None:
+                break
+            end = _next_item(buf, head[2])
+            if end < 0 or (end > head[2] and buf[end - 2] == 10):
+                break
+            steps.append(head[0])
+            times.append(head[1])
+            spans.append((head[2], end))
+            pos = end
+        return self.as_run(header, steps, spans, size, times)
+
+    def as_run(self, header, steps, spans, size, times=None):
+        """The _Run of the frames found at ``pos``, or None for fewer than two (unless the one is large)."""
         if len(steps) < 2 and not (steps and spans[0][1] - spans[0][0] > size // 4):
             return None  # (a small frame alone: the general path batches it with its neighbours)
-        return _Run(header, steps, spans, self.pos, self.line)
+        return _Run(header, steps, spans, self.pos, self.line, times)
 
     def emit_run(self, run):
         """The Frames of a _Run (a list), or None after rewinding to its start when its lines do not check out."""
@@ -119,24 +180,30 @@ class _RunReader:
 
     def frames_of_run(self, run, table, stride, use):
         """The Frames of a parsed _Run: its frames' rows lie ``stride`` apart, so each column is a (frames, atoms)
-        view, whose rows are the frames' columns (no slicing per frame)."""
+        view, and a frame's columns are a :class:`~lmpgran.io.dump.frame._RowColumns` of its row (no slicing
+        per frame but of its positions)."""
         k, n, h = len(run.steps), run.header.n_atoms, run.header
         plain = _plain_columns(use, False) or ()
         lab = table["\x00lab"].reshape(k, stride, len(plain))[:, :n] if plain else None
-        rows = [lab[:, :, plain.index(c)] if c in plain else _read_only(table[c]).reshape(k, stride)[:, :n] for c in use]
-        # each Frame's fields: a copy of one dict, its own four set (a third of the time of keyword arguments)
+        rows = {c: lab[:, :, plain.index(c)] if c in plain else _read_only(table[c]).reshape(k, stride)[:, :n]
+                for c in use}
+        # each Frame's fields: a copy of one dict, its own few set (a third of the time of keyword arguments)
         template = {"step": 0, "time": h.time, "box": h.box, "columns": None, "units": self.units, "source": self.path,
                     "index": 0, "n_atoms": n, "lab": None}
-        new, set_dict, proxy, first = object.__new__, object.__setattr__, MappingProxyType, self.frames
+        new, set_dict, first = object.__new__, object.__setattr__, self.frames
         frames = []
-        per_frame = zip(*rows) if rows else [()] * k  # (no columns: a pass for the steps alone)
-        for i, (step, own, values) in enumerate(zip(run.steps, lab if lab is not None else [None] * k, per_frame)):
+        labs = lab if lab is not None else [None] * k
+        for i, (step, own) in enumerate(zip(run.steps, labs)):
+            columns = new(_RowColumns)  # (what _row_columns does, inlined)
+            columns._rows, columns._index = rows, i
             fields = template.copy()
-            fields["step"], fields["index"], fields["lab"] = step, first + i, own
-            fields["columns"] = proxy(dict(zip(use, values)))
+            fields["step"], fields["index"], fields["lab"], fields["columns"] = step, first + i, own, columns
             frame = new(Frame)
             set_dict(frame, "__dict__", fields)
             frames.append(frame)
+        if run.times is not None:
+            for frame, time in zip(frames, run.times):
+                frame.__dict__["time"] = time
         self.frames += k
         return frames
 
