@@ -11,7 +11,8 @@ columns) three runs side by side, one after the other:
 The relaxation stops on a kinetic-energy threshold, so its step count differs between runs (the trajectory
 depends on the order of floating-point sums, hence on the ranks); the figures are therefore LAMMPS's loop
 time per step, for the relaxation and the vibration apart, and the efficiency is
-t₁ / (2 t₂) per step.  Prints a table (markdown) and the balance of particles over the ranks.
+t₁ / (2 t₂) per step.  Prints a table (markdown) and, for the ``lmp`` runs (lmpgran's chunked runs print none), the
+balance of particles over the ranks.
 
     python benchmarks/bench_mpi.py [--cycles 8] [--beds 2d,3d]
 """
@@ -33,7 +34,9 @@ _NLOCAL = re.compile(r"^Nlocal:\s+\S+ ave\s+(\S+) max\s+(\S+) min")
 
 BEDS = {
     "2d": ["--n-particles", "4000", "--columns", "40"],
-    "3d": ["--dimension", "3", "--n-particles", "4000", "--columns", "10"],
+    # a simple-cubic stack of 40 layers creeps for long into a denser packing: settled to 1e-6 m g D (docs/parallel.md)
+    "3d": ["--dimension", "3", "--n-particles", "4000", "--columns", "10", "--relax-threshold", "1e-6",
+           "--relax-max-time", "4"],
 }
 
 
@@ -95,8 +98,9 @@ def table(rows) -> str:
              "|---|---|---|---|---|---|---|---|---|"]
     for bed, label, ranks, timing, one in rows:
         eff = [one.per_step(p) / (ranks * timing.per_step(p)) for p in ("relax", "vibration")]
+        balance = f"{timing.nlocal_max:.0f}/{timing.nlocal_min:.0f}" if timing.nlocal_max else "–"
         lines.append(f"| {bed} | {label} | {ranks} | {timing.relax_steps:,} | {timing.per_step('relax'):.0f} "
-                     f"| {timing.per_step('vibration'):.0f} | {timing.nlocal_max:.0f}/{timing.nlocal_min:.0f} "
+                     f"| {timing.per_step('vibration'):.0f} | {balance} "
                      f"| {eff[0]:.2f} | {eff[1]:.2f} |")
     return "\n".join(lines)
 
