@@ -1,6 +1,6 @@
 """Parallel efficiency of a big bed on 2 MPI ranks: lmpgran's decomposition against one process and LAMMPS's default.
 
-For each bed (a 4,000-disc 2D bed of 40 columns, and a 3D bed of similar size, 4,000 spheres on 10 × 10
+For each bed (a 4,000-disc 2D bed of 40 columns, and a 3D bed of similar size, 4,000 spheres on 20 × 20
 columns) three runs side by side, one after the other:
 
 * ``python -m lmpgran run …`` on one process;
@@ -34,9 +34,9 @@ _NLOCAL = re.compile(r"^Nlocal:\s+\S+ ave\s+(\S+) max\s+(\S+) min")
 
 BEDS = {
     "2d": ["--n-particles", "4000", "--columns", "40"],
-    # a simple-cubic stack of 40 layers creeps for long into a denser packing: settled to 1e-6 m g D (docs/parallel.md)
-    "3d": ["--dimension", "3", "--n-particles", "4000", "--columns", "10", "--relax-threshold", "1e-6",
-           "--relax-max-time", "4"],
+    # 10 layers of 20 x 20 spheres (a simple-cubic stack of 40 layers on 10 x 10 creeps for seconds into a denser
+    # packing and does not settle within relax_max_time: docs/parallel.md)
+    "3d": ["--dimension", "3", "--n-particles", "4000", "--columns", "20"],
 }
 
 

@@ -201,8 +201,13 @@ def test_velocity_histograms_are_normalised_and_their_variance_is_the_live_t_kin
         dc = np.diff(d.c)[0]
         assert d.in_range == pytest.approx(1.0, abs=1e-12)  # every velocity of the band's layers, once
         assert d.pdf.sum() * dc == pytest.approx(d.in_range, rel=1e-12)  # a density in c
-        # the histogram's variance is the band's ⟨δv²⟩ from the live moments, to its bin width
-        assert d.variance_histogram == pytest.approx(d.sigma**2, rel=0.02)
+        # the histogram's variance is the band's ⟨δv²⟩ from the live moments, to its bin width: binning moves each
+        # velocity by at most half a bin, the variance by at most σ·w + w²/4; where many velocities stand behind it
+        # the rounding averages out (a dilute band holds a few particles' velocities, each over many samples)
+        width = float(np.diff(histograms.edges)[0])
+        assert abs(d.variance_histogram - d.sigma**2) <= d.sigma * width + width**2 / 4
+        if d.velocities >= 2000:
+            assert d.variance_histogram == pytest.approx(d.sigma**2, rel=0.02)
         assert np.isfinite(d.kurtosis) and d.kurtosis_error > 0
 
 

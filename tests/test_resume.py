@@ -46,8 +46,16 @@ def test_checkpoints_are_whole_cycles_and_resume_input_continues():
     resumed = engines.render_input(sp, checkpoint_every=1, resume_step=3 * sp.block_steps)
     assert f"read_restart    restart.{3 * sp.block_steps}.bin" in resumed and "create_atoms" not in resumed
     assert "append layers_mean.txt" in resumed and "relax_halt" not in resumed
+    # a stopped run checkpoints at the block it reached, off the grid of checkpoint_every: it resumes there
+    assert "read_restart    restart.%d.bin" % sp.block_steps in engines.render_input(sp, checkpoint_every=2,
+                                                                                      resume_step=sp.block_steps)
+    for step in (sp.block_steps // 2, 0):  # inside a block, or before the vibration: no restart file is there
+        with pytest.raises(ValueError, match="resume_step"):
+            engines.render_input(sp, checkpoint_every=2, resume_step=step)
     with pytest.raises(ValueError, match="resume_step"):
-        engines.render_input(sp, checkpoint_every=2, resume_step=sp.block_steps)
+        engines.render_input(sp, checkpoint_every=None, resume_step=sp.block_steps)
+    # every block a segment of its own, whatever checkpoint_every: a resume at any block repeats the run
+    assert [s.start for s in render.segments(sp, checkpoint_every=3)] == [s.start for s in segs]
 
 
 @pytest.mark.slow
@@ -256,3 +264,38 @@ def test_status_lists_pending_points(tmp_path, capsys):
     out = capsys.readouterr().out
     assert out.count("pending") >= 4 and "4 pending" in out
     assert cli.main(["status", str(tmp_path)]) == 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("waveform", ["sine", "triangle"])
+def test_a_run_stopped_by_a_signal_checkpoints_where_it_stops_and_resumes_bit_for_bit(tmp_path, waveform):
+    # the default grid checkpoints every 5 blocks; a stop between them writes a checkpoint at the block it reached,
+    # and the resumed run is the uninterrupted one (the sine floor is defined anew at every block)
+    sp = StatePoint(n_particles=400, columns=10, gamma=2.5, waveform=waveform, cycles=60, transient_cycles=10,
+                    block_cycles=5)
+    args = ["--n-particles", "400", "--columns", "10", "--gamma", "2.5", "--waveform", waveform, "--cycles", "60",
+            "--transient-cycles", "10", "--block-cycles", "5", "-q"]
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "lmpgran", "run", *args, "-o", str(cut)], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    layers = cut / "layers_mean.txt"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (layers.exists() and layers.read_text().count("\n") > 40):
+        time.sleep(0.02)  # the first sampling block is written
+    os.killpg(proc.pid, signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in out, out
+    record = RunFolder(cut).read_checkpoint()
+    step = record["step"]
+    assert step % sp.block_steps == 0 and step > sp.transient_blocks * sp.block_steps
+    assert step % (runner.CHECKPOINT_EVERY * sp.block_steps), "the stop fell on the checkpoint grid: nothing shown"
+    assert RunFolder(cut).state() == runfolder.INTERRUPTED
+    assert subprocess.run([sys.executable, "-m", "lmpgran", "run", *args, "-o", str(cut)], capture_output=True,
+                          check=False).returncode == 0
+    manifest = RunFolder(cut).read_manifest()
+    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    full = tmp_path / "full"
+    runner.run(sp, full, progress=False)
+    data = lambda path: [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]  # a resumed file
+    for name in ("layers_mean.txt", "layers_floor.txt", "com.txt"):  # repeats its header: the data lines
+        assert data(cut / name) == data(full / name), name

@@ -137,11 +137,11 @@ def test_split_input_keeps_every_command():
     text = engines.render_input(StatePoint(**SHORT))
     pieces = lammps_engine.split_input(text)
     runs = [p for p in pieces if p.run_steps]
-    assert len(runs) == 3
     sp = StatePoint(**SHORT)
-    relax = runs[0]
+    relax, vibration = runs[0], runs[1:]
     assert relax.run_steps == sp.relax_max_steps and relax.chunk_steps == sp.relax_check_every
     assert relax.relax_below == sp.relax_threshold
-    assert runs[2].run_steps == sp.n_blocks * sp.block_steps and runs[2].chunk_steps == sp.block_steps
+    assert len(vibration) == sp.transient_blocks + sp.n_blocks  # a run a block
+    assert all(p.run_steps == p.chunk_steps == sp.block_steps and not p.relax_below for p in vibration)
     joined = "\n".join(p.commands for p in pieces if not p.run_steps)
     assert [ln.split()[:2] for ln in joined.splitlines() if ln.startswith("run")] == [["run", "0"]]

@@ -289,13 +289,18 @@ def _record_failure(folder, manifest, failure):
 def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, bar):
     """Rank 0: run the plan through the engine, recording checkpoints and progress; check its outputs."""
     base_steps = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
+    longest = rendered_length(sp)
+    rendered_total = (longest.transient_blocks + longest.n_blocks) * sp.block_steps
 
     def progress(step):
         if getattr(bar, "postfix", None):
             bar.set_postfix_str("", refresh=False)
         bar.n = round(step / sp.steps_per_cycle)
         bar.refresh()
+        if checkpoint_here_on_stop(sp, engine, step, checkpoint_every, rendered_total):
+            return True  # the engine writes a checkpoint here, whose hook then stops the run
         signals.check(f"run {sp.run_id}")  # a stop asked for ends the run here, keeping its last checkpoint
+        return False
 
     def relaxing(step, ke_ratio):
         bar.set_postfix_str(relaxation_progress(sp, step, ke_ratio))
@@ -322,6 +327,15 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
         bar.close()
     manifest["attempts"][-1]["wall_s"] = time.perf_counter() - t_start
     engine.check_outputs(sp, folder, sampling_blocks(sp, manifest))
+
+
+def checkpoint_here_on_stop(sp: StatePoint, engine, step: int, checkpoint_every: int | None, total: int) -> bool:
+    """Whether a run stopped by a signal at vibration ``step`` writes a checkpoint there: when its engine can (on one
+    process: under ``mpiexec`` a signal reaches the ranks apart), it checkpoints at all, ``step`` ends a block before
+    the end of the run, and the stop came from a signal (a stop lmpgran asks for itself, on a full disk, writes
+    nothing more)."""
+    return (signals.by_signal() and engine.checkpoints_on_stop and not engine.under_launcher()
+            and checkpoint_every is not None and 0 < step < total and step % sp.block_steps == 0)
 
 
 def decomposition_note(sp: StatePoint, ranks: int) -> str | None:

@@ -57,8 +57,10 @@ class RunHooks:
 
     Attributes
     ----------
-    progress : callable(int) → None
-        With the vibration step reached.
+    progress : callable(int) → bool or None
+        With the vibration step reached (at the end of a block).  True asks an engine that
+        :attr:`Engine.checkpoints_on_stop` to write a checkpoint there and report it through ``checkpoint``
+        (a stop was asked for: the run keeps every block it ran); it may also raise to stop the run there.
     checkpoint : callable(int) → bool
         With the vibration step of a restart file just completed; returns True when the
         run may stop there (a run that converged).
@@ -69,7 +71,7 @@ class RunHooks:
         (translational and rotational), which the relaxation brings below ``relax_threshold``.
     """
 
-    progress: Callable[[int], None]
+    progress: Callable[[int], bool | None]
     checkpoint: Callable[[int], bool]
     started: Callable[[dict], None]
     relaxing: Callable[[int, float], None] = lambda step, ke_ratio: None
@@ -201,6 +203,8 @@ class Engine(abc.ABC):
         Files the engine appends to while vibrating (cut back to a checkpoint on resume).
     supports_convergence : bool
         Whether runs can stop when converged (``target_error``).
+    checkpoints_on_stop : bool
+        Whether a run stopped by a signal writes a checkpoint at the block boundary where it stops.
     """
 
     name: str
@@ -211,6 +215,8 @@ class Engine(abc.ABC):
     log_name: str
     outputs: tuple[str, ...]
     supports_convergence: bool = False
+    #: Whether a run stopped by a signal writes a checkpoint where it stops (at the end of the block it ran).
+    checkpoints_on_stop: bool = False
 
     # ---------------------------------------------------------------- parameters and inputs
 

@@ -145,7 +145,10 @@ def split_input(text: str) -> list[Piece]:
 
 def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint, on_relax=lambda step, ke: None) -> None:
     """Execute pieces in order: ``on_steps(n)`` after each chunk of a vibration run, ``on_relax(step, ke_ratio)``
-    after each of the relaxation; stop early when ``on_checkpoint(step)`` is True."""
+    after each of the relaxation; stop early when ``on_checkpoint(step)`` is True.
+
+    When ``on_steps`` returns a step (a stop was asked for), a restart file is written there and reported to
+    ``on_checkpoint`` (which stops the run)."""
     for piece in pieces:
         if piece.relax_below:
             _relax(lmp, piece, on_relax)
@@ -155,7 +158,10 @@ def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint, on_relax=l
                 n = min(piece.chunk_steps, piece.run_steps - done)
                 lmp.command(f"run {n} post no" if done == 0 else f"run {n} pre no post no")
                 done += n
-                on_steps(n)
+                if (stop_step := on_steps(n)) is not None:
+                    lmp.command(f"write_restart {RunFolder.restart_name(stop_step)}")
+                    on_checkpoint(stop_step)
+                    return
         else:
             lmp.commands_string(piece.commands)
             if piece.checkpoint_step and on_checkpoint(piece.checkpoint_step):
@@ -207,6 +213,7 @@ class LammpsEngine(Engine):
     input_name, resume_name, log_name = "in.lammps", "in.resume.lammps", "log.lammps"
     outputs = (*(layer_file(ref) for ref in HEIGHT_REFERENCES), RunFolder.COM, "dump.lammpstrj", *VELOCITY_FILES)
     supports_convergence = True
+    checkpoints_on_stop = True
 
     def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False,
                converging=False):
@@ -244,7 +251,7 @@ class LammpsEngine(Engine):
 
         def on_steps(n):
             steps[0] += n
-            hooks.progress(steps[0])
+            return steps[0] if hooks.progress(steps[0]) else None
 
         log_path = folder.file(self.log_name)
         try:

@@ -11,7 +11,11 @@ instead of writing an empty string into the input.
 
 The vibration is cut into *segments* at the end of the transient and at every
 checkpoint step (a whole number of blocks, hence of cycles); each checkpoint is a
-``write_restart restart.STEP.bin``.  The same template, given ``resume_step``, renders the
+``write_restart restart.STEP.bin``.  Every block is a segment of its own: it starts with a
+setup (as a resumed run does: LAMMPS rebuilds its neighbour lists, which orders its sums), and a
+sine floor (LAMMPS's ``wiggle``, whose phase counts from the step it is defined on) is defined
+anew, so that a run resumed at any block boundary — a checkpoint, or the one a stopped run
+writes where it stops — repeats the uninterrupted run exactly, whatever ``checkpoint_every``.  The same template, given ``resume_step``, renders the
 input that continues a run from its restart file: it redefines what a restart file does
 not hold (fixes, computes, variables) and runs the remaining segments, appending to the
 output files.
@@ -83,8 +87,8 @@ class Segment:
     checkpoint : bool
         Whether a restart file is written at ``stop``.
     redefine_floor : bool
-        Whether the sine floor's ``wiggle`` fix is defined anew at ``start`` (on a
-        checkpoint step, as a resumed run must do).
+        Whether the sine floor's ``wiggle`` fix is defined anew at ``start`` (at every block
+        boundary, as a run resumed there must do).
     """
 
     start: int
@@ -118,16 +122,19 @@ def segments(sp: StatePoint, checkpoint_every: int | None = None, resume_step: i
     cuts = {resume_step, transient, total}
     if every:
         cuts.update(range(every, total, every))
+    # one segment a block: every block starts with a setup (LAMMPS rebuilds its neighbour lists, which orders its
+    # sums) and, for the sine, a wiggle defined anew, as a run resumed at that block starts
+    cuts.update(range(sp.block_steps, total, sp.block_steps))
+    sine = sp.waveform == "sine"
     bounds = sorted(c for c in cuts if resume_step <= c <= total)
     out = []
     for start, stop in itertools.pairwise(bounds):
-        on_checkpoint = bool(every) and start % every == 0
         out.append(Segment(
             start=start,
             stop=stop,
             phase="transient" if stop <= transient else "sampling",
             checkpoint=bool(every) and stop % every == 0 and (stop < total or checkpoint_at_end),
-            redefine_floor=sp.waveform == "sine" and on_checkpoint and start > resume_step,
+            redefine_floor=sine and start > resume_step,
         ))
     return out
 
@@ -136,8 +143,9 @@ def _check_options(sp, dump_every, checkpoint_every, resume_step):
     if dump_every is not None and (not isinstance(dump_every, int) or dump_every < 1):
         raise ValueError(f"dump_every = {dump_every!r}: must be a positive integer or None")
     every = checkpoint_steps(sp, checkpoint_every)
-    if resume_step is not None and (not every or resume_step <= 0 or resume_step % every):
-        raise ValueError(f"resume_step = {resume_step!r}: not a checkpoint step of checkpoint_every = {checkpoint_every}")
+    if resume_step is not None and (not every or resume_step <= 0 or resume_step % sp.block_steps):
+        raise ValueError(f"resume_step = {resume_step!r}: not a block boundary (blocks of {sp.block_steps} steps) of a "
+                         f"run with checkpoints (checkpoint_every = {checkpoint_every})")
     return every
 
 
