@@ -34,9 +34,9 @@ _NLOCAL = re.compile(r"^Nlocal:\s+\S+ ave\s+(\S+) max\s+(\S+) min")
 
 BEDS = {
     "2d": ["--n-particles", "4000", "--columns", "40"],
-    # 10 layers of 20 x 20 spheres (a simple-cubic stack of 40 layers on 10 x 10 creeps for seconds into a denser
-    # packing and does not settle within relax_max_time: docs/parallel.md)
-    "3d": ["--dimension", "3", "--n-particles", "4000", "--columns", "20"],
+    # 10 layers of 20 x 20 spheres, settled to 1e-4 m g D: a simple-cubic stack this big creeps into a denser packing
+    # at ~2e-5 m g D for longer than relax_max_time (docs/parallel.md)
+    "3d": ["--dimension", "3", "--n-particles", "4000", "--columns", "20", "--relax-threshold", "1e-4"],
 }
 
 
@@ -76,7 +76,9 @@ def run_lmpgran(bed_args, folder: Path, ranks: int) -> Timing:
     command = [sys.executable, "-m", "lmpgran", "run", *bed_args, "-q", "-o", str(folder)]
     if ranks > 1:
         command = [lammps_env.mpiexec_executable(), "-n", str(ranks), *command]
-    subprocess.run(command, check=True, capture_output=True, text=True)
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        raise SystemExit(f"{' '.join(command)} failed:\n{done.stderr}")
     return read_log(folder / "log.lammps")
 
 
