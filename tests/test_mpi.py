@@ -56,3 +56,4 @@ def test_a_run_under_mpiexec_stops_when_converged_on_every_rank(tmp_path):
     assert reached["converged"] and reached["relative_error"] <= 0.06 and reached["cycles_run"] < 150
     assert manifest["vibration"]["blocks"] == reached["blocks"]
     assert len(profiles.load_run(tmp_path / "run").occupancy_blocks) == reached["blocks"]
+    assert not (tmp_path / "run" / RunFolder.STOP_VOTE).exists()

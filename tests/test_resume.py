@@ -47,8 +47,8 @@ def test_checkpoints_are_whole_cycles_and_resume_input_continues():
     assert f"read_restart    restart.{3 * sp.block_steps}.bin" in resumed and "create_atoms" not in resumed
     assert "append layers_mean.txt" in resumed and "relax_halt" not in resumed
     # a stopped run checkpoints at the block it reached, off the grid of checkpoint_every: it resumes there
-    assert "read_restart    restart.%d.bin" % sp.block_steps in engines.render_input(sp, checkpoint_every=2,
-                                                                                      resume_step=sp.block_steps)
+    assert f"read_restart    restart.{sp.block_steps}.bin" in engines.render_input(sp, checkpoint_every=2,
+                                                                                    resume_step=sp.block_steps)
     for step in (sp.block_steps // 2, 0):  # inside a block, or before the vibration: no restart file is there
         with pytest.raises(ValueError, match="resume_step"):
             engines.render_input(sp, checkpoint_every=2, resume_step=step)

@@ -16,8 +16,10 @@ from it: output files are cut back to the recorded sizes and the rest of the vib
 from the restart file.  When the latest checkpoint is damaged and the one before it intact, the
 attempt continues from that one (the damaged files moved aside, one line on stderr).  Because the
 uninterrupted run also starts a new ``run`` (and, for the sine floor, defines its floor anew)
-on every checkpoint step, a resumed run repeats the uninterrupted one bit for bit on one
-process (tested for both waveforms and both engines).
+at every block, a resumed run repeats the uninterrupted one bit for bit on one process (tested
+for both waveforms; LIGGGHTS repeats it frame for frame up to the checkpoint).  A run stopped by
+a signal writes a checkpoint at the block it reached (LAMMPS on one process; the others keep
+their last one).
 
 Under ``mpiexec`` every rank runs the same engine commands; only rank 0 takes the lock and
 writes files.

@@ -269,6 +269,8 @@ class LammpsEngine(Engine):
             message = str(err)
             kind = RelaxationError if "relax_cap" in message else EngineRunError
             raise kind(message, log_path) from None
+        finally:
+            folder.file(RunFolder.STOP_VOTE).unlink(missing_ok=True)  # rank 0's last word, read by every rank
 
     def follow(self, sp: StatePoint, folder: RunFolder) -> dict:
         with lammps_env.open_lammps() as lmp:
