@@ -232,6 +232,25 @@ def test_lines_moved_between_frames_of_a_run_are_found(tmp_path):
     assert len(caught) == 2
 
 
+@pytest.mark.parametrize("columns", [None, ["id", "y"]])
+@pytest.mark.parametrize("next_short", [False, True])
+def test_a_line_with_a_value_too_many_inside_a_run_is_named(tmp_path, columns, next_short):
+    """One atom line of the frame at 5000 (inside the run of frames 2500 … 10000) gets an eighth value (and the
+    next one, in one case, loses its last, so that the spaces add up): polars alone reads such a line without
+    a word when it is not the block's first."""
+    lines = _bed_lines()
+    atoms = [i for i, line in enumerate(lines) if line.startswith(b"ITEM: ATOMS")]
+    long_line = atoms[2] + 5
+    lines[long_line] += b" 9"
+    if next_short:
+        lines[long_line + 1] = lines[long_line + 1].rsplit(b" ", 1)[0]
+    path = tmp_path / "long.lammpstrj"
+    path.write_bytes(b"\n".join(lines))
+    with pytest.raises(dump.DumpFormatError, match="atom line has 8 values, the header names 7 columns") as err:
+        dump.read_frames(path, columns=columns)
+    assert err.value.line == long_line + 1 and err.value.frames_complete == 2
+
+
 def test_a_run_of_frames_equals_frames_read_one_by_one():
     """The fast path (frames repeating a header, sentinel lines) against 1 KiB chunks (one frame at a time)."""
     for name in ("bed2d.lammpstrj", "custom_units_time.lammpstrj", "liggghts_custom.liggghts", "element.lammpstrj",

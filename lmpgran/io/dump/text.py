@@ -120,14 +120,22 @@ class _TextReader(_RunReader):
         pending = None  # (the parse under way, its run) of the frames that come next
         while True:
             batch = self.scan(can_fill=pending is None)
+            done = ()
             if pending is not None:
-                frames, pending = self.finish_run(*pending), None
-                if frames is None:
+                done, pending = self.finish_run(*pending), None
+                if done is None:
                     continue  # the run did not check out: the reader went back to its start (batch dropped)
-                yield from frames
             if batch is None:
+                yield from done
                 return
             last = batch[-1] if batch and batch[-1].__class__ is _Run else None
+            if last is not None and len(batch) == 1:
+                # a batch that is one run (most batches): its parse starts before the frames parsed last are
+                # yielded, so that the worker parses while the caller works on them
+                pending = (self.start_run(last, _worker()), last)
+                yield from done
+                continue
+            yield from done
             if last is not None:
                 batch = batch[:-1]
             yield from self.emit(batch)

@@ -8,8 +8,10 @@ odd spacing).  A fast parser returns None on anything unusual; the text reader t
 diagnosed (:mod:`~lmpgran.io.dump.diagnose`) and, if it is valid, parsed slowly.
 
 Every fast parser checks that every line holds exactly one value per column, so that a damaged
-line is never read as a value: polars refuses a line with more fields than columns and leaves a
-missing one empty (null), which the null counts show; pandas's path counts the spaces.  Several
+line is never read as a value: the last column is always parsed, so a line short of values leaves
+it empty (null in polars, an error in pandas), and the spaces of the block must add up to one
+fewer than the columns per line, so that with no line short no line is long either (polars reads
+a line with too many values without a word unless it is the block's first).  Several
 frames go to a parser at once with a *sentinel* line after each frame's atoms (``id`` -1, a
 value LAMMPS never writes); finding the sentinels exactly where the header's atom counts put
 them shows that every frame had its number of lines.
@@ -115,6 +117,8 @@ def _parse_block_polars(pl, blob, names, use, n_lines, strings=frozenset()):
     if layout is None:
         return None
     read_names, trailing = layout
+    if _count_byte(blob, None, 32) != n_lines * (len(read_names) - 1):
+        return None  # (polars reads a line with too many values without a word when it is not the first)
     wanted = list(dict.fromkeys([*use, names[-1], *([_TRAILING] if trailing else [])]))
     kinds = {n: (pl.String if n in strings or n not in wanted or n == _TRAILING else
                  pl.Int64 if _is_int(n) else pl.Float64) for n in read_names}
