@@ -71,6 +71,8 @@ BAD = [
     (["--lateral", "periodic", "--columns", "1", "--n-particles", "20"], "columns = 1"),
     (["--dimension", "3", "--n-particles", "400", "--columns", "4", "--box-height", "2"], "box_height = 2"),
     (["--dimension", "x"], "dimension"),
+    (["--relax-friction", "sticky"], "relax_friction = 'sticky'"),
+    (["--relax-friction", "static", "--engine", "liggghts"], "relax_friction = 'static'"),
 ]
 
 
@@ -169,6 +171,33 @@ def test_a_still_3d_bed_rests_at_its_lattice_height(still_3d):
     assert com.z_rest == pytest.approx(sp.mu0 * sp.diameter / 2, rel=0.01)  # lattice of μ0 layers, a little squeezed
 
 
+@pytest.mark.slow
+def test_a_wide_3d_stack_relaxed_with_static_friction_rests_as_its_lattice(tmp_path):
+    """1,000 spheres on 10 × 10 sites: with the paper's viscous friction the simple-cubic stack folds and creeps past
+    relax_max_time (measured: the relaxation error after 152,000 steps); with static friction it holds, settles in a
+    few thousand steps and rests as μ0 = 10 full layers, and then vibrates with the run's own contact."""
+    sp = StatePoint(gamma=0.3, dimension=3, n_particles=1000, columns=10, cycles=4, transient_cycles=0, block_cycles=2,
+                    relax_friction="static")
+    assert sp.run_id != sp.replace(relax_friction="contact").run_id
+    text = engines.get("lammps").render(sp)
+    assert text.count("linear_history") == 4  # pair, floor and two side walls while relaxing; then the run's own:
+    assert ["linear_history" in line for line in text.splitlines() if line.startswith("pair_coeff")] == [True, False]
+    runner.run(sp, tmp_path / sp.run_id, progress=False)
+    steps = int((tmp_path / sp.run_id / "relax.txt").read_text().split()[1])
+    assert steps <= 20_000
+    assert profiles.load_com(tmp_path / sp.run_id).z_rest == pytest.approx(sp.mu0 * sp.diameter / 2, rel=0.01)
+    prof = profiles.load_run(tmp_path / sp.run_id)
+    inside = (prof.layer >= 1) & (prof.layer <= sp.mu0)
+    assert np.all(prof.occupancy[inside] == 1.0) and np.all(prof.occupancy[~inside] == 0.0)
+
+
+def test_the_default_relaxation_renders_as_before():
+    """relax_friction = "contact" (the default) leaves the input and the run id as they were."""
+    sp = StatePoint(**BED3D)
+    assert "relax_friction" not in sp.canonical_json()
+    assert "linear_history" not in engines.get("lammps").render(sp)
+
+
 @pytest.fixture(scope="module")
 def vibrated_3d(tmp_path_factory):
     sp = StatePoint(gamma=2.5, **{**BED3D, "cycles": 14, "block_cycles": 3})
@@ -206,13 +235,15 @@ def test_liggghts_runs_a_3d_bed_and_reports_its_kinetic_temperature(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("engine", ["lammps", pytest.param("liggghts", marks=needs_liggghts)])
-def test_a_killed_3d_run_resumes_as_if_uninterrupted(tmp_path, engine):
+@pytest.mark.parametrize("engine, relax_friction", [("lammps", "contact"), ("lammps", "static"),
+                                                    pytest.param("liggghts", "contact", marks=needs_liggghts)])
+def test_a_killed_3d_run_resumes_as_if_uninterrupted(tmp_path, engine, relax_friction):
     from helpers import kill_after_checkpoint
 
     from lmpgran.io.runfolder import RunFolder
 
-    sp = StatePoint(gamma=2.5, engine=engine, waveform="triangle", **{**BED3D, "cycles": 12})
+    sp = StatePoint(gamma=2.5, engine=engine, waveform="triangle", relax_friction=relax_friction,
+                    **{**BED3D, "cycles": 12})
     full, cut = tmp_path / "full", tmp_path / "cut"
     runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
     kill_after_checkpoint(sp, cut, 2 * sp.block_steps)

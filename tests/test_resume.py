@@ -241,10 +241,10 @@ def test_failed_point_is_recorded_and_retried_only_when_asked(tmp_path, capsys):
     args = ["sweep", str(spec_path), "--root", str(root), "-q", "--workers", "2", "--run-bars"]
     assert cli.main(args) == 1
     out = capsys.readouterr()
-    assert "1 run, 0 resumed, 0 reused, 1 failed" in out.out and "relax_cap" in out.err
+    assert "1 run, 0 resumed, 0 reused, 1 failed" in out.out and "bed not still" in out.err
     assert cli.main(["status", str(root / "fails")]) == 0
     status = capsys.readouterr().out
-    assert "1 failed, 1 finished" in status and "relax_cap" in status
+    assert "1 failed, 1 finished" in status and "bed not still" in status
 
     assert cli.main(args) == 1  # not retried by default
     assert "0 run, 0 resumed, 1 reused, 1 failed (1 earlier" in capsys.readouterr().out

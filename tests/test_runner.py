@@ -121,15 +121,17 @@ def test_triangle_floor_motion(tmp_path):
 
 def test_lammps_failure_raises_and_manifest_says_failed(tmp_path):
     # relaxation capped far below what the bed needs: LAMMPS's own fix halt stops the run with an
-    # error, whose text (LAMMPS's message) the EngineRunError carries
+    # error, which the RelaxationError says in the user's words, with what to do
     sp = StatePoint(relax_max_time=0.005, relax_check_every=100, **SHORT)
     with pytest.raises(errors.RelaxationError) as info:
         runner.run(sp, tmp_path / sp.run_id, progress=False)
-    assert "relax_cap" in info.value.lammps_message and "ERROR" in info.value.lammps_message
+    assert str(info.value).startswith(f"LAMMPS failed: bed not still after {sp.relax_max_steps:,} steps "
+                                      "(relax_max_time = 0.005 s)")
+    assert "relax_friction = 'static'" in info.value.lammps_message
     assert isinstance(info.value, errors.EngineRunError)
     assert info.value.log_path == (tmp_path / sp.run_id / "log.lammps").resolve()
     manifest = RunFolder(tmp_path / sp.run_id).read_manifest()
-    assert manifest["status"] == "failed" and "relax_cap" in manifest["error"]
+    assert manifest["status"] == "failed" and "bed not still" in manifest["error"]
     assert not RunFolder(tmp_path / sp.run_id).is_finished()
 
 

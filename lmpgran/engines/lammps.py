@@ -184,6 +184,23 @@ def _relax(lmp, piece: Piece, on_relax) -> None:
             return
 
 
+def not_still(sp: StatePoint) -> str:
+    """What a relaxation that ran out of time says (the start of the error's message)."""
+    return (f"bed not still after {sp.relax_max_steps:,} steps (relax_max_time = {sp.relax_max_time:g} s): its kinetic "
+            f"energy stayed above relax_threshold = {sp.relax_threshold:g} m g D per particle")
+
+
+def relaxation_contact(sp: StatePoint) -> dict:
+    """The template's values for the relaxation's contact: with ``relax_friction = "static"``, the pair and wall
+    coefficients with static friction (:meth:`~lmpgran.model.contact.ContactModel.static_friction_coeffs`, the
+    spring set at the weight of the bed on its bottom layer, m·g·μ0)."""
+    if sp.relax_friction != "static":
+        return {"relax_static": False}
+    load = sp.mass * sp.gravity * max(sp.mu0, 1.0)
+    return {"relax_static": True, "relax_pair_coeffs": sp.contact.static_friction_coeffs(sp.radius / 2.0, load),
+            "relax_wall_coeffs": sp.contact.static_friction_coeffs(sp.radius, load)}
+
+
 def shared_decision(lmp, decide, rank: int):
     """A checkpoint callback whose answer every MPI rank shares: rank 0's.
 
@@ -223,6 +240,7 @@ class LammpsEngine(Engine):
             "half_thickness": sp.diameter / 2.0,
             "pair_coeffs": sp.contact.lammps_coeffs(sp.radius / 2.0),
             "wall_coeffs": sp.contact.lammps_coeffs(sp.radius),
+            **relaxation_contact(sp),
             "samples_per_block": sp.block_steps // sp.sample_every,
             "references": HEIGHT_REFERENCES,
             "layers_below": sp.layers_below,
@@ -267,8 +285,10 @@ class LammpsEngine(Engine):
             raise
         except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
             message = str(err)
-            kind = RelaxationError if "relax_cap" in message else EngineRunError
-            raise kind(message, log_path) from None
+            if "relax_cap" in message:
+                raise RelaxationError(not_still(sp) + "; relax it longer (relax_max_time) or with static friction "
+                                      "(relax_friction = 'static'), which holds its lattice", log_path) from None
+            raise EngineRunError(message, log_path) from None
         finally:
             folder.file(RunFolder.STOP_VOTE).unlink(missing_ok=True)  # rank 0's last word, read by every rank
 

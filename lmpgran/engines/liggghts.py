@@ -195,7 +195,10 @@ class LiggghtsEngine(Engine):
     supports_convergence = True
 
     def validate(self, sp):
-        """A seed its C ints hold, restitutions at the matching speed."""
+        """A seed its C ints hold, restitutions at the matching speed, the relaxation with the run's own contact."""
+        if sp.relax_friction != "contact":
+            raise ParameterError("relax_friction", sp.relax_friction, "must be 'contact' for engine = 'liggghts' "
+                                 "(its relaxation uses the run's contact law)")
         if sp.run_seed > LIGGGHTS_MAX_SEED:
             raise ParameterError("seed", sp.seed, f"must be ≤ {LIGGGHTS_MAX_SEED} for engine = 'liggghts'")
         try:
@@ -272,8 +275,9 @@ class LiggghtsEngine(Engine):
                 for vote in folder.path.glob(vote_file("*")):
                     vote.unlink(missing_ok=True)
         if (message := _failure(rc, screen.errors, screen.finished, screen.tail)) is not None:
-            kind = RelaxationError if "bed not still" in message else EngineRunError
-            raise kind(message, screen_path, engine=self.label)
+            if "bed not still" in message:
+                raise RelaxationError(f"{message}; relax it longer (relax_max_time)", screen_path, engine=self.label)
+            raise EngineRunError(message, screen_path, engine=self.label)
 
     def output_offsets(self, folder, step):
         # LIGGGHTS writes on while the runner reads its screen, so its dumps are cut before the

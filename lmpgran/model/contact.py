@@ -121,6 +121,33 @@ class ContactModel:
             f"tangential linear_nohistory {self.tangential_damping_ratio!r} {self.friction!r}"
         )
 
+    def static_friction_coeffs(self, effective_radius, load):
+        """:meth:`lammps_coeffs` with Coulomb friction on a tangential spring (``linear_history``), which holds
+        shear at rest: the relaxation's contact when a run asks for ``relax_friction = "static"``.
+
+        Parameters
+        ----------
+        effective_radius : float
+            R_eff in cm.
+        load : float
+            A typical normal force in dyn (the weight on the bottom layer): the spring is k_t = (2/7)·dF_el/dδ
+            at the overlap where the elastic force equals it (the ratio of a Hookean contact's tangential to
+            normal stiffness), softer than the normal contact, so the timestep that resolves that resolves it.
+
+        Returns
+        -------
+        str
+            e.g. ``"hertz 4.47e+06 500 damping mass_velocity tangential linear_history 1.5e+04 0.5 0.5"``.
+        """
+        if self.name == "hertz":
+            overlap = (load / self.stiffness) ** (2.0 / 3.0)
+            normal_stiffness = 1.5 * self.stiffness * math.sqrt(overlap)
+        else:
+            normal_stiffness = self.stiffness
+        k_t = 2.0 / 7.0 * normal_stiffness
+        normal = self.lammps_coeffs(effective_radius).split(" tangential ")[0]
+        return f"{normal} tangential linear_history {k_t!r} {self.tangential_damping_ratio!r} {self.friction!r}"
+
     # -- collision properties --------------------------------------------------------
     def elastic_force(self, overlap):
         """Elastic normal force in dyn for an overlap δ ≥ 0 in cm."""

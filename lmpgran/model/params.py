@@ -29,7 +29,7 @@ from lmpgran.model.validation import ENGINES, WAVEFORMS  # noqa: F401 - the allo
 #: Parameters added after run ids were first published: left out of the canonical JSON
 #: (hence of the run id) while they hold these defaults, so earlier runs keep their ids.
 _ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0, "dimension": 2, "lateral": "walls",
-                        "columns_y": None}
+                        "columns_y": None, "relax_friction": "contact"}
 #: Run controls: how long a run goes on, not what it simulates.  Never part of the canonical JSON
 #: (so not of the run id): a run asked for a tighter target later is the same run, extended.
 RUN_CONTROLS = ("target_error", "max_cycles")
@@ -94,6 +94,13 @@ class StatePoint:
         Cap on relaxation in simulated s; reaching it fails the run.
     relax_drag : float
         Rate in s⁻¹ of a viscous drag (F = −m·rate·v) applied only while relaxing.
+    relax_friction : {"contact", "static"}
+        The tangential force while relaxing: ``"contact"`` the run's own (the paper's
+        Coulomb-capped viscous friction, which holds no shear at rest, so the lattice folds
+        into a denser packing and big 3D stacks creep for seconds), or ``"static"``, Coulomb
+        friction on a tangential spring (:meth:`~lmpgran.model.contact.ContactModel.static_friction_coeffs`),
+        which holds the lattice: the bed rests as the step of μ0 full layers and settles in a
+        few thousand steps.  The vibration always uses the run's contact.  LAMMPS only.
     engine : str
         Which program runs the bed, one of :data:`lmpgran.engines.NAMES`: LAMMPS through its
         Python module (the default), or LIGGGHTS 3.8 (its command) with the contact law in its
@@ -145,6 +152,7 @@ class StatePoint:
     relax_check_every: int = 1000
     relax_max_time: float = 2.0
     relax_drag: float = 100.0
+    relax_friction: str = "contact"
     engine: str = "lammps"
     poisson_ratio: float = 0.3
     replica: int = 0

@@ -16,6 +16,8 @@ from lmpgran.model import contact, geometry, theory
 from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED
 
 WAVEFORMS = ("sine", "triangle")
+#: The tangential force while relaxing: the run's own contact, or static (spring) friction.
+RELAX_FRICTIONS = ("contact", "static")
 #: The engines a StatePoint can name (:data:`lmpgran.engines.NAMES`; the first is the default).
 ENGINES = engines.NAMES
 _OPTIONAL = {"stiffness", "timestep", "box_height", "target_error", "max_cycles", "columns_y"}
@@ -60,6 +62,7 @@ def check_ranges(sp):
     _check_shape(sp)
     _require(sp, "waveform", sp.waveform in WAVEFORMS, f"must be one of {', '.join(WAVEFORMS)}")
     _require(sp, "engine", sp.engine in ENGINES, f"must be one of {', '.join(ENGINES)}")
+    _require(sp, "relax_friction", sp.relax_friction in RELAX_FRICTIONS, f"must be one of {', '.join(RELAX_FRICTIONS)}")
     _require(sp, "poisson_ratio", 0.0 <= sp.poisson_ratio < 0.5, "must be ≥ 0 and < 0.5")
     _require(sp, "contact_model", sp.contact_model in contact.MODELS, f"must be one of {', '.join(contact.MODELS)}")
     _require(sp, "cycles", sp.cycles >= 1, "must be ≥ 1")
