@@ -30,7 +30,7 @@ from .files import DumpNotice, _first_line
 from .frame import _new_frame, _plain_columns
 from .text_atoms import _count_byte, _parse_block, _parse_block_slow
 from .text_header import _Header, _parse_header
-from .text_run import _next_item, _repeat_head, _Run, _RunReader, _worker
+from .text_run import _next_item, _repeat_head, _Run, _RunReader
 
 _NON_SPACE = re.compile(rb"\S")
 _FRAME_START = re.compile(rb"(?m)^ITEM: (?:UNITS|TIME|TIMESTEP)\b")
@@ -113,9 +113,11 @@ class _TextReader(_RunReader):
     def frames_iter(self):
         """Yield the frames of the file.
 
-        The atom lines of a batch's last run are parsed in a worker thread (polars releases
-        the GIL) while the next batch is found in the same buffer; the run's frames are
-        yielded before that batch's, and the buffer is not refilled while they are pending.
+        The atom lines of a batch's last run are parsed in polars's threads (a query in the
+        background) while the next batch is found in the same buffer and the frames parsed
+        before are yielded; the run's frames are yielded before that batch's, and the buffer is
+        not refilled while they are pending (a run whose lines do not check out is read again
+        from its start).
         """
         pending = None  # (the parse under way, its run) of the frames that come next
         while True:
@@ -131,8 +133,8 @@ class _TextReader(_RunReader):
             last = batch[-1] if batch and batch[-1].__class__ is _Run else None
             if last is not None and len(batch) == 1:
                 # a batch that is one run (most batches): its parse starts before the frames parsed last are
-                # yielded, so that the worker parses while the caller works on them
-                pending = (self.start_run(last, _worker()), last)
+                # yielded, so that polars parses while the caller works on them
+                pending = (self.start_run(last), last)
                 yield from done
                 continue
             yield from done
@@ -140,7 +142,7 @@ class _TextReader(_RunReader):
                 batch = batch[:-1]
             yield from self.emit(batch)
             if last is not None and self.pos >= last.spans[-1][1]:  # (emit did not go back)
-                pending = (self.start_run(last, _worker()), last)
+                pending = (self.start_run(last), last)
 
     # ----------------------------------------------------------------------- finding frames
 

@@ -9,9 +9,9 @@ diagnosed (:mod:`~lmpgran.io.dump.diagnose`) and, if it is valid, parsed slowly.
 
 Every fast parser checks that every line holds exactly one value per column, so that a damaged
 line is never read as a value: the last column is always parsed, so a line short of values leaves
-it empty (null in polars, an error in pandas), and the spaces of the block must add up to one
-fewer than the columns per line, so that with no line short no line is long either (polars reads
-a line with too many values without a word unless it is the block's first).  Several
+it empty (null in polars, an error in pandas); polars reads one column more than the dump has,
+which must be empty on every line (it reads a line with too many values without a word unless it
+is the block's first, so a head line with that column goes first); pandas's path counts the spaces.  Several
 frames go to a parser at once with a *sentinel* line after each frame's atoms (``id`` -1, a
 value LAMMPS never writes); finding the sentinels exactly where the header's atom counts put
 them shows that every frame had its number of lines.
@@ -30,6 +30,8 @@ from .diagnose import _int_token
 _BLOCK = 1 << 16
 #: Name of the empty column after a trailing space (LIGGGHTS ends every atom line with one).
 _TRAILING = "\x00trailing"
+#: Name of the column after the last, which must be empty on every line (polars's check of lines too long).
+_EXTRA = "\x00extra"
 #: The value of ``id`` on a sentinel line.
 SENTINEL_ID = -1
 
@@ -43,8 +45,8 @@ def _parse_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None)
 
     Parameters
     ----------
-    blob : bytes
-        ``n_lines`` atom lines, each ending in a newline.
+    blob : bytes or list of bytes-like
+        ``n_lines`` atom lines, each ending in a newline (or pieces that joined are that).
     names : tuple of str
         The columns of each line.
     use : sequence of str
@@ -60,13 +62,48 @@ def _parse_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None)
     -------
     dict of str to ndarray, each shape (n_lines,), or None when the block is damaged (the caller diagnoses it).
     """
+    return start_block(blob, names, use, n_lines, strings, sentinels).result()
+
+
+def start_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None):
+    """:func:`_parse_block` begun: an object whose ``result()`` is its table (or None).
+
+    With polars the parse runs in polars's own threads (no Python thread, so no wait for the GIL
+    while the caller works on the frames parsed before); the other parsers parse at once.
+    """
     if n_lines == 0:
-        return {n: np.empty(0, dtype=_dtype(n, strings)) for n in use}
+        return _Done({n: np.empty(0, dtype=_dtype(n, strings)) for n in use})
     parsed = use if sentinels is None or "id" in use else (*use, "id")
-    table = _fast_parser()(blob, names, parsed, n_lines, strings)
-    if table is None or sentinels is None:
-        return table
-    return table if np.array_equal(np.flatnonzero(table["id"] == SENTINEL_ID), sentinels) else None
+    return _Sentinels(_fast_parser()(blob, names, parsed, n_lines, strings), sentinels)
+
+
+class _Done:
+    """A parse already done (``result()`` returns its table)."""
+
+    def __init__(self, table):
+        self.table = table
+
+    def result(self):
+        return self.table
+
+
+class _Sentinels:
+    """A parse whose result is None unless the sentinel lines (``id`` -1) are exactly where the atom counts put
+    them."""
+
+    def __init__(self, parse, sentinels):
+        self.parse, self.sentinels = parse, sentinels
+
+    def result(self):
+        table = self.parse.result()
+        if table is None or self.sentinels is None:
+            return table
+        return table if np.array_equal(np.flatnonzero(table["id"] == SENTINEL_ID), self.sentinels) else None
+
+
+def _joined(blob):
+    """The bytes of a blob given whole or in pieces."""
+    return blob if isinstance(blob, (bytes, bytearray)) else b"".join(blob)
 
 
 _PARSER = {}  # process id → the parser chosen in that process
@@ -94,17 +131,17 @@ def _choose_parser(polars_ok):
         except ModuleNotFoundError:
             pass
         else:
-            return lambda *args: _parse_block_polars(polars, *args)
+            return lambda *args: _start_block_polars(polars, *args)
     try:
         import pandas
     except ModuleNotFoundError:  # pragma: no cover - pandas is a dependency; the numpy path is tested directly
-        return lambda blob, names, use, n_lines, strings: _parse_block_numpy(blob, names, use, strings)
-    return lambda *args: _parse_block_pandas(pandas, *args)
+        return lambda blob, names, use, n_lines, strings: _Done(_parse_block_numpy(_joined(blob), names, use, strings))
+    return lambda blob, *args: _Done(_parse_block_pandas(pandas, _joined(blob), *args))
 
 
 def _layout(blob, names):
     """(names as the parser reads them, trailing) for atom lines that may end in a space; None for a leading space."""
-    if blob[0] <= 32:
+    if not blob or blob[0] <= 32:
         return None
     eol = blob.find(b"\n")
     trailing = eol > 0 and blob[eol - 1 - (blob[eol - 1] == 13)] == 32
@@ -113,28 +150,69 @@ def _layout(blob, names):
 
 def _parse_block_polars(pl, blob, names, use, n_lines, strings=frozenset()):
     """:func:`_parse_block` with polars's CSV reader (``pl``: the polars module)."""
-    layout = _layout(blob, names)
+    return _start_block_polars(pl, blob, names, use, n_lines, strings).result()
+
+
+def _start_block_polars(pl, blob, names, use, n_lines, strings=frozenset()):
+    """Start :func:`_parse_block_polars` as a polars query in the background (``result()`` collects it).
+
+    polars takes the number of values per line from the first line and reads a longer line after it without a
+    word, so a *head* line with one value more than the columns goes first: its last column (``_EXTRA``) must
+    be empty on every atom line, or a line was too long; the last column of the dump is read (as text when not
+    asked for), so that a line too short leaves it empty.
+    """
+    pieces = [blob] if isinstance(blob, (bytes, bytearray, memoryview)) else blob
+    layout = _layout(_first_line(next((p for p in pieces if len(p)), b"")), names)
     if layout is None:
-        return None
+        return _Done(None)
     read_names, trailing = layout
-    if _count_byte(blob, None, 32) != n_lines * (len(read_names) - 1):
-        return None  # (polars reads a line with too many values without a word when it is not the first)
-    wanted = list(dict.fromkeys([*use, names[-1], *([_TRAILING] if trailing else [])]))
-    kinds = {n: (pl.String if n in strings or n not in wanted or n == _TRAILING else
-                 pl.Int64 if _is_int(n) else pl.Float64) for n in read_names}
+    columns = [*read_names, _EXTRA]
+    head = b" ".join([b"0"] * len(columns)) + b"\n"
+    wanted = list(dict.fromkeys([*use, names[-1], *([_TRAILING] if trailing else []), _EXTRA]))
+    kinds = {n: (pl.String if n in strings or n not in use or n in (_TRAILING, _EXTRA) else
+                 pl.Int64 if _is_int(n) else pl.Float64) for n in columns}
     try:
-        table = pl.read_csv(blob, has_header=False, separator=" ", quote_char=None, new_columns=read_names,
-                            columns=[read_names.index(n) for n in wanted], schema_overrides=kinds,
-                            infer_schema=False, raise_if_empty=False)
+        query = pl.scan_csv(b"".join([head, *pieces]), has_header=False, separator=" ", quote_char=None,
+                            new_columns=columns, schema_overrides=kinds, infer_schema=False,
+                            raise_if_empty=False).select(wanted).collect(background=True)
     except (pl.exceptions.PolarsError, ValueError, OverflowError, pl.exceptions.PanicException):
-        return None  # a line too long, a value that is not a number: the caller diagnoses
-    if table.height != n_lines:
-        return None
-    nulls = dict(zip(table.columns, table.null_count().row(0)))  # an empty or missing value is null
-    if any(nulls[n] for n in wanted if n != _TRAILING) or (trailing and nulls[_TRAILING] != n_lines):
-        return None
-    return {n: table.get_column(n).to_numpy().astype(np.str_) if n in strings else table.get_column(n).to_numpy()
-            for n in use}
+        return _Done(None)
+    return _PolarsParse(pl, query, use, n_lines, strings, trailing)
+
+
+def _first_line(piece):
+    """The first line of a bytes-like ``piece`` (with its newline) as bytes, without copying the rest."""
+    size = 256
+    while True:
+        head = bytes(piece[:size])
+        eol = head.find(b"\n")
+        if eol >= 0 or size >= len(piece):
+            return head[:eol + 1] if eol >= 0 else head
+        size *= 4
+
+
+class _PolarsParse:
+    """A polars query under way (:func:`_start_block_polars`); ``result()`` waits for it and checks it."""
+
+    def __init__(self, pl, query, use, n_lines, strings, trailing):
+        self.pl, self.query, self.use, self.n_lines, self.strings, self.trailing = pl, query, use, n_lines, strings, \
+            trailing
+
+    def result(self):
+        pl, n_lines = self.pl, self.n_lines
+        try:
+            table = self.query.fetch_blocking()
+        except (pl.exceptions.PolarsError, ValueError, OverflowError, pl.exceptions.PanicException):
+            return None  # a value that is not a number: the caller diagnoses
+        if table.height != n_lines + 1:
+            return None
+        nulls = dict(zip(table.columns, table.null_count().row(0)))  # an empty or missing value is null
+        blank = (_TRAILING, _EXTRA) if self.trailing else (_EXTRA,)  # empty on every atom line (the head has them)
+        if any(nulls[n] for n in table.columns if n not in blank) or any(nulls[n] != n_lines for n in blank):
+            return None
+        table = table.slice(1)
+        return {n: table.get_column(n).to_numpy().astype(np.str_) if n in self.strings else
+                table.get_column(n).to_numpy() for n in self.use}
 
 
 def _parse_block_pandas(pd, blob, names, use, n_lines, strings=frozenset()):

@@ -3,22 +3,20 @@
 :class:`_RunReader` is the part of the text reader (:class:`~lmpgran.io.dump.text._TextReader`)
 that handles them: :meth:`_RunReader.fast_run` finds a run with a few byte comparisons per frame
 and no line counting; :meth:`_RunReader.start_run` joins its atom blocks with a sentinel line after
-each and parses them (in a worker thread while the reader goes on); :meth:`_RunReader.finish_run`
+each and starts parsing them (in polars's threads, while the reader goes on); :meth:`_RunReader.finish_run`
 checks that the sentinels are where the atom counts put them, and else sends the reader back to
 the run's start to read it frame by frame.
 """
 
 from __future__ import annotations
 
-import concurrent.futures
-import os
 import typing
 
 import numpy as np
 
 from .columns import _expand_wanted, _read_only
 from .frame import Frame, _plain_columns, _RowColumns
-from .text_atoms import SENTINEL_ID, _parse_block
+from .text_atoms import SENTINEL_ID, start_block
 from .text_header import _Header
 
 
@@ -144,8 +142,8 @@ class _RunReader:
         """The Frames of a _Run (a list), or None after rewinding to its start when its lines do not check out."""
         return self.finish_run(self.start_run(run), run)
 
-    def start_run(self, run, worker=None):
-        """Start parsing a _Run's atom lines: (table, or a future of it, or None; rows per frame; the columns read).
+    def start_run(self, run):
+        """Start parsing a _Run's atom lines: (the parse under way, or None; rows per frame; the columns read).
 
         With an ``id`` column a sentinel line follows each frame's atoms (rows per frame n + 1);
         without, each frame's lines are counted first (table None when they do not match).
@@ -166,13 +164,12 @@ class _RunReader:
             job, stride = ([view[a:b] for a, b in run.spans], names, use, k * n, strings, None), n
         else:
             return None, n, use
-        # (the buffer is not refilled before finish_run: the pieces stay valid while the worker joins them)
-        return (_join_and_parse(*job) if worker is None else worker.submit(_join_and_parse, *job)), stride, use
+        return start_block(*job), stride, use
 
     def finish_run(self, started, run):
         """The Frames of a _Run from :meth:`start_run`'s result, or None after going back to the run's start."""
-        table, stride, use = started
-        table = table.result() if isinstance(table, concurrent.futures.Future) else table
+        parse, stride, use = started
+        table = None if parse is None else parse.result()
         if table is None:
             self.pos, self.line, self.careful_until = run.start, run.line, run.spans[-1][1]
             return None
@@ -184,7 +181,8 @@ class _RunReader:
         per frame but of its positions)."""
         k, n, h = len(run.steps), run.header.n_atoms, run.header
         plain = _plain_columns(use, False) or ()
-        lab = table["\x00lab"].reshape(k, stride, len(plain))[:, :n] if plain else None
+        lab = _read_only(np.column_stack([table[c] for c in plain])).reshape(k, stride, len(plain))[:, :n] \
+            if plain else None
         rows = {c: lab[:, :, plain.index(c)] if c in plain else _read_only(table[c]).reshape(k, stride)[:, :n]
                 for c in use}
         # each Frame's fields: a copy of one dict, its own few set (a third of the time of keyword arguments)
@@ -206,26 +204,3 @@ class _RunReader:
                 frame.__dict__["time"] = time
         self.frames += k
         return frames
-
-
-def _join_and_parse(pieces, names, use, n_lines, strings, sentinels):
-    """:func:`~lmpgran.io.dump.text_atoms._parse_block` of the joined pieces, and the positions stacked
-    (``table["\x00lab"]``); the join and the copies release the GIL, so the worker does them."""
-    table = _parse_block(b"".join(pieces), names, use, n_lines, strings, sentinels)
-    plain = _plain_columns(use, False)
-    if table is not None and plain:
-        table["\x00lab"] = _read_only(np.column_stack([table[c] for c in plain]))
-    return table
-
-
-_WORKER = {}
-
-
-def _worker():
-    """The thread that parses runs of frames while the reader finds the next ones: one per process (a forked
-    child has none of its parent's threads, so it starts its own)."""
-    pid = os.getpid()
-    if pid not in _WORKER:
-        _WORKER.clear()
-        _WORKER[pid] = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="lmpgran-dump")
-    return _WORKER[pid]
