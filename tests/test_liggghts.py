@@ -7,6 +7,10 @@ Debian); ``.ci/run`` installs it.
 import math
 import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -372,3 +376,61 @@ def test_a_liggghts_run_that_cannot_reach_its_target_stops_at_max_cycles(tmp_pat
     assert manifest["status"] == "finished" and not manifest["convergence"]["converged"]
     assert manifest["vibration"]["cycles"] == pytest.approx(40)
     assert profiles.load_run(tmp_path / "run").n_blocks == 6
+
+
+LIGGGHTS_SWEEP = """name = "stop"
+[base]
+engine = "liggghts"
+cycles = 200
+transient_cycles = 10
+block_cycles = 5
+[grid]
+gamma = [2.0]
+"""
+
+
+@pytest.mark.slow
+@needs_liggghts
+def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_and_resumes(tmp_path):
+    """SIGINT to the sweep's group between two checkpoints: LIGGGHTS (which ignores it) is asked for a checkpoint at
+    the end of the block under way, the runner records it, stops LIGGGHTS and the point shows as interrupted there;
+    the next sweep resumes it with every frame once and in order, the same run frame for frame up to the stop."""
+    spec, root = tmp_path / "stop.toml", tmp_path / "runs"
+    spec.write_text(LIGGGHTS_SWEEP)
+    command = [sys.executable, "-m", "lmpgran", "sweep", str(spec), "--root", str(root), "--workers", "1", "-q"]
+    sp = StatePoint(engine="liggghts", gamma=2.0, cycles=200, transient_cycles=10, block_cycles=5)
+    cut = root / "stop" / sp.run_id
+    periodic = runner.CHECKPOINT_EVERY * sp.block_steps
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not ((record := RunFolder(cut).read_checkpoint()) and record["step"] >= periodic):
+        time.sleep(0.01)
+    sent = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    took = time.monotonic() - sent
+    assert proc.returncode == 130 and "Traceback" not in out, out
+    assert took < 10, took
+    print(f"signal to exit: {took:.2f} s")
+    step = RunFolder(cut).read_checkpoint()["step"]
+    assert step > periodic and step % sp.block_steps == 0 and step % periodic, step  # off the grid: the stop's own
+    assert f"interrupted {sp.run_id} (Γ = 2): resumes from cycle {step / sp.steps_per_cycle:g}" in out, out
+    assert (cut / RunFolder.restart_name(step)).exists() and not (cut / RunFolder.STOP_REQUEST).exists()
+    assert RunFolder(cut).state() == runfolder.INTERRUPTED
+    assert subprocess.run(["pgrep", "-f", str(cut)], check=False).returncode == 1  # LIGGGHTS did not outlive it
+    status = subprocess.run([sys.executable, "-m", "lmpgran", "status", str(root / "stop")], capture_output=True,
+                            text=True, check=False)
+    line = next(ln for ln in status.stdout.splitlines() if ln.split()[:1] == [sp.run_id])
+    assert "interrupted" in line and f"checkpoint at cycle {step / sp.steps_per_cycle:g}" in line, status.stdout
+    again = subprocess.run(command, capture_output=True, text=True, check=False, timeout=300)
+    assert again.returncode == 0, again.stdout + again.stderr
+    manifest = RunFolder(cut).read_manifest()
+    assert manifest["status"] == "finished" and [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    full = tmp_path / "full"
+    runner.run(sp, full, progress=False)
+    frame_steps = lambda p: [int(b.split(b"\n", 2)[1]) for b in p.read_bytes().split(b"ITEM: TIMESTEP")[1:]]
+    assert frame_steps(full / "samples.liggghts") == frame_steps(cut / "samples.liggghts")  # once each, in order
+    before = lambda p: p.read_bytes().split(b"ITEM: TIMESTEP\n%d\n" % step)[0]
+    assert before(full / "samples.liggghts") == before(cut / "samples.liggghts")
+    assert profiles.load_run(cut).n_blocks == profiles.load_run(full).n_blocks == sp.n_blocks

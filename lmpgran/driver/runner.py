@@ -294,15 +294,18 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
     longest = rendered_length(sp)
     rendered_total = (longest.transient_blocks + longest.n_blocks) * sp.block_steps
 
+    def stop_asked(step):
+        if checkpoint_here_on_stop(sp, engine, step, checkpoint_every, rendered_total):
+            return True  # the engine writes a checkpoint here (or at the end of the block under way), whose hook
+        signals.check(f"run {sp.run_id}")  # then stops the run; else a stop ends it here, keeping its last one
+        return False
+
     def progress(step):
         if getattr(bar, "postfix", None):
             bar.set_postfix_str("", refresh=False)
         bar.n = round(step / sp.steps_per_cycle)
         bar.refresh()
-        if checkpoint_here_on_stop(sp, engine, step, checkpoint_every, rendered_total):
-            return True  # the engine writes a checkpoint here, whose hook then stops the run
-        signals.check(f"run {sp.run_id}")  # a stop asked for ends the run here, keeping its last checkpoint
-        return False
+        return stop_asked(step)
 
     def relaxing(step, ke_ratio):
         bar.set_postfix_str(relaxation_progress(sp, step, ke_ratio))
@@ -324,7 +327,8 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
     t_start = time.perf_counter()
     try:
         engine.execute(sp, folder, plan, RunHooks(progress=progress, checkpoint=checkpoint, started=started,
-                                                   relaxing=relaxing))
+                                                   relaxing=relaxing, stop_asked=stop_asked,
+                                                   interrupted=lambda: signals.check(f"run {sp.run_id}")))
     finally:
         bar.close()
     manifest["attempts"][-1]["wall_s"] = time.perf_counter() - t_start

@@ -69,12 +69,23 @@ class RunHooks:
     relaxing : callable(int, float) → None
         While the bed relaxes, at each check: the step and the kinetic energy per particle in m g D
         (translational and rotational), which the relaxation brings below ``relax_threshold``.
+    stop_asked : callable(int) → bool
+        Polled by an engine that runs as a child process (LIGGGHTS) while it waits for its screen, with the
+        vibration step of the last block boundary it reached (the resume step, or 0, before the vibration): True
+        when a stop was asked for at which the run writes a checkpoint (the engine then has one written at the end
+        of the block under way, reported through ``checkpoint``, whose hook stops the run); raises to stop the run
+        at once, keeping its last checkpoint.
+    interrupted : callable() → None
+        Called by such an engine when the checkpoint it asked for did not come in time (it has stopped its child):
+        raises to stop the run, which keeps its last checkpoint.
     """
 
     progress: Callable[[int], bool | None]
     checkpoint: Callable[[int], bool]
     started: Callable[[dict], None]
     relaxing: Callable[[int, float], None] = lambda step, ke_ratio: None
+    stop_asked: Callable[[int], bool] = lambda step: False
+    interrupted: Callable[[], None] = lambda: None
 
 
 @dataclass(frozen=True)

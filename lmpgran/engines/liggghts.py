@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import math
 import os
+import queue
 import re
+import time
 
 import numpy as np
 
@@ -148,12 +150,45 @@ def _voter(folder: RunFolder):
     return vote
 
 
-class _Screen:
-    """What the runner learns from LIGGGHTS's screen, line by line."""
+#: How long a run stopped by a signal waits for the checkpoint it asked LIGGGHTS for (at the end of the block under
+#: way) before it stops LIGGGHTS and keeps its last one, s (under a sweep's own grace,
+#: :data:`lmpgran.driver.sweep.STOP_GRACE_S`), and how often the runner looks for a stop between screen lines, s.
+STOP_WAIT_S, STOP_POLL_S = 6.0, 0.1
 
-    def __init__(self, sp, hooks, resume_step, vote=None):
-        self.sp, self.hooks, self.resume_step, self.vote = sp, hooks, resume_step, vote
+
+def _asker(folder: RunFolder):
+    """Ask LIGGGHTS for a checkpoint at the end of the block under way: ``1`` in :attr:`RunFolder.STOP_REQUEST`,
+    written whole (its input reads the file after every block that is no checkpoint)."""
+
+    def ask():
+        final = folder.file(RunFolder.STOP_REQUEST)
+        partial = final.with_name(final.name + ".partial")
+        partial.write_text("1\n")
+        partial.replace(final)
+
+    return ask
+
+
+class _Screen:
+    """What the runner learns from LIGGGHTS's screen, line by line, and the stop it asks LIGGGHTS for."""
+
+    def __init__(self, sp, hooks, resume_step, vote=None, ask=None):
+        self.sp, self.hooks, self.resume_step, self.vote, self.ask = sp, hooks, resume_step, vote, ask
         self.errors, self.tail, self.finished, self.vibrating, self.announced = [], [], False, False, False
+        self.step, self.stop_since, self.asked = resume_step, None, False
+
+    def poll(self, now):
+        """Between lines (and after each): a stop asked for is passed on to LIGGGHTS once it vibrates (its input
+        resets the request when the vibration starts), and given up on after :data:`STOP_WAIT_S` (the hook raises).
+        """
+        if self.stop_since is None:
+            if self.hooks.stop_asked(self.step):  # raises when the run stops at once
+                self.stop_since = now
+        elif now - self.stop_since > STOP_WAIT_S:
+            self.hooks.interrupted()
+        if self.stop_since is not None and self.vibrating and not self.asked and self.ask is not None:
+            self.asked = True
+            self.ask()
 
     def line(self, line):
         text = line.strip()
@@ -173,7 +208,8 @@ class _Screen:
             self.finished = True
         elif thermo := _THERMO.match(line):  # while relaxing too, so that a stop asked for is seen
             if self.vibrating or self.resume_step:
-                self.hooks.progress(int(thermo.group(1)) if self.vibrating else self.resume_step)
+                self.step = int(thermo.group(1)) if self.vibrating else self.resume_step
+                self.hooks.progress(self.step)  # True (a stop that checkpoints) is passed on by poll
             else:
                 self._relaxing(int(thermo.group(1)), thermo.group(2))
 
@@ -182,6 +218,14 @@ class _Screen:
             self.hooks.relaxing(step, float(ke_text))
         except ValueError:  # not a number: a line that only looks like thermo
             self.hooks.progress(self.resume_step)
+
+
+def _next_line(lines):
+    """The next screen line, ``""`` when none came within :data:`STOP_POLL_S`, None at the end of the screen."""
+    try:
+        return lines.get(timeout=STOP_POLL_S)
+    except queue.Empty:
+        return ""
 
 
 class LiggghtsEngine(Engine):
@@ -193,6 +237,7 @@ class LiggghtsEngine(Engine):
     input_name, resume_name, log_name = "in.liggghts", "in.resume.liggghts", "log.liggghts"
     outputs = (SAMPLES, "dump.liggghts")
     supports_convergence = True
+    checkpoints_on_stop = True
 
     def validate(self, sp):
         """A seed its C ints hold, restitutions at the matching speed."""
@@ -224,6 +269,7 @@ class LiggghtsEngine(Engine):
             "vote_file": vote_file,
             "vote_wait_checks": round(VOTE_WAIT_S / VOTE_POLL_S),
             "vote_poll_s": VOTE_POLL_S,
+            "stop_request": RunFolder.STOP_REQUEST,
         })
         return render.environment().get_template(self.template).render(**context)
 
@@ -251,26 +297,33 @@ class LiggghtsEngine(Engine):
         """Run the plan with the ``liggghts`` command, following its screen.
 
         The screen output is copied to ``screen.liggghts`` line by line (LIGGGHTS's own log
-        loses its last lines when it aborts).
+        loses its last lines when it aborts).  LIGGGHTS ignores SIGINT and SIGTERM: on a stop that checkpoints
+        (``hooks.stop_asked``, polled every :data:`STOP_POLL_S`) the runner asks it for a checkpoint at the end of
+        the block under way (:attr:`RunFolder.STOP_REQUEST`) and follows its screen until that checkpoint is
+        reported (whose hook stops the run) or :data:`STOP_WAIT_S` have passed; LIGGGHTS is then killed.
         """
         screen_path = folder.file(SCREEN)
         if not plan.resume_step:
             screen_path.unlink(missing_ok=True)
-        screen = _Screen(sp, hooks, plan.resume_step, _voter(folder) if sp.converges else None)
+        folder.file(RunFolder.STOP_REQUEST).unlink(missing_ok=True)
+        screen = _Screen(sp, hooks, plan.resume_step, _voter(folder) if sp.converges else None, _asker(folder))
         with open(screen_path, "a") as copy:
             process = liggghts_env.start(self.resume_name if plan.resume_step else self.input_name, folder.path,
                                          None if plan.resume_step else self.log_name)
             try:
-                for line in process.stdout:
-                    copy.write(line)
-                    screen.line(line)
+                lines = liggghts_env.screen_lines(process)
+                while (line := _next_line(lines)) is not None:
+                    if line:
+                        copy.write(line)
+                        screen.line(line)
+                    screen.poll(time.monotonic())
                 rc = process.wait()
             finally:
                 if process.poll() is None:
                     process.kill()
                     process.wait()
-                for vote in folder.path.glob(vote_file("*")):
-                    vote.unlink(missing_ok=True)
+                for name in (*(p.name for p in folder.path.glob(vote_file("*"))), RunFolder.STOP_REQUEST):
+                    folder.file(name).unlink(missing_ok=True)
         if (message := _failure(rc, screen.errors, screen.finished, screen.tail)) is not None:
             kind = RelaxationError if "bed not still" in message else EngineRunError
             raise kind(message, screen_path, engine=self.label)

@@ -15,10 +15,12 @@ from __future__ import annotations
 
 import ctypes
 import os
+import queue
 import re
 import shutil
 import signal
 import subprocess
+import threading
 
 from lmpgran.errors import EngineUnavailableError
 
@@ -52,11 +54,35 @@ def version_from_banner(line):
 
 
 def _die_with_parent():
-    """In the child: be killed when the parent dies (Linux), so no orphan keeps writing a run folder."""
+    """In the child: be killed when the parent dies (Linux), so no orphan keeps writing a run folder, and ignore
+    SIGINT and SIGTERM (which ``exec`` keeps ignored): a stop reaches LIGGGHTS only through the runner, which has a
+    checkpoint written first; SIGKILL, or the runner's death, still stops it at once."""
     try:
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        libc.signal.argtypes, libc.signal.restype = (ctypes.c_int, ctypes.c_void_p), ctypes.c_void_p
+        for signum in (signal.SIGINT, signal.SIGTERM):  # through libc: Python's signal() wants the main thread
+            libc.signal(signum, 1)  # SIG_IGN
     except (AttributeError, OSError):  # pragma: no cover - not Linux
         pass
+
+
+def screen_lines(process) -> queue.Queue:
+    """The lines of a started process's screen, read by a thread of their own: ``str`` lines, then None at its end
+    (so that the runner can look at the time between lines)."""
+    lines = queue.Queue()
+
+    def read():
+        try:
+            for line in process.stdout:
+                lines.put(line)
+        except (OSError, ValueError):  # the pipe closed under the reader (the process killed)
+            pass
+        finally:
+            lines.put(None)
+
+    threading.Thread(target=read, name="liggghts-screen", daemon=True).start()
+    return lines
 
 
 def start(input_name, cwd, log_name=None):

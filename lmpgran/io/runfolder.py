@@ -187,6 +187,9 @@ class RunFolder:
     #: The runner's word, at a checkpoint of a run that stops when converged: stop (1) or go on (0) (read by every
     #: MPI rank of a LAMMPS run; by LIGGGHTS, which waits for it, as ``STOP_VOTE.<step>``).
     STOP_VOTE = ".stop_vote"
+    #: A stop a signal asked for, to an engine run as a child process (LIGGGHTS): ``0`` (written by its input when
+    #: the vibration starts), ``1`` once the runner asks it to write a checkpoint at the end of the block under way.
+    STOP_REQUEST = ".stop_request"
     #: Centre of mass, floor and lowest particle every sample (written by the engine's input).
     COM = "com.txt"
     #: Relaxation steps and the rest centre of mass z(0) (written by the engine's input).
