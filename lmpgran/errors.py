@@ -205,6 +205,9 @@ class RunInterrupted(LmpgranError):
     resumes : bool
         Whether the same command resumes where it stopped (runs and sweeps); False for work that starts anew
         (a movie).
+    every_rank : bool
+        Under an MPI launcher: every rank stopped at the same block (rank 0's word, shared), so none waits for
+        another and the launch need not be aborted.  Set by the engine that shared the word.
 
     The command line exits with 128 + the signal's number (130 for SIGINT, 143 for SIGTERM).
     """
@@ -215,6 +218,7 @@ class RunInterrupted(LmpgranError):
         self.signum = int(signum)
         self.interrupted = list(interrupted)
         self.resumes = resumes
+        self.every_rank = False
         name = _signal.Signals(self.signum).name
         super().__init__(message or f"stopped by {name}")
 

@@ -1,8 +1,11 @@
 """One bed under MPI: `mpiexec -n 2 python -m lmpgran run …` with the mpich that lammps[mpi] installs."""
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -10,6 +13,7 @@ from helpers import SHORT, mpiexec_executable
 
 from lmpgran.analysis import fits, profiles
 from lmpgran.driver import runner
+from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
 
@@ -57,3 +61,41 @@ def test_a_run_under_mpiexec_stops_when_converged_on_every_rank(tmp_path):
     assert manifest["vibration"]["blocks"] == reached["blocks"]
     assert len(profiles.load_run(tmp_path / "run").occupancy_blocks) == reached["blocks"]
     assert not (tmp_path / "run" / RunFolder.STOP_VOTE).exists()
+
+
+def test_a_run_under_mpiexec_stopped_by_a_signal_checkpoints_at_the_block_rank_0_chose_and_resumes(tmp_path):
+    # SIGINT to the launch's group (mpiexec passes it to every rank, each sees it on its own): after every block
+    # rank 0's word is every rank's, so all write the restart file at one block, off the checkpoint grid, and stop
+    sp = StatePoint(n_particles=400, columns=10, gamma=2.5, cycles=60, transient_cycles=10, block_cycles=5)
+    args = ["--n-particles", "400", "--columns", "10", "--gamma", "2.5", "--cycles", "60", "--transient-cycles", "10",
+            "--block-cycles", "5", "-q"]
+    launch = [mpiexec_executable(), "-n", "2", sys.executable, "-m", "lmpgran", "run", *args, "-o"]
+    cut, full = tmp_path / "cut", tmp_path / "full"
+    proc = subprocess.Popen([*launch, str(cut)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    layers = cut / "layers_mean.txt"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (layers.exists() and layers.read_text().count("\n") > 40):
+        time.sleep(0.02)  # the first sampling block is written
+    sent = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    took = time.monotonic() - sent
+    assert proc.returncode == 130 and "Traceback" not in out and "MPI_Abort" not in out, out
+    assert took < 10, took
+    print(f"signal to exit: {took:.2f} s")
+    assert out.count("stopped by SIGINT") == 1  # rank 0 reports, rank 1 exits as it does
+    record = RunFolder(cut).read_checkpoint()
+    step = record["step"]
+    assert step % sp.block_steps == 0 and step > sp.transient_blocks * sp.block_steps
+    assert step % (runner.CHECKPOINT_EVERY * sp.block_steps), "the stop fell on the checkpoint grid: nothing shown"
+    assert RunFolder(cut).state() == runfolder.INTERRUPTED and not (cut / RunFolder.STOP_VOTE).exists()
+    again = subprocess.run([*launch, str(cut)], capture_output=True, text=True, timeout=300, check=False)
+    assert again.returncode == 0, again.stdout + again.stderr
+    manifest = RunFolder(cut).read_manifest()
+    assert manifest["status"] == "finished" and [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    done = subprocess.run([*launch, str(full)], capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    data = lambda path: [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
+    for name in ("layers_mean.txt", "layers_floor.txt", "com.txt"):  # two ranks both times: the same run
+        assert data(cut / name) == data(full / name), name

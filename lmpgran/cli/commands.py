@@ -80,8 +80,7 @@ def _cmd_run(args):
     engine = engines.get(sp.engine)
     run_dir = Path(args.output) if args.output else Path("runs") / "single" / sp.run_id
     if engine.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
-        runner.run(sp, run_dir, dump_every=args.dump_every, progress=False)
-        return 0
+        return runner.run(sp, run_dir, dump_every=args.dump_every, progress=False).get("exit_status", 0)
     print(f"run {sp.run_id}: {sp.dimension}D, Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, Ω = {sp.degeneracy}, "
           f"dt = {sp.timestep:.4g} s → {run_dir}")
     _print_collisions(sp, engine)

@@ -18,11 +18,13 @@ attempt continues from that one (the damaged files moved aside, one line on stde
 uninterrupted run also starts a new ``run`` (and, for the sine floor, defines its floor anew)
 at every block, a resumed run repeats the uninterrupted one bit for bit on one process (tested
 for both waveforms; LIGGGHTS repeats it frame for frame up to the checkpoint).  A run stopped by
-a signal writes a checkpoint at the block it reached (LAMMPS on one process; the others keep
-their last one).
+a signal writes a checkpoint at the block it reached (LAMMPS, on one process or under ``mpiexec``, where
+every rank stops at the block rank 0 chose; LIGGGHTS, which ignores the signal, at the end of the block under way
+when it comes within a few seconds), else keeps its last one, and is then interrupted.
 
 Under ``mpiexec`` every rank runs the same engine commands; only rank 0 takes the lock and
-writes files.
+writes files.  A rank that fails takes every rank with it (``MPI_Abort``), and so does a stop while the bed relaxes;
+a stop during the vibration ends every rank at the same block (:attr:`RunInterrupted.every_rank`).
 """
 
 from __future__ import annotations
@@ -207,6 +209,10 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
         if engine.launcher_rank() != 0:
             return engine.follow(sp, folder)
         return _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, resume, reuse, wait, position)
+    except RunInterrupted as err:
+        if not err.every_rank:  # stopped alone (while the bed relaxed): the other ranks would wait for rank 0
+            engine.abort_launch(err.exit_status)
+        raise
     except Exception as err:
         print(f"lmpgran: error on MPI rank {engine.launcher_rank()}: {' '.join(str(err).split())}", file=sys.stderr,
               flush=True)
@@ -336,11 +342,11 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
 
 
 def checkpoint_here_on_stop(sp: StatePoint, engine, step: int, checkpoint_every: int | None, total: int) -> bool:
-    """Whether a run stopped by a signal at vibration ``step`` writes a checkpoint there: when its engine can (on one
-    process: under ``mpiexec`` a signal reaches the ranks apart), it checkpoints at all, ``step`` ends a block before
-    the end of the run, and the stop came from a signal (a stop lmpgran asks for itself, on a full disk, writes
-    nothing more)."""
-    return (signals.by_signal() and engine.checkpoints_on_stop and not engine.under_launcher()
+    """Whether a run stopped by a signal at vibration ``step`` writes a checkpoint there: when its engine can (LAMMPS,
+    under ``mpiexec`` too, where rank 0's word after every block is every rank's; LIGGGHTS at the end of the block
+    under way), it checkpoints at all, ``step`` ends a block before the end of the run, and the stop came from a
+    signal (a stop lmpgran asks for itself, on a full disk, writes nothing more)."""
+    return (signals.by_signal() and engine.checkpoints_on_stop
             and checkpoint_every is not None and 0 < step < total and step % sp.block_steps == 0)
 
 

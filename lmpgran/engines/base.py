@@ -294,7 +294,14 @@ class Engine(abc.ABC):
         """Stop every process of this launch (MPI ranks) after this one failed, so none waits forever."""
 
     def follow(self, sp: StatePoint, folder: RunFolder) -> dict:
-        """MPI rank > 0: take part in the run rank 0 leads, writing nothing."""
+        """MPI rank > 0: take part in the run rank 0 leads, writing nothing.
+
+        Returns
+        -------
+        dict
+            Empty, or ``{"exit_status": N}`` when rank 0 stopped the run on a signal (this rank then exits with
+            ``N`` as rank 0 does).
+        """
         raise NotImplementedError(f"{self.label} does not run under an MPI launcher")
 
     @abc.abstractmethod

@@ -11,7 +11,9 @@ live (``fix ave/chunk``, one file per height reference) and the centre of mass
 (``fix ave/time``): no dump is needed.
 
 Under ``mpiexec`` every rank runs the same LAMMPS commands; only rank 0 takes the lock and
-writes files (:meth:`LammpsEngine.follow` is what the other ranks do).
+writes files (:meth:`LammpsEngine.follow` is what the other ranks do).  After every block and at every
+checkpoint rank 0's word is every rank's (:func:`shared_stop`, :func:`shared_decision`): a signal, which reaches
+each rank on its own, stops them all at the same block, where they write the restart file together.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from lmpgran.engines.base import (
     RunHooks,
     offset_before_row,
 )
-from lmpgran.errors import EngineRunError, LmpgranError, RelaxationError
+from lmpgran.errors import EngineRunError, LmpgranError, RelaxationError, RunInterrupted
 from lmpgran.io import lammps_output
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import bands, layers
@@ -148,7 +150,8 @@ def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint, on_relax=l
     after each of the relaxation; stop early when ``on_checkpoint(step)`` is True.
 
     When ``on_steps`` returns a step (a stop was asked for), a restart file is written there and reported to
-    ``on_checkpoint`` (which stops the run)."""
+    ``on_checkpoint`` (which stops the run); when it returns a negative number (an MPI rank told so by rank 0:
+    :func:`shared_stop`) the run ends there."""
     for piece in pieces:
         if piece.relax_below:
             _relax(lmp, piece, on_relax)
@@ -158,7 +161,9 @@ def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint, on_relax=l
                 n = min(piece.chunk_steps, piece.run_steps - done)
                 lmp.command(f"run {n} post no" if done == 0 else f"run {n} pre no post no")
                 done += n
-                if (stop_step := on_steps(n)) is not None:
+                if (stop_step := on_steps(n)) is not None and stop_step < 0:
+                    return
+                if stop_step is not None:
                     lmp.command(f"write_restart {RunFolder.restart_name(stop_step)}")
                     on_checkpoint(stop_step)
                     return
@@ -184,22 +189,75 @@ def _relax(lmp, piece: Piece, on_relax) -> None:
             return
 
 
-def shared_decision(lmp, decide, rank: int):
+def _shared_word(lmp, rank: int, word: int = 0) -> int:
+    """Rank 0's ``word`` on every MPI rank: rank 0 writes it to :attr:`RunFolder.STOP_VOTE` in the working directory,
+    and every rank reads it back through a LAMMPS ``file`` variable, which LAMMPS reads on rank 0 and broadcasts
+    (collective: every rank calls this at the same point of the input)."""
+    if rank == 0:
+        with open(RunFolder.STOP_VOTE, "w") as vote:
+            vote.write(f"{int(word)}\n")
+    lmp.command(f"variable lmpgran_word file {RunFolder.STOP_VOTE}")
+    shared = int(str(lmp.extract_variable("lmpgran_word")).strip())
+    lmp.command("variable lmpgran_word delete")
+    return shared
+
+
+def _asked_every_rank(decide, rank: int, stop_word):
+    """Rank 0's ``decide(arg)`` as a word for :func:`_shared_word`, and the RunInterrupted it raised (a stop; the
+    word is then ``stop_word(exit_status)``), to be raised once every rank has the word (marked
+    :attr:`~lmpgran.errors.RunInterrupted.every_rank`)."""
+
+    def ask(arg):
+        if rank != 0:
+            return 0, None
+        try:
+            return decide(arg), None
+        except RunInterrupted as err:
+            err.every_rank = True
+            return stop_word(err.exit_status), err
+
+    return ask
+
+
+def shared_decision(lmp, decide, rank: int, stopped=lambda status: None):
     """A checkpoint callback whose answer every MPI rank shares: rank 0's.
 
-    Rank 0 asks ``decide(step)`` (whether a run that converges may stop there) and writes its answer to
-    :attr:`RunFolder.STOP_VOTE` in the working directory; then every rank reads it back through a LAMMPS
-    ``file`` variable, which LAMMPS reads on rank 0 and broadcasts, so all ranks stop at the same
-    checkpoint (no rank waits for another that stopped)."""
+    Rank 0 asks ``decide(step)`` (whether a run that converges may stop there; it raises RunInterrupted when a
+    stop was asked for, which then stops every rank there too) and every rank reads its answer
+    (:func:`_shared_word`: 0 go on, 1 stop, else the exit status of a stop asked for, passed to ``stopped`` on the
+    other ranks), so all ranks stop at the same checkpoint (no rank waits for another that stopped)."""
+    ask = _asked_every_rank(decide, rank, lambda status: status)
 
     def at(step):
-        if rank == 0:
-            with open(RunFolder.STOP_VOTE, "w") as vote:
-                vote.write(f"{int(bool(decide(step)))}\n")
-        lmp.command(f"variable lmpgran_stop file {RunFolder.STOP_VOTE}")
-        stop = str(lmp.extract_variable("lmpgran_stop")).strip() == "1"
-        lmp.command("variable lmpgran_stop delete")
-        return stop
+        word, stopping = ask(step)
+        shared = _shared_word(lmp, rank, int(word))
+        if stopping is not None:
+            raise stopping
+        if shared > 1:
+            stopped(shared)
+        return shared != 0
+
+    return at
+
+
+def shared_stop(lmp, on_steps, rank: int, stopped=lambda status: None):
+    """An ``on_steps`` callback (:func:`execute_pieces`) whose answer every MPI rank shares after every block: rank
+    0's ``on_steps(n)`` (the step at which a stop asked for writes its checkpoint, or None: 0), or minus the exit
+    status when it raised RunInterrupted (a stop without a checkpoint: passed to ``stopped`` on the other ranks),
+    which rank 0 raises again once every rank has the word.
+
+    A signal reaches every rank on its own; only rank 0's flag counts, so every rank stops at the same block and
+    writes the restart file (collective) there.  The word costs a file write and a broadcast per block."""
+    ask = _asked_every_rank(on_steps, rank, lambda status: -status)
+
+    def at(n):
+        word, stopping = ask(n)
+        shared = _shared_word(lmp, rank, word or 0)
+        if stopping is not None:
+            raise stopping
+        if shared < 0:
+            stopped(-shared)
+        return None if shared == 0 else shared
 
     return at
 
@@ -260,9 +318,10 @@ class LammpsEngine(Engine):
                 if plan.resume_step:  # a resumed attempt continues the run's log
                     lmp.command(f"log {self.log_name} append")
                 hooks.started(lammps_env.instance_info(lmp))
-                checkpoint = shared_decision(lmp, hooks.checkpoint, 0) if sp.converges and self.under_launcher() \
-                    else hooks.checkpoint
-                execute_pieces(lmp, split_input(plan.text), on_steps, checkpoint, hooks.relaxing)
+                checkpoint, steps_done = hooks.checkpoint, on_steps
+                if self.under_launcher():  # every rank stops where rank 0 does
+                    checkpoint, steps_done = shared_decision(lmp, checkpoint, 0), shared_stop(lmp, on_steps, 0)
+                execute_pieces(lmp, split_input(plan.text), steps_done, checkpoint, hooks.relaxing)
         except (LmpgranError, OSError):  # lmpgran's own (the engine failed, or is not installed), or the disk's
             raise
         except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
@@ -279,11 +338,13 @@ class LammpsEngine(Engine):
             plan = Plan.from_json(folder.read_plan())
             try:
                 with contextlib.chdir(folder.path):
-                    checkpoint = shared_decision(lmp, None, self.launcher_rank()) if sp.converges else lambda step: None
-                    execute_pieces(lmp, split_input(plan.text), lambda n: None, checkpoint)
+                    rank, stopped = self.launcher_rank(), []
+                    execute_pieces(lmp, split_input(plan.text), shared_stop(lmp, None, rank, stopped.append),
+                                   shared_decision(lmp, None, rank, stopped.append))
             except Exception as err:  # noqa: BLE001 - LAMMPS raises plain Exception with its ERROR text
                 raise EngineRunError(str(err)) from None
-        return {}
+        # a stop by a signal: every rank exits as rank 0 does (mpiexec may report the rank that ended first)
+        return {"exit_status": stopped[0]} if stopped else {}
 
     def output_offsets(self, folder, step):
         # the outputs are complete up to the checkpoint when it is recorded (the runner is in the
