@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -434,3 +435,51 @@ def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_
     before = lambda p: p.read_bytes().split(b"ITEM: TIMESTEP\n%d\n" % step)[0]
     assert before(full / "samples.liggghts") == before(cut / "samples.liggghts")
     assert profiles.load_run(cut).n_blocks == profiles.load_run(full).n_blocks == sp.n_blocks
+
+
+def test_liggghts_starts_with_sigint_and_sigterm_ignored(tmp_path, monkeypatch):
+    """A stop reaches LIGGGHTS only through the runner (which has a checkpoint written first): the child ignores
+    SIGINT and SIGTERM (SIG_IGN survives exec), and dies with its parent (PR_SET_PDEATHSIG)."""
+    fake = tmp_path / "liggghts"
+    fake.write_text("#!/bin/sh\nexec sleep 30\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv(liggghts_env.ENV_VARIABLE, str(fake))
+    process = liggghts_env.start("in.liggghts", tmp_path)
+    try:
+        deadline = time.time() + 10
+        while time.time() < deadline and "sleep" not in (Path(f"/proc/{process.pid}/cmdline").read_text()):
+            time.sleep(0.01)
+        status = dict(line.split(":\t", 1) for line in Path(f"/proc/{process.pid}/status").read_text().splitlines())
+        ignored = int(status["SigIgn"], 16)
+        assert ignored & (1 << (signal.SIGINT - 1)) and ignored & (1 << (signal.SIGTERM - 1))
+        process.send_signal(signal.SIGTERM)
+        with pytest.raises(subprocess.TimeoutExpired):
+            process.wait(0.3)  # still there
+    finally:
+        process.kill()
+        process.wait()
+
+
+class _Hooks:
+    def __init__(self):
+        self.asked, self.checkpoints = [], []
+
+    def stop_asked(self, step):
+        self.asked.append(step)
+        return True
+
+    def interrupted(self):
+        raise errors.RunInterrupted(signal.SIGINT, "run stopped by SIGINT")
+
+
+def test_a_stop_is_asked_of_liggghts_once_it_vibrates_and_given_up_after_a_while():
+    hooks, asked = _Hooks(), []
+    screen = liggghts._Screen(StatePoint(**LIGGGHTS), hooks, 0, ask=lambda: asked.append(True))
+    screen.poll(100.0)
+    assert asked == []  # still relaxing: the input would reset the request when the vibration starts
+    screen.vibrating = True
+    screen.poll(101.0)
+    screen.poll(102.0)
+    assert asked == [True] and hooks.asked == [0]  # asked once
+    with pytest.raises(errors.RunInterrupted):
+        screen.poll(100.0 + liggghts.STOP_WAIT_S + 0.5)  # no checkpoint came: the run keeps its last one
