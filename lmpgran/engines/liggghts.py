@@ -8,6 +8,12 @@ with the layer rule of :mod:`lmpgran.model.layers`), cached in the run folder.  
 follows LIGGGHTS's screen: its ``lmpgran: checkpoint STEP`` lines are checkpoints, its
 ``ERROR`` lines the failure's message.  The contact law goes into LIGGGHTS's material
 parameters and the seeds become primes (:mod:`lmpgran.engines.liggghts_params`).
+
+LIGGGHTS ignores SIGINT and SIGTERM and dies with the runner (:func:`lmpgran.engines.liggghts_env.start`).  A run
+that writes checkpoints reads :attr:`RunFolder.STOP_REQUEST` after every block that is no checkpoint (its input sets
+it to 0 when the vibration starts, so ``liggghts -in`` runs on; reading it changes nothing of the trajectory): on a
+signal the runner writes 1 there, LIGGGHTS writes a checkpoint at the end of the block under way and ends, and the
+runner records it and stops; when none comes within :data:`STOP_WAIT_S` it stops LIGGGHTS, keeping the last one.
 """
 
 from __future__ import annotations

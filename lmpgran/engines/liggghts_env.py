@@ -8,6 +8,10 @@ child process.  Two facts of LIGGGHTS 3.8.0 (Debian) shape how:
   the ``ERROR:`` line included — when stdout is a pipe.  It is therefore started
   under ``stdbuf -oL`` (line-buffered stdout), which keeps every line.
 
+It runs in a session of its own with SIGINT and SIGTERM ignored, and is killed when the runner dies
+(``PR_SET_PDEATHSIG``): a stop reaches it only as the runner's request for a checkpoint (see
+:mod:`lmpgran.engines.liggghts`).
+
 The command is ``$LMPGRAN_LIGGGHTS`` if set, else ``liggghts`` on the PATH.
 """
 
