@@ -211,6 +211,8 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
         return _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, resume, reuse, wait, position)
     except RunInterrupted as err:
         if not err.every_rank:  # stopped alone (while the bed relaxed): the other ranks would wait for rank 0
+            print(f"lmpgran: {err} (MPI rank {engine.launcher_rank()}: every rank stops with it)", file=sys.stderr,
+                  flush=True)
             engine.abort_launch(err.exit_status)
         raise
     except Exception as err:
