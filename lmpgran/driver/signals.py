@@ -2,7 +2,8 @@
 
 A first SIGINT (Ctrl-C, to the whole process group or to the parent alone) or SIGTERM (what
 SLURM and PBS send at the wall time) sets a flag; a run checks it between chunks of its
-vibration and stops with :class:`lmpgran.errors.RunInterrupted`, keeping its last checkpoint
+vibration and stops with :class:`lmpgran.errors.RunInterrupted`, after writing a checkpoint at the block it
+reached when its engine can (:func:`lmpgran.driver.runner.checkpoint_here_on_stop`), else keeping its last one
 (its manifest says running, its lock is free: it shows as *interrupted* and the next sweep
 resumes it).  A sweep forwards the stop to its workers, waits for them (a few seconds), and
 reports what it interrupted.  A second signal stops at once (the state on disk stays

@@ -10,8 +10,8 @@ of the queue and finally waited for, so two sweeps over one folder never run a p
 Runs execute in a local pool of worker processes (:class:`~lmpgran.driver.pool.WorkerPool`: one
 LAMMPS per process, ``OMP_NUM_THREADS=1``; a worker that dies fails only its point, which is
 retried once) or on a Dask cluster; a failing run is recorded and the sweep goes on.  SIGINT and
-SIGTERM stop it cleanly (:mod:`lmpgran.driver.signals`): running points keep their last checkpoint
-and :class:`lmpgran.errors.RunInterrupted` lists them.
+SIGTERM stop it cleanly (:mod:`lmpgran.driver.signals`): running points write a checkpoint at the block they
+reached (or keep their last one) and :class:`lmpgran.errors.RunInterrupted` lists them.
 """
 
 from __future__ import annotations
