@@ -63,8 +63,12 @@ def test_a_run_under_mpiexec_stops_when_converged_on_every_rank(tmp_path):
     assert not (tmp_path / "run" / RunFolder.STOP_VOTE).exists()
 
 
-def test_a_run_under_mpiexec_stopped_by_a_signal_checkpoints_at_the_block_rank_0_chose_and_resumes(tmp_path):
-    # SIGINT to the launch's group (mpiexec passes it to every rank, each sees it on its own): after every block
+@pytest.mark.parametrize(("signum", "to_group", "status"), [(signal.SIGINT, True, 130), (signal.SIGTERM, False, 143)],
+                         ids=["SIGINT-group", "SIGTERM-mpiexec"])
+def test_a_run_under_mpiexec_stopped_by_a_signal_checkpoints_at_the_block_rank_0_chose_and_resumes(
+        tmp_path, signum, to_group, status):
+    # SIGINT to the launch's group, or SIGTERM to mpiexec alone (it passes either to every rank, each sees it on its
+    # own): after every block
     # rank 0's word is every rank's, so all write the restart file at one block, off the checkpoint grid, and stop
     sp = StatePoint(n_particles=400, columns=10, gamma=2.5, cycles=60, transient_cycles=10, block_cycles=5)
     args = ["--n-particles", "400", "--columns", "10", "--gamma", "2.5", "--cycles", "60", "--transient-cycles", "10",
@@ -78,13 +82,13 @@ def test_a_run_under_mpiexec_stopped_by_a_signal_checkpoints_at_the_block_rank_0
     while time.time() < deadline and not (layers.exists() and layers.read_text().count("\n") > 40):
         time.sleep(0.02)  # the first sampling block is written
     sent = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)
+    (os.killpg if to_group else os.kill)(proc.pid, signum)
     out, _ = proc.communicate(timeout=60)
     took = time.monotonic() - sent
-    assert proc.returncode == 130 and "Traceback" not in out and "MPI_Abort" not in out, out
+    assert proc.returncode == status and "Traceback" not in out and "MPI_Abort" not in out, out
     assert took < 10, took
     print(f"signal to exit: {took:.2f} s")
-    assert out.count("stopped by SIGINT") == 1  # rank 0 reports, rank 1 exits as it does
+    assert out.count(f"stopped by {signal.Signals(signum).name}") == 1  # rank 0 reports, rank 1 exits as it does
     record = RunFolder(cut).read_checkpoint()
     step = record["step"]
     assert step % sp.block_steps == 0 and step > sp.transient_blocks * sp.block_steps
