@@ -392,8 +392,12 @@ gamma = [2.0]
 
 @pytest.mark.slow
 @needs_liggghts
-def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_and_resumes(tmp_path):
-    """SIGINT to the sweep's group between two checkpoints: LIGGGHTS (which ignores it) is asked for a checkpoint at
+@pytest.mark.parametrize(("signum", "to_group", "exit_status"), [(signal.SIGINT, True, 130),
+                                                                 (signal.SIGTERM, False, 143)],
+                         ids=["SIGINT-group", "SIGTERM-parent"])
+def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_and_resumes(tmp_path, signum,
+                                                                                            to_group, exit_status):
+    """SIGINT to the sweep's group (or SIGTERM to the sweep alone, which forwards it) between two checkpoints: LIGGGHTS (which ignores it) is asked for a checkpoint at
     the end of the block under way, the runner records it, stops LIGGGHTS and the point shows as interrupted there;
     the next sweep resumes it with every frame once and in order, the same run frame for frame up to the stop."""
     spec, root = tmp_path / "stop.toml", tmp_path / "runs"
@@ -408,10 +412,10 @@ def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_
     while time.time() < deadline and not ((record := RunFolder(cut).read_checkpoint()) and record["step"] >= periodic):
         time.sleep(0.01)
     sent = time.monotonic()
-    os.killpg(proc.pid, signal.SIGINT)
+    (os.killpg if to_group else os.kill)(proc.pid, signum)
     out, _ = proc.communicate(timeout=60)
     took = time.monotonic() - sent
-    assert proc.returncode == 130 and "Traceback" not in out, out
+    assert proc.returncode == exit_status and "Traceback" not in out, out
     assert took < 10, took
     print(f"signal to exit: {took:.2f} s")
     step = RunFolder(cut).read_checkpoint()["step"]
