@@ -423,6 +423,7 @@ def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_
     assert f"interrupted {sp.run_id} (Γ = 2): resumes from cycle {step / sp.steps_per_cycle:g}" in out, out
     assert (cut / RunFolder.restart_name(step)).exists() and not (cut / RunFolder.STOP_REQUEST).exists()
     assert RunFolder(cut).state() == runfolder.INTERRUPTED
+    assert f"lmpgran: checkpoint {step}\n" in (cut / "screen.liggghts").read_text()  # its screen copied to the end
     assert subprocess.run(["pgrep", "-f", str(cut)], check=False).returncode == 1  # LIGGGHTS did not outlive it
     status = subprocess.run([sys.executable, "-m", "lmpgran", "status", str(root / "stop")], capture_output=True,
                             text=True, check=False)

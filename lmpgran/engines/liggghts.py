@@ -234,6 +234,19 @@ def _next_line(lines):
         return ""
 
 
+def _copy_what_is_left(lines, copy):
+    """Copy the screen lines still queued or in the pipe (a run stopped early leaves some) to ``copy``, until the
+    reader's end (it comes once the process is gone) or a second without a line."""
+    while lines is not None:
+        try:
+            line = lines.get(timeout=1.0)
+        except queue.Empty:
+            return
+        if line is None:
+            return
+        copy.write(line)
+
+
 class LiggghtsEngine(Engine):
     """LIGGGHTS-PUBLIC 3.8 through its command (``$LMPGRAN_LIGGGHTS`` or ``liggghts`` on the PATH)."""
 
@@ -319,6 +332,7 @@ class LiggghtsEngine(Engine):
         with open(screen_path, "a") as copy:
             process = liggghts_env.start(self.resume_name if plan.resume_step else self.input_name, folder.path,
                                          None if plan.resume_step else self.log_name)
+            lines = None
             try:
                 lines = liggghts_env.screen_lines(process)
                 while (line := _next_line(lines)) is not None:
@@ -331,6 +345,7 @@ class LiggghtsEngine(Engine):
                 if process.poll() is None:
                     process.kill()
                     process.wait()
+                _copy_what_is_left(lines, copy)
                 for name in (*(p.name for p in folder.path.glob(vote_file("*"))), RunFolder.STOP_REQUEST):
                     folder.file(name).unlink(missing_ok=True)
         if (message := _failure(rc, screen.errors, screen.finished, screen.tail)) is not None:
