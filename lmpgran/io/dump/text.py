@@ -15,6 +15,7 @@ and reads it frame by frame, counting lines, so that the error names the line.
 
 from __future__ import annotations
 
+import collections
 import re
 import typing
 import warnings
@@ -30,7 +31,7 @@ from .files import DumpNotice, _first_line
 from .frame import _new_frame, _plain_columns
 from .text_atoms import _count_byte, _parse_block, _parse_block_slow
 from .text_header import _Header, _parse_header
-from .text_run import _next_item, _repeat_head, _Run, _RunReader
+from .text_run import _IN_FLIGHT, _next_item, _repeat_head, _Run, _RunReader
 
 _NON_SPACE = re.compile(rb"\S")
 _FRAME_START = re.compile(rb"(?m)^ITEM: (?:UNITS|TIME|TIMESTEP)\b")
@@ -85,14 +86,15 @@ class _TextReader(_RunReader):
     def fill(self):
         """Drop consumed bytes and read on into the rest of the buffer; False at the end of the file.
 
-        The buffer keeps its size (the bytes after ``pos`` moved to its front, two chunks or
-        more read after them, so that one batch is parsed while the next is found), growing
-        only for a frame larger than that, and is cut to what was read only at the end of the file.
+        The buffer keeps its size of two chunks (the bytes after ``pos`` moved to its front, the
+        rest of it read after them, so that batches are parsed while the next are found), growing
+        only for a frame larger than a chunk, and is cut to what was read only at the end of the
+        file.  (A buffer made anew costs its pages' faults: about 5 ms for 16 MiB.)
         """
         if self.eof:
             return False
         rest = len(self.buf) - self.pos
-        size = rest + max(2 * self.chunk, rest)
+        size = max(2 * self.chunk, 2 * rest)
         store = self.buf if isinstance(self.buf, bytearray) and len(self.buf) >= size else bytearray(size)
         store[:rest] = self.buf[self.pos:]
         with memoryview(store) as view, view[rest:] as free:
@@ -113,36 +115,40 @@ class _TextReader(_RunReader):
     def frames_iter(self):
         """Yield the frames of the file.
 
-        The atom lines of a batch's last run are parsed in polars's threads (a query in the
-        background) while the next batch is found in the same buffer and the frames parsed
-        before are yielded; the run's frames are yielded before that batch's, and the buffer is
-        not refilled while they are pending (a run whose lines do not check out is read again
-        from its start).
+        The atom lines of each run of frames are parsed in polars's threads (a query in the
+        background), up to :data:`_IN_FLIGHT` runs at once, while the next batch is found in the
+        same buffer and the frames parsed before are yielded.  Frames come out in file order: a
+        batch of other frames waits for every run before it, and the buffer is not refilled while
+        runs are pending (a run whose lines do not check out is read again from its start, and the
+        runs found after it are dropped).
         """
-        pending = None  # (the parse under way, its run) of the frames that come next
+        pending = collections.deque()  # (the parse under way, its run), oldest first
         while True:
-            batch = self.scan(can_fill=pending is None)
-            done = ()
-            if pending is not None:
-                done, pending = self.finish_run(*pending), None
-                if done is None:
-                    continue  # the run did not check out: the reader went back to its start (batch dropped)
-            if batch is None:
+            batch = self.scan(can_fill=not pending)
+            if batch and len(batch) == 1 and batch[0].__class__ is _Run:  # most batches: one run
+                pending.append((self.start_run(batch[0]), batch[0]))
+                if len(pending) < _IN_FLIGHT:
+                    continue  # find the next run while this one is parsed
+                batch = []
+            # the oldest run's frames (every run's before a batch of other frames, or at the end of the file)
+            rewound = False
+            while pending:
+                done = self.finish_run(*pending.popleft())
+                if done is None:  # the run did not check out: the reader went back to its start
+                    pending.clear()
+                    rewound = True
+                    break
                 yield from done
-                return
-            last = batch[-1] if batch and batch[-1].__class__ is _Run else None
-            if last is not None and len(batch) == 1:
-                # a batch that is one run (most batches): its parse starts before the frames parsed last are
-                # yielded, so that polars parses while the caller works on them
-                pending = (self.start_run(last), last)
-                yield from done
+                if batch == []:
+                    break
+            if rewound or batch == []:
                 continue
-            yield from done
-            if last is not None:
-                batch = batch[:-1]
-            yield from self.emit(batch)
+            if batch is None:
+                return
+            last = batch[-1] if batch[-1].__class__ is _Run else None
+            yield from self.emit(batch[:-1] if last is not None else batch)
             if last is not None and self.pos >= last.spans[-1][1]:  # (emit did not go back)
-                pending = (self.start_run(last), last)
+                pending.append((self.start_run(last), last))
 
     # ----------------------------------------------------------------------- finding frames
 

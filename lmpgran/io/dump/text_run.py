@@ -44,6 +44,9 @@ class _Run(typing.NamedTuple):
     times: list | None = None  # each frame's ITEM: TIME (None: the dump has none)
 
 
+#: Runs of frames parsed at once (polars's queries in the background) while the reader goes on.
+_IN_FLIGHT = 2
+
 _TIME = b"ITEM: TIME\n"
 _TIMESTEP = b"ITEM: TIMESTEP\n"
 
