@@ -8,6 +8,8 @@ files with a few bytes changed.
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -249,6 +251,36 @@ def test_a_line_with_a_value_too_many_inside_a_run_is_named(tmp_path, columns, n
     with pytest.raises(dump.DumpFormatError, match="atom line has 8 values, the header names 7 columns") as err:
         dump.read_frames(path, columns=columns)
     assert err.value.line == long_line + 1 and err.value.frames_complete == 2
+
+
+def test_a_reader_stopped_early_or_sent_back_leaves_no_parse_behind(tmp_path):
+    """polars 2.2 aborts the process when a query in the background finishes after its handle is gone: a reader
+    the caller stops after 1 to 4,000 frames (runs in flight) and readers sent back by damage (1 KiB chunks) wait
+    for theirs.  The dump is bed2d.lammpstrj's frames (LAMMPS's) 2,000 times over, 10 MB, steps renumbered."""
+    blob = (DATA / "bed2d.lammpstrj").read_bytes()
+    frames = [b"ITEM: TIMESTEP\n" + f for f in blob.split(b"ITEM: TIMESTEP\n")[1:]]
+    with open(tmp_path / "long.lammpstrj", "wb") as out:
+        for i in range(2000):
+            out.writelines(b"ITEM: TIMESTEP\n%d\n" % (5 * i + k) + f.split(b"\n", 2)[2] for k, f in enumerate(frames))
+    damaged = bytearray((tmp_path / "long.lammpstrj").read_bytes()[:300_000])
+    damaged[150_000:150_004] = b"ITEM"
+    (tmp_path / "damaged.lammpstrj").write_bytes(bytes(damaged))
+    code = f"""
+import gc, itertools, time, warnings
+from lmpgran.io import dump
+for n in (1, 500, 1000, 2000, 3000, 4000) * 3:
+    reader = dump.read({str(tmp_path / "long.lammpstrj")!r})
+    assert sum(1 for _ in itertools.islice(reader, n)) == n
+    del reader
+    gc.collect()
+warnings.simplefilter("ignore")
+for _ in range(5):
+    frames = dump.read_frames({str(tmp_path / "damaged.lammpstrj")!r}, strict=False, chunk_bytes=1024)
+time.sleep(0.5)
+print("still here")
+"""
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0 and "still here" in done.stdout, done.stderr[-2000:]
 
 
 def test_a_run_of_frames_equals_frames_read_one_by_one():

@@ -19,6 +19,7 @@ them shows that every frame had its number of lines.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
 
@@ -192,11 +193,23 @@ def _first_line(piece):
 
 
 class _PolarsParse:
-    """A polars query under way (:func:`_start_block_polars`); ``result()`` waits for it and checks it."""
+    """A polars query under way (:func:`_start_block_polars`); ``result()`` waits for it and checks it.
+
+    Its result must be fetched before it is dropped: polars 2.2 aborts the whole process (a panic in
+    its thread pool) when a query in the background finishes after its handle is gone, cancelled or
+    not.  So a parse dropped unfetched (the reader went back, the caller stopped reading) waits for
+    its query when it is collected.
+    """
 
     def __init__(self, pl, query, use, n_lines, strings, trailing):
         self.pl, self.query, self.use, self.n_lines, self.strings, self.trailing = pl, query, use, n_lines, strings, \
             trailing
+        self.fetched = False
+
+    def __del__(self):
+        if not self.fetched:
+            with contextlib.suppress(Exception):
+                self.query.fetch_blocking()
 
     def result(self):
         pl, n_lines = self.pl, self.n_lines
@@ -204,6 +217,8 @@ class _PolarsParse:
             table = self.query.fetch_blocking()
         except (pl.exceptions.PolarsError, ValueError, OverflowError, pl.exceptions.PanicException):
             return None  # a value that is not a number: the caller diagnoses
+        finally:
+            self.fetched = True
         if table.height != n_lines + 1:
             return None
         nulls = dict(zip(table.columns, table.null_count().row(0)))  # an empty or missing value is null
