@@ -1,6 +1,6 @@
 """The atom lines of text dump frames → one array per column.
 
-Four parsers, fastest first: polars's CSV reader (:func:`_parse_block_polars`, when polars is
+Four parsers, fastest first: polars's CSV reader (:func:`_start_block_polars`, when polars is
 installed), pandas's C tokenizer (:func:`_parse_block_pandas`), numpy's ``loadtxt`` when neither
 is there (:func:`_parse_block_numpy`; all give the same numbers, which a test checks), and token
 by token (:func:`_parse_block_slow`) for valid blocks the fast ones reject (ids written as '1.0',
@@ -149,13 +149,9 @@ def _layout(blob, names):
     return ([*names, _TRAILING] if trailing else list(names)), trailing
 
 
-def _parse_block_polars(pl, blob, names, use, n_lines, strings=frozenset()):
-    """:func:`_parse_block` with polars's CSV reader (``pl``: the polars module)."""
-    return _start_block_polars(pl, blob, names, use, n_lines, strings).result()
-
-
 def _start_block_polars(pl, blob, names, use, n_lines, strings=frozenset()):
-    """Start :func:`_parse_block_polars` as a polars query in the background (``result()`` collects it).
+    """:func:`_parse_block` with polars's CSV reader (``pl``: the polars module), started as a query in the
+    background (``result()`` collects it).
 
     polars takes the number of values per line from the first line and reads a longer line after it without a
     word, so a *head* line with one value more than the columns goes first: its last column (``_EXTRA``) must
