@@ -61,6 +61,15 @@ class _Stop(typing.NamedTuple):
     line: int | None = None
 
 
+#: The buffer holds this many chunks, and a batch of frames is at most a chunk over this many.  Small batches
+#: keep polars's threads busy (up to :data:`~lmpgran.io.dump.text_run._IN_FLIGHT` in the background) while the
+#: reader finds the next ones; a larger buffer is emptied (every run parsed) before a refill less often.
+#: Measured on the 100-atom bed dump: 2 MiB batches in a 32 MiB buffer read it about 20 % faster than 4 MiB
+#: batches in 16 MiB (docs/speed.md).
+BUFFER_CHUNKS = 4
+BATCHES_PER_CHUNK = 4
+
+
 class _TextReader(_RunReader):
     """One text dump being read: its buffer, line count and the frames done so far."""
 
@@ -86,7 +95,7 @@ class _TextReader(_RunReader):
     def fill(self):
         """Drop consumed bytes and read on into the rest of the buffer; False at the end of the file.
 
-        The buffer keeps its size of two chunks (the bytes after ``pos`` moved to its front, the
+        The buffer keeps its size of :data:`BUFFER_CHUNKS` chunks (the bytes after ``pos`` moved to its front, the
         rest of it read after them, so that batches are parsed while the next are found), growing
         only for a frame larger than a chunk, and is cut to what was read only at the end of the
         file.  (A buffer made anew costs its pages' faults: about 5 ms for 16 MiB.)
@@ -94,7 +103,7 @@ class _TextReader(_RunReader):
         if self.eof:
             return False
         rest = len(self.buf) - self.pos
-        size = max(2 * self.chunk, 2 * rest)
+        size = max(BUFFER_CHUNKS * self.chunk, 2 * rest)
         store = self.buf if isinstance(self.buf, bytearray) and len(self.buf) >= size else bytearray(size)
         store[:rest] = self.buf[self.pos:]
         with memoryview(store) as view, view[rest:] as free:
@@ -159,7 +168,7 @@ class _TextReader(_RunReader):
         ``can_fill`` False (frames before these are still being parsed), only what the buffer
         holds, possibly an empty list, and no damage is acted on yet.
         """
-        batch, size = [], self.chunk // 2
+        batch, size = [], self.chunk // BATCHES_PER_CHUNK
         while True:
             if self.repeat is not None and self.pos >= self.careful_until:
                 run = self.fast_run(batch[0].start if batch else self.pos, size)

@@ -45,7 +45,7 @@ class _Run(typing.NamedTuple):
 
 
 #: Runs of frames parsed at once (polars's queries in the background) while the reader goes on.
-_IN_FLIGHT = 2
+_IN_FLIGHT = 8
 
 _TIME = b"ITEM: TIME\n"
 _TIMESTEP = b"ITEM: TIMESTEP\n"
