@@ -12,12 +12,19 @@ replicas' within-run errors, √(Σ err²)/K, and the between-replica standard e
 replicas ran, and the wall time of each way and their ratio.  Usage::
 
     python benchmarks/bench_convergence.py [--preset paper_sine_n100_w4] [--replicas 2] [--root runs/bench_convergence]
+        [--record docs/data/convergence_cost.jsonl]
+
+``--record`` appends the measurement as one JSON line; ``--table FILE`` prints the markdown table of the
+lines recorded in FILE (one row per sweep and the totals) and runs nothing.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
+import json
 import math
+import os
 import time
 from pathlib import Path
 
@@ -46,7 +53,12 @@ def main(argv=None):
     parser.add_argument("--workers", type=int, default=None)
     parser.add_argument("--root", default="runs/bench_convergence")
     parser.add_argument("--min-blocks", type=int, default=8, help="blocks every replica runs at least (default 8)")
+    parser.add_argument("--record", default=None, help="append the measurement to this file as a JSON line")
+    parser.add_argument("--table", default=None, help="print the table of the measurements recorded in this file")
     args = parser.parse_args(argv)
+    if args.table:
+        print(markdown_table([json.loads(line) for line in Path(args.table).read_text().splitlines() if line.strip()]))
+        return 0
     root = Path(args.root)
     old_spec = sweep.builtin_spec(args.preset)
     old_wall, old, _ = timed_sweep(old_spec, root, args.workers)
@@ -76,7 +88,33 @@ def main(argv=None):
     worst_new = float((table["new err from within [cm]"] / table["new T_f [cm]"]).max())
     print(f"largest relative error: old {target:.4g}, new {worst_new:.4g} (from within-run errors)")
     print(f"wall time: old {old_wall:.0f} s, new {new_wall:.0f} s, new/old = {new_wall / old_wall:.2f}")
+    if args.record:
+        record = {"preset": old_spec.name, "points": len(old), "cycles": cycles, "replicas": args.replicas,
+                  "min_cycles": minimum, "old_wall_s": old_wall, "new_wall_s": new_wall, "old_worst_rel_err": target,
+                  "new_worst_rel_err": worst_new, "target_per_replica": per_replica,
+                  "date": datetime.date.today().isoformat(), "cores": os.cpu_count(),
+                  "rows": json.loads(table.to_json(orient="records"))}
+        Path(args.record).parent.mkdir(parents=True, exist_ok=True)
+        with open(args.record, "a") as out:
+            out.write(json.dumps(record) + "\n")
     return 0 if np.isfinite(new_wall) else 1
+
+
+def markdown_table(records):
+    """The recorded sweeps as a markdown table: per sweep the wall times, their ratio and the worst errors."""
+    lines = [("| sweep | points | old: one 2000-cycle run per point [s] | new: replicas that stop when converged [s] "
+             "| new/old | largest relative T_f error old / new | cycles per replica (min–max) | measured |"),
+             "|---|---|---|---|---|---|---|---|"]
+    for r in records:
+        cycles = [int(c) for row in r["rows"] for c in str(row["new cycles per replica"]).split("/")]
+        lines.append(f"| {r['preset']} | {r['points']} | {r['old_wall_s']:.0f} | {r['new_wall_s']:.0f} "
+                     f"| {r['new_wall_s'] / r['old_wall_s']:.2f} | {100 * r['old_worst_rel_err']:.2f} % / "
+                     f"{100 * r['new_worst_rel_err']:.2f} % | {min(cycles)}–{max(cycles)} | {r['date']} |")
+    old = sum(r["old_wall_s"] for r in records)
+    new = sum(r["new_wall_s"] for r in records)
+    lines.append(f"| all {len(records)} | {sum(r['points'] for r in records)} | {old:.0f} | {new:.0f} "
+                 f"| {new / old:.2f} | | | |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
