@@ -114,3 +114,26 @@ def test_bad_run_controls_are_one_line_errors(tmp_path, args, key):
 def test_run_controls_leave_the_run_id_alone():
     assert StatePoint(gamma=2.0, target_error=0.03).run_id == StatePoint(gamma=2.0).run_id
     assert StatePoint(engine="liggghts", target_error=0.03).run_id == StatePoint(engine="liggghts").run_id
+
+
+def _stopping_study():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "docs" / "stopping.py"
+    spec = importlib.util.spec_from_file_location("stopping_study", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_stopping_at_the_target_keeps_t_f_unbiased_and_its_intervals_honest_after_8_blocks():
+    """Synthetic runs (known Fermi truth) stopped by the rule: from 8 blocks on it covers as a fixed-length run
+    does; stopping from 3 blocks on favours the runs whose error came out small (docs/stopping.md)."""
+    study = _stopping_study()
+    name, truth = study.cases()[0]
+    rows = {row["minimum"]: row for row in study.study_case(truth, trials=200, max_blocks=30, seed=20261222)}
+    assert rows[8]["not converged"] == 0
+    assert abs(rows[8]["bias"]) <= 0.02
+    assert 0.60 <= rows[8]["coverage"] <= 0.76
+    assert rows[3]["coverage"] < rows[8]["coverage"] - 0.05

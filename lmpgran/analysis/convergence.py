@@ -44,7 +44,14 @@ class Progress:
 
 def progress(run_dir, blocks=None) -> Progress:
     """T_f error of a run folder's live profile (its first ``blocks`` blocks, default all)."""
-    profile = profiles.load_run(Path(run_dir), "mean")
+    return profile_progress(profiles.load_run(Path(run_dir), "mean"), blocks)
+
+
+def profile_progress(profile, blocks=None) -> Progress:
+    """T_f error of a :class:`~lmpgran.analysis.profiles.Profile` from its first ``blocks`` blocks (default all).
+
+    What :func:`progress` judges a run by (the stopping rule's input; ``docs/stopping.py`` tests the rule with it).
+    """
     if blocks is not None:
         profile = profiles.from_blocks(profile.occupancy_blocks[:blocks] * profile.columns, profile.layer,
                                        profile.diameter, profile.columns, profile.samples_per_block,
