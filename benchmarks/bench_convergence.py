@@ -103,17 +103,20 @@ def main(argv=None):
 def markdown_table(records):
     """The recorded sweeps as a markdown table: per sweep the wall times, their ratio and the worst errors."""
     lines = [("| sweep | points | old: one 2000-cycle run per point [s] | new: replicas that stop when converged [s] "
-             "| new/old | largest relative T_f error old / new | cycles per replica (min–max) | measured |"),
-             "|---|---|---|---|---|---|---|---|"]
+             "| new/old | largest relative T_f error old / new | cycles per replica (min–max) "
+             "| cycles new/old | the floor: replicas × minimum / cycles | measured |"),
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in records:
         cycles = [int(c) for row in r["rows"] for c in str(row["new cycles per replica"]).split("/")]
         lines.append(f"| {r['preset']} | {r['points']} | {r['old_wall_s']:.0f} | {r['new_wall_s']:.0f} "
                      f"| {r['new_wall_s'] / r['old_wall_s']:.2f} | {100 * r['old_worst_rel_err']:.2f} % / "
-                     f"{100 * r['new_worst_rel_err']:.2f} % | {min(cycles)}–{max(cycles)} | {r['date']} |")
+                     f"{100 * r['new_worst_rel_err']:.2f} % | {min(cycles)}–{max(cycles)} "
+                     f"| {sum(cycles) / (r['points'] * r['cycles']):.2f} | {r['replicas'] * r['min_cycles'] / r['cycles']:.2f} "
+                     f"| {r['date']} |")
     old = sum(r["old_wall_s"] for r in records)
     new = sum(r["new_wall_s"] for r in records)
     lines.append(f"| all {len(records)} | {sum(r['points'] for r in records)} | {old:.0f} | {new:.0f} "
-                 f"| {new / old:.2f} | | | |")
+                 f"| {new / old:.2f} | | | | | |")
     return "\n".join(lines)
 
 

@@ -131,7 +131,7 @@ def test_stopping_at_the_target_keeps_t_f_unbiased_and_its_intervals_honest_afte
     """Synthetic runs (known Fermi truth) stopped by the rule: from 8 blocks on it covers as a fixed-length run
     does; stopping from 3 blocks on favours the runs whose error came out small (docs/stopping.md)."""
     study = _stopping_study()
-    name, truth = study.cases()[0]
+    _name, truth = study.cases()[0]
     rows = {row["minimum"]: row for row in study.study_case(truth, trials=200, max_blocks=30, seed=20261222)}
     assert rows[8]["not converged"] == 0
     assert abs(rows[8]["bias"]) <= 0.02
