@@ -27,8 +27,8 @@ converts whichever of ``x``/``xs``/``xu``/``xsu`` (and image flags) a dump has i
 coordinates.  ``columns=[…]`` converts only the columns asked for, ``id`` and the columns
 of the positions always among them.
 
-Memory is bounded by a chunk of the file (``chunk_bytes``, default 8 MiB) or by one
-frame if that is larger, never by the file.
+Memory is bounded by a few chunks of the file (``chunk_bytes``, default 8 MiB: the text reader keeps
+four in its buffer, the binary one one) or by one frame if that is larger, never by the file.
 
 A damaged file raises :class:`DumpFormatError`, naming the file, the line (text) or byte
 offset (binary) and how many frames were complete before it.  With ``strict=False`` the
