@@ -51,6 +51,26 @@ def test_a_run_that_cannot_reach_its_target_stops_at_max_cycles_and_says_so(tmp_
     assert row["not converged"] and row["cycles run"] == pytest.approx(40) and row["blocks"] == 6
 
 
+@pytest.mark.slow
+def test_a_sweep_run_that_ran_past_its_cycles_is_finished_to_status_and_reused_by_the_next_sweep(tmp_path, capsys):
+    # the folder's statepoint.json has no target_error: its outputs (6 blocks, not the 4 of its cycles) are checked
+    # against the blocks its manifest records, so it is neither "damaged" to status nor set aside and rerun
+    from lmpgran import cli
+    from lmpgran.driver import damage, sweep
+
+    spec = sweep.SweepSpec("past", {**BASE, "target_error": 0.001, "max_cycles": 40}, {"gamma": [2.5]})
+    first = sweep.run_sweep(spec, root=tmp_path, workers=1, progress=False)
+    run_dir = first[0].run_dir
+    manifest = RunFolder(run_dir).read_manifest()
+    assert manifest["vibration"]["blocks"] == 6 > first[0].statepoint.n_blocks
+    assert damage.damage(RunFolder(run_dir)) is None
+    assert cli.main(["status", str(tmp_path / "past")]) == 0
+    assert "1 finished" in capsys.readouterr().out
+    again = sweep.run_sweep(spec, root=tmp_path, workers=1, progress=False)
+    assert again[0].status == "reused" and not list((tmp_path / "past").glob("*.damaged-*"))
+    assert RunFolder(run_dir).read_manifest()["attempts"] == manifest["attempts"]
+
+
 def _run_in_child(sp, run_dir):
     code = (f"import json; from lmpgran.driver import runner; from lmpgran.model.params import StatePoint; "
             f"runner.run(StatePoint.from_dict(json.loads({json.dumps(sp.to_dict())!r})), {str(run_dir)!r}, "

@@ -22,7 +22,7 @@ from lmpgran.errors import EngineRunError, LmpgranError
 from lmpgran.io import runfolder
 from lmpgran.io.checkpoints import Checkpoint, falls_back
 from lmpgran.io.runfolder import RunFolder
-from lmpgran.model.runlength import sampling_blocks
+from lmpgran.model.runlength import finished_blocks
 
 
 def stamp() -> str:
@@ -55,7 +55,7 @@ def damage(folder: RunFolder, run_id: str | None = None) -> str | None:
         return None
     try:
         sp = folder.statepoint()
-        engines.get(sp.engine).check_outputs(sp, folder, sampling_blocks(sp, manifest))
+        engines.get(sp.engine).check_outputs(sp, folder, finished_blocks(sp, manifest))
     except (LmpgranError, OSError, ValueError) as err:
         what = err.engine_message if isinstance(err, EngineRunError) else str(err)
         return f"finished, but its outputs are not complete: {' '.join(what.split())}"

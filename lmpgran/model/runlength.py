@@ -29,3 +29,15 @@ def sampling_blocks(sp, manifest=None):
     if sp.converges and done:
         return int(done["blocks"])
     return sp.n_blocks
+
+
+def finished_blocks(sp, manifest):
+    """Blocks a finished run's outputs hold: those its manifest records (``vibration.blocks``), else
+    :func:`sampling_blocks`.
+
+    What a folder says of itself, for checks made without the StatePoint the run was asked for: the
+    folder's ``statepoint.json`` has no run controls (``target_error``), so a run that converged after
+    more blocks than its ``cycles`` would otherwise look short of none and long by some.
+    """
+    recorded = (manifest or {}).get("vibration", {}).get("blocks")
+    return int(recorded) if recorded is not None else sampling_blocks(sp, manifest)
