@@ -141,10 +141,11 @@ def test_a_worker_killed_midway_is_replaced_and_its_point_retried(tmp_path, unin
     assert _profiles(root).keys() == uninterrupted.keys()
 
 
-def test_a_damaged_folder_is_named_set_aside_and_rerun(tmp_path, uninterrupted):
+def test_a_damaged_folder_is_named_set_aside_and_rerun(tmp_path, uninterrupted_root, uninterrupted):
+    import shutil
+
     root = tmp_path / "runs"
-    done = _run(_command(tmp_path, root))
-    assert done.returncode == 0
+    shutil.copytree(uninterrupted_root, root)  # a finished sweep, then damaged
     folders = sorted(p for p in (root / "faults").glob("*") if p.is_dir())
     manifest = folders[0] / RunFolder.MANIFEST
     manifest.write_text(manifest.read_text()[:120])  # truncated

@@ -382,12 +382,22 @@ def test_a_liggghts_run_that_cannot_reach_its_target_stops_at_max_cycles(tmp_pat
 LIGGGHTS_SWEEP = """name = "stop"
 [base]
 engine = "liggghts"
-cycles = 200
+cycles = 60
 transient_cycles = 10
 block_cycles = 5
 [grid]
 gamma = [2.0]
 """
+#: The sweep's one point: 12 blocks, checkpoints on the grid at blocks 5 and 10; a stop after the first lands between.
+STOP_POINT = StatePoint(engine="liggghts", gamma=2.0, cycles=60, transient_cycles=10, block_cycles=5)
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_liggghts_run(tmp_path_factory):
+    """STOP_POINT run without a stop, once for both signals."""
+    full = tmp_path_factory.mktemp("liggghts_full") / "full"
+    runner.run(STOP_POINT, full, progress=False)
+    return full
 
 
 @pytest.mark.slow
@@ -395,15 +405,15 @@ gamma = [2.0]
 @pytest.mark.parametrize(("signum", "to_group", "exit_status"), [(signal.SIGINT, True, 130),
                                                                  (signal.SIGTERM, False, 143)],
                          ids=["SIGINT-group", "SIGTERM-parent"])
-def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_and_resumes(tmp_path, signum,
-                                                                                            to_group, exit_status):
+def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_and_resumes(
+        tmp_path, signum, to_group, exit_status, uninterrupted_liggghts_run):
     """SIGINT to the sweep's group (or SIGTERM to the sweep alone, which forwards it) between two checkpoints: LIGGGHTS (which ignores it) is asked for a checkpoint at
     the end of the block under way, the runner records it, stops LIGGGHTS and the point shows as interrupted there;
     the next sweep resumes it with every frame once and in order, the same run frame for frame up to the stop."""
     spec, root = tmp_path / "stop.toml", tmp_path / "runs"
     spec.write_text(LIGGGHTS_SWEEP)
     command = [sys.executable, "-m", "lmpgran", "sweep", str(spec), "--root", str(root), "--workers", "1", "-q"]
-    sp = StatePoint(engine="liggghts", gamma=2.0, cycles=200, transient_cycles=10, block_cycles=5)
+    sp = STOP_POINT
     cut = root / "stop" / sp.run_id
     periodic = runner.CHECKPOINT_EVERY * sp.block_steps
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -433,8 +443,7 @@ def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_
     assert again.returncode == 0, again.stdout + again.stderr
     manifest = RunFolder(cut).read_manifest()
     assert manifest["status"] == "finished" and [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
-    full = tmp_path / "full"
-    runner.run(sp, full, progress=False)
+    full = uninterrupted_liggghts_run
     frame_steps = lambda p: [int(b.split(b"\n", 2)[1]) for b in p.read_bytes().split(b"ITEM: TIMESTEP")[1:]]
     assert frame_steps(full / "samples.liggghts") == frame_steps(cut / "samples.liggghts")  # once each, in order
     before = lambda p: p.read_bytes().split(b"ITEM: TIMESTEP\n%d\n" % step)[0]

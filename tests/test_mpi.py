@@ -63,18 +63,31 @@ def test_a_run_under_mpiexec_stops_when_converged_on_every_rank(tmp_path):
     assert not (tmp_path / "run" / RunFolder.STOP_VOTE).exists()
 
 
+#: A bed whose blocks last long enough to stop between them: 6 blocks, the checkpoint grid at block 5.
+STOP_POINT = StatePoint(n_particles=400, columns=10, gamma=2.5, cycles=30, transient_cycles=10, block_cycles=5)
+STOP_LAUNCH = [mpiexec_executable(), "-n", "2", sys.executable, "-m", "lmpgran", "run", "--n-particles", "400",
+               "--columns", "10", "--gamma", "2.5", "--cycles", "30", "--transient-cycles", "10", "--block-cycles", "5",
+               "-q", "-o"]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted_mpi_run(tmp_path_factory):
+    """STOP_POINT on two ranks without a stop, once for both signals."""
+    full = tmp_path_factory.mktemp("mpi_full") / "full"
+    done = subprocess.run([*STOP_LAUNCH, str(full)], capture_output=True, text=True, timeout=300, check=False)
+    assert done.returncode == 0, done.stdout + done.stderr
+    return full
+
+
 @pytest.mark.parametrize(("signum", "to_group", "status"), [(signal.SIGINT, True, 130), (signal.SIGTERM, False, 143)],
                          ids=["SIGINT-group", "SIGTERM-mpiexec"])
 def test_a_run_under_mpiexec_stopped_by_a_signal_checkpoints_at_the_block_rank_0_chose_and_resumes(
-        tmp_path, signum, to_group, status):
+        tmp_path, signum, to_group, status, uninterrupted_mpi_run):
     # SIGINT to the launch's group, or SIGTERM to mpiexec alone (it passes either to every rank, each sees it on its
     # own): after every block
     # rank 0's word is every rank's, so all write the restart file at one block, off the checkpoint grid, and stop
-    sp = StatePoint(n_particles=400, columns=10, gamma=2.5, cycles=60, transient_cycles=10, block_cycles=5)
-    args = ["--n-particles", "400", "--columns", "10", "--gamma", "2.5", "--cycles", "60", "--transient-cycles", "10",
-            "--block-cycles", "5", "-q"]
-    launch = [mpiexec_executable(), "-n", "2", sys.executable, "-m", "lmpgran", "run", *args, "-o"]
-    cut, full = tmp_path / "cut", tmp_path / "full"
+    sp, launch = STOP_POINT, STOP_LAUNCH
+    cut, full = tmp_path / "cut", uninterrupted_mpi_run
     proc = subprocess.Popen([*launch, str(cut)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     layers = cut / "layers_mean.txt"
@@ -98,8 +111,6 @@ def test_a_run_under_mpiexec_stopped_by_a_signal_checkpoints_at_the_block_rank_0
     assert again.returncode == 0, again.stdout + again.stderr
     manifest = RunFolder(cut).read_manifest()
     assert manifest["status"] == "finished" and [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
-    done = subprocess.run([*launch, str(full)], capture_output=True, text=True, timeout=300, check=False)
-    assert done.returncode == 0, done.stdout + done.stderr
     data = lambda path: [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
     for name in ("layers_mean.txt", "layers_floor.txt", "com.txt"):  # two ranks both times: the same run
         assert data(cut / name) == data(full / name), name

@@ -125,7 +125,11 @@ def test_runs_of_an_earlier_spec_are_left_out(paper_root, tmp_path):
 
 
 @pytest.mark.slow
-def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(tmp_path):
+def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(paper_root, tmp_path):
+    import shutil
+
+    for name in ("paper_sine_n100_w4_quick", "beyond_damping_quick", "beyond_stiffness_quick"):
+        shutil.copytree(paper_root / name, tmp_path / name)  # replica 0 of each point: the module's run, reused
     bed = {"n_particles": 100, "columns": 4, "waveform": "sine", **TINY}
     for spec in (sweep.SweepSpec("paper_sine_n100_w4_quick", bed, {"gamma": [2.0, 3.0, 4.0]}, replicas=2),
                  sweep.SweepSpec("beyond_damping_quick", {**bed, "gamma": 2.0}, {"damping": [1000.0, 2500.0]},

@@ -269,11 +269,11 @@ def test_status_lists_pending_points(tmp_path, capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize("waveform", ["sine", "triangle"])
 def test_a_run_stopped_by_a_signal_checkpoints_where_it_stops_and_resumes_bit_for_bit(tmp_path, waveform):
-    # the default grid checkpoints every 5 blocks; a stop between them writes a checkpoint at the block it reached,
-    # and the resumed run is the uninterrupted one (the sine floor is defined anew at every block)
-    sp = StatePoint(n_particles=400, columns=10, gamma=2.5, waveform=waveform, cycles=60, transient_cycles=10,
+    # the default grid checkpoints every 5 blocks (of 6 here); a stop between them writes a checkpoint at the block it
+    # reached, and the resumed run is the uninterrupted one (the sine floor is defined anew at every block)
+    sp = StatePoint(n_particles=400, columns=10, gamma=2.5, waveform=waveform, cycles=30, transient_cycles=10,
                     block_cycles=5)
-    args = ["--n-particles", "400", "--columns", "10", "--gamma", "2.5", "--waveform", waveform, "--cycles", "60",
+    args = ["--n-particles", "400", "--columns", "10", "--gamma", "2.5", "--waveform", waveform, "--cycles", "30",
             "--transient-cycles", "10", "--block-cycles", "5", "-q"]
     cut = tmp_path / "cut"
     proc = subprocess.Popen([sys.executable, "-m", "lmpgran", "run", *args, "-o", str(cut)], stdout=subprocess.PIPE,
