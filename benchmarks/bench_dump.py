@@ -6,6 +6,9 @@ LAMMPS itself writes the dumps (text and binary, columns ``id type x y z vx vy v
 * ``big``: an fcc Lennard-Jones crystal of 100 800 atoms (few large frames);
 * ``bed10``: the bed dump ten times over (a 2 GB file, for the memory comparison).
 
+On the text dumps it also times polars's parse of the atom lines alone, joined beforehand (no
+frames found or made): the ceiling of any reader that parses with polars, against pandas.
+
 Each reader then reads ``id`` and the positions of every frame into numpy arrays, in a fresh
 process so that its peak memory is its own; the time excludes imports.  The readers take turns
 (lmpgran, pandas, lmpgran, pandas …), so that a busy machine slows both alike; MDAnalysis runs
@@ -97,6 +100,28 @@ def run(path):
         ids, xyz = u.atoms.ids, u.atoms.positions
         n += ids.size
     return n
+""",
+    "polars parse alone": """
+import sys
+import numpy as np
+import polars  # (imported before the clock starts, as for lmpgran)
+from lmpgran.io.dump import text_atoms
+# outside the clock: the atom blocks cut out and joined with their sentinel lines, as the reader hands them over
+raw = open(sys.argv[1], "rb").read()
+frames = raw.split(b"ITEM: TIMESTEP\\n")[1:]
+names = tuple(frames[0].split(b"ITEM: ATOMS ", 1)[1].split(b"\\n", 1)[0].decode().split())
+blocks = [f.split(b"ITEM: ATOMS ", 1)[1].split(b"\\n", 1)[1] for f in frames]
+del raw, frames
+n = blocks[0].count(b"\\n")
+sentinel = " ".join("-1" if c == "id" else "0" for c in names).encode() + b"\\n"
+blob = sentinel.join(blocks) + sentinel
+k = len(blocks)
+del blocks
+def run(path):
+    # polars's share of the reader: the parse (and the sentinels' check) alone, no finding, no frames
+    table = text_atoms.start_block(blob, names, ("id", "x", "y", "z"), k * (n + 1), frozenset(),
+                                   np.arange(n, k * (n + 1), n + 1)).result()
+    return table["id"].size - k
 """,
     "pandas.read_csv": """
 import pandas as pd
@@ -201,7 +226,7 @@ def main(argv=None):
                 row = {"MB": size / 1e6}
                 rate, _ = median_rate(lambda p=path: measure_cat(p), size, args.repeats)
                 row["cat MB/s"] = rate
-                turns = ["lmpgran"] + ([] if kind == "bin" else ["pandas.read_csv"])
+                turns = ["lmpgran"] + ([] if kind == "bin" else ["pandas.read_csv", "polars parse alone"])
                 runs = {reader: [] for reader in turns}
                 for _ in range(args.repeats):  # taking turns
                     for reader in turns:
@@ -236,6 +261,12 @@ def main(argv=None):
                   f"{mda or float('nan'):10.1f} {lm / mda if mda else float('nan'):6.1f} "
                   f"{lm / pdr if pdr else float('nan'):7.2f} "
                   f"{row['lmpgran peak MB']:11.0f} / {row.get('pandas.read_csv peak MB', float('nan')):.0f}")
+        print()
+        for name, row in results.items():
+            alone, pdr = row.get("polars parse alone MB/s"), row.get("pandas.read_csv MB/s")
+            if alone and pdr:
+                print(f"{name}: polars's parse of the joined atom lines alone (no finding, no frames) runs at "
+                      f"{alone:.0f} MB/s, {alone / pdr:.2f}x pandas: the most a reader parsing with polars can reach")
         print()
         for name in ("bed.txt", "bed10.txt", "bed.bin"):
             row = results[f"memory {name}"]
