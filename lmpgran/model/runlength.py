@@ -36,8 +36,8 @@ def finished_blocks(sp, manifest):
     :func:`sampling_blocks`.
 
     What a folder says of itself, for checks made without the StatePoint the run was asked for: the
-    folder's ``statepoint.json`` has no run controls (``target_error``), so a run that converged after
-    more blocks than its ``cycles`` would otherwise look short of none and long by some.
+    StatePoint a folder keeps has no run controls (``target_error``), so a run that converged after
+    more blocks than its ``cycles`` would otherwise look as if its outputs held too many.
     """
     recorded = (manifest or {}).get("vibration", {}).get("blocks")
     return int(recorded) if recorded is not None else sampling_blocks(sp, manifest)
