@@ -39,5 +39,10 @@ def finished_blocks(sp, manifest):
     StatePoint a folder keeps has no run controls (``target_error``), so a run that converged after
     more blocks than its ``cycles`` would otherwise look as if its outputs held too many.
     """
-    recorded = (manifest or {}).get("vibration", {}).get("blocks")
-    return int(recorded) if recorded is not None else sampling_blocks(sp, manifest)
+    vibration = (manifest or {}).get("vibration")
+    recorded = vibration.get("blocks") if isinstance(vibration, dict) else None
+    if recorded is None:
+        return sampling_blocks(sp, manifest)
+    if not isinstance(recorded, int) or isinstance(recorded, bool) or recorded < 0:
+        raise ValueError(f"manifest: vibration.blocks = {recorded!r} is not a number of blocks")
+    return recorded
