@@ -1,7 +1,8 @@
 """The cost of a full-length sweep: one long run per point (the old way) against replicas that stop
 when converged (the new way), side by side on this machine.
 
-Old way: every point of a preset runs its full length (``cycles``, 2000 for the paper presets).
+Old way: every point of a preset runs once at its full length (``max_cycles``, 2000 for the paper presets,
+which themselves run the new way).
 New way: the same points as K replicas each, run in parallel, that stop when converged: at least
 ``--min-blocks`` blocks after the transient, at most the preset's length (``max_cycles``), and a
 per-replica ``target_error`` of E·√K, where E is the largest relative T_f error the old way reached,
@@ -33,6 +34,7 @@ import pandas as pd
 
 from lmpgran import report
 from lmpgran.driver import sweep
+from lmpgran.model import params
 
 
 def timed_sweep(spec, root, workers):
@@ -44,6 +46,14 @@ def timed_sweep(spec, root, workers):
         raise SystemExit(f"{len(failed)} runs of {spec.name} failed: {failed[0].error}")
     table, replicas, _ = report.summarize_ensemble([o.run_dir for o in outcomes])
     return wall, table, replicas
+
+
+def fixed_length(spec):
+    """The old way of a preset: one run per point at its full length (``max_cycles`` where it stops when
+    converged), without run controls, under the preset's own name."""
+    base = {key: value for key, value in spec.base.items() if key not in params.RUN_CONTROLS}
+    base["cycles"] = spec.base.get("max_cycles", spec.base["cycles"])
+    return sweep.parse_spec({"name": spec.name, "base": base, "grid": spec.grid, "zip": spec.zipped})
 
 
 def main(argv=None):
@@ -60,7 +70,8 @@ def main(argv=None):
         print(markdown_table([json.loads(line) for line in Path(args.table).read_text().splitlines() if line.strip()]))
         return 0
     root = Path(args.root)
-    old_spec = sweep.builtin_spec(args.preset)
+    preset = sweep.builtin_spec(args.preset)
+    old_spec = fixed_length(preset)
     old_wall, old, _ = timed_sweep(old_spec, root, args.workers)
     relative = old["T_f err [cm]"] / old["T_f [cm]"]
     target = float(relative.max())
@@ -85,6 +96,8 @@ def main(argv=None):
           f"replicas each, {minimum}–{cycles} cycles, target_error = {per_replica:.4g} per replica "
           f"(= E·√{args.replicas}, E = {target:.4g} the old way's largest relative T_f error)")
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    if "target_error" in preset.base:
+        print(f"the preset itself runs {preset.replicas} replicas with target_error = {preset.base['target_error']:g}")
     worst_new = float((table["new err from within [cm]"] / table["new T_f [cm]"]).max())
     print(f"largest relative error: old {target:.4g}, new {worst_new:.4g} (from within-run errors)")
     print(f"wall time: old {old_wall:.0f} s, new {new_wall:.0f} s, new/old = {new_wall / old_wall:.2f}")

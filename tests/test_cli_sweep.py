@@ -140,7 +140,10 @@ def test_paper_presets_parse_and_pair_up():
             "paper_triangle_n200_w4", "paper_frequency", "paper_gravity", "paper_diameter"} <= set(paper)
     for name in paper:
         full, quick = sweep.find_spec(name), sweep.find_spec(f"{name}_quick")
-        assert full.grid == quick.grid and full.base["cycles"] >= 2000 and quick.base["cycles"] < 500
+        assert full.grid == quick.grid and quick.base["cycles"] < 500
+        # the full length stops when converged: 2 replicas, from 8 blocks after the transient to the paper's 2000 cycles
+        assert full.replicas == 2 and full.base["max_cycles"] == 2000 and 0 < full.base["target_error"] < 0.1
+        assert full.base["cycles"] == full.base["transient_cycles"] + 8 * full.base["block_cycles"]
         assert all(sp.mass == 4.188e-3 for sp in full.statepoints())  # fixed mass, also when D changes
     assert sweep.find_spec("paper_frequency").grid["frequency"][0] == 5.0  # f in Hz (see the preset's note)
 

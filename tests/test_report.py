@@ -50,6 +50,7 @@ def test_report_writes_the_figures_and_the_tables(paper_root):
     assert len(fermi_rows) == 3 and all(r.endswith("| Fermi |") for r in fermi_rows)  # dense beds at Γ = 2, 3, 4
     assert text.count("| paper_sine_n100_w4 |") >= 3 + 1  # three Γ rows in each table, and the C row
     assert "![fig3.png](fig3.png)" in text
+    assert "Runs of 30 cycles." in text  # fixed length: no run controls
     beyond = text.split("## Beyond the paper")[1]
     assert "| 0.004188 | 1e+06 |" in beyond and "| 0.004188 | 1e+07 |" in beyond
     damping = text.split("## Beyond the paper: the contact damping")[1]
@@ -62,6 +63,24 @@ def test_report_writes_the_figures_and_the_tables(paper_root):
     assert "| 2D, N = 100, Ω = 4 | 2 | surface | x |" in kinetic  # the Γ nearest 2.5 of each bed: the first
     for name in ("fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG", name
+
+
+def test_the_report_says_how_long_runs_that_stop_when_converged_ran():
+    """The targets' range, the cycles the points ran, and every point where a replica did not converge."""
+    import pandas as pd
+
+    from lmpgran.paper import report
+
+    gamma_sweep = pd.DataFrame({"Gamma": [2.0, 3.0], "g [cm/s2]": [981.0, 981.0], "cycles": [500, 500],
+                                "cycles run": [725.0, 2000.0], "target error": [0.02, 0.02],
+                                "not converged": [False, True]})
+    gravity_sweep = pd.DataFrame({"Gamma": [2.0, 2.0], "g [cm/s2]": [150.0, 300.0], "cycles": [500, 500],
+                                  "cycles run": [500.0, 1250.0], "target error": [0.035, 0.035],
+                                  "not converged": [False, False]})
+    context = report._length_context({"paper_a": (gamma_sweep, []), "paper_gravity": (gravity_sweep, [])})
+    assert context == {"cycles_range": "500–2000", "target_range": "2–3.5 %", "not_converged": ["paper_a Γ = 3"]}
+    fixed = report._length_context({"paper_a": (gamma_sweep[["Gamma", "cycles"]].assign(cycles=150), [])})
+    assert fixed == {"cycles_range": "150", "target_range": None, "not_converged": []}
 
 
 def test_line_fits_recover_known_slopes_with_intervals():

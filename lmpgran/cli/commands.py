@@ -203,8 +203,9 @@ def _cmd_report(args):
     from lmpgran import paper
     from lmpgran.driver import sweep
 
-    replicas = paper.REPORT_REPLICAS if args.replicas is None else args.replicas
-    sweep.check_replicas(replicas, "--replicas")
+    replicas = paper.report_replicas(quick=not args.full) if args.replicas is None else args.replicas
+    if replicas is not None:
+        sweep.check_replicas(replicas, "--replicas")
     t0 = time.perf_counter()
     failed = []
     if not args.no_run:

@@ -111,14 +111,16 @@ def build_parser():
 
     rep = sub.add_parser("report", help="run the paper's sweeps (quick variants by default) and write figures 1–6 "
                          "and report.md")
-    rep.add_argument("--full", action="store_true", help="the paper's length (2000 cycles) instead of the quick variants")
+    rep.add_argument("--full", action="store_true", help="the full-length presets (replicas that stop when converged, at most the "
+                     "paper's 2000 cycles) instead of the quick variants")
     rep.add_argument("--no-run", action="store_true", help="only write the report from the runs already finished")
     rep.add_argument("--root", default="runs", help="results folder (default runs/)")
     rep.add_argument("-o", "--output", default=None, help="report folder (default <root>/report_quick or report)")
     rep.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
     rep.add_argument("--replicas", type=int, default=None, metavar="K",
-                     help="independent runs per state point of every bed sweep (default 4: every interval "
-                          "comes from the scatter between them; 1 for a quick look, whose intervals are within one run)")
+                     help="independent runs per state point of every bed sweep (default 4 for the quick report, "
+                          "the presets' own 2 with --full: every interval comes from the scatter between them; "
+                          "1 for a quick look, whose intervals are within one run)")
     rep.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_commands._cmd_report)
 

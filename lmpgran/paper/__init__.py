@@ -41,6 +41,7 @@ from lmpgran.paper.study import (
     SCALING_SETS,
     SNAPSHOT,
     STIFFNESS_SETS,
+    report_replicas,
     suffix,
 )
 from lmpgran.paper.tables import com_fits, mu_sensitivity, paper_tables, scaling_fits, stiffness_fits
@@ -49,8 +50,8 @@ __all__ = [
     "BEYOND_3D", "BEYOND_DAMPING", "BEYOND_PRESETS", "BEYOND_STIFFNESS", "BEYOND_STIFFNESS_E", "FIG1", "FIG2", "GAMMA_SETS",
     "JUMP_SWEEP", "JUMP_TABLE", "KINETIC_SETS", "PAPER_C", "PAPER_DAMPING", "PAPER_PRESETS", "PRESETS", "REPORT_REPLICAS",
     "SCALING_SETS",
-    "SNAPSHOT", "STIFFNESS_SETS", "com_fits", "jump_spec", "mu_sensitivity", "paper_markdown", "paper_tables", "run_all",
-    "scaling_fits", "stiffness_fits", "write", "write_paper_report",
+    "SNAPSHOT", "STIFFNESS_SETS", "com_fits", "jump_spec", "mu_sensitivity", "paper_markdown", "paper_tables", "report_replicas",
+    "run_all", "scaling_fits", "stiffness_fits", "write", "write_paper_report",
 ]
 
 

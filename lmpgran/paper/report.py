@@ -57,6 +57,34 @@ def _error_context(tables: Tables) -> dict:
             "replicated": bool((k > 1).any()), "replica_range": count_range(k)}
 
 
+#: Columns a sweep may vary, and how a point is named by them.
+_SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"), ("N", "N"), ("m [g]", "m"),
+          ("K [dyn/cm1.5]", "K"), ("gamma_n [1/s]", "γ_n"))
+
+
+def _length_context(tables: Tables) -> dict:
+    """How long the runs ran: their cycles (per point, the replicas' mean), and for runs that stop when converged
+    the range of their targets and the points where a replica stopped at ``max_cycles`` instead."""
+    cycles, targets, not_converged = [], [], []
+    for stem, (t, _a) in tables.items():
+        ran = t["cycles run"].fillna(t["cycles"]) if "cycles run" in t else t["cycles"]
+        cycles.extend(ran.round())
+        if "target error" in t:
+            targets.extend(t["target error"].dropna())
+        if "not converged" in t:
+            swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
+            for _, row in t[t["not converged"].fillna(False).astype(bool)].iterrows():
+                not_converged.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
+    targets = pd.Series(targets, dtype=float)
+    if targets.empty:
+        target_range = None
+    elif targets.nunique() == 1:
+        target_range = f"{100 * targets.min():.2g} %"
+    else:
+        target_range = f"{100 * targets.min():.2g}–{100 * targets.max():.2g} %"
+    return {"cycles_range": count_range(cycles), "target_range": target_range, "not_converged": not_converged}
+
+
 def _ratio_rows(tables: Tables) -> list:
     """Between-replica scatter over within-run error, per sweep (only where points have replicas)."""
     rows = []
@@ -193,7 +221,7 @@ def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
     """
     scaling = [[label, _fmt_fit(fit), f"{SCALING_SETS[stem][1]:.3g}", f"{SCALING_SETS[stem][2]:+.2g}"]
                for stem, (fit, _t) in scaling_fits(tables).items() for label in [SCALING_SETS[stem][3]]]
-    return {**_error_context(tables), "ratio_rows": _ratio_rows(tables), "ceiling_bound": _ceiling_bound(tables),
+    return {**_error_context(tables), "length": _length_context(tables), "ratio_rows": _ratio_rows(tables), "ceiling_bound": _ceiling_bound(tables),
             "chi2_rows": _chi2_rows(tables), "eq1_rows": _eq1_rows(tables, jump_table), "scaling_rows": scaling,
             **_com_context(tables), "stiffness": _stiffness_sections(tables), "damping_rows": _damping_rows(tables),
             **kinetic.kinetic_context(tables), "figures": [f for f in figures if f != SNAPSHOT_FIGURE],

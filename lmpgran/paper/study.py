@@ -62,6 +62,23 @@ def suffix(quick: bool) -> str:
     """``"_quick"`` for the quick variants of the presets, else ``""``."""
     return "_quick" if quick else ""
 
-#: Independent runs per state point that ``lmpgran report`` runs unless told otherwise: enough for every interval
-#: of the report to come from the scatter between realizations (a Student t over 3 degrees of freedom).
+#: Independent runs per state point that the quick ``lmpgran report`` runs unless told otherwise: enough for every
+#: interval of the report to come from the scatter between realizations (a Student t over 3 degrees of freedom).
 REPORT_REPLICAS = 4
+
+
+def report_replicas(quick: bool) -> int | None:
+    """Replicas per state point that ``lmpgran report`` runs unless told otherwise.
+
+    Parameters
+    ----------
+    quick : bool
+        The quick report (the ``_quick`` presets).
+
+    Returns
+    -------
+    int or None
+        :data:`REPORT_REPLICAS` for the quick report; None (each full-length preset's own ``replicas``, 2, whose
+        ``target_error`` is set for the mean of that many) for the full one.
+    """
+    return REPORT_REPLICAS if quick else None
