@@ -16,7 +16,8 @@ replicas ran, and the wall time of each way and their ratio.  Usage::
         [--record docs/data/convergence_cost.jsonl]
 
 ``--record`` appends the measurement as one JSON line; ``--table FILE`` prints the markdown table of the
-lines recorded in FILE (one row per sweep and the totals) and runs nothing.
+lines recorded in FILE (one row per sweep and the totals) and ``--summary FILE`` what they add up to (the
+paragraph under the table in docs/errors.md); neither runs anything.
 """
 
 from __future__ import annotations
@@ -65,9 +66,11 @@ def main(argv=None):
     parser.add_argument("--min-blocks", type=int, default=8, help="blocks every replica runs at least (default 8)")
     parser.add_argument("--record", default=None, help="append the measurement to this file as a JSON line")
     parser.add_argument("--table", default=None, help="print the table of the measurements recorded in this file")
+    parser.add_argument("--summary", default=None, help="print what the measurements recorded in this file add up to")
     args = parser.parse_args(argv)
-    if args.table:
-        print(markdown_table([json.loads(line) for line in Path(args.table).read_text().splitlines() if line.strip()]))
+    if args.table or args.summary:
+        records = [json.loads(line) for line in Path(args.table or args.summary).read_text().splitlines() if line.strip()]
+        print(markdown_table(records) if args.table else summary(records))
         return 0
     root = Path(args.root)
     preset = sweep.builtin_spec(args.preset)
@@ -131,6 +134,46 @@ def markdown_table(records):
     lines.append(f"| all {len(records)} | {sum(r['points'] for r in records)} | {old:.0f} | {new:.0f} "
                  f"| {new / old:.2f} | | | | | |")
     return "\n".join(lines)
+
+
+#: How a swept parameter names a point: StatePoint field → (symbol, unit).
+SWEPT = {"gamma": ("Γ", ""), "frequency": ("f", " Hz"), "gravity": ("g", " cm/s²"), "diameter": ("D", " cm")}
+
+
+def point_labels(record):
+    """``"Γ = 1.5"``, ``"g = 750 cm/s²"``, … for the points of a recorded sweep, in the order of its rows."""
+    spec = sweep.builtin_spec(record["preset"])
+    swept = [key for key in (*spec.grid, *spec.zipped) if key in SWEPT]
+    return [", ".join(f"{SWEPT[k][0]} = {getattr(sp, k):g}{SWEPT[k][1]}" for k in swept)
+            for sp in fixed_length(spec).statepoints()]
+
+
+def summary(records):
+    """What the recorded sweeps add up to, in words: totals, the points the new way was less precise on,
+    and the points whose replicas needed more than the minimum or the whole length."""
+    old = sum(r["old_wall_s"] for r in records)
+    new = sum(r["new_wall_s"] for r in records)
+    ratios = [r["new_wall_s"] / r["old_wall_s"] for r in records]
+    longer, whole, worse = [], [], []
+    replicas = above = 0
+    for r in records:
+        cycles = [[int(c) for c in str(row["new cycles per replica"]).split("/")] for row in r["rows"]]
+        labels = point_labels(r)
+        replicas += sum(len(c) for c in cycles)
+        above += sum(v > r["min_cycles"] for c in cycles for v in c)
+        points = [label for label, c in zip(labels, cycles) if max(c) > r["min_cycles"]]
+        longer += [f"{r['preset']} ({', '.join(points)})"] if points else []
+        whole += [f"{r['preset']} {label}" for label, c in zip(labels, cycles) if max(c) >= r["cycles"]]
+        if r["new_worst_rel_err"] > r["old_worst_rel_err"]:
+            worse.append(f"{r['preset']} ({100 * r['new_worst_rel_err']:.2f} % against {100 * r['old_worst_rel_err']:.2f} %)")
+    precise = ("every sweep's least precise point of the new way is at least as precise as the old way's" if not worse
+               else "every sweep's least precise point of the new way is at least as precise as the old way's, except in "
+               + "; ".join(worse))
+    return (f"Over the {len(records)} sweeps ({sum(r['points'] for r in records)} points) the old way took {old:.0f} s "
+            f"and the new way {new:.0f} s: {new / old:.2f} of the wall time ({min(ratios):.2f}–{max(ratios):.2f} per "
+            f"sweep), and {precise} (by the replicas' within-run errors). {above} of the {replicas} replicas ran more than "
+            f"the {records[0]['min_cycles']}-cycle minimum, at {'; '.join(longer) or 'no point'}; at "
+            f"{'; '.join(whole) or 'no point'} a replica ran the whole {records[0]['cycles']} cycles.")
 
 
 if __name__ == "__main__":

@@ -26,3 +26,15 @@ def test_docs_build_without_warnings(tmp_path):
     for page in ("index", "api", "tutorial", "sweeps", "paper"):
         assert (out / f"{page}.html").is_file(), page
     assert 'id="lmpgran.run_sweep"' in (out / "api.html").read_text()
+
+
+def test_the_cost_table_and_its_summary_are_generated_from_the_recorded_measurements():
+    """docs/errors.md's cost table and the paragraph under it are what bench_convergence prints for its records."""
+    root = DOCS.parent
+    text = (DOCS / "errors.md").read_text(encoding="utf-8")
+    for marker, flag in (("COST TABLE", "--table"), ("COST SUMMARY", "--summary")):
+        done = subprocess.run([sys.executable, str(root / "benchmarks" / "bench_convergence.py"), flag,
+                               str(DOCS / "data" / "convergence_cost.jsonl")], capture_output=True, text=True, check=False)
+        assert done.returncode == 0, done.stderr
+        shown = re.search(rf"<!-- {marker} -->\n(.*)\n<!-- /{marker} -->", text, flags=re.S)
+        assert shown and shown.group(1) == done.stdout.strip(), marker

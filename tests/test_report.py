@@ -98,6 +98,9 @@ def test_line_fits_recover_known_slopes_with_intervals():
 def test_presets_of_the_report_exist():
     names = set(sweep.preset_names())
     assert all(stem in names and f"{stem}_quick" in names for stem in paper.PRESETS)
+    # the quick report replicates its presets 4 times; the full one runs the presets' own 2, whose targets suit 2
+    assert paper.report_replicas(quick=True) == 4 and paper.report_replicas(quick=False) is None
+    assert {sweep.builtin_spec(stem).replicas for stem in paper.PRESETS} == {2}
 
 
 @pytest.mark.slow
