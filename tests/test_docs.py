@@ -36,5 +36,5 @@ def test_the_cost_table_and_its_summary_are_generated_from_the_recorded_measurem
         done = subprocess.run([sys.executable, str(root / "benchmarks" / "bench_convergence.py"), flag,
                                str(DOCS / "data" / "convergence_cost.jsonl")], capture_output=True, text=True, check=False)
         assert done.returncode == 0, done.stderr
-        shown = re.search(rf"<!-- {marker} -->\n(.*)\n<!-- /{marker} -->", text, flags=re.S)
+        shown = re.search(rf"<!-- {marker} -->\n(.*)\n<!-- /{marker} -->", text, flags=re.DOTALL)
         assert shown and shown.group(1) == done.stdout.strip(), marker

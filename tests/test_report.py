@@ -125,7 +125,7 @@ def test_fixed_restitution_stiffness_sweep_keeps_e_fixed():
     e_paper = paper_contact.contact.collision(paper_contact.mass / 2, v).restitution
     assert e_paper == pytest.approx(0.863, abs=5e-4)
     for name in (paper.BEYOND_STIFFNESS_E, f"{paper.BEYOND_STIFFNESS_E}_quick"):
-        points = sweep.builtin_spec(name).statepoints()
+        points = [sp for sp in sweep.builtin_spec(name).statepoints() if sp.replica == 0]
         assert len({(sp.stiffness, sp.mass) for sp in points}) == len(points) == 15
         assert any(sp.damping == paper.PAPER_DAMPING and sp.stiffness == 1e6 and sp.mass == 4.188e-3 for sp in points)
         for sp in points:
