@@ -1,5 +1,6 @@
 """`lmpgran report`: figures 1–6 and report.md from the paper's sweeps (tiny real runs)."""
 
+import json
 import subprocess
 import sys
 
@@ -142,6 +143,11 @@ def test_runs_of_an_earlier_spec_are_left_out(paper_root, tmp_path):
     current = SweepFolder(sweep_dir).finished_runs()
     shutil.copytree(current[0].path, sweep_dir / "0000older000run0")
     assert SweepFolder(sweep_dir).finished_runs() == current and len(current) == 3
+    record_path = sweep_dir / SweepFolder.RECORD
+    record = json.loads(record_path.read_text())
+    record["run_ids"] = sorted(record["run_ids"], reverse=True)  # the spec's order, not the folders' names
+    record_path.write_text(json.dumps(record))
+    assert [run.name for run in SweepFolder(sweep_dir).finished_runs()] == record["run_ids"]
     (sweep_dir / SweepFolder.RECORD).unlink()  # not a sweep lmpgran wrote: every finished run counts
     assert len(SweepFolder(sweep_dir).finished_runs()) == 4
 

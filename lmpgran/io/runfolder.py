@@ -471,15 +471,17 @@ class SweepFolder:
         return [RunFolder(p.parent) for p in sorted(self.path.glob(f"*/{RunFolder.MANIFEST}"))]
 
     def finished_runs(self) -> list[RunFolder]:
-        """Run folders whose manifest says finished, in name order.
+        """Run folders whose manifest says finished, in the order the sweep's spec lists its points.
 
-        Only the points of the sweep's spec as it last ran (the run ids in its ``sweep.json``)
-        count: folders left from an earlier version of the spec (other parameters, so other
-        run ids) stay on disk but are not mixed into its tables.  A folder without a
-        ``sweep.json`` (not written by lmpgran): every finished run in it.
+        Only the points of the sweep's spec as it last ran (the run ids in its ``sweep.json``, in
+        the spec's grid order, the replicas of a point together) count: folders left from an
+        earlier version of the spec (other parameters, so other run ids) stay on disk but are not
+        mixed into its tables.  A folder without a ``sweep.json`` (not written by lmpgran): every
+        finished run in it, in name order.
         """
         try:
-            listed = set(self.read_record()["run_ids"])
+            order = {run_id: i for i, run_id in enumerate(self.read_record()["run_ids"])}
         except InputError:
-            listed = None
-        return [run for run in self.runs() if (listed is None or run.name in listed) and run.is_finished()]
+            order = None
+        runs = [run for run in self.runs() if (order is None or run.name in order) and run.is_finished()]
+        return runs if order is None else sorted(runs, key=lambda run: order[run.name])
