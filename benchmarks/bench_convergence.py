@@ -166,9 +166,8 @@ def summary(records):
         whole += [f"{r['preset']} {label}" for label, c in zip(labels, cycles) if max(c) >= r["cycles"]]
         if r["new_worst_rel_err"] > r["old_worst_rel_err"]:
             worse.append(f"{r['preset']} ({100 * r['new_worst_rel_err']:.2f} % against {100 * r['old_worst_rel_err']:.2f} %)")
-    precise = ("every sweep's least precise point of the new way is at least as precise as the old way's" if not worse
-               else "every sweep's least precise point of the new way is at least as precise as the old way's, except in "
-               + "; ".join(worse))
+    precise = "every sweep's least precise point of the new way is at least as precise as the old way's" + (
+        ", except in " + "; ".join(worse) if worse else "")
     return (f"Over the {len(records)} sweeps ({sum(r['points'] for r in records)} points) the old way took {old:.0f} s "
             f"and the new way {new:.0f} s: {new / old:.2f} of the wall time ({min(ratios):.2f}–{max(ratios):.2f} per "
             f"sweep), and {precise} (by the replicas' within-run errors). {above} of the {replicas} replicas ran more than "

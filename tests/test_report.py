@@ -79,9 +79,10 @@ def test_the_report_says_how_long_runs_that_stop_when_converged_ran():
                                   "cycles run": [500.0, 1250.0], "target error": [0.035, 0.035],
                                   "not converged": [False, False]})
     context = report._length_context({"paper_a": (gamma_sweep, []), "paper_gravity": (gravity_sweep, [])})
-    assert context == {"cycles_range": "500–2000", "target_range": "2–3.5 %", "not_converged": ["paper_a Γ = 3"]}
+    assert context == {"cycles_range": "500–2000", "minimum_range": "500", "target_range": "2–3.5 %",
+                       "not_converged": ["paper_a Γ = 3"]}
     fixed = report._length_context({"paper_a": (gamma_sweep[["Gamma", "cycles"]].assign(cycles=150), [])})
-    assert fixed == {"cycles_range": "150", "target_range": None, "not_converged": []}
+    assert fixed == {"cycles_range": "150", "minimum_range": "150", "target_range": None, "not_converged": []}
 
 
 def test_line_fits_recover_known_slopes_with_intervals():

@@ -82,7 +82,9 @@ def _length_context(tables: Tables) -> dict:
         target_range = f"{100 * targets.min():.2g} %"
     else:
         target_range = f"{100 * targets.min():.2g}–{100 * targets.max():.2g} %"
-    return {"cycles_range": count_range(cycles), "target_range": target_range, "not_converged": not_converged}
+    minimum = count_range(pd.concat([t["cycles"] for t, _a in tables.values()])) if tables else "?"
+    return {"cycles_range": count_range(cycles), "minimum_range": minimum, "target_range": target_range,
+            "not_converged": not_converged}
 
 
 def _ratio_rows(tables: Tables) -> list:
