@@ -15,7 +15,7 @@ from lmpgran import cli, engines
 from lmpgran.analysis import profiles
 from lmpgran.driver import runner, sweep
 from lmpgran.engines import render
-from lmpgran.io import runfolder
+from lmpgran.io import checkpoints, runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
 
@@ -269,23 +269,27 @@ def test_status_lists_pending_points(tmp_path, capsys):
 @pytest.mark.slow
 @pytest.mark.parametrize("waveform", ["sine", "triangle"])
 def test_a_run_stopped_by_a_signal_checkpoints_where_it_stops_and_resumes_bit_for_bit(tmp_path, waveform):
-    # the default grid checkpoints every 5 blocks (of 6 here); a stop between them writes a checkpoint at the block it
-    # reached, and the resumed run is the uninterrupted one (the sine floor is defined anew at every block)
-    sp = StatePoint(n_particles=400, columns=10, gamma=2.5, waveform=waveform, cycles=30, transient_cycles=10,
+    # the default grid checkpoints every 5 blocks (of 6 here: 1 of transient, 5 sampled); a stop between them writes a
+    # checkpoint at the block it reached, and the resumed run is the uninterrupted one (the sine floor is defined anew
+    # at every block).  The signal is sent as the sampling fixes open their files (the start of block 2), so it stops
+    # the run at the end of block 2, 3 or 4: three blocks of margin before the grid's checkpoint, not a race with one
+    sp = StatePoint(n_particles=400, columns=10, gamma=2.5, waveform=waveform, cycles=30, transient_cycles=5,
                     block_cycles=5)
     args = ["--n-particles", "400", "--columns", "10", "--gamma", "2.5", "--waveform", waveform, "--cycles", "30",
-            "--transient-cycles", "10", "--block-cycles", "5", "-q"]
+            "--transient-cycles", "5", "--block-cycles", "5", "-q"]
     cut = tmp_path / "cut"
     proc = subprocess.Popen([sys.executable, "-m", "lmpgran", "run", *args, "-o", str(cut)], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, start_new_session=True)
     layers = cut / "layers_mean.txt"
-    deadline = time.time() + 120
-    while time.time() < deadline and not (layers.exists() and layers.read_text().count("\n") > 40):
-        time.sleep(0.02)  # the first sampling block is written
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None and not layers.exists():
+        time.sleep(0.01)  # the transient is over: the sampling fixes are defined
+    assert layers.exists() and proc.poll() is None, "the run ended (or took 300 s) before it sampled"
     os.killpg(proc.pid, signal.SIGINT)
-    out, _ = proc.communicate(timeout=60)
+    out, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in out, out
     record = RunFolder(cut).read_checkpoint()
+    assert record is not None, f"no intact checkpoint: {checkpoints.found(RunFolder(cut))}\n{out}"
     step = record["step"]
     assert step % sp.block_steps == 0 and step > sp.transient_blocks * sp.block_steps
     assert step % (runner.CHECKPOINT_EVERY * sp.block_steps), "the stop fell on the checkpoint grid: nothing shown"
