@@ -11,6 +11,7 @@ from lmpgran import paper
 from lmpgran.analysis import observables
 from lmpgran.driver import sweep
 from lmpgran.io.runfolder import SweepFolder
+from lmpgran.paper import report as paper_report
 
 TINY = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
 
@@ -179,3 +180,9 @@ def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(paper_r
     table, analyses = tables["paper_sine_n100_w4"]
     assert len(table) == len(analyses) == 3 and (table["replicas"] == 2).all()
     assert list(table["Gamma"]) == [a.statepoint.gamma for a in analyses]
+    # Fig. 2's T_f panel draws the ensemble means with their between-replica errors, not one run's fit
+    temperatures = paper_report.paper_figures_of(tables, None)["fig2.png"].axes[1]
+    labels = temperatures.get_legend_handles_labels()[1]
+    assert any("mean of 2 replicas ± between-replica error" in label for label in labels), labels
+    bars = temperatures.containers[0]
+    assert np.allclose(bars.lines[0].get_ydata() * analyses[0].statepoint.diameter, table["T_f [cm]"])

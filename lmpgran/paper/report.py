@@ -248,7 +248,8 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
     if FIG1 in tables:
         figures["fig1.png"] = paper_figures.figure1(tables[FIG1][1])
     if FIG2 in tables:
-        figures["fig2.png"] = profiles_figure(tables[FIG2][1], title="Fig. 2: N = 100, Ω = 4, sine floor")
+        figures["fig2.png"] = profiles_figure(tables[FIG2][1], title="Fig. 2: N = 100, Ω = 4, sine floor",
+                                              table=tables[FIG2][0])
     if any(s in tables for s in GAMMA_SETS):
         sets = {}
         for stem, label in GAMMA_SETS.items():
@@ -288,7 +289,8 @@ def kinetic_figures_of(tables: Tables) -> dict:
         figures["fig10_velocities.png"] = kinetic_figures.velocity_figure(
             {label: kinetic.velocity_distributions(kinetic.nearest(tables[stem][1])) for label, stem in present.items()})
     if BEYOND_3D in tables:
-        figures["fig11_3d_profiles.png"] = profiles_figure(tables[BEYOND_3D][1], title=KINETIC_SETS[BEYOND_3D])
+        figures["fig11_3d_profiles.png"] = profiles_figure(tables[BEYOND_3D][1], title=KINETIC_SETS[BEYOND_3D],
+                                                           table=tables[BEYOND_3D][0])
     return figures
 
 

@@ -72,7 +72,7 @@ def tkin_profiles_figure(sets: Mapping[str, Sequence]) -> Figure:
             ax.set_yscale("log")
             ax.set_xlabel("z / D (dotted: the Fermi level μ)")
             ax.set_ylabel(f"T_kin {component} = ⟨δv_{component}²⟩/g (cm)")
-            ax.set_title(f"{label}: {'lateral' if component == 'x' else 'vertical'}")
+            ax.set_title(f"{label}: {'lateral' if component == 'x' else 'vertical'} (one run per point)")
             ax.legend(fontsize=6, ncol=2)
     return fig
 

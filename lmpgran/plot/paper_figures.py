@@ -59,7 +59,8 @@ class StiffnessSet(NamedTuple):
 
 
 def figure1(analyses: Sequence) -> Figure:
-    """Fig. 1: profiles (log scale) with the Fermi and Boltzmann fits, one marker per run (Γ = 2 and 20)."""
+    """Fig. 1: profiles (log scale) with the Fermi and Boltzmann fits, one marker per run (Γ = 2 and 20; the
+    first replica of each point with replicas, its error bars and fits within that run)."""
     fig = Figure(figsize=(7, 5))
     ax = fig.subplots()
     for a, marker in zip(analyses, ("o", "s")):
@@ -71,7 +72,7 @@ def figure1(analyses: Sequence) -> Figure:
     ax.set_yscale("log")
     ax.set_xlabel("height above the floor's mean, z/D")
     ax.set_ylabel("occupancy ρ(z) (particles per layer / Ω)")
-    ax.set_title("Fig. 1: N = 100, Ω = 4, sine floor")
+    ax.set_title("Fig. 1: N = 100, Ω = 4, sine floor\none run per Γ; error bars within that run", fontsize=11)
     ax.legend(fontsize=8)
     return fig
 

@@ -118,7 +118,7 @@ def draw_profiles(ax: Axes, analyses: Sequence) -> Axes:
             ax.plot(zz / p.diameter, a.fermi.predict(zz), "-", color=colour, lw=1)
     ax.set_xlabel("height above the floor's mean, z/D")
     ax.set_ylabel("occupancy ρ(z) (particles per layer / Ω)")
-    ax.set_title("density profiles; lines: Fermi fits")
+    ax.set_title("density profiles of one run per point (error bars within it); lines: Fermi fits")
     ax.legend(fontsize=8)
     return ax
 
@@ -157,7 +157,9 @@ def draw_temperatures(ax: Axes, analyses: Sequence, table=None) -> Axes:
     ax.set_xlabel("Γ = Aω²/g")
     ax.set_ylabel("T_f / D")
     ax.set_title("Fermi temperature")
-    ax.legend(fontsize=8)
+    low, high = ax.get_ylim()
+    ax.set_ylim(low, high + 0.3 * (high - low))  # room above the points for the legend
+    ax.legend(fontsize=8, loc="upper left")
     return ax
 
 
