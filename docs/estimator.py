@@ -1,18 +1,22 @@
 """The Fermi fit's bias and coverage on profiles sampled from known Fermi functions.
 
-Writes ``docs/estimator.md``: for each case (T_f/D from 0.2 to 2.5, dense μ/T_f = 20 and dilute
-μ/T_f = 1.5, Ω chosen so that N ≈ 100, samples correlated over ``hold`` samples, K blocks), the
-mean fitted T_f against the truth, the scatter of the fits, the mean error bar the fit printed,
-and the fraction of trials whose ±1σ interval holds the truth (68 % is right), for lmpgran's
-estimator (:mod:`lmpgran.analysis.fits`) and for the rule it replaced (least squares weighted by block
-errors floored at one particle in all samples, errors scaled by √χ²_ν).
+For each case (T_f/D from 0.2 to 2.5, dense μ/T_f = 20 and dilute μ/T_f = 1.5, Ω chosen so that
+N ≈ 100, samples correlated over ``hold`` samples, K blocks): the mean fitted T_f against the truth,
+the scatter of the fits, the mean error bar the fit printed, and the fraction of trials whose ±1σ
+interval holds the truth (68 % is right), for lmpgran's estimator (:mod:`lmpgran.analysis.fits`) and
+for least squares weighted by block errors floored at one particle in all samples, errors scaled by
+√χ²_ν (what a fit of the block means with their error bars gives).
 
-    python docs/estimator.py [--trials 1000]
+    python docs/estimator.py [--trials 1000]     # run the trials: docs/data/estimator.jsonl and docs/estimator.md
+    python docs/estimator.py --page              # only write docs/estimator.md from docs/data/estimator.jsonl
+
+The record holds one JSON line per row; the page is drawn from it alone (a test checks that it is).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import time
 import warnings
@@ -24,8 +28,8 @@ from scipy.optimize import curve_fit
 from lmpgran.analysis import fits, synthetic
 
 
-def old_rule_t_f(profile):
-    """T_f and its error by the rule lmpgran used before 2026-12 (kept here as the reference that fails)."""
+def least_squares_t_f(profile):
+    """T_f and its error by least squares on the block means, weighted by their floored block errors."""
     mask = fits.fit_window(profile)
     z, y = profile.z[mask], profile.occupancy[mask]
     quantum = 1.0 / (profile.columns * profile.samples_per_block * profile.n_blocks)
@@ -40,13 +44,14 @@ def old_rule_t_f(profile):
     return popt[2], math.sqrt(pcov[2, 2]) * (math.sqrt(chi2) if chi2 > 1 else 1.0)
 
 
-def new_rule_t_f(profile):
+def lmpgran_t_f(profile):
+    """T_f and its error by lmpgran's fit (Poisson likelihood, sandwich errors over the blocks)."""
     fit = fits.fit_fermi(profile)
     return fit.params["T_f"], fit.errors["T_f"]
 
 
-RULES = {"lmpgran (Poisson likelihood, sandwich errors)": new_rule_t_f,
-         "old rule (floored block errors, LS)": old_rule_t_f}
+RULES = {"lmpgran (Poisson likelihood, sandwich errors)": lmpgran_t_f,
+         "least squares (floored block errors)": least_squares_t_f}
 
 
 def truth_for(t_over_d, mu_over_t, particles=100, diameter=0.2, rho_c=0.95):
@@ -83,37 +88,55 @@ def trial_statistics(truth, rule, rng, trials, hold, blocks, samples_per_block=4
             float(np.mean(np.abs(v - truth.t_f) <= e)), failed)
 
 
-def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=1000)
-    parser.add_argument("--out", default=str(Path(__file__).with_name("estimator.md")))
-    args = parser.parse_args(argv)
-    start = time.time()
-    rows = []
+HERE = Path(__file__).resolve().parent
+RECORD = HERE / "data" / "estimator.jsonl"
+PAGE = HERE / "estimator.md"
+SEED = 20261215  # the same profiles for both rules
+
+
+def measure(trials):
+    """One record per case and rule: the case, the rule, and its statistics over ``trials`` profiles."""
+    records = []
     for kind, t_over_d, mu_over_t, hold, blocks in cases():
         truth = truth_for(t_over_d, mu_over_t)
         for name, rule in RULES.items():
-            rng = np.random.default_rng(20261215)  # the same profiles for both rules
-            bias, scatter, err, cover, failed = trial_statistics(truth, rule, rng, args.trials, hold, blocks)
-            rows.append(f"| {kind} | {t_over_d:g} | {truth.columns} | {truth.particles:.0f} | {hold} | {blocks} | {name} "
-                        f"| {bias * 100:+.1f} % | {scatter * 100:.1f} % | {err * 100:.1f} % | {cover * 100:.0f} % "
-                        f"| {failed} |")
-            print(rows[-1], flush=True)
-    header = [
+            start = time.time()
+            bias, scatter, err, cover, failed = trial_statistics(truth, rule, np.random.default_rng(SEED), trials,
+                                                                 hold, blocks)
+            records.append({"profile": kind, "T_f/D": t_over_d, "mu/T_f": mu_over_t, "Omega": truth.columns,
+                            "N": float(truth.particles), "hold": hold, "blocks": blocks, "rule": name,
+                            "trials": trials, "seed": SEED, "bias": float(bias), "scatter": float(scatter),
+                            "error": float(err), "coverage": float(cover), "failed": failed,
+                            "seconds": round(time.time() - start, 1)})
+            print(json.dumps(records[-1], ensure_ascii=False), flush=True)
+    return records
+
+
+def page(records):
+    """docs/estimator.md: the table of the records, with what its columns mean."""
+    trials = sorted({r["trials"] for r in records})
+    seconds = sum(r["seconds"] for r in records)
+    rows = [f"| {r['profile']} | {r['T_f/D']:g} | {r['Omega']} | {r['N']:.0f} | {r['hold']} | {r['blocks']} | {r['rule']} "
+            f"| {r['bias'] * 100:+.1f} % | {r['scatter'] * 100:.1f} % | {r['error'] * 100:.1f} % "
+            f"| {r['coverage'] * 100:.0f} % | {r['failed']} |" for r in records]
+    lines = [
         "# The Fermi fit's estimator: bias and coverage",
         "",
-        (f"Generated by `python docs/estimator.py --trials {args.trials}` ({time.time() - start:.0f} s). Each row: "
-        f"{args.trials} profiles drawn from a known Fermi function (`lmpgran.analysis.synthetic`: each of the Ω states of a "
-        "layer occupied with the Fermi probability, ρ_c = 0.95, D = 0.2 cm, 450 samples per block, each "
-        "configuration held for `hold` samples), fitted by each rule. *bias*: mean fitted T_f over the truth − 1; "
-        "*scatter*: standard deviation of the fitted T_f over trials (the error bar a fit should print); *error*: the "
-        "mean error bar printed; *coverage*: trials whose ±1σ interval holds the true T_f (68 % is right). "
-        "Dense: μ/T_f = 20; dilute: μ/T_f = 1.5; Ω is chosen so that N ≈ 100."),
+        (f"Generated by `python docs/estimator.py --trials {'/'.join(map(str, trials))}` ({seconds:.0f} s; the "
+         "measurements are in `docs/data/estimator.jsonl`, and `python docs/estimator.py --page` draws this page "
+         f"from them). Each row: {'/'.join(map(str, trials))} profiles drawn from a known Fermi function "
+         "(`lmpgran.analysis.synthetic`: each of the Ω states of a layer occupied with the Fermi probability, "
+         "ρ_c = 0.95, D = 0.2 cm, 450 samples per block, each configuration held for `hold` samples), fitted by "
+         "each rule: lmpgran's fit (`lmpgran.fit_fermi`), and least squares on the block means weighted by their "
+         "block errors floored at one particle in all samples, errors scaled by √χ²_ν (what fitting the profile's "
+         "points with their error bars gives). *bias*: mean fitted T_f over the truth − 1; *scatter*: standard "
+         "deviation of the fitted T_f over trials (the error bar a fit should print); *error*: the mean error bar "
+         "printed; *coverage*: trials whose ±1σ interval holds the true T_f (68 % is right). Dense: μ/T_f = 20; "
+         "dilute: μ/T_f = 1.5; Ω is chosen so that N ≈ 100."),
         "",
         "| profile | T_f/D | Ω | N | hold | blocks | rule | bias | scatter | error | coverage | failed |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    footer = [
+        *rows,
         "",
         ("A dilute profile with T_f/D = 0.2 (μ = 0.3 D) is left out: it is one occupied layer, from which no "
          "three-parameter fit can be made."),
@@ -122,7 +145,26 @@ def main(argv=None):
         "the blocks, not the estimator, limit it; runs of lmpgran's presets have 13 or more.",
         "",
     ]
-    Path(args.out).write_text("\n".join(header + rows + footer))
+    return "\n".join(lines)
+
+
+def read_record(path=RECORD):
+    """The records of a JSON-lines file."""
+    return [json.loads(line) for line in Path(path).read_text(encoding="utf-8").splitlines() if line.strip()]
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=1000)
+    parser.add_argument("--page", action="store_true", help="only draw the page from the record")
+    parser.add_argument("--record", type=Path, default=RECORD)
+    parser.add_argument("--out", type=Path, default=PAGE)
+    args = parser.parse_args(argv)
+    if not args.page:
+        records = measure(args.trials)
+        args.record.write_text("".join(json.dumps(r, ensure_ascii=False) + "\n" for r in records), encoding="utf-8")
+        print(f"wrote {args.record}")
+    args.out.write_text(page(read_record(args.record)), encoding="utf-8")
     print(f"wrote {args.out}")
 
 

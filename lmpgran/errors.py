@@ -142,11 +142,6 @@ class EngineRunError(LmpgranError, RuntimeError):
         where = f" (log: {self.log_path})" if self.log_path else ""
         super().__init__(f"{engine} failed: {self.engine_message}{where}")
 
-    @property
-    def lammps_message(self):
-        """The engine's own error text (the name this attribute had before there were two engines)."""
-        return self.engine_message
-
 
 class RelaxationError(EngineRunError):
     """The bed was not still within ``relax_max_time``."""

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import shutil
 import signal
 import subprocess
 import sys
 import time
 
 import numpy as np
+import pytest
 
 from lmpgran.analysis import fits, profiles
 from lmpgran.engines import lammps_env
@@ -15,6 +17,10 @@ from lmpgran.io.runfolder import RunFolder
 
 #: A short but real run: 100 discs, 30 vibration cycles (about 2 s of LAMMPS).
 SHORT = {"cycles": 30, "transient_cycles": 10, "block_cycles": 5}
+
+#: Skip a test that runs LIGGGHTS where the ``liggghts`` command is not installed.
+needs_liggghts = pytest.mark.skipif(shutil.which("liggghts") is None,
+                                    reason="the liggghts command is not installed (apt-get install liggghts)")
 
 
 def lmp_executable() -> str | None:

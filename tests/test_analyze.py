@@ -55,7 +55,7 @@ def test_uniform_lattice_is_flat():
     """The fcc lattice of atom_scaled at step 0: 6 layers of a/2, 18 atoms each, from the floor at −a/4."""
     a = (4 / 0.8442) ** (1 / 3)
     first = dump.read_frames(DATA / "atom_scaled.lammpstrj")[:1]
-    counter, read = profiles.count_frames(first, "z", a / 2, -a / 4)
+    counter, read = profiles.count_heights(first, "z", a / 2, -a / 4)
     prof = counter.profile(columns=18, samples_per_block=1)
     np.testing.assert_array_equal(prof.layer, np.arange(1, 8))  # and the empty layer above the top
     np.testing.assert_array_equal(prof.occupancy, [1, 1, 1, 1, 1, 1, 0])

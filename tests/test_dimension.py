@@ -3,13 +3,12 @@ real beds at rest and vibrating (LAMMPS and LIGGGHTS, short runs)."""
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 
 import numpy as np
 import pytest
-from helpers import lmp_executable
+from helpers import lmp_executable, needs_liggghts
 
 from lmpgran import cli, engines
 from lmpgran.analysis import profiles
@@ -18,7 +17,6 @@ from lmpgran.model import geometry, theory
 from lmpgran.model.params import StatePoint
 from lmpgran.report import runs
 
-needs_liggghts = pytest.mark.skipif(shutil.which("liggghts") is None, reason="the liggghts command is not installed")
 #: A short 3D bed: 64 spheres on 4 × 4 sites, μ0 = 4 layers.
 BED3D = {"dimension": 3, "n_particles": 64, "columns": 4, "cycles": 8, "transient_cycles": 2, "block_cycles": 2}
 

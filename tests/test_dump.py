@@ -457,22 +457,6 @@ def test_columns_subset():
         np.testing.assert_array_equal(f["z"], p["z"])
 
 
-def test_numpy_path_equals_pandas_path():
-    blob = (DATA / "custom_unwrapped.lammpstrj").read_bytes()
-    frame = dump.read_frames(DATA / "custom_unwrapped.lammpstrj")[0]
-    start = blob.index(b"ITEM: ATOMS")
-    lines = blob[blob.index(b"\n", start) + 1:].split(b"ITEM:")[0]
-    import pandas as pd
-
-    names = frame.names
-    fast = dump._parse_block_pandas(pd, lines, names, list(names), frame.n_atoms)
-    slow = dump._parse_block_numpy(lines, names, list(names))
-    for n in names:
-        np.testing.assert_array_equal(fast[n], slow[n])
-        np.testing.assert_array_equal(fast[n], frame[n])
-        assert fast[n].dtype == slow[n].dtype
-
-
 # --------------------------------------------------------------------------- damaged files
 
 

@@ -52,9 +52,9 @@ def test_string_columns_left_out_when_not_asked_for():
     assert set(frame.names) == {"id", "x", "y", "z", "vx"}
 
 
-@pytest.mark.parametrize("parser", ["pandas", "numpy", "slow"])
+@pytest.mark.parametrize("parser", ["pandas", "slow"])
 def test_every_text_parser_gives_the_same_columns(parser):
-    """polars (the fast path), pandas, numpy and token by token agree on every text dump of tests/data."""
+    """polars (the fast path), pandas and token by token agree on every text dump of tests/data."""
     import pandas as pd
 
     for path in sorted(DATA.glob("*.lammpstrj")) + sorted(DATA.glob("*.liggghts")):
@@ -68,11 +68,6 @@ def test_every_text_parser_gives_the_same_columns(parser):
         names = frame.names
         if parser == "pandas":
             table = text_atoms._parse_block_pandas(pd, lines, names, names, frame.n_atoms, strings)
-        elif parser == "numpy":
-            table = text_atoms._parse_block_numpy(lines, names, names, strings)
-            if strings:
-                assert table is None  # numpy's loadtxt reads numbers only: the slow path takes over
-                continue
         else:
             table = text_atoms._parse_block_slow(lines, names, names, strings)
         for n in names:

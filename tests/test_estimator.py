@@ -1,5 +1,5 @@
 """The Fermi fit's estimator: bias ≤ 2 % and 68 % coverage in 60–76 % on profiles sampled from known
-Fermi functions (dense and dilute, correlated samples as in a live run); the rule it replaced fails."""
+Fermi functions (dense and dilute, correlated samples as in a live run); least squares on floored block errors fails."""
 
 import importlib.util
 from pathlib import Path
@@ -33,7 +33,7 @@ CASES = {
 def test_estimator_is_unbiased_and_its_intervals_cover(case):
     truth = CASES[case]
     bias, scatter, error, coverage, failed = study.trial_statistics(
-        truth, study.new_rule_t_f, np.random.default_rng(7), TRIALS, hold=30, blocks=13)
+        truth, study.lmpgran_t_f, np.random.default_rng(7), TRIALS, hold=30, blocks=13)
     assert failed == 0
     assert abs(bias) <= 0.02
     assert 0.60 <= coverage <= 0.76
@@ -41,10 +41,10 @@ def test_estimator_is_unbiased_and_its_intervals_cover(case):
 
 
 @pytest.mark.parametrize("case", ["dense", "dilute"])
-def test_the_old_rule_fails_the_same_test(case):
+def test_least_squares_on_floored_block_errors_fails_the_same_test(case):
     truth = CASES[case]
     bias, _scatter, _error, coverage, _failed = study.trial_statistics(
-        truth, study.old_rule_t_f, np.random.default_rng(7), TRIALS, hold=30, blocks=13)
+        truth, study.least_squares_t_f, np.random.default_rng(7), TRIALS, hold=30, blocks=13)
     assert bias < -0.02 or not 0.60 <= coverage <= 0.76
     assert bias < -0.08  # the empty layer above the surface pulls T_f down
 

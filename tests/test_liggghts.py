@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import SHORT, kill_after_checkpoint
+from helpers import SHORT, kill_after_checkpoint, needs_liggghts
 
 from lmpgran import engines, errors
 from lmpgran.analysis import profiles
@@ -26,8 +26,6 @@ from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import params
 from lmpgran.model.params import ParameterError, StatePoint
 
-needs_liggghts = pytest.mark.skipif(shutil.which("liggghts") is None,
-                                    reason="the liggghts command is not installed (apt-get install liggghts)")
 LIGGGHTS = {**SHORT, "engine": "liggghts"}
 
 

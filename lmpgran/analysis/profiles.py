@@ -406,7 +406,7 @@ class FramesRead:
     atoms_max: int
 
 
-def count_frames(frames, axis, layer_width, floor, skip_frames=0, skip_steps=None, unwrap=False):
+def count_heights(frames, axis, layer_width, floor, skip_frames=0, skip_steps=None, unwrap=False):
     """Count the particle heights of frames into a :class:`LayerCounter`.
 
     Parameters

@@ -17,7 +17,6 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -390,7 +389,3 @@ class StatePoint:
 def _public_fields():
     return [f for f in dataclasses.fields(StatePoint) if not f.name.startswith("_")]
 
-
-def parameter_help() -> dict[str, Any]:
-    """Default value of every public parameter, for help texts."""
-    return {f.name: f.default for f in _public_fields()}

@@ -237,7 +237,7 @@ def _analyse(dump, names_given, *, axis, layer_width, columns, floor, skip_frame
         from tqdm import tqdm
 
         frames = tqdm(frames, unit=" frames", desc="reading", disable=None, leave=False)
-    counter, read = profiles.count_frames(frames, value["axis"], value["layer_width"], value["floor"], skip_frames,
+    counter, read = profiles.count_heights(frames, value["axis"], value["layer_width"], value["floor"], skip_frames,
                                           value.get("skip_steps"), unwrap)
     floor_value = value["floor"]
     reference = value.get("reference") or (floor_value if isinstance(floor_value, str) else "floor")

@@ -36,9 +36,8 @@ reader warns (:class:`DumpFormatWarning`) and goes on with the next complete fra
 stops at a truncated end; it never drops a frame without a warning.
 
 The text fast path uses polars's CSV reader when polars is importable, else pandas's C
-tokenizer, else numpy's ``loadtxt``; all give the same numbers (they are tested against each
-other), and each checks that every line holds one value per column.  Apart from those
-optional accelerators this package needs nothing but numpy.
+tokenizer; both give the same numbers (they are tested against each other), and each checks
+that every line holds one value per column.
 
 The package, one thing per module:
 
@@ -72,8 +71,6 @@ from .files import DumpNotFoundError, DumpNotice, MissingDecompressorError, _is_
 from .frame import Box, Frame, _plain_columns
 from .series import DEDUPE, _StepFilter, first_step, in_step_order, kept_last
 from .text import _text_frames
-from .text_atoms import _parse_block_numpy as _parse_block_numpy  # (tests compare the two fast parsers)
-from .text_atoms import _parse_block_pandas as _parse_block_pandas
 
 #: Bytes read at a time (8 MiB).
 CHUNK_BYTES = 8 << 20

@@ -1,9 +1,8 @@
 """The atom lines of text dump frames → one array per column.
 
-Four parsers, fastest first: polars's CSV reader (:func:`_start_block_polars`, when polars is
-installed), pandas's C tokenizer (:func:`_parse_block_pandas`), numpy's ``loadtxt`` when neither
-is there (:func:`_parse_block_numpy`; all give the same numbers, which a test checks), and token
-by token (:func:`_parse_block_slow`) for valid blocks the fast ones reject (ids written as '1.0',
+Three parsers, fastest first: polars's CSV reader (:func:`_start_block_polars`, when polars is
+installed), pandas's C tokenizer (:func:`_parse_block_pandas`; both give the same numbers, which a
+test checks), and token by token (:func:`_parse_block_slow`) for valid blocks the fast ones reject (ids written as '1.0',
 odd spacing).  A fast parser returns None on anything unusual; the text reader then has the block
 diagnosed (:mod:`~lmpgran.io.dump.diagnose`) and, if it is valid, parsed slowly.
 
@@ -25,7 +24,7 @@ import os
 
 import numpy as np
 
-from .columns import _as_int64, _is_int
+from .columns import _is_int
 from .diagnose import _int_token
 
 _BLOCK = 1 << 16
@@ -111,7 +110,7 @@ _PARSER = {}  # process id → the parser chosen in that process
 
 
 def _fast_parser():
-    """The fastest parser installed: polars, else pandas, else numpy (a function like :func:`_parse_block`).
+    """The fastest parser installed: polars, else pandas (a function like :func:`_parse_block`).
 
     In a process forked after its parent chose one, never polars: polars's thread pool does
     not survive a fork (its threads are not in the child).
@@ -133,10 +132,8 @@ def _choose_parser(polars_ok):
             pass
         else:
             return lambda *args: _start_block_polars(polars, *args)
-    try:
-        import pandas
-    except ModuleNotFoundError:  # pragma: no cover - pandas is a dependency; the numpy path is tested directly
-        return lambda blob, names, use, n_lines, strings: _Done(_parse_block_numpy(_joined(blob), names, use, strings))
+    import pandas
+
     return lambda blob, *args: _Done(_parse_block_pandas(pandas, _joined(blob), *args))
 
 
@@ -247,28 +244,6 @@ def _parse_block_pandas(pd, blob, names, use, n_lines, strings=frozenset()):
     if len(table) != n_lines or any((table[n] == "").any() for n in usecols if n in strings):
         return None
     return {n: table[n].to_numpy().astype(np.str_) if n in strings else table[n].to_numpy() for n in use}
-
-
-def _parse_block_numpy(blob, names, use, strings=frozenset()):
-    """The same as the pandas path with numpy only (slower; no string columns)."""
-    if strings:
-        return None
-    idx = [names.index(n) for n in use]
-    try:
-        table = np.loadtxt(io.BytesIO(blob), dtype=np.float64, ndmin=2, comments=None)
-    except ValueError:
-        return None
-    if table.shape[1] != len(names):
-        return None
-    out = {}
-    for n, i in zip(use, idx):
-        values = table[:, i]
-        if _is_int(n):
-            values, whole = _as_int64(values)
-            if not whole.all():
-                return None
-        out[n] = np.ascontiguousarray(values)
-    return out
 
 
 def _parse_block_slow(blob, names, use, strings=frozenset()):
