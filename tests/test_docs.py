@@ -1,5 +1,6 @@
 """The documentation builds without a warning (Sphinx, MyST, numpydoc), and its API page is the public API."""
 
+import importlib.util
 import re
 import subprocess
 import sys
@@ -38,3 +39,14 @@ def test_the_cost_table_and_its_summary_are_generated_from_the_recorded_measurem
         assert done.returncode == 0, done.stderr
         shown = re.search(rf"<!-- {marker} -->\n(.*)\n<!-- /{marker} -->", text, flags=re.DOTALL)
         assert shown and shown.group(1) == done.stdout.strip(), marker
+
+
+def test_the_estimator_page_is_drawn_from_its_record():
+    """docs/estimator.md is what docs/estimator.py draws from the measurements in docs/data/estimator.jsonl."""
+    spec = importlib.util.spec_from_file_location("estimator_study", DOCS / "estimator.py")
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    records = study.read_record(DOCS / "data" / "estimator.jsonl")
+    assert {(r["profile"], r["T_f/D"], r["hold"], r["blocks"], r["rule"]) for r in records} == \
+        {(kind, t, hold, blocks, rule) for kind, t, _mu, hold, blocks in study.cases() for rule in study.RULES}
+    assert (DOCS / "estimator.md").read_text(encoding="utf-8") == study.page(records)

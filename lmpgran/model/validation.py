@@ -158,9 +158,9 @@ def auto_box_height(sp):
     """Bed thickness + twice the floor's travel + the larger of (4 closed-form jumps + 10 D) and
     ``BOX_HEIGHT_TEMPERATURES`` × eq. 1a's T_f, in cm.
 
-    Until 2026-12 it was the first alone, which put the ceiling within reach of the hot beds of the
-    paper's presets (``lmpgran.analysis.confinement`` flagged 10 of the quick report's runs, e.g. N = 100 at
-    Γ ≥ 3 and Ω = 8 at Γ ≥ 2.5); run folders made with it keep their ids and still load.
+    The jumps alone would put the ceiling within reach of the hot beds of the paper's presets (N = 100 at
+    Γ ≥ 3, Ω = 8 at Γ ≥ 2.5), which :mod:`lmpgran.analysis.confinement` would flag. The box height is part
+    of the run id: a run folder made with another box height holds another run, and still loads.
     """
     a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)
     jump = theory.jump_height_cm(sp.gamma, sp.frequency, sp.gravity, "plate_mean")
