@@ -116,7 +116,8 @@ def page(records):
     """docs/estimator.md: the table of the records, with what its columns mean."""
     trials = sorted({r["trials"] for r in records})
     seconds = sum(r["seconds"] for r in records)
-    rows = [f"| {r['profile']} | {r['T_f/D']:g} | {r['Omega']} | {r['N']:.0f} | {r['hold']} | {r['blocks']} | {r['rule']} "
+    rows = [f"| {r['profile']} | {r['T_f/D']:g} | {r['Omega']} | {r['N']:.0f} | {r['hold']} | {r['blocks']} "
+            f"| {r['rule']} "
             f"| {r['bias'] * 100:+.1f} % | {r['scatter'] * 100:.1f} % | {r['error'] * 100:.1f} % "
             f"| {r['coverage'] * 100:.0f} % | {r['failed']} |" for r in records]
     lines = [

@@ -8,7 +8,7 @@ maximum likelihood (equivalently quasi-likelihood, or iterated Pearson least squ
 variances come from the *model*, McCullagh & Nelder, *Generalized Linear Models*, ch. 9):
 it solves Σ_i (y_i − m_i) ∂log m_i/∂θ = 0.  A layer the model expects to be empty has a model
 variance as small as its model value, so its residual weighs as little as it should: an empty
-layer above the surface no longer pins the tail to zero (the bias of a least-squares fit whose
+layer above the surface does not pin the tail to zero (the bias of a least-squares fit whose
 error bars come from the data, where an empty layer has an error bar of zero).  The estimate
 does not depend on the overall scale of the variances, so no dispersion is needed for it.
 

@@ -3,7 +3,8 @@
 ``study``    preset names (:data:`GAMMA_SETS`, :data:`SCALING_SETS`, :data:`STIFFNESS_SETS`, ``BEYOND_*``) and
              the paper's values
 ``tables``   the paper's per-point tables and fits (:func:`scaling_fits`, :func:`com_fits`, …)
-``report``   figures 1–7, ``report.md`` (its prose in ``report.md.j2``) and the CSVs: :func:`write_paper_report`
+``report``   figures ``fig1.png`` … ``fig12_bed.png``, ``report.md`` (its prose in ``report.md.j2``) and the CSVs:
+             :func:`write_paper_report`
 
 ``python -m lmpgran report`` runs (or reuses) the presets of :data:`PAPER_PRESETS` (Fig. 1, the Γ
 and scaling sweeps), then the single-ball jumps for h̄0(Γ) of eq. 1b (under ``paper_jump_quick/``

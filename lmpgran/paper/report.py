@@ -243,7 +243,7 @@ def paper_markdown(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
 
 
 def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
-    """The figures the tables allow: {file name: matplotlib Figure} (Fig. 1–7)."""
+    """The figures the tables allow: {file name: matplotlib Figure} (``fig1.png`` … ``fig11_3d_profiles.png``)."""
     figures = {}
     if FIG1 in tables:
         figures["fig1.png"] = paper_figures.figure1(tables[FIG1][1])
