@@ -95,7 +95,7 @@ class _TextReader(_RunReader):
     def fill(self):
         """Drop consumed bytes and read on into the rest of the buffer; False at the end of the file.
 
-        The buffer keeps its size of :data:`BUFFER_CHUNKS` chunks (the bytes after ``pos`` moved to its front, the
+        The buffer keeps its size of :data:`BUFFER_CHUNKS` chunks (the bytes after ``pos`` copied to its front, the
         rest of it read after them, so that batches are parsed while the next are found), growing
         only for a frame larger than a chunk, and is cut to what was read only at the end of the
         file.  (A buffer made anew costs its pages' faults: about 5 ms for 16 MiB.)
