@@ -7,7 +7,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import os
 import re
 import subprocess
 import sys
@@ -70,7 +69,7 @@ def test_the_quickstart_prints_the_readmes_table(tmp_path):
     """``python -m lmpgran sweep`` in an empty folder prints the README's table, value by value to QUICKSTART_RTOL,
     and every other line the README shows."""
     done = subprocess.run([sys.executable, "-m", "lmpgran", "sweep"], cwd=tmp_path, capture_output=True, text=True,
-                          timeout=1800, check=False, env={**os.environ, "PYTHONWARNINGS": "ignore"})
+                          timeout=1800, check=False)
     assert done.returncode == 0, done.stderr[-3000:]
     printed = done.stdout.splitlines()
     shown = _shown("python -m lmpgran sweep")
@@ -83,10 +82,9 @@ def test_the_quickstart_prints_the_readmes_table(tmp_path):
         for name, value, expected in zip(names, row, shown_row):
             assert math.isclose(float(value), float(expected), rel_tol=QUICKSTART_RTOL), \
                 f"Γ = {row[0]}, {name}: printed {value}, README {expected}"
-    header = next(line for line in printed if line.split()[:1] == ["Gamma"])
-    table_lines = set(printed[printed.index(header):next(i for i, x in enumerate(printed) if x.startswith("errors:"))])
-    rest = [line for line in shown if line != "…" and line not in table_lines and line.split()[:1] != ["Gamma"]
-            and not re.match(r"\s+[0-9.]+\s", line)]
+    start = next(i for i, line in enumerate(shown) if line.split()[:1] == ["Gamma"])
+    end = next(i for i, line in enumerate(shown) if line.startswith("errors:"))
+    rest = [line for line in shown[:start] + shown[end:] if line.strip() and line != "…"]
     assert all(line in printed for line in rest), [line for line in rest if line not in printed]
     assert [line for line in printed if line in rest] == rest  # in the README's order
 
