@@ -50,7 +50,7 @@ def _cmd_generate(args):
     from lmpgran import engines
 
     sp = _statepoint_from_args(args)
-    engine = engines.get(sp.engine)
+    engine = engines.check(sp)
     text = engine.render(sp, dump_every=args.dump_every)
     if args.output == "-":
         sys.stdout.write(text)
@@ -77,7 +77,7 @@ def _cmd_run(args):
     from lmpgran.driver import runner
 
     sp = _statepoint_from_args(args)
-    engine = engines.get(sp.engine)
+    engine = engines.check(sp)
     run_dir = Path(args.output) if args.output else Path("runs") / "single" / sp.run_id
     if engine.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
         return runner.run(sp, run_dir, dump_every=args.dump_every, progress=False).get("exit_status", 0)

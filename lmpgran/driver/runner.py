@@ -199,7 +199,7 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
         the manifest then says ``failed``.
     """
     folder = RunFolder(Path(run_dir).resolve())
-    engine = engines.get(sp.engine)
+    engine = engines.check(sp)  # what only this engine needs of sp, before the folder is touched
     if sp.converges:
         checkpoint_every = 1  # it may stop, or be extended, after any block
     engine.check_available()

@@ -26,7 +26,9 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from lmpgran import engines
 from lmpgran.model.params import ParameterError, StatePoint
+from lmpgran.model.validation import is_integer
 
 BUILTIN = "quickstart"
 #: A sweep's name names its folder under the root: nothing that could climb out of it.
@@ -78,6 +80,8 @@ class SweepSpec:
                 point = StatePoint.from_dict(values)
                 points.append(point)
                 points.extend(point.replace(replica=point.replica + r) for r in range(1, self.replicas))
+        for point in points:
+            engines.check(point)  # what the point's engine needs of it
         return points
 
     def with_replicas(self, replicas):
@@ -88,7 +92,7 @@ class SweepSpec:
 
 def check_replicas(value, key="replicas"):
     """Refuse a replica count that is not an integer ≥ 1, naming ``key``."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+    if not is_integer(value) or value < 1:
         raise ParameterError(key, value, "must be an integer ≥ 1 (independent runs per state point)")
 
 
@@ -130,7 +134,7 @@ def parse_spec(data, source="spec"):
     replicas = data.get("replicas", 1)
     check_replicas(replicas)
     dump_every = data.get("dump_every")
-    if dump_every is not None and (isinstance(dump_every, bool) or not isinstance(dump_every, int) or dump_every < 1):
+    if dump_every is not None and (not is_integer(dump_every) or dump_every < 1):
         raise ParameterError("dump_every", dump_every, "must be an integer ≥ 1 (steps between dump frames)")
     spec = SweepSpec(name, dict(base), dict(grid), dict(zipped), replicas, dump_every)
     spec.statepoints()  # validate every point before anything runs

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from lmpgran.engines import render
+from lmpgran.errors import ParameterError
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
 
@@ -214,6 +215,9 @@ class Engine(abc.ABC):
         Files the engine appends to while vibrating (cut back to a checkpoint on resume).
     supports_convergence : bool
         Whether runs can stop when converged (``target_error``).
+    contact_models : tuple of str
+        The contact models (:data:`lmpgran.model.contact.MODELS`) the engine can express; :meth:`validate`
+        refuses the others.
     checkpoints_on_stop : bool
         Whether a run stopped by a signal writes a checkpoint at the block boundary where it stops.
     """
@@ -226,13 +230,25 @@ class Engine(abc.ABC):
     log_name: str
     outputs: tuple[str, ...]
     supports_convergence: bool = False
+    contact_models: tuple[str, ...] = ()
     #: Whether a run stopped by a signal writes a checkpoint where it stops (at the end of the block it ran).
     checkpoints_on_stop: bool = False
 
     # ---------------------------------------------------------------- parameters and inputs
 
     def validate(self, sp: StatePoint) -> None:
-        """Check what only this engine needs of a StatePoint; raise ParameterError."""
+        """Check what only this engine needs of a StatePoint (called by :func:`lmpgran.engines.check`).
+
+        The base class refuses a contact model the engine lacks; an engine that needs more extends it.
+
+        Raises
+        ------
+        lmpgran.errors.ParameterError
+            Naming the parameter this engine cannot take.
+        """
+        if sp.contact_model not in self.contact_models:
+            raise ParameterError("contact_model", sp.contact_model,
+                                 f"{self.label} has no such contact (it has {', '.join(self.contact_models)})")
 
     def template_hash(self) -> str:
         """SHA-256 of the engine's template and the shared blocks it includes."""

@@ -289,6 +289,9 @@ class LammpsEngine(Engine):
     outputs = (*(layer_file(ref) for ref in HEIGHT_REFERENCES), RunFolder.COM, "dump.lammpstrj", *VELOCITY_FILES)
     supports_convergence = True
     checkpoints_on_stop = True
+    #: ``pair_style granular``'s normal models (:meth:`ContactModel.lammps_coeffs
+    #: <lmpgran.model.contact.ContactModel.lammps_coeffs>` writes them)
+    contact_models = ("hertz", "hooke")
 
     def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False,
                converging=False):

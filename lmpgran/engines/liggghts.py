@@ -18,7 +18,6 @@ runner records it and stops; when none comes within :data:`STOP_WAIT_S` it stops
 
 from __future__ import annotations
 
-import math
 import os
 import queue
 import re
@@ -39,7 +38,7 @@ from lmpgran.engines.base import (
     moments_per_block,
     offset_of_frames_from,
 )
-from lmpgran.engines.liggghts_params import LIGGGHTS_MAX_SEED, liggghts_contact, liggghts_seeds
+from lmpgran.engines.liggghts_params import CONTACTS, LIGGGHTS_MAX_SEED, liggghts_contact, liggghts_seeds
 from lmpgran.errors import EngineRunError, InputError, ParameterError, RelaxationError
 from lmpgran.io import dump
 from lmpgran.io.runfolder import RunFolder
@@ -77,20 +76,11 @@ def materials(sp: StatePoint):
 def floor_displacement(sp: StatePoint, steps: int) -> float:
     """Where the LIGGGHTS floor is after ``steps`` steps of vibration, in cm above its rest position.
 
-    The input moves the mesh by v((k + ½)·dt)·dt at step k (``move/mesh linear/variable``);
-    this is that sum: for the sine A·(1 − cos nθ)·(θ/2)/sin(θ/2) with θ = ω·dt (the
-    continuous A − A·cos ωt to a relative 1e-7), for the triangle the count of steps
-    moving up less those moving down, times 4Af·dt.
+    The input moves the mesh by v((k + ½)·dt)·dt at step k (``move/mesh linear/variable``): the
+    waveform's :meth:`~lmpgran.model.waveforms.Waveform.midpoint_displacement` (for the sine the
+    continuous A − A·cos ωt to a relative 1e-7).
     """
-    theta = sp.omega * sp.timestep
-    if sp.waveform == "sine":
-        return sp.amplitude * (1.0 - math.cos(steps * theta)) * (theta / 2.0) / math.sin(theta / 2.0)
-    total, chunk = 0, 10_000_000
-    for start in range(0, steps, chunk):
-        k = np.arange(start, min(steps, start + chunk), dtype=np.float64)
-        up = np.cos(sp.omega * (k + 0.5) * sp.timestep) > 0
-        total += 2 * int(np.count_nonzero(up)) - k.size
-    return 4.0 * sp.amplitude * sp.frequency * sp.timestep * total
+    return sp.waveform_model.midpoint_displacement(sp.amplitude, sp.frequency, sp.timestep, steps)
 
 
 def floor_facets(sp: StatePoint) -> list[list[tuple]]:
@@ -257,9 +247,12 @@ class LiggghtsEngine(Engine):
     outputs = (SAMPLES, "dump.liggghts")
     supports_convergence = True
     checkpoints_on_stop = True
+    contact_models = tuple(CONTACTS)
 
     def validate(self, sp):
-        """A seed its C ints hold, restitutions at the matching speed, the relaxation with the run's own contact."""
+        """A contact it has, a seed its C ints hold, restitutions at the matching speed, the relaxation with the
+        run's own contact."""
+        super().validate(sp)
         if sp.relax_friction != "contact":
             raise ParameterError("relax_friction", sp.relax_friction, "must be 'contact' for engine = 'liggghts' "
                                  "(its relaxation uses the run's contact law)")
@@ -287,6 +280,10 @@ class LiggghtsEngine(Engine):
             "seeds": liggghts_seeds(sp.run_seed),
             "relax_checks": sp.relax_max_steps // sp.relax_check_every,
             "resume_floor_y": floor_displacement(sp, resume_step) if resume_step else 0.0,
+            # the floor's velocity at the middle of each step: move/mesh evaluates it once the step counter has
+            # advanced, hence step - 0.5
+            "floor_v_formula": sp.waveform_model.velocity_formula(sp.amplitude, sp.frequency,
+                                                                  f"(step-0.5)*{sp.timestep}"),
             "converging": converging,
             "vote_file": vote_file,
             "vote_wait_checks": round(VOTE_WAIT_S / VOTE_POLL_S),

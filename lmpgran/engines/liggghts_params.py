@@ -132,34 +132,19 @@ def liggghts_effective_moduli(youngs, poisson_ratio):
     return 1.0 / (2.0 * nu2 / y1), 1.0 / (nu2 / y1 + nu2 / y2)
 
 
-def liggghts_contact(model: ContactModel, mass, radius, poisson_ratio, matching_speed):
-    """Express a contact model in LIGGGHTS's parameters (see :class:`LiggghtsContact`).
+def _hooke(model: ContactModel, mass, radius, poisson_ratio, matching_speed, friction) -> LiggghtsContact:
+    """``model hooke/stiffness``, ``tangential no_history``: the paper's law exactly."""
+    return LiggghtsContact("hooke/stiffness", "no_history", (
+        ("kn", "peratomtypepair", _pair_matrix(model.stiffness, model.stiffness)),
+        ("kt", "peratomtypepair", _pair_matrix(0.0, 0.0)),
+        ("gamman", "peratomtypepair", _pair_matrix(model.damping, model.damping)),
+        ("gammat", "peratomtypepair", _pair_matrix(*(2 * (model.tangential_damping_ratio * model.damping,)))),
+        friction,
+    ))
 
-    Parameters
-    ----------
-    model : ContactModel
-    mass : float
-        Disc mass m in g (m_eff = m/2 between discs, m against a wall).
-    radius : float
-        Disc radius R in cm.
-    poisson_ratio : float
-        ν (0 ≤ ν < 0.5) of discs and walls; used by ``hertz`` only.
-    matching_speed : float
-        Impact speed in cm/s at which ``hertz`` restitutions are taken from the paper's law.
 
-    Returns
-    -------
-    LiggghtsContact
-    """
-    friction = ("coefficientFriction", "peratomtypepair", _pair_matrix(model.friction, model.friction))
-    if model.name == "hooke":
-        return LiggghtsContact("hooke/stiffness", "no_history", (
-            ("kn", "peratomtypepair", _pair_matrix(model.stiffness, model.stiffness)),
-            ("kt", "peratomtypepair", _pair_matrix(0.0, 0.0)),
-            ("gamman", "peratomtypepair", _pair_matrix(model.damping, model.damping)),
-            ("gammat", "peratomtypepair", _pair_matrix(*(2 * (model.tangential_damping_ratio * model.damping,)))),
-            friction,
-        ))
+def _hertz(model: ContactModel, mass, radius, poisson_ratio, matching_speed, friction) -> LiggghtsContact:
+    """``model hertz``, ``tangential history``: Young's moduli for K, restitutions at the matching speed."""
     e_particle = model.collision(mass / 2.0, matching_speed).restitution
     e_wall = model.collision(mass, matching_speed).restitution
     youngs = hertz_youngs_moduli(model.stiffness, radius, poisson_ratio)
@@ -175,6 +160,35 @@ def liggghts_contact(model: ContactModel, mass, radius, poisson_ratio, matching_
         matching_speed=float(matching_speed),
         restitution={"particle": e_particle, "wall": e_wall},
     )
+
+
+#: Contact model name (:data:`lmpgran.model.contact.MODELS`) → its mapping to LIGGGHTS's parameters: the
+#: contact models the LIGGGHTS engine has (it refuses the others).
+CONTACTS = {"hooke": _hooke, "hertz": _hertz}
+
+
+def liggghts_contact(model: ContactModel, mass, radius, poisson_ratio, matching_speed) -> LiggghtsContact:
+    """Express a contact model in LIGGGHTS's parameters (see :class:`LiggghtsContact`).
+
+    Parameters
+    ----------
+    model : ContactModel
+        Its law must be one of :data:`CONTACTS`.
+    mass : float
+        Disc mass m in g (m_eff = m/2 between discs, m against a wall).
+    radius : float
+        Disc radius R in cm.
+    poisson_ratio : float
+        ν (0 ≤ ν < 0.5) of discs and walls; used by ``hertz`` only.
+    matching_speed : float
+        Impact speed in cm/s at which ``hertz`` restitutions are taken from the paper's law.
+
+    Returns
+    -------
+    LiggghtsContact
+    """
+    friction = ("coefficientFriction", "peratomtypepair", _pair_matrix(model.friction, model.friction))
+    return CONTACTS[model.name](model, mass, radius, poisson_ratio, matching_speed, friction)
 
 
 def liggghts_hertz_collision(youngs_eff, restitution, effective_mass, effective_radius, impact_speed):

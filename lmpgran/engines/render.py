@@ -23,6 +23,7 @@ output files.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import math
@@ -33,6 +34,7 @@ import jinja2
 
 from lmpgran import __version__
 from lmpgran.model.params import StatePoint
+from lmpgran.model.validation import is_integer
 
 #: Files every template includes (their text is part of each engine's template hash).
 SHARED_TEMPLATES = ("_shared.j2",)
@@ -46,20 +48,19 @@ def template_dir():
     return resources.files("lmpgran.templates")
 
 
-def _environment():
-    loader = jinja2.FileSystemLoader(str(template_dir()))
+@functools.cache
+def environment() -> jinja2.Environment:
+    """The Jinja2 environment of the shipped templates (StrictUndefined), built once per process.
+
+    Jinja keeps the templates it compiled and reloads one whose file changed (``auto_reload``).
+    """
     return jinja2.Environment(
-        loader=loader,
+        loader=jinja2.FileSystemLoader(str(template_dir())),
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
         trim_blocks=True,
         lstrip_blocks=True,
     )
-
-
-def environment() -> jinja2.Environment:
-    """The Jinja2 environment of the shipped templates (StrictUndefined)."""
-    return _environment()
 
 
 def template_source(name: str) -> str:
@@ -87,8 +88,9 @@ class Segment:
     checkpoint : bool
         Whether a restart file is written at ``stop``.
     redefine_floor : bool
-        Whether the sine floor's ``wiggle`` fix is defined anew at ``start`` (at every block
-        boundary, as a run resumed there must do).
+        Whether a harmonic floor (:attr:`Waveform.harmonic <lmpgran.model.waveforms.Waveform.harmonic>`: LAMMPS's
+        ``wiggle``, whose phase counts from the step it is defined on) is defined anew at ``start`` (at every
+        block boundary, as a run resumed there must do).
     """
 
     start: int
@@ -102,7 +104,7 @@ def checkpoint_steps(sp: StatePoint, checkpoint_every: int | None):
     """Vibration steps between checkpoints (``checkpoint_every`` blocks), or None."""
     if checkpoint_every is None:
         return None
-    if not isinstance(checkpoint_every, int) or isinstance(checkpoint_every, bool) or checkpoint_every < 1:
+    if not is_integer(checkpoint_every) or checkpoint_every < 1:
         raise ValueError(f"checkpoint_every = {checkpoint_every!r}: must be a positive number of blocks or None")
     return checkpoint_every * sp.block_steps
 
@@ -123,9 +125,9 @@ def segments(sp: StatePoint, checkpoint_every: int | None = None, resume_step: i
     if every:
         cuts.update(range(every, total, every))
     # one segment a block: every block starts with a setup (LAMMPS rebuilds its neighbour lists, which orders its
-    # sums) and, for the sine, a wiggle defined anew, as a run resumed at that block starts
+    # sums) and, for a harmonic floor (LAMMPS's wiggle), the floor defined anew, as a run resumed at that block starts
     cuts.update(range(sp.block_steps, total, sp.block_steps))
-    sine = sp.waveform == "sine"
+    harmonic = sp.waveform_model.harmonic
     bounds = sorted(c for c in cuts if resume_step <= c <= total)
     out = []
     for start, stop in itertools.pairwise(bounds):
@@ -134,13 +136,13 @@ def segments(sp: StatePoint, checkpoint_every: int | None = None, resume_step: i
             stop=stop,
             phase="transient" if stop <= transient else "sampling",
             checkpoint=bool(every) and stop % every == 0 and (stop < total or checkpoint_at_end),
-            redefine_floor=sine and start > resume_step,
+            redefine_floor=harmonic and start > resume_step,
         ))
     return out
 
 
 def _check_options(sp, dump_every, checkpoint_every, resume_step):
-    if dump_every is not None and (not isinstance(dump_every, int) or dump_every < 1):
+    if dump_every is not None and (not is_integer(dump_every) or dump_every < 1):
         raise ValueError(f"dump_every = {dump_every!r}: must be a positive integer or None")
     every = checkpoint_steps(sp, checkpoint_every)
     if resume_step is not None and (not every or resume_step <= 0 or resume_step % sp.block_steps):
@@ -151,13 +153,16 @@ def _check_options(sp, dump_every, checkpoint_every, resume_step):
 
 def bed_context(sp: StatePoint, template_name: str, dump_every: int | None, checkpoint_every: int | None,
                 resume_step: int | None, checkpoint_at_end: bool = False) -> dict:
-    """What every engine's template needs: the bed, its geometry (``geo``, ``space``, the ``vertical`` axis), the box,
+    """What every engine's template needs: the bed, its geometry (``geo``, ``space``, the ``vertical`` axis), the
+    floor's motion (``waveform``, its strategy, and ``floor_y_formula``, its height as an input variable), the box,
     the run's segments."""
     every = _check_options(sp, dump_every, checkpoint_every, resume_step)
     geo = sp.geometry
     full_layers, extra = divmod(sp.n_particles, geo.degeneracy)
     return {
         "sp": sp,
+        "waveform": sp.waveform_model,
+        "floor_y_formula": sp.waveform_model.position_formula(sp.amplitude, sp.period),
         "geo": geo,
         "space": geo.space,
         "vertical": geo.space.vertical,

@@ -22,21 +22,23 @@ to 0 (LAMMPS does not clip attractive damping forces by default, so neither do w
 For ``hooke`` both have closed forms; for ``hertz`` the elastic contact time has one
 (t_c = 2.9432·δ_max/v, δ_max = (5·m_eff·v²/(4K))^{2/5}) and the damped collision is
 integrated numerically.  Hertzian contacts are velocity dependent: t_c ∝ v^{−1/5}.
+
+Each law is a :class:`ContactLaw` strategy in :data:`MODELS` (its default stiffness, elastic
+force, contact time, collision and LAMMPS's normal stiffness), and a :class:`ContactModel` is a
+law with its parameters.  A new law is a subclass of :class:`ContactLaw` and a line in
+:data:`MODELS`; an engine maps the laws it has to its own input (``Engine.contact_models``).
 """
 
 from __future__ import annotations
 
+import abc
 import math
 from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
-
-MODELS = ("hertz", "hooke")
-
-#: Default normal stiffness K per model (hertz: dyn/cm^{3/2}; hooke: dyn/cm).
-DEFAULT_STIFFNESS = {"hertz": 1.0e6, "hooke": 1.0e5}
 
 #: Number of timesteps per contact time used when the timestep is chosen automatically.
 STEPS_PER_CONTACT = 50
@@ -71,9 +73,156 @@ class Collision:
     effective_mass: float
 
 
+class ContactLaw(abc.ABC):
+    """One normal force law, a stateless strategy: what differs between ``hertz`` and ``hooke``.
+
+    Its methods take the :class:`ContactModel` (the law's parameters), so a law with other parameters
+    reads its own from there.  A new law is a subclass and a line in :data:`MODELS`; an engine says which
+    laws it has (``Engine.contact_models``) and refuses the others.
+
+    Class attributes
+    ----------------
+    name : str
+        The ``StatePoint.contact_model`` value, and the normal model's keyword in LAMMPS's
+        ``pair_style granular``.
+    default_stiffness : float
+        K when a StatePoint gives none, in :attr:`stiffness_unit`.
+    stiffness_unit : str
+    """
+
+    name: ClassVar[str]
+    default_stiffness: ClassVar[float]
+    stiffness_unit: ClassVar[str]
+
+    @abc.abstractmethod
+    def elastic_force(self, model: ContactModel, overlap):
+        """Elastic normal force in dyn for an overlap δ in cm (float or array; 0 for δ < 0)."""
+
+    @abc.abstractmethod
+    def elastic_contact_time(self, model: ContactModel, effective_mass: float, impact_speed: float) -> float:
+        """Contact time in s without damping."""
+
+    @abc.abstractmethod
+    def spring_rate(self, model: ContactModel, load: float) -> float:
+        """dF_el/dδ in dyn/cm at the overlap where the elastic force equals ``load`` (dyn)."""
+
+    @abc.abstractmethod
+    def lammps_normal_stiffness(self, model: ContactModel, effective_radius: float) -> float:
+        """The normal stiffness k_N of LAMMPS's ``pair_style granular`` for this law (R_eff in cm)."""
+
+    def collision(self, model: ContactModel, effective_mass: float, impact_speed: float) -> Collision:
+        """A head-on collision under the law with the damping γ_n·m_eff·v_n, integrated numerically.
+
+        Raises
+        ------
+        ValueError
+            If the discs never separate (overdamped).
+        """
+        m_eff, v = effective_mass, impact_speed
+        t_scale = self.elastic_contact_time(model, m_eff, v)
+
+        def rhs(_t, y):
+            delta, rate = y
+            return [rate, -self.elastic_force(model, delta) / m_eff - model.damping * rate]
+
+        def separated(_t, y):
+            return y[0]
+
+        separated.terminal = True
+        separated.direction = -1.0
+        sol = solve_ivp(
+            rhs,
+            (0.0, 50.0 * t_scale),
+            [0.0, v],
+            events=separated,
+            rtol=1e-10,
+            atol=[1e-12 * v * t_scale, 1e-12 * v],
+            max_step=t_scale / 200.0,
+            dense_output=False,
+        )
+        if not sol.t_events[0].size:
+            raise ValueError(
+                f"damping = {model.damping!r} s⁻¹: the discs never separate (overdamped contact)"
+            )
+        t_c = float(sol.t_events[0][0])
+        v_out = -float(sol.y_events[0][0][1])
+        return Collision(t_c, v_out / v, float(np.max(sol.y[0])), v, m_eff)
+
+
+class Hertz(ContactLaw):
+    """F_n = K·δ^{3/2} − γ_n·m_eff·v_n (K in dyn/cm^{3/2}); LAMMPS's spring k_N·a·δ, a = sqrt(R_eff·δ)."""
+
+    name = "hertz"
+    default_stiffness = 1.0e6
+    stiffness_unit = "dyn/cm^{3/2}"
+
+    def elastic_force(self, model, overlap):
+        return model.stiffness * np.maximum(overlap, 0.0) ** 1.5
+
+    def elastic_contact_time(self, model, effective_mass, impact_speed):
+        """2.9432·δ_max/v with δ_max = (5·m_eff·v²/(4K))^{2/5}."""
+        delta_max = (5.0 * effective_mass * impact_speed**2 / (4.0 * model.stiffness)) ** 0.4
+        return _HERTZ_TC_FACTOR * delta_max / impact_speed
+
+    def spring_rate(self, model, load):
+        overlap = (load / model.stiffness) ** (2.0 / 3.0)
+        return 1.5 * model.stiffness * math.sqrt(overlap)
+
+    def lammps_normal_stiffness(self, model, effective_radius):
+        """K/sqrt(R_eff)."""
+        return model.stiffness / math.sqrt(effective_radius)
+
+
+class Hooke(ContactLaw):
+    """F_n = K·δ − γ_n·m_eff·v_n (K in dyn/cm): a damped oscillator, in closed form."""
+
+    name = "hooke"
+    default_stiffness = 1.0e5
+    stiffness_unit = "dyn/cm"
+
+    def elastic_force(self, model, overlap):
+        return model.stiffness * np.maximum(overlap, 0.0)
+
+    def elastic_contact_time(self, model, effective_mass, impact_speed):
+        """π·sqrt(m_eff/K), whatever the speed."""
+        return math.pi * math.sqrt(effective_mass / model.stiffness)
+
+    def spring_rate(self, model, load):
+        return model.stiffness
+
+    def lammps_normal_stiffness(self, model, effective_radius):
+        """K."""
+        return model.stiffness
+
+    def collision(self, model, effective_mass, impact_speed):
+        """Closed form: t_c = π/ω, e = exp(−β·t_c), ω² = K/m_eff − β², β = γ_n/2."""
+        m_eff, v = effective_mass, impact_speed
+        omega0_sq = model.stiffness / m_eff
+        beta = model.damping / 2.0
+        if beta**2 >= omega0_sq:
+            raise ValueError(
+                f"damping = {model.damping!r} s⁻¹: overdamped for stiffness {model.stiffness!r} "
+                f"and m_eff {m_eff!r} g (needs γ_n < 2·sqrt(K/m_eff) = {2 * math.sqrt(omega0_sq):.4g})"
+            )
+        omega = math.sqrt(omega0_sq - beta**2)
+        t_c = math.pi / omega
+        e = math.exp(-beta * t_c)
+        # δ(t) = (v/ω)·exp(−βt)·sin(ωt); its maximum is where tan(ωt) = ω/β.
+        t_max = math.atan2(omega, beta) / omega
+        delta_max = v / omega * math.exp(-beta * t_max) * math.sin(omega * t_max)
+        return Collision(t_c, e, delta_max, v, m_eff)
+
+
+#: Contact model name → its law, in the order the help lists them (the first is the default).
+MODELS: dict[str, ContactLaw] = {law.name: law for law in (Hertz(), Hooke())}
+
+#: Default normal stiffness K per model (hertz: dyn/cm^{3/2}; hooke: dyn/cm).
+DEFAULT_STIFFNESS = {name: law.default_stiffness for name, law in MODELS.items()}
+
+
 @dataclass(frozen=True)
 class ContactModel:
-    """One granular contact law, used for particle pairs and walls alike.
+    """One granular contact: a law of :data:`MODELS` and its parameters, used for particle pairs and walls alike.
 
     Parameters
     ----------
@@ -95,12 +244,18 @@ class ContactModel:
     tangential_damping_ratio: float
     friction: float
 
+    @property
+    def law(self) -> ContactLaw:
+        """The :class:`ContactLaw` strategy of :attr:`name`."""
+        try:
+            return MODELS[self.name]
+        except KeyError:
+            raise ValueError(f"contact_model = {self.name!r}: must be one of {', '.join(MODELS)}") from None
+
     # -- LAMMPS coefficients ---------------------------------------------------------
     def lammps_normal_stiffness(self, effective_radius):
         """k_N for LAMMPS: K/sqrt(R_eff) for hertz (R_eff in cm), K for hooke."""
-        if self.name == "hertz":
-            return self.stiffness / math.sqrt(effective_radius)
-        return self.stiffness
+        return self.law.lammps_normal_stiffness(self, effective_radius)
 
     def lammps_coeffs(self, effective_radius):
         """The ``pair_coeff``/``fix wall/gran granular`` arguments for one contact kind.
@@ -117,7 +272,7 @@ class ContactModel:
         """
         k_n = self.lammps_normal_stiffness(effective_radius)
         return (
-            f"{self.name} {k_n!r} {self.damping!r} damping mass_velocity "
+            f"{self.law.name} {k_n!r} {self.damping!r} damping mass_velocity "
             f"tangential linear_nohistory {self.tangential_damping_ratio!r} {self.friction!r}"
         )
 
@@ -139,20 +294,14 @@ class ContactModel:
         str
             e.g. ``"hertz 4.47e+06 500 damping mass_velocity tangential linear_history 1.5e+04 0.5 0.5"``.
         """
-        if self.name == "hertz":
-            overlap = (load / self.stiffness) ** (2.0 / 3.0)
-            normal_stiffness = 1.5 * self.stiffness * math.sqrt(overlap)
-        else:
-            normal_stiffness = self.stiffness
-        k_t = 2.0 / 7.0 * normal_stiffness
+        k_t = 2.0 / 7.0 * self.law.spring_rate(self, load)
         normal = self.lammps_coeffs(effective_radius).split(" tangential ")[0]
         return f"{normal} tangential linear_history {k_t!r} {self.tangential_damping_ratio!r} {self.friction!r}"
 
     # -- collision properties --------------------------------------------------------
     def elastic_force(self, overlap):
         """Elastic normal force in dyn for an overlap δ ≥ 0 in cm."""
-        overlap = np.maximum(overlap, 0.0)
-        return self.stiffness * overlap**1.5 if self.name == "hertz" else self.stiffness * overlap
+        return self.law.elastic_force(self, overlap)
 
     def collision(self, effective_mass, impact_speed):
         """Contact time, restitution and largest overlap of a head-on collision.
@@ -168,62 +317,11 @@ class ContactModel:
         -------
         Collision
         """
-        if self.name == "hooke":
-            return self._hooke_collision(effective_mass, impact_speed)
-        return self._integrated_collision(effective_mass, impact_speed)
+        return self.law.collision(self, effective_mass, impact_speed)
 
     def elastic_contact_time(self, effective_mass, impact_speed):
         """Contact time in s without damping (closed form for both models)."""
-        if self.name == "hooke":
-            return math.pi * math.sqrt(effective_mass / self.stiffness)
-        delta_max = (5.0 * effective_mass * impact_speed**2 / (4.0 * self.stiffness)) ** 0.4
-        return _HERTZ_TC_FACTOR * delta_max / impact_speed
-
-    def _hooke_collision(self, m_eff, v):
-        omega0_sq = self.stiffness / m_eff
-        beta = self.damping / 2.0
-        if beta**2 >= omega0_sq:
-            raise ValueError(
-                f"damping = {self.damping!r} s⁻¹: overdamped for stiffness {self.stiffness!r} "
-                f"and m_eff {m_eff!r} g (needs γ_n < 2·sqrt(K/m_eff) = {2 * math.sqrt(omega0_sq):.4g})"
-            )
-        omega = math.sqrt(omega0_sq - beta**2)
-        t_c = math.pi / omega
-        e = math.exp(-beta * t_c)
-        # δ(t) = (v/ω)·exp(−βt)·sin(ωt); its maximum is where tan(ωt) = ω/β.
-        t_max = math.atan2(omega, beta) / omega
-        delta_max = v / omega * math.exp(-beta * t_max) * math.sin(omega * t_max)
-        return Collision(t_c, e, delta_max, v, m_eff)
-
-    def _integrated_collision(self, m_eff, v):
-        t_scale = self.elastic_contact_time(m_eff, v)
-
-        def rhs(_t, y):
-            delta, rate = y
-            return [rate, -self.elastic_force(delta) / m_eff - self.damping * rate]
-
-        def separated(_t, y):
-            return y[0]
-
-        separated.terminal = True
-        separated.direction = -1.0
-        sol = solve_ivp(
-            rhs,
-            (0.0, 50.0 * t_scale),
-            [0.0, v],
-            events=separated,
-            rtol=1e-10,
-            atol=[1e-12 * v * t_scale, 1e-12 * v],
-            max_step=t_scale / 200.0,
-            dense_output=False,
-        )
-        if not sol.t_events[0].size:
-            raise ValueError(
-                f"damping = {self.damping!r} s⁻¹: the discs never separate (overdamped contact)"
-            )
-        t_c = float(sol.t_events[0][0])
-        v_out = -float(sol.y_events[0][0][1])
-        return Collision(t_c, v_out / v, float(np.max(sol.y[0])), v, m_eff)
+        return self.law.elastic_contact_time(self, effective_mass, impact_speed)
 
 
 def reference_impact_speed(gamma, frequency, gravity, diameter):

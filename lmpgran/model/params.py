@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 
 from lmpgran.errors import ParameterError
-from lmpgran.model import bands, contact, geometry, theory, validation
+from lmpgran.model import bands, contact, geometry, theory, validation, waveforms
 from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED, replica_seed  # noqa: F401 - where users look
-from lmpgran.model.validation import ENGINES, WAVEFORMS  # noqa: F401 - the allowed values, where users look
+from lmpgran.model.waveforms import WAVEFORMS  # noqa: F401 - the allowed values, where users look
 
 #: Parameters added after run ids were first published: left out of the canonical JSON
 #: (hence of the run id) while they hold these defaults, so earlier runs keep their ids.
@@ -56,8 +56,9 @@ class StatePoint:
     gamma : float
         Γ = Aω²/g, so the amplitude is A = Γg/ω².
     waveform : {"sine", "triangle"}
-        Floor motion: lo + A − A·cos(ωt) (``fix wall/gran … wiggle``), or a triangle
-        wave of amplitude A and speed 4Af about the rest position (moving region).
+        Floor motion, a name in :data:`lmpgran.model.waveforms.WAVEFORMS` (its strategy is
+        :attr:`waveform_model`): A − A·cos(ωt) above the rest position, or a triangle wave of
+        amplitude A and speed 4Af about the rest position.
     cycles : int
         Vibration cycles after relaxation (transient included).
     transient_cycles : int
@@ -67,7 +68,8 @@ class StatePoint:
     sample_every : int
         Timesteps between samples of the profile and centre of mass.
     contact_model : {"hertz", "hooke"}
-        See :mod:`lmpgran.model.contact`.
+        A name in :data:`lmpgran.model.contact.MODELS` (see :mod:`lmpgran.model.contact`; the law with
+        this run's parameters is :attr:`contact`).
     stiffness : float or None
         K (dyn/cm^{3/2} for hertz, dyn/cm for hooke); None → model default.
     damping : float
@@ -84,7 +86,7 @@ class StatePoint:
         ceiling); None → room for the bed, the floor's travel and 4 closed-form jumps.
     seed : int
         Seed of the small random initial velocities (1 ≤ seed ≤ 899 999 999, as LAMMPS's
-        Marsaglia generator needs; an engine may take fewer, see its ``validate``).
+        Marsaglia generator needs; an engine may take fewer, see :func:`lmpgran.engines.check`).
     relax_threshold : float
         The bed is still when kinetic (translational + rotational) energy per
         particle < relax_threshold · m·g·D.
@@ -104,7 +106,8 @@ class StatePoint:
     engine : str
         Which program runs the bed, one of :data:`lmpgran.engines.NAMES`: LAMMPS through its
         Python module (the default), or LIGGGHTS 3.8 (its command) with the contact law in its
-        material parameters (see :mod:`lmpgran.engines`).
+        material parameters (see :mod:`lmpgran.engines`).  The name, and what only that engine
+        needs, are checked where the engine is chosen (:func:`lmpgran.engines.check`), not here.
     poisson_ratio : float
         ν of discs and walls, 0 ≤ ν < 0.5; only LIGGGHTS's ``hertz`` model uses it (it
         sets the tangential damping there).
@@ -170,7 +173,7 @@ class StatePoint:
         if self.columns_y is None:
             object.__setattr__(self, "columns_y", validation.auto_columns_y(self))
         if self.stiffness is None:
-            object.__setattr__(self, "stiffness", contact.DEFAULT_STIFFNESS[self.contact_model])
+            object.__setattr__(self, "stiffness", contact.MODELS[self.contact_model].default_stiffness)
         if self.timestep is None:
             object.__setattr__(self, "timestep", validation.auto_timestep(self))
         if self.box_height is None:
@@ -229,9 +232,14 @@ class StatePoint:
         return self.columns * self.diameter
 
     @property
+    def waveform_model(self) -> waveforms.Waveform:
+        """The floor's motion: the :class:`~lmpgran.model.waveforms.Waveform` called :attr:`waveform`."""
+        return waveforms.WAVEFORMS[self.waveform]
+
+    @property
     def floor_mean(self):
         """Mean height of the floor in cm, relative to its rest position (0)."""
-        return self.amplitude if self.waveform == "sine" else 0.0
+        return self.waveform_model.mean_position(self.amplitude)
 
     def floor_position(self, steps):
         """Floor position in cm above its rest position after ``steps`` steps of vibration.
@@ -243,9 +251,7 @@ class StatePoint:
         steps : int or ndarray of int
         """
         phase = self.omega * np.asarray(steps, dtype=np.float64) * self.timestep
-        if self.waveform == "sine":
-            return self.amplitude - self.amplitude * np.cos(phase)
-        return self.amplitude * (2.0 / math.pi) * np.arcsin(np.sin(phase))
+        return self.waveform_model.position(self.amplitude, phase)
 
     @property
     def run_seed(self):
@@ -363,7 +369,7 @@ class StatePoint:
         when they equal the automatic value, so :meth:`replace` re-derives them."""
         values = self.to_dict()
         for name, auto in (
-            ("stiffness", contact.DEFAULT_STIFFNESS[self.contact_model]),
+            ("stiffness", contact.MODELS[self.contact_model].default_stiffness),
             ("timestep", validation.auto_timestep(self)),
             ("box_height", validation.auto_box_height(self)),
             ("columns_y", validation.auto_columns_y(self)),

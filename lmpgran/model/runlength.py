@@ -4,6 +4,7 @@ whether a finished run already gives what a StatePoint asks for (run layer; no a
 from __future__ import annotations
 
 from lmpgran.model.params import StatePoint
+from lmpgran.model.validation import is_integer
 
 
 def rendered_length(sp: StatePoint) -> StatePoint:
@@ -43,6 +44,6 @@ def finished_blocks(sp, manifest):
     recorded = vibration.get("blocks") if isinstance(vibration, dict) else None
     if recorded is None:
         return sampling_blocks(sp, manifest)
-    if not isinstance(recorded, int) or isinstance(recorded, bool) or recorded < 0:
+    if not is_integer(recorded) or recorded < 0:
         raise ValueError(f"manifest: vibration.blocks = {recorded!r} is not a number of blocks")
     return recorded

@@ -1,7 +1,8 @@
 """The paper's equations, as pure functions of floats or numpy arrays (cgs units).
 
 Equation numbers follow Quinn & Hong, *Fermi statistics of weakly excited granular
-materials in a vibrating bed*.  Nothing here imports another lmpgran module.
+materials in a vibrating bed*.  What depends on the floor's motion is its
+:class:`~lmpgran.model.waveforms.Waveform`'s; nothing else of lmpgran is imported here.
 
 Jump heights are returned either in units of ``g/ω²`` (the dimensionless
 ``H0(Γ)`` of eq. 1a) or in cm (``*_cm`` functions).  Two closed forms are offered
@@ -27,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-JUMP_REFERENCES = ("takeoff", "plate_mean")
+from lmpgran.model import waveforms
+from lmpgran.model.waveforms import JUMP_REFERENCES
 
 #: Γ above which the one-flight-per-cycle orbit of a completely inelastic ball
 #: on a sine plate is lost; closed-form jump heights are flagged above it.
@@ -70,21 +72,13 @@ def jump_height(gamma, reference="takeoff", waveform="sine"):
     reference : {"takeoff", "plate_mean"}
         Height measured above the take-off point, or above the plate's mean.
     waveform : {"sine", "triangle"}
-        Sine: take-off where Γ sin φ = 1 with speed sqrt(Γ² − 1), so (Γ² ∓ 1)/2.
-        Triangle: take-off at the top (height Γ) with speed 2Γ/π, so 2Γ²/π² (+ Γ).
+        The plate's motion (:data:`lmpgran.model.waveforms.WAVEFORMS`).  Sine: take-off where
+        Γ sin φ = 1 with speed sqrt(Γ² − 1), so (Γ² ∓ 1)/2.  Triangle: take-off at the top (height Γ)
+        with speed 2Γ/π, so 2Γ²/π² (+ Γ).
     """
     if reference not in JUMP_REFERENCES:
         raise ValueError(f"reference = {reference!r}: must be one of {JUMP_REFERENCES}")
-    if waveform not in ("sine", "triangle"):
-        raise ValueError(f"waveform = {waveform!r}: must be 'sine' or 'triangle'")
-    gam = np.asarray(gamma, dtype=float)
-    if waveform == "triangle":
-        rise = 2.0 * gam**2 / math.pi**2
-        h = rise if reference == "takeoff" else rise + gam
-    else:
-        g2 = gam**2
-        flying = g2 > 1.0
-        h = np.where(flying, (g2 - 1.0) / 2.0 if reference == "takeoff" else (g2 + 1.0) / 2.0, 0.0)
+    h = waveforms.waveform(waveform).jump_height(gamma, reference)
     return float(h) if np.ndim(gamma) == 0 else h
 
 
@@ -118,30 +112,12 @@ class JumpApexes:
     flights: int
 
 
-def _plate(tau, gamma, waveform):
-    """Plate position and velocity at phase τ (units g/ω², g/ω)."""
-    if waveform == "sine":
-        return gamma * np.sin(tau), gamma * np.cos(tau)
-    return gamma * (2 / math.pi) * np.arcsin(np.sin(tau)), gamma * (2 / math.pi) * np.sign(np.cos(tau))
-
-
-def _next_takeoff(tau, gamma, waveform):
-    """Earliest phase ≥ τ at which a ball riding the plate leaves it."""
-    if waveform == "sine":  # plate acceleration −Γ sin φ < −g  ⇔  Γ sin φ > 1
-        start = math.asin(1.0 / gamma)
-        if gamma * math.sin(tau) > 1.0:
-            return tau
-    else:  # the plate's acceleration is −∞ only where it turns at the top
-        start = 0.5 * math.pi
-    return start + 2 * math.pi * math.ceil((tau - start) / (2 * math.pi) - 1e-12)
-
-
-def _landing(tau0, z0, v0, gamma, waveform, step=2e-3):
+def _landing(tau0, z0, v0, gamma, plate: waveforms.Waveform, step=2e-3):
     """Phase at which a ball thrown at τ0 from z0 with speed v0 meets the plate again."""
     from scipy.optimize import brentq
 
     def gap(s):
-        return z0 + v0 * s - 0.5 * s * s - _plate(tau0 + s, gamma, waveform)[0]
+        return z0 + v0 * s - 0.5 * s * s - plate.plate(tau0 + s, gamma)[0]
 
     horizon = v0 + math.sqrt(v0 * v0 + 2 * (z0 + gamma)) + 1.0  # by then it is below the plate's lowest point
     s = np.arange(step, horizon + step, step)
@@ -179,24 +155,22 @@ def integrated_jump(gamma, waveform="sine", flights=400, transient=100):
     -------
     JumpApexes
     """
-    if waveform not in ("sine", "triangle"):
-        raise ValueError(f"waveform = {waveform!r}: must be 'sine' or 'triangle'")
-    if waveform == "sine" and gamma <= 1.0:
+    plate = waveforms.waveform(waveform)
+    if plate.never_leaves(gamma):
         return JumpApexes(float(gamma), waveform, 0.0, 0.0, 0.0, 0.0, 0.0, 0)
-    tau = _next_takeoff(0.0, gamma, waveform)
+    tau = plate.next_takeoff(0.0, gamma)
     first, apex_mean, apex_rise = None, [], []
     for n in range(transient + flights):
         if n == transient:
             first = tau
-        z0, v0 = _plate(tau, gamma, waveform)
-        if waveform == "triangle" and abs(math.cos(tau)) < 1e-9:
-            v0 = gamma * 2 / math.pi  # leaving the top, the ball keeps the upward speed
+        z0 = float(plate.plate(tau, gamma)[0])
+        v0 = plate.takeoff_speed(tau, gamma)
         rise = 0.5 * v0 * v0 if v0 > 0 else 0.0
         if n >= transient:
             apex_mean.append(z0 + rise)
             apex_rise.append(rise)
-        landed = _landing(tau, z0, v0, gamma, waveform)
-        tau = _next_takeoff(landed, gamma, waveform)
+        landed = _landing(tau, z0, v0, gamma, plate)
+        tau = plate.next_takeoff(landed, gamma)
     cycles = (tau - first) / (2 * math.pi)
     return JumpApexes(float(gamma), waveform, float(max(apex_mean)), float(np.mean(apex_mean)), float(max(apex_rise)),
                       float(np.mean(apex_rise)), flights / cycles, flights)

@@ -1,7 +1,9 @@
 """Checks of a StatePoint's parameters and its automatic values (timestep, box height).
 
 Bad input raises :class:`lmpgran.errors.ParameterError` naming the parameter, the value and
-what would be accepted.  Engine-specific checks are the engine's (``Engine.validate``).
+what would be accepted; its message is built only when a check fails.  What holds for one engine
+only (its seeds, its contact models, stopping when converged) is not checked here but where the
+engine is chosen (:func:`lmpgran.engines.check`): the model imports nothing above it.
 """
 
 from __future__ import annotations
@@ -9,21 +11,23 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections.abc import Callable
 
-from lmpgran import engines
 from lmpgran.errors import ParameterError
-from lmpgran.model import contact, geometry, theory
+from lmpgran.model import contact, geometry, theory, waveforms
 from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED
 
-WAVEFORMS = ("sine", "triangle")
 #: The tangential force while relaxing: the run's own contact, or static (spring) friction.
 RELAX_FRICTIONS = ("contact", "static")
-#: The engines a StatePoint can name (:data:`lmpgran.engines.NAMES`; the first is the default).
-ENGINES = engines.NAMES
 _OPTIONAL = {"stiffness", "timestep", "box_height", "target_error", "max_cycles", "columns_y"}
 
 
-def coerce_types(sp):
+def is_integer(value: object) -> bool:
+    """Whether ``value`` is an ``int`` and not a ``bool`` (which Python counts as one)."""
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def coerce_types(sp) -> None:
     """Normalise each field to its declared type; refuse what cannot be."""
     for f in dataclasses.fields(sp):
         value = getattr(sp, f.name)
@@ -31,7 +35,7 @@ def coerce_types(sp):
         if value is None and f.name in _OPTIONAL:
             continue
         if kind == "int":
-            ok = isinstance(value, int) and not isinstance(value, bool)
+            ok = is_integer(value)
             if isinstance(value, float) and value.is_integer():
                 value, ok = int(value), True
             if not ok:
@@ -47,9 +51,15 @@ def coerce_types(sp):
         object.__setattr__(sp, f.name, value)
 
 
-def _require(sp, name, ok, allowed):
+def _require(sp, name: str, ok: bool, allowed: str | Callable[[], str]) -> None:
+    """Raise ParameterError(name) unless ``ok``; ``allowed`` is the message, or a function making it (called only
+    when the check fails, for messages that cost something to build)."""
     if not ok:
-        raise ParameterError(name, getattr(sp, name), allowed)
+        raise ParameterError(name, getattr(sp, name), allowed() if callable(allowed) else allowed)
+
+
+def _one_of(names) -> Callable[[], str]:
+    return lambda: f"must be one of {', '.join(map(str, names))}"
 
 
 def check_ranges(sp):
@@ -60,25 +70,25 @@ def check_ranges(sp):
     for name in ("damping", "tangential_damping_ratio", "friction", "relax_drag"):
         _require(sp, name, getattr(sp, name) >= 0, "must be ≥ 0")
     _check_shape(sp)
-    _require(sp, "waveform", sp.waveform in WAVEFORMS, f"must be one of {', '.join(WAVEFORMS)}")
-    _require(sp, "engine", sp.engine in ENGINES, f"must be one of {', '.join(ENGINES)}")
-    _require(sp, "relax_friction", sp.relax_friction in RELAX_FRICTIONS, f"must be one of {', '.join(RELAX_FRICTIONS)}")
+    _require(sp, "waveform", sp.waveform in waveforms.WAVEFORMS, _one_of(waveforms.WAVEFORMS))
+    _require(sp, "relax_friction", sp.relax_friction in RELAX_FRICTIONS, _one_of(RELAX_FRICTIONS))
     _require(sp, "poisson_ratio", 0.0 <= sp.poisson_ratio < 0.5, "must be ≥ 0 and < 0.5")
-    _require(sp, "contact_model", sp.contact_model in contact.MODELS, f"must be one of {', '.join(contact.MODELS)}")
+    _require(sp, "contact_model", sp.contact_model in contact.MODELS, _one_of(contact.MODELS))
     _require(sp, "cycles", sp.cycles >= 1, "must be ≥ 1")
-    _require(sp, "transient_cycles", 0 <= sp.transient_cycles < sp.cycles, f"must be ≥ 0 and < cycles ({sp.cycles})")
+    _require(sp, "transient_cycles", 0 <= sp.transient_cycles < sp.cycles,
+             lambda: f"must be ≥ 0 and < cycles ({sp.cycles})")
     _require(sp, "block_cycles", sp.block_cycles >= 1, "must be ≥ 1")
     _require(
         sp,
         "block_cycles",
         (sp.cycles - sp.transient_cycles) // sp.block_cycles >= 2,
-        f"must leave at least 2 blocks after the transient ({sp.cycles - sp.transient_cycles} cycles)",
+        lambda: f"must leave at least 2 blocks after the transient ({sp.cycles - sp.transient_cycles} cycles)",
     )
     _require(sp, "sample_every", sp.sample_every >= 1, "must be ≥ 1")
     _require(sp, "relax_check_every", sp.relax_check_every >= 1, "must be ≥ 1")
     _require(sp, "seed", 1 <= sp.seed <= MAX_SEED,
-             f"must be in [1, {MAX_SEED}] (LAMMPS's Marsaglia generator takes seeds up to {MARSAGLIA_MAX_SEED}; "
-             "the input also uses seed + 1)")
+             lambda: f"must be in [1, {MAX_SEED}] (LAMMPS's Marsaglia generator takes seeds up to "
+                     f"{MARSAGLIA_MAX_SEED}; the input also uses seed + 1)")
     _require(sp, "replica", sp.replica >= 0, "must be ≥ 0")
     for name in ("stiffness", "timestep", "box_height"):
         value = getattr(sp, name)
@@ -88,21 +98,20 @@ def check_ranges(sp):
 
 def _check_shape(sp):
     """Dimension, lateral boundaries, the sites of a layer, and enough particles for one layer."""
-    _require(sp, "dimension", sp.dimension in geometry.DIMENSIONS,
-             f"must be one of {', '.join(map(str, geometry.DIMENSIONS))}")
-    _require(sp, "lateral", sp.lateral in geometry.LATERAL_NAMES, f"must be one of {', '.join(geometry.LATERAL_NAMES)}")
+    _require(sp, "dimension", sp.dimension in geometry.DIMENSIONS, _one_of(geometry.DIMENSIONS))
+    _require(sp, "lateral", sp.lateral in geometry.LATERAL_NAMES, _one_of(geometry.LATERAL_NAMES))
     space, lateral = geometry.SPACES[sp.dimension], geometry.LATERALS[sp.lateral]
     depth = len(space.lateral_axes) > 1
     _require(sp, "columns_y", sp.columns_y is None or depth,
-             f"is for dimension = 3 only (a {sp.dimension}D bed has one lateral axis, x); leave it out")
+             lambda: f"is for dimension = 3 only (a {sp.dimension}D bed has one lateral axis, x); leave it out")
     least = lateral.minimum_columns
-    why = f" with lateral = '{sp.lateral}' (a particle must not touch its own image)" if least > 1 else ""
     for name in ("columns", "columns_y") if depth else ("columns",):
         value = getattr(sp, name)
-        _require(sp, name, value is None or value >= least, f"must be ≥ {least}{why}")
+        _require(sp, name, value is None or value >= least, lambda: f"must be ≥ {least}" + (
+            f" with lateral = '{sp.lateral}' (a particle must not touch its own image)" if least > 1 else ""))
     omega = _degeneracy(sp)
     sites = "Ω = columns · columns_y" if depth else "columns"
-    _require(sp, "n_particles", sp.n_particles >= omega, f"must be ≥ {sites} ({omega}): at least one full layer")
+    _require(sp, "n_particles", sp.n_particles >= omega, lambda: f"must be ≥ {sites} ({omega}): at least one full layer")
 
 
 def auto_columns_y(sp):
@@ -115,16 +124,12 @@ def _check_run_controls(sp):
     _require(sp, "target_error", target is None or 0.0 < target < 1.0,
              "must be > 0 and < 1 (a relative error of T_f, e.g. 0.03)")
     _require(sp, "max_cycles", most is None or target is not None, "needs target_error (it caps a run that converges)")
-    _require(sp, "max_cycles", most is None or most >= sp.cycles, f"must be ≥ cycles ({sp.cycles})")
-    _require(sp, "target_error", target is None or engines.get(sp.engine).supports_convergence,
-             f"runs that stop when converged need an engine that can stop after any block "
-             f"({', '.join(n for n in ENGINES if engines.get(n).supports_convergence)}; "
-             f"{engines.get(sp.engine).label} runs its input to the end)")
+    _require(sp, "max_cycles", most is None or most >= sp.cycles, lambda: f"must be ≥ cycles ({sp.cycles})")
 
 
 def _shortest_contact_time(sp):
     """The shorter of the disc–disc and disc–wall contact times at the reference impact speed, in s."""
-    stiffness = sp.stiffness if sp.stiffness is not None else contact.DEFAULT_STIFFNESS[sp.contact_model]
+    stiffness = sp.stiffness if sp.stiffness is not None else contact.MODELS[sp.contact_model].default_stiffness
     v = contact.reference_impact_speed(sp.gamma, sp.frequency, sp.gravity, sp.diameter)
     try:
         return _contact_time(sp.contact_model, stiffness, sp.damping, sp.tangential_damping_ratio, sp.friction,
@@ -158,9 +163,8 @@ def auto_box_height(sp):
     """Bed thickness + twice the floor's travel + the larger of (4 closed-form jumps + 10 D) and
     ``BOX_HEIGHT_TEMPERATURES`` × eq. 1a's T_f, in cm.
 
-    Until 2026-12 it was the first alone, which put the ceiling within reach of the hot beds of the
-    paper's presets (``lmpgran.analysis.confinement`` flagged 10 of the quick report's runs, e.g. N = 100 at
-    Γ ≥ 3 and Ω = 8 at Γ ≥ 2.5); run folders made with it keep their ids and still load.
+    The room is the sine floor's whatever the waveform, so that a StatePoint's box (and so its run id) does not
+    depend on which H0 the waveform's eq. 1a would give.
     """
     a = theory.amplitude(sp.gamma, sp.frequency, sp.gravity)
     jump = theory.jump_height_cm(sp.gamma, sp.frequency, sp.gravity, "plate_mean")
@@ -182,16 +186,17 @@ def _required_box_height(sp):
 
 
 def check_derived(sp):
-    """What depends on the automatic values: the engine's own checks, the timestep, the box."""
-    engines.get(sp.engine).validate(sp)
+    """What depends on the automatic values: the timestep, the box."""
     t_c = _shortest_contact_time(sp)
     limit = t_c / contact.MIN_STEPS_PER_CONTACT
-    _require(sp, "timestep", sp.timestep <= limit, f"must be ≤ t_c/{contact.MIN_STEPS_PER_CONTACT} = {limit:.4g} s (contact time t_c = {t_c:.4g} s)")
-    _require(sp, "timestep", sp.period / sp.timestep >= 10, f"must resolve the vibration: ≤ period/10 = {sp.period / 10:.4g} s")
+    _require(sp, "timestep", sp.timestep <= limit,
+             lambda: f"must be ≤ t_c/{contact.MIN_STEPS_PER_CONTACT} = {limit:.4g} s (contact time t_c = {t_c:.4g} s)")
+    _require(sp, "timestep", sp.period / sp.timestep >= 10,
+             lambda: f"must resolve the vibration: ≤ period/10 = {sp.period / 10:.4g} s")
     need = _required_box_height(sp)
     _require(
         sp,
         "box_height",
         sp.box_height >= need,
-        f"too short for the bed's expansion: needs ≥ {need:.4g} cm (bed + floor travel + jump + 2 D)",
+        lambda: f"too short for the bed's expansion: needs ≥ {need:.4g} cm (bed + floor travel + jump + 2 D)",
     )

@@ -30,6 +30,7 @@ from lmpgran.io import dump
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.geometry import AXES
 from lmpgran.model.params import StatePoint
+from lmpgran.model.validation import is_integer
 from lmpgran.plot import movie as movies
 from lmpgran.plot.bed import BedFrame, BedMovie, BedScene, snapshot_figure
 
@@ -303,7 +304,7 @@ def write_movie(run_dir: str | os.PathLike, output: str | os.PathLike, every: in
     InputError
         Not a run folder, no dump, a damaged dump.
     """
-    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+    if not is_integer(every) or every < 1:
         raise ParameterError("every", every, "must be an integer ≥ 1")
     if not (fps > 0 and math.isfinite(fps)):
         raise ParameterError("fps", fps, "must be a number > 0")
