@@ -1,5 +1,6 @@
-"""The house rules of docs/architecture.md, checked: who may import whom, where engine names and
-file names are spelled, how long a module may be, and that the analysis side runs without LAMMPS."""
+"""The house rules of docs/architecture.md, checked: who may import whom (every import, read from the syntax
+tree, and what a StatePoint really loads), where engine names and file names are spelled, how long a module
+may be, and that the analysis side runs without LAMMPS."""
 
 from __future__ import annotations
 
@@ -7,16 +8,16 @@ import ast
 import re
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "lmpgran"
-#: Package → the packages it may import (lower layers only).  ``model`` may import the engines'
-#: registry (``lmpgran.engines`` itself: engine names and engine-specific checks), nothing below it.
+#: Package → the packages it may import (lower layers only), at import time or at call time alike.
 ALLOWED = {
     "errors": set(),
-    "model": {"errors", "engines"},
+    "model": {"errors"},
     "io": {"errors", "model"},
     "engines": {"errors", "model", "io"},
     "analysis": {"errors", "model", "io", "engines"},
@@ -35,30 +36,84 @@ def _modules():
         yield path, parts[0]
 
 
-def _imports(path):
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("lmpgran"):
-            if node.module == "lmpgran":
-                yield from (f"lmpgran.{a.name}" for a in node.names)
-            else:
-                yield node.module
+def _module_name(path):
+    """The dotted name of a module of the package (``lmpgran.model.params``; a package's ``__init__`` is the package)."""
+    parts = ("lmpgran", *path.relative_to(PACKAGE).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _absolute(node, module, is_package):
+    """The module an ``ImportFrom`` names, relative imports (``from . import x``, ``from ..io import y``) resolved."""
+    if not node.level:
+        return node.module
+    base = module.split(".") if is_package else module.split(".")[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join([*base, node.module] if node.module else base)
+
+
+def imports_of(source, module="lmpgran.x", is_package=False):
+    """Every lmpgran module a source imports: ``import``, ``from … import`` (relative ones resolved) and
+    ``importlib.import_module("…")`` with a literal name, wherever they are (module level, functions, classes,
+    ``if TYPE_CHECKING`` blocks: :func:`ast.walk` visits every node of the tree)."""
+    found = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom):
+            name = _absolute(node, module, is_package)
+            if name == "lmpgran":
+                found.extend(f"lmpgran.{a.name}" for a in node.names)
+            elif name and name.startswith("lmpgran."):
+                found.append(name)
         elif isinstance(node, ast.Import):
-            yield from (a.name for a in node.names if a.name.startswith("lmpgran"))
+            found.extend(a.name for a in node.names if a.name == "lmpgran" or a.name.startswith("lmpgran."))
+        elif (isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id", None)) == "import_module"
+              and node.args and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)
+              and node.args[0].value.startswith("lmpgran")):
+            found.append(node.args[0].value)
+    return found
+
+
+def test_the_import_reader_sees_every_import():
+    source = textwrap.dedent("""
+        import lmpgran.io.dump
+        from lmpgran import engines
+        def f():
+            from lmpgran.driver import runner
+            import importlib
+            return importlib.import_module("lmpgran.report")
+        class C:
+            def g(self):
+                from ..analysis import fits
+                from . import contact
+                from .. import plot
+        if TYPE_CHECKING:
+            from lmpgran.paper.study import x
+    """)
+    assert sorted(imports_of(source, "lmpgran.model.params")) == [
+        "lmpgran.analysis", "lmpgran.driver", "lmpgran.engines", "lmpgran.io.dump", "lmpgran.model",
+        "lmpgran.paper.study", "lmpgran.plot", "lmpgran.report"]
+    assert imports_of("from . import params", "lmpgran.model", is_package=True) == ["lmpgran.model"]
 
 
 @pytest.mark.parametrize(("path", "package"), list(_modules()), ids=lambda v: str(v).split("lmpgran/")[-1])
 def test_imports_go_down_the_layers(path, package):
     if package in ("__init__", "__main__"):
         return  # the public API and the entry point may import anything, lazily
-    allowed = ALLOWED[package.removesuffix(".py")] | {package}
-    for name in _imports(path):
+    allowed = ALLOWED[package] | {package}
+    for name in imports_of(path.read_text(), _module_name(path), path.name == "__init__.py"):
         parts = name.split(".")
         target = parts[1] if len(parts) > 1 else "lmpgran"
         if target == "__version__":
             continue
-        assert target in allowed, f"{path.name} ({package}) imports {name}"
-        if package == "model" and target == "engines":
-            assert name == "lmpgran.engines", f"{path.name}: the model may use the engines' registry only, not {name}"
+        assert target in allowed, f"{path.relative_to(PACKAGE)} ({package}) imports {name}"
+
+
+def test_a_statepoint_loads_nothing_above_the_model():
+    """What loads, not what is written: a StatePoint made in a fresh interpreter loads no engine, no io, no jinja2."""
+    code = ("import sys; from lmpgran.model.params import StatePoint; StatePoint(); "
+            "StatePoint(engine='liggghts', waveform='triangle', contact_model='hooke', damping=500.0); "
+            "print(sorted(m for m in sys.modules if m.startswith(('lmpgran.engines', 'lmpgran.io', 'jinja2'))))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"
 
 
 def test_engine_names_only_in_their_engines():

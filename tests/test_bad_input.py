@@ -32,6 +32,7 @@ def _folders(tmp_path):
     (bare / "statepoint.json").write_text('{"gamma": 2.0}\n')
     (tmp_path / "bad.toml").write_text("name = \n")
     (tmp_path / "unknown.toml").write_text('name = "u"\n[base]\nwobble = 3\n')
+    (tmp_path / "big_seed.toml").write_text('name = "s"\n[base]\nengine = "liggghts"\nseed = 2000000\n')
     (tmp_path / "log.lammps").write_text("LAMMPS (22 Jul 2025)\nunits cgs\nrun 100\n")
     frames = (REPO_DATA / "bed2d.lammpstrj").read_text().splitlines(keepends=True)
     (tmp_path / "cut.lammpstrj").write_text("".join(frames[: len(frames) // 2 + 3]) + "1 1 0.5")
@@ -52,6 +53,10 @@ CASES = [
     (["generate", "--gamma", "-1"], "gamma = -1"),
     (["generate", "--engine", "gromacs"], "engine"),
     (["generate", "--n-particles", "2", "--columns", "4"], "n_particles"),
+    # what only one engine needs, refused where the engine is chosen
+    (["generate", "--engine", "liggghts", "--seed", "2000000", "-o", "{tmp}/in.liggghts"], "seed = 2000000: must be ≤"),
+    (["run", "--engine", "liggghts", "--relax-friction", "static", "-o", "{tmp}/run"], "relax_friction = 'static'"),
+    (["sweep", "{tmp}/big_seed.toml", "--root", "{tmp}/sweeps"], "seed = 2000000"),
     (["generate", "--spec", "{tmp}/missing.toml"], "missing.toml"),
     (["generate", "-o", "{tmp}/no/such/dir/in.lammps"], "no/such/dir"),
     (["generate", "--dump-every", "x"], "dump-every"),
@@ -134,3 +139,17 @@ def test_bad_input_through_the_command(argv, tmp_path):
                           capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert len([line for line in done.stderr.splitlines() if line.startswith("lmpgran: error: ")]) == 1
+
+
+@pytest.mark.parametrize("argv", [
+    ["generate", "--engine", "liggghts", "--seed", "2000000", "-o", "{tmp}/in.liggghts"],
+    ["run", "--engine", "liggghts", "--seed", "2000000", "-o", "{tmp}/run"],
+    ["sweep", "{tmp}/big_seed.toml", "--root", "{tmp}/sweeps"],
+])
+def test_an_engine_refuses_before_anything_is_written(argv, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    tmp = _folders(tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    assert cli.main([a.replace("{tmp}", str(tmp)) for a in argv]) == 2
+    assert capsys.readouterr().err.startswith("lmpgran: error: seed = 2000000: must be ≤ 1499982 for engine")
+    assert sorted(tmp_path.rglob("*")) == before

@@ -88,18 +88,21 @@ def test_engine_is_validated_and_leaves_lammps_run_ids_alone():
     assert StatePoint(engine="liggghts").run_id != StatePoint().run_id
     assert "engine" not in StatePoint().canonical_json()
     assert StatePoint.from_json(StatePoint(engine="liggghts").canonical_json()).engine == "liggghts"
-    with pytest.raises(ParameterError, match="engine") as err:
-        StatePoint(engine="gromacs")
+    # the engine's name and what only it needs are checked where the engine is chosen (engines.check)
+    with pytest.raises(ParameterError, match="^engine = 'gromacs': must be one of lammps, liggghts$") as err:
+        engines.check(StatePoint(engine="gromacs"))
     assert err.value.parameter == "engine"
     with pytest.raises(ParameterError, match="poisson_ratio"):
         StatePoint(engine="liggghts", poisson_ratio=0.5)
     # overdamped at the slower matching speed: refused up front, not a traceback in the runner
-    StatePoint(damping=5000.0)
+    engines.check(StatePoint(damping=5000.0))
     with pytest.raises(ParameterError, match="matching speed") as err:
-        StatePoint(engine="liggghts", damping=5000.0)
+        engines.check(StatePoint(engine="liggghts", damping=5000.0))
     assert err.value.parameter == "damping"
     with pytest.raises(ParameterError, match="seed"):
-        StatePoint(engine="liggghts", seed=liggghts_params.LIGGGHTS_MAX_SEED + 1)
+        engines.check(StatePoint(engine="liggghts", seed=liggghts_params.LIGGGHTS_MAX_SEED + 1))
+    with pytest.raises(ParameterError, match="relax_friction"):
+        engines.check(StatePoint(engine="liggghts", relax_friction="static"))
 
 
 def test_checkpoint_keeps_later_restart_files(tmp_path):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import re
 from collections.abc import Callable
 
 from lmpgran.errors import ParameterError
@@ -19,6 +20,8 @@ from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED
 
 #: The tangential force while relaxing: the run's own contact, or static (spring) friction.
 RELAX_FRICTIONS = ("contact", "static")
+#: What an engine's name may be (which names there are is the engines' registry's, :func:`lmpgran.engines.check`).
+ENGINE_NAME = re.compile(r"[a-z][a-z0-9_]{0,31}")
 _OPTIONAL = {"stiffness", "timestep", "box_height", "target_error", "max_cycles", "columns_y"}
 
 
@@ -71,6 +74,8 @@ def check_ranges(sp):
         _require(sp, name, getattr(sp, name) >= 0, "must be ≥ 0")
     _check_shape(sp)
     _require(sp, "waveform", sp.waveform in waveforms.WAVEFORMS, _one_of(waveforms.WAVEFORMS))
+    _require(sp, "engine", ENGINE_NAME.fullmatch(sp.engine) is not None,
+             "must be an engine's name: lower-case letters, digits and '_' (see lmpgran.engines.NAMES)")
     _require(sp, "relax_friction", sp.relax_friction in RELAX_FRICTIONS, _one_of(RELAX_FRICTIONS))
     _require(sp, "poisson_ratio", 0.0 <= sp.poisson_ratio < 0.5, "must be ≥ 0 and < 0.5")
     _require(sp, "contact_model", sp.contact_model in contact.MODELS, _one_of(contact.MODELS))
