@@ -36,6 +36,14 @@ def test_strict_undefined(tmp_path, monkeypatch):
     assert render.environment().undefined is jinja2.StrictUndefined
 
 
+def test_the_environment_is_built_once_and_keeps_its_compiled_templates():
+    assert render.environment() is render.environment()
+    engines.render_input(StatePoint())
+    compiled = render.environment().get_template(engines.get("lammps").template)
+    engines.render_input(StatePoint(gamma=3.0))
+    assert render.environment().get_template(engines.get("lammps").template) is compiled
+
+
 def test_template_ships_with_the_package():
     assert (render.template_dir() / engines.get("lammps").template).is_file()
     assert len(engines.get("lammps").template_hash()) == 64
