@@ -1,5 +1,7 @@
 """Templates: complete inputs, StrictUndefined, and the `lmp` executable runs them."""
 
+import hashlib
+import itertools
 import subprocess
 import sys
 
@@ -42,6 +44,42 @@ def test_the_environment_is_built_once_and_keeps_its_compiled_templates():
     compiled = render.environment().get_template(engines.get("lammps").template)
     engines.render_input(StatePoint(gamma=3.0))
     assert render.environment().get_template(engines.get("lammps").template) is compiled
+
+
+#: SHA-256 of the commands (comment lines left out) of every input :func:`_command_digest` renders, per engine.
+#: While an engine lists other template texts in ``same_commands_templates`` (whose checkpoints it resumes), its
+#: templates must write exactly these commands; a change of commands empties that list and updates this pin.
+COMMANDS = {"lammps": "bbb30a1d483333bd6c7ff9a2a287a133b737d1a0511f9dba4364b50d5fe373ea",
+            "liggghts": "ccb8ed5f8455ad124d3087d5ad77d5d6ff01300c72c163e7727883bad825326d"}
+
+
+def _command_digest(name):
+    """Over both waveforms, both contact laws, 2D and 3D (and LAMMPS's two relaxations), five kinds of input each:
+    plain, with a dump and checkpoints, resumed after and within the transient, converging."""
+    engine, digest = engines.get(name), hashlib.sha256()
+    for waveform, (model, damping), (dimension, n), relax in itertools.product(
+            ("sine", "triangle"), (("hertz", 2500.0), ("hooke", 500.0)), ((2, 40), (3, 64)),
+            ("contact", "static") if name == "lammps" else ("contact",)):
+        sp = StatePoint(engine=name, waveform=waveform, contact_model=model, damping=damping, dimension=dimension,
+                        n_particles=n, relax_friction=relax)
+        for options in ({}, {"dump_every": 100, "checkpoint_every": 2},
+                        {"checkpoint_every": 2, "resume_step": 4 * sp.block_steps},
+                        {"checkpoint_every": 1, "resume_step": sp.block_steps},
+                        {"checkpoint_every": 2, "converging": True, "checkpoint_at_end": True}):
+            for text in (engine.render(sp, **options), *engine.companion_files(sp).values()):
+                digest.update("\n".join(line for line in text.splitlines()
+                                         if not line.lstrip().startswith("#")).encode())
+    return digest.hexdigest()
+
+
+@pytest.mark.parametrize("name", engines.NAMES)
+def test_checkpoints_of_templates_with_the_same_commands_resume(name):
+    engine = engines.get(name)
+    assert engine.resumes_from(engine.template_hash())
+    assert not engine.resumes_from("0" * 64) and not engine.resumes_from(None)
+    if engine.same_commands_templates:
+        assert all(engine.resumes_from(sha) for sha in engine.same_commands_templates)
+        assert _command_digest(name) == COMMANDS[name]
 
 
 def test_template_ships_with_the_package():

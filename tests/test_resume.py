@@ -88,6 +88,22 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path, waveform):
     np.testing.assert_array_equal(a.occupancy_blocks, b.occupancy_blocks)
 
 
+@pytest.mark.slow
+def test_a_checkpoint_of_a_template_text_with_the_same_commands_resumes(tmp_path):
+    """A run folder checkpointed under another text of the template, which wrote the same commands, resumes;
+    under a template that wrote other commands it starts anew."""
+    sp = StatePoint(**{**SHORT, "cycles": 40})
+    engine = engines.get(sp.engine)
+    for name, sha, resumes in (("same", engine.same_commands_templates[0], True), ("other", "0" * 64, False)):
+        cut = tmp_path / name
+        step = kill_after_checkpoint(sp, cut, 2 * sp.block_steps)
+        for record in cut.glob("checkpoint*.json"):
+            record.write_text(record.read_text().replace(engine.template_hash(), sha))
+        manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+        assert manifest["status"] == "finished"
+        assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step if resumes else 0], name
+
+
 @pytest.fixture(scope="module")
 def uninterrupted_sine(tmp_path_factory):
     """A sine run of 40 cycles with a checkpoint every block, run through: (StatePoint, folder)."""

@@ -102,7 +102,7 @@ def build_parser():
     jmp = sub.add_parser("jump", help="single-ball MD: jump heights h̄0(Γ) on sine and triangle floors (for eq. 1b)")
     jmp.add_argument("--gamma", nargs="+", type=float, default=None,
                      help="values of Γ (default 1.2 1.6 … 4.0)")
-    jmp.add_argument("--waveform", nargs="+", choices=("sine", "triangle"), default=["sine", "triangle"])
+    jmp.add_argument("--waveform", nargs="+", choices=tuple(params.WAVEFORMS), default=list(params.WAVEFORMS))
     jmp.add_argument("--cycles", type=_at_least(2), default=200, help="vibration cycles per run (default 200)")
     jmp.add_argument("--root", default="runs", help="results folder (default runs/; the sweep is runs/jump)")
     jmp.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")

@@ -60,7 +60,7 @@ def _now():
 
 def _same_setup(record, sp, engine, dump_every, checkpoint_every):
     """Whether a checkpoint was written by this run (same StatePoint, template, dump and checkpoint intervals)."""
-    return (record.get("run_id") == sp.run_id and record.get("template_sha256") == engine.template_hash()
+    return (record.get("run_id") == sp.run_id and engine.resumes_from(record.get("template_sha256"))
             and record.get("dump_every") == dump_every and record.get("checkpoint_every") == checkpoint_every)
 
 

@@ -231,6 +231,9 @@ class Engine(abc.ABC):
     outputs: tuple[str, ...]
     supports_convergence: bool = False
     contact_models: tuple[str, ...] = ()
+    #: Template hashes whose inputs are this engine's commands, comments aside (tests/test_render.py pins the
+    #: commands while any is listed): checkpoints recorded under them resume (:meth:`resumes_from`).
+    same_commands_templates: tuple[str, ...] = ()
     #: Whether a run stopped by a signal writes a checkpoint where it stops (at the end of the block it ran).
     checkpoints_on_stop: bool = False
 
@@ -253,6 +256,12 @@ class Engine(abc.ABC):
     def template_hash(self) -> str:
         """SHA-256 of the engine's template and the shared blocks it includes."""
         return render.template_hash(self.template, *render.SHARED_TEMPLATES)
+
+    def resumes_from(self, template_sha256: str | None) -> bool:
+        """Whether a checkpoint recorded under the template hash ``template_sha256`` resumes with this engine's
+        input: its own templates' (:meth:`template_hash`), or texts of them that write the same commands and
+        differ in comments only (:attr:`same_commands_templates`)."""
+        return template_sha256 == self.template_hash() or template_sha256 in self.same_commands_templates
 
     @abc.abstractmethod
     def render(self, sp: StatePoint, dump_every: int | None = None, checkpoint_every: int | None = None,

@@ -248,6 +248,7 @@ class LiggghtsEngine(Engine):
     supports_convergence = True
     checkpoints_on_stop = True
     contact_models = tuple(CONTACTS)
+    same_commands_templates = ("54f9081019fa27b6e269fafceee76a8effa8399a282581952e88bbee378df33e",)
 
     def validate(self, sp):
         """A contact it has, a seed its C ints hold, restitutions at the matching speed, the relaxation with the
