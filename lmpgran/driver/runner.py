@@ -60,7 +60,7 @@ def _now():
 
 def _same_setup(record, sp, engine, dump_every, checkpoint_every):
     """Whether a checkpoint was written by this run (same StatePoint, template, dump and checkpoint intervals)."""
-    return (record.get("run_id") == sp.run_id and record.get("template_sha256") == engine.template_hash()
+    return (record.get("run_id") == sp.run_id and engine.resumes_from(record.get("template_sha256"))
             and record.get("dump_every") == dump_every and record.get("checkpoint_every") == checkpoint_every)
 
 
@@ -199,7 +199,7 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
         the manifest then says ``failed``.
     """
     folder = RunFolder(Path(run_dir).resolve())
-    engine = engines.get(sp.engine)
+    engine = engines.check(sp)  # what only this engine needs of sp, before the folder is touched
     if sp.converges:
         checkpoint_every = 1  # it may stop, or be extended, after any block
     engine.check_available()
