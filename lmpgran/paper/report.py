@@ -18,7 +18,7 @@ from lmpgran.analysis.ensemble import count_range
 from lmpgran.errors import InputError
 from lmpgran.io.runfolder import SweepFolder, write_atomic
 from lmpgran.model import theory
-from lmpgran.paper import kinetic
+from lmpgran.paper import collapse, kinetic
 from lmpgran.paper.study import (
     BEYOND_3D,
     BEYOND_DAMPING,
@@ -40,6 +40,9 @@ from lmpgran.report import bed
 TEMPLATE = "report.md.j2"
 #: The snapshot of the bed (drawn in its own section, not among the figures at the end).
 SNAPSHOT_FIGURE = "fig12_bed.png"
+#: The collapse's section of ``report.md`` (included by :data:`TEMPLATE`) and its figure.
+COLLAPSE_TEMPLATE = "collapse.md.j2"
+COLLAPSE_FIGURE = "fig13_collapse.png"
 
 
 def _fmt_fit(fit, digits=3):
@@ -226,9 +229,36 @@ def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
     return {**_error_context(tables), "length": _length_context(tables), "ratio_rows": _ratio_rows(tables), "ceiling_bound": _ceiling_bound(tables),
             "chi2_rows": _chi2_rows(tables), "eq1_rows": _eq1_rows(tables, jump_table), "scaling_rows": scaling,
             **_com_context(tables), "stiffness": _stiffness_sections(tables), "damping_rows": _damping_rows(tables),
-            **kinetic.kinetic_context(tables), "figures": [f for f in figures if f != SNAPSHOT_FIGURE],
+            **kinetic.kinetic_context(tables), **_collapse_context(tables), "figures": [f for f in figures if f != SNAPSHOT_FIGURE],
             "snapshot": snapshot or {"figure": None, "command": f"python -m lmpgran sweep {SNAPSHOT}_quick",
                                      "redraw": "python -m lmpgran report --no-run", "problems": []}}
+
+
+def _collapse_context(tables: Tables) -> dict:
+    return collapse.collapse_context({stem: t for stem, (t, _a) in tables.items()})
+
+
+def collapse_markdown(tables: dict[str, pd.DataFrame]) -> str:
+    """The collapse's section of the report alone, from per-point tables ({stem: table}, e.g. a report's CSVs)."""
+    return _environment().get_template(COLLAPSE_TEMPLATE).render(**collapse.collapse_context(tables))
+
+
+def write_collapse(report_dir: str | Path, suffix: str = "") -> list[Path]:
+    """The collapse's figure and section (``collapse.md``) from the CSVs a report wrote in ``report_dir``, nothing rerun.
+
+    Returns
+    -------
+    list of Path
+        The files written (none without the scaling sweeps' CSVs).
+    """
+    out = Path(report_dir)
+    tables = collapse.read_report_tables(out, suffix)
+    figure = collapse.collapse_figure_of(tables)
+    if figure is None:
+        return []
+    written = [save_figure(figure, out / COLLAPSE_FIGURE)]
+    write_atomic(out / "collapse.md", collapse_markdown(tables))
+    return [*written, out / "collapse.md"]
 
 
 def _environment() -> jinja2.Environment:
@@ -270,6 +300,9 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
     if stiff:
         figures["fig7_stiffness.png"] = paper_figures.figure7(stiff)
     figures.update(kinetic_figures_of(tables))
+    collapse_figure = collapse.collapse_figure_of({stem: t for stem, (t, _a) in tables.items()})
+    if collapse_figure is not None:
+        figures[COLLAPSE_FIGURE] = collapse_figure
     return figures
 
 
@@ -318,7 +351,8 @@ def write_paper_report(root: str | Path, out_dir: str | Path, suffix: str = "",
     out.mkdir(parents=True, exist_ok=True)
     tables = paper_tables(root, suffix)
     order = ["fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png", "fig4.png", "fig7_stiffness.png",
-             "fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png"]
+             "fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png",
+             COLLAPSE_FIGURE]
     figures = paper_figures_of(tables, jump_table)
     written = [save_figure(figures[name], out / name) for name in order if name in figures]
     snapshot_figure, snapshot = snapshot_of(root, suffix)

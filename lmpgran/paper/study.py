@@ -82,3 +82,21 @@ def report_replicas(quick: bool) -> int | None:
         ``target_error`` is set for the mean of that many) for the full one.
     """
     return REPORT_REPLICAS if quick else None
+
+#: The sweeps of the collapse (T_f/D against A/D): stem → (swept column, label).  The Γ sweep of the same bed
+#: (N = 200, Ω = 4, sine floor, f = 20 Hz, D = 0.2 cm) moves A/D at fixed f, g and D.
+COLLAPSE_SETS = {
+    "paper_frequency": ("f [Hz]", "f sweep"),
+    "paper_gravity": ("g [cm/s2]", "g sweep"),
+    "paper_diameter": ("D [cm]", "D sweep"),
+    "paper_sine_n200_w4": ("Gamma", "Γ sweep (N = 200, Ω = 4, sine)"),
+}
+#: The groups of sweeps whose collapse the report tests: name → stems (the first group gives the local slopes).
+COLLAPSE_GROUPS = {
+    "f, g, D": ("paper_frequency", "paper_gravity", "paper_diameter"),
+    "f, g": ("paper_frequency", "paper_gravity"),
+    "f, D": ("paper_frequency", "paper_diameter"),
+    "g, D": ("paper_gravity", "paper_diameter"),
+    "f, g, Γ": ("paper_frequency", "paper_gravity", "paper_sine_n200_w4"),
+    "f, g, D, Γ": ("paper_frequency", "paper_gravity", "paper_diameter", "paper_sine_n200_w4"),
+}
