@@ -41,3 +41,32 @@ def test_single_ball_at_low_gamma_jumps_like_the_inelastic_ball(tmp_path):
     assert row["h0 max above mean [cm]"] == pytest.approx(closed, rel=0.02)
     assert row["H0 closed plate-mean [cm]"] == pytest.approx(closed)
     assert row["flights"] >= 10 and row["waveform"] == "sine"
+    assert row[jump.H0_CYCLE_MEAN] <= row[jump.H0_MAX]
+    assert row[jump.H0_CYCLE_MEAN] == pytest.approx(closed, rel=0.03)  # one flight a cycle, all alike
+
+
+def test_each_cycles_highest_apex_is_found_by_the_step_of_its_peak():
+    """Three flights: two peak in cycle 0 (the higher counts), one in cycle 1."""
+    gap = np.array([-1, 1, 2, 1, -1, 1, 3, 1, -1, 1, 5, 1, -1], dtype=float)
+    steps = np.arange(gap.size) * 10  # 60 steps per cycle: samples 0–5 are cycle 0
+    np.testing.assert_array_equal(jump.cycle_apexes(gap, gap, steps, 60, min_samples=3), [2.0, 5.0])
+    assert jump.cycle_apexes(-np.ones(5), np.zeros(5), np.arange(5), 2).size == 0
+
+
+def test_the_mean_cycle_apex_does_not_grow_with_run_length_while_the_largest_does():
+    """Heavy-tailed per-cycle apexes of a chaotic ball: the mean over 200 and 400 cycles agree within their
+    blocking errors in ~95 % of trials; the largest apex grows with the run and is never below the mean."""
+    rng = np.random.default_rng(5)
+    agree, grew = 0, 0
+    for _ in range(200):
+        apexes = 0.2 * rng.lognormal(0.0, 0.8, size=400)
+        (m200, e200), (m400, e400) = jump.cycle_apex_mean(apexes[:200]), jump.cycle_apex_mean(apexes)
+        agree += abs(m400 - m200) < 2 * np.hypot(e200, e400)  # the halves overlap: a conservative check
+        grew += apexes.max() > apexes[:200].max()
+        assert apexes.max() >= m400 and apexes[:200].max() >= m200
+    assert agree >= 190 and grew >= 80
+
+
+def test_too_few_cycles_give_a_mean_without_a_blocking_error():
+    mean, error = jump.cycle_apex_mean([0.1, 0.3])
+    assert mean == pytest.approx(0.2) and np.isnan(error)

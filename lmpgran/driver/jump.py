@@ -6,6 +6,11 @@ apex is resolved.  A flight is a run of samples in which the ball's lowest point
 floor surface; its apex is measured above the floor's mean position (the reference of the
 closed form ``H0 = (Γ² + 1)/2`` of a sine plate) and above the height it left the floor at.
 
+Two h̄0 are reported: the largest apex of the run (the paper's maximum, ``h0 max above mean [cm]``), which grows
+with the run's length on a chaotic bouncing ball, and the mean over the run's stationary cycles (after the
+transient) of each cycle's highest apex (``h0 mean cycle apex above mean [cm]``), with its error between cycles by
+blocking (:func:`lmpgran.analysis.observables.blocking`), which does not.
+
 ``python -m lmpgran jump`` runs a grid of Γ for sine and triangle floors as a sweep (resumable,
 in parallel, like any sweep) and writes ``jump_heights.csv`` beside it, with the closed forms
 and the integrated jump of a completely inelastic ball (:mod:`lmpgran.model.theory`) for comparison.
@@ -13,12 +18,13 @@ and the integrated jump of a completely inelastic ball (:mod:`lmpgran.model.theo
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from lmpgran.analysis import profiles
+from lmpgran.analysis import observables, profiles
 from lmpgran.driver import sweep
 from lmpgran.model import theory
 
@@ -27,6 +33,12 @@ JUMP_BASE = {"n_particles": 1, "columns": 1, "sample_every": 10, "cycles": 200, 
              "block_cycles": 20}
 #: Default grid: the paper's Γ range.
 DEFAULT_GAMMAS = (1.2, 1.6, 2.0, 2.4, 2.8, 3.2, 3.6, 4.0)
+#: The two h̄0 of the table: the run's largest apex (the paper's), and the mean of each cycle's highest apex.
+H0_MAX = "h0 max above mean [cm]"
+H0_CYCLE_MEAN = "h0 mean cycle apex above mean [cm]"
+H0_CYCLE_MEAN_ERR = "h0 mean cycle apex err [cm]"
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -44,6 +56,11 @@ class JumpHeights:
     flights : int
         Flights counted.
     flights_per_cycle : float
+    cycle_apex_mean, cycle_apex_error : float
+        Mean over the stationary cycles of each cycle's highest apex above the floor's mean (cm), and its error
+        between cycles by blocking (NaN with fewer than ``2·MIN_BLOCKS`` cycles with an apex).
+    cycles_with_apex : int
+        Stationary cycles in which a complete flight peaked.
     """
 
     gamma: float
@@ -54,6 +71,9 @@ class JumpHeights:
     mean_rise: float
     flights: int
     flights_per_cycle: float
+    cycle_apex_mean: float = float("nan")
+    cycle_apex_error: float = float("nan")
+    cycles_with_apex: int = 0
 
 
 def jump_spec(gammas=DEFAULT_GAMMAS, waveforms=("sine", "triangle"), base=None, name="jump"):
@@ -82,13 +102,58 @@ def flights(gap, height, min_samples=3):
         Apex height above the reference and rise above the take-off height, of every
         complete flight (one that begins and ends inside the series).
     """
+    starts, ends = _flight_bounds(gap, min_samples)
+    apex = np.array([height[a:b].max() for a, b in zip(starts, ends)])
+    takeoff = height[starts - 1] if starts.size else np.empty(0)
+    return apex, apex - takeoff
+
+
+def _flight_bounds(gap, min_samples=3):
+    """First and one-past-last sample of each complete flight (arrays of int, shape (n_flights,))."""
     flying = np.concatenate([[False], gap > 0.0, [False]])
     edges = np.flatnonzero(np.diff(flying.astype(np.int8)))
     starts, ends = edges[::2], edges[1::2]  # flight k: samples starts[k] … ends[k] − 1
     keep = (ends - starts >= min_samples) & (starts > 0) & (ends < gap.size)
-    apex = np.array([height[a:b].max() for a, b in zip(starts[keep], ends[keep])])
-    takeoff = height[starts[keep] - 1] if keep.any() else np.empty(0)
-    return apex, apex - takeoff
+    return starts[keep], ends[keep]
+
+
+def cycle_apexes(gap, height, steps, steps_per_cycle, min_samples=3) -> np.ndarray:
+    """The highest apex in each cycle, of the complete flights whose apex falls in it.
+
+    Parameters
+    ----------
+    gap, height : ndarray, shape (n,)
+        As for :func:`flights` (cm).
+    steps : ndarray of int, shape (n,)
+        Timestep of each sample.
+    steps_per_cycle : int
+
+    Returns
+    -------
+    ndarray, shape (n_cycles_with_apex,)
+        Per cycle in time order (cycles where no flight peaked left out), cm above the reference.
+    """
+    starts, ends = _flight_bounds(gap, min_samples)
+    if starts.size == 0:
+        return np.empty(0)
+    at = np.array([a + int(np.argmax(height[a:b])) for a, b in zip(starts, ends)])
+    cycle = steps[at] // steps_per_cycle
+    order = np.lexsort((height[at], cycle))  # by cycle, then apex: the last of each cycle is its highest
+    last = np.flatnonzero(np.diff(np.append(cycle[order], np.iinfo(np.int64).max)) != 0)
+    return height[at][order][last]
+
+
+def cycle_apex_mean(apexes) -> tuple[float, float]:
+    """Mean of the cycles' highest apexes and its error by blocking (cm); NaN error with too few cycles."""
+    apexes = np.asarray(apexes, dtype=float)
+    if apexes.size == 0:
+        return float("nan"), float("nan")
+    try:
+        estimate = observables.blocking(apexes)
+    except ValueError:
+        logger.warning("%d cycles with an apex: too few for a blocking error of their mean", apexes.size)
+        return float(apexes.mean()), float("nan")
+    return estimate.value, estimate.error
 
 
 def measure(run_dir):
@@ -105,8 +170,11 @@ def measure(run_dir):
     cycles = (steps[-1] - steps[0]) / sp.steps_per_cycle if steps.size > 1 else 0.0
     if apex.size == 0:
         return JumpHeights(sp.gamma, sp.waveform, 0.0, 0.0, 0.0, 0.0, 0, 0.0)
+    per_cycle = cycle_apexes(gap, height, steps, sp.steps_per_cycle)
+    mean, error = cycle_apex_mean(per_cycle)
     return JumpHeights(sp.gamma, sp.waveform, float(apex.max()), float(apex.mean()), float(rise.max()),
-                       float(rise.mean()), int(apex.size), apex.size / cycles if cycles else 0.0)
+                       float(rise.mean()), int(apex.size), apex.size / cycles if cycles else 0.0, mean, error,
+                       int(per_cycle.size))
 
 
 def table(run_dirs):
@@ -128,7 +196,10 @@ def table(run_dirs):
         rows.append({
             "waveform": m.waveform,
             "Gamma": m.gamma,
-            "h0 max above mean [cm]": m.max_above_mean,
+            H0_MAX: m.max_above_mean,
+            H0_CYCLE_MEAN: m.cycle_apex_mean,
+            H0_CYCLE_MEAN_ERR: m.cycle_apex_error,
+            "cycles with an apex": m.cycles_with_apex,
             "h0 mean above mean [cm]": m.mean_above_mean,
             "rise max [cm]": m.max_rise,
             "rise mean [cm]": m.mean_rise,

@@ -31,6 +31,7 @@ from lmpgran.paper.study import (
     FIG1,
     FIG2,
     GAMMA_SETS,
+    JUMP_SETTINGS,
     JUMP_SWEEP,
     JUMP_TABLE,
     KINETIC_SETS,
@@ -49,7 +50,7 @@ from lmpgran.paper.tables import com_fits, mu_sensitivity, paper_tables, scaling
 
 __all__ = [
     "BEYOND_3D", "BEYOND_DAMPING", "BEYOND_PRESETS", "BEYOND_STIFFNESS", "BEYOND_STIFFNESS_E", "FIG1", "FIG2", "GAMMA_SETS",
-    "JUMP_SWEEP", "JUMP_TABLE", "KINETIC_SETS", "PAPER_C", "PAPER_DAMPING", "PAPER_PRESETS", "PRESETS", "REPORT_REPLICAS",
+    "JUMP_SETTINGS", "JUMP_SWEEP", "JUMP_TABLE", "KINETIC_SETS", "PAPER_C", "PAPER_DAMPING", "PAPER_PRESETS", "PRESETS", "REPORT_REPLICAS",
     "SCALING_SETS",
     "SNAPSHOT", "STIFFNESS_SETS", "com_fits", "jump_spec", "mu_sensitivity", "paper_markdown", "paper_tables", "report_replicas",
     "run_all", "scaling_fits", "stiffness_fits", "write", "write_paper_report",
@@ -105,17 +106,18 @@ def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None =
 
 
 def jump_spec(quick: bool = True):
-    """The single-ball jumps of eq. 1b: the paper's contact, 100 cycles (``quick``) or 400 (a SweepSpec)."""
+    """The single-ball jumps of eq. 1b at :data:`JUMP_SETTINGS` (the paper's contact; 100 cycles ``quick``, else
+    400): a SweepSpec."""
     from lmpgran.driver import jump
 
-    return jump.jump_spec(base={"cycles": 100 if quick else 400, "damping": PAPER_DAMPING},
-                          name=f"{JUMP_SWEEP}{suffix(quick)}")
+    return jump.jump_spec(base=dict(JUMP_SETTINGS[quick]), name=f"{JUMP_SWEEP}{suffix(quick)}")
 
 
 def write(root: str | Path = "runs", out_dir: str | Path | None = None, quick: bool = True) -> list[Path]:
     """Figures 1–7, report.md and the CSVs from the finished sweeps under ``root`` (default ``root/report[_quick]``).
 
-    The single-ball jumps' table is written beside them (``<root>/paper_jump[_quick]/jump_heights.csv``).
+    The single-ball jumps' table is written in their sweep (``<root>/paper_jump[_quick]/jump_heights.csv``) and
+    beside the report.
     """
     from lmpgran.driver import jump
 
@@ -125,4 +127,8 @@ def write(root: str | Path = "runs", out_dir: str | Path | None = None, quick: b
     jump_table = jump.table(jump_dirs) if jump_dirs else None
     if jump_table is not None:
         jump_table.to_csv(jump_dir / JUMP_TABLE, index=False)
-    return write_paper_report(root, out, suffix(quick), jump_table)
+    written = write_paper_report(root, out, suffix(quick), jump_table)
+    if jump_table is not None:
+        jump_table.to_csv(out / JUMP_TABLE, index=False)
+        written.append(out / JUMP_TABLE)
+    return written

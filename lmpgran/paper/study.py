@@ -53,9 +53,12 @@ PRESETS = PAPER_PRESETS + BEYOND_PRESETS
 #: The bed itself: one run with a dump, drawn at four phases of a cycle (``fig12_bed.png``).
 SNAPSHOT = "bed_snapshot"
 
-#: The single-ball jumps' sweep (``paper_jump`` or ``paper_jump_quick``) and their table in it.
+#: The single-ball jumps' sweep (``paper_jump`` or ``paper_jump_quick``) and their table in it (and beside the report).
 JUMP_SWEEP = "paper_jump"
 JUMP_TABLE = "jump_heights.csv"
+#: The settings of the single-ball jumps that feed the report's eq. 1b, stated once: the jump sweep's base values
+#: (the paper's contact) for the quick and the full report; Γ and both waveforms are the jump sweep's defaults.
+JUMP_SETTINGS = {True: {"cycles": 100, "damping": PAPER_DAMPING}, False: {"cycles": 400, "damping": PAPER_DAMPING}}
 
 
 def suffix(quick: bool) -> str:
