@@ -92,3 +92,14 @@ def test_the_committed_collapse_section_is_generated_from_the_committed_csvs():
     for folder, suffix in (("report_full", ""), ("report_quick", "_quick")):
         shown = (docs / folder / "collapse.md").read_text(encoding="utf-8")
         assert shown == collapse_markdown(collapse.read_report_tables(docs / folder, suffix))
+
+
+def test_the_collapse_table_of_docs_paper_md_is_the_full_reports():
+    import re
+    from pathlib import Path
+
+    docs = Path(__file__).resolve().parent.parent / "docs"
+    shown = re.search(r"<!-- COLLAPSE -->\n(.*)\n<!-- /COLLAPSE -->", (docs / "paper.md").read_text(encoding="utf-8"),
+                      flags=re.DOTALL)
+    section = collapse_markdown(collapse.read_report_tables(docs / "report_full")).strip()
+    assert shown and shown.group(1) == section.split("\n", 1)[1].strip()
