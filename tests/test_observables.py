@@ -57,3 +57,39 @@ def test_run_observables_of_a_real_run(sine_run):
     assert obs.t_f.value == pytest.approx(fits.fit_fermi(profiles.load_run(run_dir)).params["T_f"])
     assert 0 < obs.t_f.error < obs.t_f.value and obs.better_fit == "fermi"
     assert obs.delta_z_eq2a > 0 and obs.delta_z2_eq2b > 0
+
+
+def test_the_centre_of_mass_in_the_beds_own_frames_of_a_real_run(sine_run):
+    """Above the lowest particle and at phase 0 of each cycle: one sample a cycle, Δz of the series in that frame."""
+    sp, run_dir = sine_run
+    obs = observables.run_observables(run_dir)
+    com = profiles.load_com(run_dir)
+    assert com.lowest is not None and np.all(com.z > com.lowest)
+    z_low, rest_low = observables.lowest_frame(com, sp)
+    assert rest_low == pytest.approx(com.z_rest - sp.radius)
+    strobe, rest = observables.stroboscopic_frame(com, sp)
+    cycles = (com.steps[-1] - com.steps[0]) / sp.steps_per_cycle
+    assert abs(strobe.size - cycles) <= 1 and rest == com.z_rest
+    assert obs.frames["lowest"][0].value == pytest.approx(z_low.mean() - rest_low)
+    assert obs.frames["lowest"][1].value > 0
+    assert ("strobe" in obs.frames) == (strobe.size >= 2 * observables.MIN_BLOCKS)
+
+
+def test_the_stroboscopic_frame_takes_the_sample_nearest_the_phase_of_each_cycle():
+    class Sp:  # the two StatePoint properties the frame reads
+        steps_per_cycle, sample_every = 100, 10
+
+    steps = np.arange(5, 1000, 10)
+    com = profiles.CentreOfMass(steps, steps.astype(float), 0.0, np.zeros(steps.size))
+    z, _rest = observables.stroboscopic_frame(com, Sp, phase=0.25)
+    np.testing.assert_array_equal(z, np.arange(25, 1000, 100))
+    assert observables.lowest_frame(com, Sp) is None  # no lowest particle recorded
+    assert observables.com_in_frames(com, Sp) == {}  # ten stroboscopic samples: too few for blocking
+
+
+def test_the_temperature_check_is_one_for_eqs_2a_and_2b():
+    mu0, d = 10.0, 0.2
+    c = observables.LineFit(np.pi**2 / (6 * mu0 * d), 0.01, 0, 0, 0.0, 5)
+    k = observables.LineFit(np.pi**2 / (3 * mu0**2 * d), 0.001, 0, 0, 0.0, 5)
+    ratio, error = observables.temperature_check(c, k, mu0)
+    assert ratio == pytest.approx(1.0) and 0 < error < 0.1

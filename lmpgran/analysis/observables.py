@@ -19,12 +19,15 @@ to independent; how far one run's errors can be trusted is measured over replica
 
 Heights are those of :mod:`lmpgran.analysis.profiles`: the centre of mass above the floor's mean
 position while vibrating, and ``z(0)`` above its rest position (the bed at rest), so
-Δz = ⟨z⟩ − z(0) is the expansion of the bed relative to the floor it stands on.
+Δz = ⟨z⟩ − z(0) is the expansion of the bed relative to the floor it stands on.  The same moments in the bed's
+own frames (:data:`COM_FRAMES`): above its lowest particle (which moves with the bed, not with the floor), and
+stroboscopically, from the one sample per cycle nearest a fixed phase of the floor's motion.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -143,6 +146,9 @@ class RunObservables:
         Reduced χ² of the two fits; the smaller says which describes the profile better.
     delta_z_eq2a, delta_z2_eq2b : float
         Eqs. 2a and 2b from the fitted T_f (cm, cm²).
+    frames : dict of str to (Estimate, Estimate)
+        Δz (cm) and ⟨(Δz)²⟩ (cm²) in each frame of :data:`COM_FRAMES` the run's samples allow
+        (:func:`com_in_frames`).
     """
 
     z_mean: Estimate
@@ -156,6 +162,7 @@ class RunObservables:
     chi2_boltzmann: float
     delta_z_eq2a: float
     delta_z2_eq2b: float
+    frames: Mapping[str, tuple[Estimate, Estimate]] = field(default_factory=dict)
 
     @property
     def better_fit(self):
@@ -177,6 +184,60 @@ def centre_of_mass(com: profiles.CentreOfMass):
     n = com.z.size
     delta_z2 = Estimate(var.value * n / (n - 1), var.error * n / (n - 1), var.inefficiency, "blocking")
     return z_mean, delta_z, delta_z2
+
+
+def _moments(z: np.ndarray, z_rest: float) -> tuple[Estimate, Estimate]:
+    """Δz = ⟨z⟩ − z_rest and ⟨(Δz)²⟩ of a series, with blocking errors."""
+    _mean, delta_z, delta_z2 = centre_of_mass(profiles.CentreOfMass(np.empty(0), z, z_rest, np.empty(0)))
+    return delta_z, delta_z2
+
+
+def lowest_frame(com: profiles.CentreOfMass, sp) -> tuple[np.ndarray, float] | None:
+    """The centre of mass above the lowest particle's centre, and its still value z(0) − D/2 (the still bed's lowest
+    particle rests on the floor; its contact's compression under the bed, well below 10⁻³ D, is left out)."""
+    if com.lowest is None:
+        return None
+    return com.z - com.lowest, com.z_rest - sp.radius
+
+
+def stroboscopic_frame(com: profiles.CentreOfMass, sp, phase: float = 0.0) -> tuple[np.ndarray, float] | None:
+    """The centre of mass above the floor's mean at one phase of each cycle (the sample nearest ``phase``, in
+    cycles, within half a sampling interval; phase 0: the cycle's start), and z(0)."""
+    period = sp.steps_per_cycle
+    offset = (com.steps - phase * period) % period
+    distance = np.minimum(offset, period - offset)
+    at = distance <= 0.5 * sp.sample_every
+    return (com.z[at], com.z_rest) if at.any() else None
+
+
+#: The bed's own frames of the centre of mass: name → series (cm) and its still value, or None if not recorded.
+COM_FRAMES: dict[str, Callable] = {"lowest": lowest_frame, "strobe": stroboscopic_frame}
+
+
+def com_in_frames(com: profiles.CentreOfMass, sp) -> dict[str, tuple[Estimate, Estimate]]:
+    """Δz (cm) and ⟨(Δz)²⟩ (cm²) with blocking errors in each frame of :data:`COM_FRAMES` whose series the run
+    recorded and is long enough for blocking (``2·MIN_BLOCKS`` samples)."""
+    out = {}
+    for name, frame in COM_FRAMES.items():
+        series = frame(com, sp)
+        if series is not None and series[0].size >= 2 * MIN_BLOCKS:
+            out[name] = _moments(*series)
+    return out
+
+
+def temperature_check(c_fit: LineFit, k_fit: LineFit, mu0: float) -> tuple[float, float]:
+    """μ0·K / (2C), and its error: 1 when ⟨(Δz)²⟩·μ0 = T_f²·dΔz/dT_f holds for Δz = C·T_f² and ⟨(Δz)²⟩ = K·T_f³
+    (T_f behaving as a temperature: the fluctuation equals the response).
+
+    Parameters
+    ----------
+    c_fit, k_fit : LineFit
+        Slopes through the origin of Δz against T_f² (1/cm) and of ⟨(Δz)²⟩ against T_f³ (1/cm).
+    mu0 : float
+        Layers of the bed at rest.
+    """
+    ratio = mu0 * k_fit.slope / (2 * c_fit.slope)
+    return ratio, abs(ratio) * float(np.hypot(k_fit.slope_error / k_fit.slope, c_fit.slope_error / c_fit.slope))
 
 
 def _estimates(fit: fits.FitResult):
@@ -202,7 +263,7 @@ def run_observables(run_dir, reference="mean", profile=None, fits_done=None):
     return RunObservables(z_mean, com.z_rest, delta_z, delta_z2, fermi["mu"], fermi["T_f"], boltz["T_f"],
                           fermi_fit.chi2_reduced, boltz_fit.chi2_reduced,
                           float(theory.com_rise_eq2a(t_f, sp.diameter, sp.mu0)),
-                          float(theory.com_fluctuation_eq2b(t_f, sp.diameter, sp.mu0)))
+                          float(theory.com_fluctuation_eq2b(t_f, sp.diameter, sp.mu0)), com_in_frames(com, sp))
 
 
 @dataclass(frozen=True)

@@ -212,12 +212,15 @@ class CentreOfMass:
         z(0): the still bed's centre of mass in cm above the floor's rest position.
     floor : ndarray of float64, shape (n_samples,)
         Floor position in cm (0 = rest).
+    lowest : ndarray of float64, shape (n_samples,), or None
+        Centre of the lowest particle in cm above the floor's mean (None where the run did not record it).
     """
 
     steps: np.ndarray
     z: np.ndarray
     z_rest: float
     floor: np.ndarray
+    lowest: np.ndarray | None = None
 
 
 def load_com(run_dir, skip_transient=True):
@@ -232,12 +235,14 @@ def load_com(run_dir, skip_transient=True):
     folder = RunFolder(run_dir)
     sp = folder.statepoint()
     samples = engines.get(sp.engine).com_samples(sp, folder)
-    steps, com_y, floor_y = samples.steps, samples.com_y, samples.floor_y
+    steps, com_y, floor_y, lowest_y = samples.steps, samples.com_y, samples.floor_y, samples.lowest_y
     if skip_transient:
         keep = steps > sp.transient_blocks * sp.block_steps
         steps, com_y, floor_y = steps[keep], com_y[keep], floor_y[keep]
+        lowest_y = None if lowest_y is None else lowest_y[keep]
     relax = lammps_output.read_key_values(folder.file(RunFolder.RELAX))
-    return CentreOfMass(steps, com_y - sp.floor_mean, float(relax["com_rest"]), floor_y)
+    lowest = None if lowest_y is None else lowest_y - sp.floor_mean
+    return CentreOfMass(steps, com_y - sp.floor_mean, float(relax["com_rest"]), floor_y, lowest)
 
 
 # --------------------------------------------------------------------------- profiles from frames

@@ -191,11 +191,14 @@ class ComSamples:
         Centre of mass, cm.
     floor_y : ndarray of float64, shape (n_samples,)
         Floor position, cm (0 = rest).
+    lowest_y : ndarray of float64, shape (n_samples,), or None
+        Centre of the lowest particle, cm (None where the run did not record it).
     """
 
     steps: np.ndarray
     com_y: np.ndarray
     floor_y: np.ndarray
+    lowest_y: np.ndarray | None = None
 
 
 class Engine(abc.ABC):

@@ -425,4 +425,4 @@ class LammpsEngine(Engine):
 
     def com_samples(self, sp, folder):
         steps, values, _names = lammps_output.read_ave_time(folder.file(RunFolder.COM))
-        return ComSamples(steps, values[:, 0], values[:, 1])
+        return ComSamples(steps, values[:, 0], values[:, 1], values[:, 2] if values.shape[1] > 2 else None)

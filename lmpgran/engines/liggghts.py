@@ -392,7 +392,7 @@ class LiggghtsEngine(Engine):
 
     def com_samples(self, sp, folder):
         samples = self.samples(sp, folder)  # the dump starts after the transient
-        return ComSamples(samples["steps"], samples["com"], samples["floor_y"])
+        return ComSamples(samples["steps"], samples["com"], samples["floor_y"], samples.get("lowest_y"))
 
     def samples(self, sp: StatePoint, folder: RunFolder) -> dict[str, np.ndarray]:
         """Per-sample layer counts and centre of mass, from the sampling dump (cached in the folder).

@@ -18,7 +18,7 @@ from lmpgran.analysis.ensemble import count_range
 from lmpgran.errors import InputError
 from lmpgran.io.runfolder import SweepFolder, write_atomic
 from lmpgran.model import theory
-from lmpgran.paper import collapse, kinetic
+from lmpgran.paper import collapse, frames, kinetic
 from lmpgran.paper.study import (
     BEYOND_3D,
     BEYOND_DAMPING,
@@ -229,7 +229,8 @@ def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
     return {**_error_context(tables), "length": _length_context(tables), "ratio_rows": _ratio_rows(tables), "ceiling_bound": _ceiling_bound(tables),
             "chi2_rows": _chi2_rows(tables), "eq1_rows": _eq1_rows(tables, jump_table), "scaling_rows": scaling,
             **_com_context(tables), "stiffness": _stiffness_sections(tables), "damping_rows": _damping_rows(tables),
-            **kinetic.kinetic_context(tables), **_collapse_context(tables), "figures": [f for f in figures if f != SNAPSHOT_FIGURE],
+            **kinetic.kinetic_context(tables), **_collapse_context(tables), **frames.frames_context(tables),
+            "figures": [f for f in figures if f != SNAPSHOT_FIGURE],
             "snapshot": snapshot or {"figure": None, "command": f"python -m lmpgran sweep {SNAPSHOT}_quick",
                                      "redraw": "python -m lmpgran report --no-run", "problems": []}}
 

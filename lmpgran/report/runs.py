@@ -23,6 +23,7 @@ from lmpgran.model.params import StatePoint
 from lmpgran.report.summary import (
     BoltzmannSummary,
     CentreOfMassSummary,
+    ComFramesSummary,
     FermiSummary,
     KineticSummary,
     RunSummary,
@@ -135,6 +136,7 @@ def analyse_run(run_dir: str | Path, reference: str = "mean") -> RunAnalysis:
         fermi=FermiSummary.of(fermi, sp.mu0 * sp.diameter) if fermi is not None else None,
         boltzmann=BoltzmannSummary.of(boltz) if boltz is not None else None,
         centre_of_mass=CentreOfMassSummary.of(obs) if obs is not None else None,
+        com_frames=ComFramesSummary.of(obs) if obs is not None else None,
         ceiling=ceiling, cycles_run=cycles_run, convergence=convergence,
         kinetic=KineticSummary.of(bulk) if bulk is not None else None)
     return RunAnalysis(folder.path, sp, prof, fermi, boltz, error, obs, ceiling, kinetic_profile, bulk, summary)

@@ -138,6 +138,45 @@ class CentreOfMassSummary:
 
 
 @dataclass(frozen=True)
+class ComFramesSummary:
+    """Δz and ⟨(Δz)²⟩ in the bed's own frames (:data:`lmpgran.analysis.observables.COM_FRAMES`), NaN where the run
+    did not record one: above its lowest particle (``lowest``) and at phase 0 of each cycle (``strobe``).
+
+    Attributes
+    ----------
+    dz_lowest, dz_lowest_err, dz_strobe, dz_strobe_err : float
+        Δz and its blocking error (cm).
+    dz2_lowest, dz2_lowest_err, dz2_strobe, dz2_strobe_err : float
+        ⟨(Δz)²⟩ and its blocking error (cm²).
+    """
+
+    dz_lowest: float
+    dz_lowest_err: float
+    dz2_lowest: float
+    dz2_lowest_err: float
+    dz_strobe: float
+    dz_strobe_err: float
+    dz2_strobe: float
+    dz2_strobe_err: float
+
+    COLUMNS = tuple((f"{q}_{frame}{e}", f"{q} {frame}{' err' if e else ''} [{unit}]") for frame in ("lowest", "strobe")
+                    for q, unit in (("dz", "cm"), ("dz2", "cm2")) for e in ("", "_err"))
+
+    @classmethod
+    def of(cls, obs: RunObservables) -> ComFramesSummary | None:
+        """From :class:`~lmpgran.analysis.observables.RunObservables` (None when it has no frame)."""
+        if not obs.frames:
+            return None
+        nan = float("nan")
+        values = []
+        for frame in ("lowest", "strobe"):
+            moments = obs.frames.get(frame)
+            for estimate in (moments if moments is not None else (None, None)):
+                values += [nan, nan] if estimate is None else [estimate.value, estimate.error]
+        return cls(*values)
+
+
+@dataclass(frozen=True)
 class KineticSummary:
     """The kinetic temperature of a run's fluidized layers, in the units of T_f (:mod:`lmpgran.analysis.kinetic`).
 
@@ -225,6 +264,8 @@ class RunSummary:
         For runs that stop when converged.
     kinetic : KineticSummary or None
         The bulk kinetic temperature (None for runs that recorded no velocities).
+    com_frames : ComFramesSummary or None
+        The centre of mass in the bed's own frames.
     """
 
     statepoint: StatePoint
@@ -240,6 +281,7 @@ class RunSummary:
     cycles_run: float | None = None
     convergence: ConvergenceSummary | None = None
     kinetic: KineticSummary | None = None
+    com_frames: ComFramesSummary | None = None
 
     @property
     def amplitude_over_diameter(self) -> float:
@@ -271,7 +313,7 @@ class RunSummary:
         row.update(confinement.table_columns(self.ceiling))
         if self.cycles_run is not None:
             row["cycles run"] = self.cycles_run
-        for group in (self.convergence, self.fermi, self.boltzmann, self.centre_of_mass, self.kinetic):
+        for group in (self.convergence, self.fermi, self.boltzmann, self.centre_of_mass, self.com_frames, self.kinetic):
             if group is not None:
                 row.update(_row(group, group.COLUMNS))
         return row
@@ -296,7 +338,8 @@ def convergence_of(manifest: Manifest | None) -> tuple[float | None, Convergence
 
 def _check_columns():
     """Every field of every group has its column (run at import: a missing one fails at once)."""
-    for group in (FermiSummary, BoltzmannSummary, CentreOfMassSummary, ConvergenceSummary, KineticSummary):
+    for group in (FermiSummary, BoltzmannSummary, CentreOfMassSummary, ComFramesSummary, ConvergenceSummary,
+                  KineticSummary):
         if [f.name for f in fields(group)] != [name for name, _column in group.COLUMNS]:
             raise TypeError(f"{group.__name__}.COLUMNS does not name every field in order")
 
