@@ -70,3 +70,5 @@ def test_the_mean_cycle_apex_does_not_grow_with_run_length_while_the_largest_doe
 def test_too_few_cycles_give_a_mean_without_a_blocking_error():
     mean, error = jump.cycle_apex_mean([0.1, 0.3])
     assert mean == pytest.approx(0.2) and np.isnan(error)
+    values = np.random.default_rng(6).normal(1.0, 0.1, 12)  # few values: blocks of at least 3
+    assert jump.cycle_apex_mean(values)[1] >= values.std(ddof=1) / np.sqrt(12) * 0.99

@@ -58,7 +58,7 @@ class JumpHeights:
     flights_per_cycle : float
     cycle_apex_mean, cycle_apex_error : float
         Mean over the stationary cycles of each cycle's highest apex above the floor's mean (cm), and its error
-        between cycles by blocking (NaN with fewer than ``2·MIN_BLOCKS`` cycles with an apex).
+        between cycles by blocking (:func:`cycle_apex_mean`; NaN with fewer than 8 cycles with an apex).
     cycles_with_apex : int
         Stationary cycles in which a complete flight peaked.
     """
@@ -144,15 +144,18 @@ def cycle_apexes(gap, height, steps, steps_per_cycle, min_samples=3) -> np.ndarr
 
 
 def cycle_apex_mean(apexes) -> tuple[float, float]:
-    """Mean of the cycles' highest apexes and its error by blocking (cm); NaN error with too few cycles."""
+    """Mean of the cycles' highest apexes and its error by blocking (cm).
+
+    Blocking levels need ``MIN_BLOCKS`` blocks where there are ``2·MIN_BLOCKS`` values, else a quarter of the values
+    (a long flight of a lively ball spans several cycles, so a short run has few apexes); NaN error below 8 values.
+    """
     apexes = np.asarray(apexes, dtype=float)
     if apexes.size == 0:
         return float("nan"), float("nan")
-    try:
-        estimate = observables.blocking(apexes)
-    except ValueError:
+    if apexes.size < 8:
         logger.warning("%d cycles with an apex: too few for a blocking error of their mean", apexes.size)
         return float(apexes.mean()), float("nan")
+    estimate = observables.blocking(apexes, min_blocks=min(observables.MIN_BLOCKS, apexes.size // 4))
     return estimate.value, estimate.error
 
 
