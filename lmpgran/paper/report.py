@@ -15,6 +15,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from lmpgran.analysis.ensemble import count_range
+from lmpgran.driver.jump import H0_CYCLE_MEAN
 from lmpgran.errors import InputError
 from lmpgran.io.runfolder import SweepFolder, write_atomic
 from lmpgran.model import theory
@@ -123,19 +124,23 @@ def _chi2_rows(tables: Tables) -> list:
 
 
 def _eq1_rows(tables: Tables, jump_table) -> list:
-    """Measured T_f against eq. 1a (both H0, the runs' waveform) and eq. 1b (MD h̄0), per point."""
+    """Measured T_f against eq. 1a (both H0, the runs' waveform) and eq. 1b (MD h̄0: the largest apex, and the mean of
+    each cycle's highest), per point."""
     rows = []
     for stem in GAMMA_SETS:
         if stem not in tables:
             continue
         t, analyses = tables[stem]
         sp0 = analyses[0].statepoint
-        eq1b = theory.fermi_temperature_eq1b(jump_h0(jump_table, sp0.waveform, t["Gamma"].to_numpy()), sp0.diameter)
-        for (_, r), e1b in zip(t.iterrows(), eq1b):
+        gammas = t["Gamma"].to_numpy()
+        eq1b = theory.fermi_temperature_eq1b(jump_h0(jump_table, sp0.waveform, gammas), sp0.diameter)
+        eq1b_mean = theory.fermi_temperature_eq1b(jump_h0(jump_table, sp0.waveform, gammas, H0_CYCLE_MEAN),
+                                                  sp0.diameter)
+        for (_, r), e1b, e1b_mean in zip(t.iterrows(), eq1b, eq1b_mean):
             a1 = [float(theory.fermi_temperature_eq1a(r["Gamma"], sp0.diameter, sp0.frequency, sp0.gravity, ref,
                                                       waveform=sp0.waveform)) for ref in ("takeoff", "plate_mean")]
             rows.append([stem, f"{r['Gamma']:g}", f"{r['T_f [cm]']:.3g} ± {float(r['T_f err [cm]']):.2g}",
-                         f"{a1[0]:.3g}", f"{a1[1]:.3g}", f"{e1b:.3g}"])
+                         f"{a1[0]:.3g}", f"{a1[1]:.3g}", f"{e1b:.3g}", f"{e1b_mean:.3g}"])
     return rows
 
 

@@ -89,14 +89,17 @@ def paper_tables(root: str | Path, suffix: str = "") -> Tables:
     return out
 
 
-def jump_h0(jump_table: pd.DataFrame | None, waveform: str, gammas) -> np.ndarray:
-    """Measured largest single-ball apex h̄0 (cm) at ``gammas``, interpolated in Γ; NaN without a table."""
+def jump_h0(jump_table: pd.DataFrame | None, waveform: str, gammas, column: str = "h0 max above mean [cm]") -> np.ndarray:
+    """Measured single-ball apex h̄0 (cm) at ``gammas``, interpolated in Γ; NaN without a table (or the column).
+
+    ``column``: the run's largest apex (the paper's h̄0, the default) or ``h0 mean cycle apex above mean [cm]``.
+    """
     if jump_table is None:
         return np.full(len(gammas), np.nan)
     t = jump_table[jump_table["waveform"] == waveform].sort_values("Gamma")
-    if t.empty:
+    if t.empty or column not in t:
         return np.full(len(gammas), np.nan)
-    return np.interp(gammas, t["Gamma"], t["h0 max above mean [cm]"], left=np.nan, right=np.nan)
+    return np.interp(gammas, t["Gamma"], t[column], left=np.nan, right=np.nan)
 
 
 def scaling_fits(tables: Tables) -> dict:
