@@ -3,6 +3,9 @@
 ``study``    preset names (:data:`GAMMA_SETS`, :data:`SCALING_SETS`, :data:`STIFFNESS_SETS`, ``BEYOND_*``) and
              the paper's values
 ``tables``   the paper's per-point tables and fits (:func:`scaling_fits`, :func:`com_fits`, …)
+``collapse`` T_f/D against A/D for the f, g and D sweeps: one curve's χ²ν, the local slopes
+``frames``   the centre of mass in the bed's own frames, C and K from each, the check μ0·K = 2C
+``jumps``    the single-ball jump table of the docs, from the ``jump_heights.csv`` beside the report
 ``report``   figures ``fig1.png`` … ``fig12_bed.png``, ``report.md`` (its prose in ``report.md.j2``) and the CSVs:
              :func:`write_paper_report`
 

@@ -8,6 +8,7 @@ script, a notebook or a cluster job; a PNG is written only at the edge, by :func
                    (``profiles.png``), a dump's profile with both fits (``profile.png``)
 ``paper_figures``  the paper's figures 1 and 3–6 and the stiffness figure 7 (drawn from the data :mod:`lmpgran.paper` prepares)
 ``kinetic_figures`` T_f against T_kin, T_kin(z), the velocity distributions
+``collapse``       T_f/D against A/D, Γ and R for the scaling sweeps, with their common curve
 ``bed``            the bed itself: particles to scale coloured by speed, the floor, the walls
                    (:func:`~lmpgran.plot.bed.snapshot_figure`, :class:`~lmpgran.plot.bed.BedMovie`)
 ``movie``          a :class:`~lmpgran.plot.bed.BedMovie` written with Matplotlib's animation writers
