@@ -33,7 +33,7 @@ extensions = [
 
 source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb"}
 root_doc = "index"
-exclude_patterns = ["_build", "**/.ipynb_checkpoints", "**/*.py"]
+exclude_patterns = ["_build", "**/.ipynb_checkpoints", "**/*.py", "report_*/collapse.md"]  # a section of the report, not a page
 
 # MyST: `$…$` maths, ::: fences, heading anchors so that [text](page.md#heading) links resolve
 myst_enable_extensions = ["dollarmath", "colon_fence"]

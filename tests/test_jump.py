@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -72,3 +73,34 @@ def test_too_few_cycles_give_a_mean_without_a_blocking_error():
     assert mean == pytest.approx(0.2) and np.isnan(error)
     values = np.random.default_rng(6).normal(1.0, 0.1, 12)  # few values: blocks of at least 3
     assert jump.cycle_apex_mean(values)[1] >= values.std(ddof=1) / np.sqrt(12) * 0.99
+
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def test_the_docs_jump_table_is_the_full_reports_csv():
+    import re
+
+    from lmpgran.paper.jumps import read_jump_markdown
+
+    shown = re.search(r"<!-- JUMP TABLE -->\n(.*)\n<!-- /JUMP TABLE -->", (DOCS / "paper.md").read_text(encoding="utf-8"),
+                      flags=re.DOTALL)
+    assert shown and shown.group(1) == read_jump_markdown(DOCS / "report_full" / "jump_heights.csv").strip()
+
+
+def test_the_committed_jumps_largest_apex_grows_with_the_run_while_the_mean_cycle_apex_does_not():
+    """The quick report's jumps (100 cycles) are the first quarter of the full report's (400 cycles) trajectories:
+    the largest apex never falls and grows at several Γ; the mean cycle apex moves both ways, by a few errors."""
+    from lmpgran.paper.study import JUMP_SETTINGS
+
+    assert (JUMP_SETTINGS[True]["cycles"], JUMP_SETTINGS[False]["cycles"]) == (100, 400)
+    full, quick = (pd.read_csv(DOCS / folder / "jump_heights.csv") for folder in ("report_full", "report_quick"))
+    both = full.merge(quick, on=["waveform", "Gamma"], suffixes=("", " quick"))
+    assert len(both) == 16
+    assert (both[jump.H0_MAX] >= both[f"{jump.H0_MAX} quick"]).all()
+    assert (both[jump.H0_MAX] > 1.05 * both[f"{jump.H0_MAX} quick"]).sum() >= 4
+    assert (both[jump.H0_MAX] >= both[jump.H0_CYCLE_MEAN]).all()
+    change = both[jump.H0_CYCLE_MEAN] - both[f"{jump.H0_CYCLE_MEAN} quick"]
+    pull = change / np.hypot(both[jump.H0_CYCLE_MEAN_ERR], both[f"{jump.H0_CYCLE_MEAN_ERR} quick"])
+    assert 4 <= (change > 0).sum() <= 12  # no systematic growth
+    assert (pull.abs() < 2).mean() >= 0.7 and (pull.abs() < 4).all()

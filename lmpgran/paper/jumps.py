@@ -16,10 +16,18 @@ from lmpgran.driver.jump import H0_CYCLE_MEAN, H0_CYCLE_MEAN_ERR, H0_MAX
 #: The rows of the docs' table per waveform: label → how a cell is written from a row of the jump table.
 _ROWS = (
     ("largest apex (the paper's h̄0)", lambda r: f"{r[H0_MAX]:.3g}"),
-    ("mean of each cycle's highest apex", lambda r: f"{r[H0_CYCLE_MEAN]:.3g}" + (
-        "" if math.isnan(r[H0_CYCLE_MEAN_ERR]) else f" ± {r[H0_CYCLE_MEAN_ERR]:.1g}")),
+    ("mean of each cycle's highest apex", lambda r: f"{r[H0_CYCLE_MEAN]:.3g}" + _error(r)),
     ("inelastic ball", lambda r: f"{r['H0 inelastic max above mean [cm]']:.3g}"),
 )
+
+
+def _error(row) -> str:
+    """`` ± error`` of the mean cycle apex; ``(periodic)`` where every cycle's apex is the same (an error at
+    rounding level); nothing where there were too few cycles."""
+    error, value = row[H0_CYCLE_MEAN_ERR], row[H0_CYCLE_MEAN]
+    if math.isnan(error):
+        return ""
+    return " (periodic)" if error <= 1e-9 * abs(value) else f" ± {error:.1g}"
 
 
 def jump_markdown(table: pd.DataFrame) -> str:
