@@ -498,3 +498,11 @@ def test_a_stop_is_asked_of_liggghts_once_it_vibrates_and_given_up_after_a_while
     assert asked == [True] and hooks.asked == [0]  # asked once
     with pytest.raises(errors.RunInterrupted):
         screen.poll(100.0 + liggghts.STOP_WAIT_S + 0.5)  # no checkpoint came: the run keeps its last one
+
+
+def test_liggghts_records_the_lowest_particle_for_the_beds_own_frame(liggghts_run):
+    """The lowest particle's centre comes from the sampling dump: above the floor, below the centre of mass."""
+    _sp, run_dir, _manifest = liggghts_run
+    com = profiles.load_com(run_dir)
+    assert com.lowest is not None and com.lowest.shape == com.z.shape
+    assert np.all(com.lowest < com.z)
