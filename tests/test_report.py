@@ -58,6 +58,10 @@ def test_report_writes_the_figures_and_the_tables(paper_root):
     damping = text.split("## Beyond the paper: the contact damping")[1]
     assert "| 100 | 1000 | 2 |" in damping and "| 100 | 2500 | 2 |" in damping
     assert "## μ-sensitivity of C" in text and "| paper_sine_n100_w4 | " in text.split("μ-sensitivity")[1]
+    own = text.split("## The centre of mass in the bed's own frames")[1].split("##")[0]
+    assert "| paper_sine_n100_w4 | floor mean |" in own and "| paper_sine_n100_w4 | lowest particle |" in own
+    assert "| eq. 1b (α = 64/5, mean cycle apex) |" in text
+    assert "## The collapse" not in text  # no scaling sweep here
     assert not list(out.glob(".*tmp*"))
     kinetic = text.split("## Beyond the paper: the Fermi temperature against the kinetic temperature")[1]
     assert kinetic.count("| 2D, N = 100, Ω = 4 | ") >= 3 + 2 and kinetic.count("| 3D, N = 400, Ω = 4 × 4 | ") >= 2 + 2
