@@ -31,3 +31,10 @@ def test_each_frame_gets_its_slopes_and_the_check():
 def test_tables_without_the_own_frames_have_only_the_floor_mean():
     t = table()[["T_f [cm]", "dz [cm]", "dz err [cm]", "dz2 [cm2]", "dz2 err [cm2]"]]
     assert set(frames.frame_fits(t, mu0=10.0)) == {"floor mean"}
+
+
+def test_the_pointwise_check_is_one_on_eqs_2a_and_2b_and_scales_with_the_fluctuation():
+    t = table()
+    np.testing.assert_allclose(frames.pointwise_check(t, mu0=10.0), 1.0, rtol=1e-9)  # Δz ∝ T_f²: exact differences
+    np.testing.assert_allclose(frames.pointwise_check(t, mu0=10.0, frame="lowest particle"), 0.8, rtol=1e-9)
+    assert frames.pointwise_check(t.iloc[:2], mu0=10.0).size == 0

@@ -3,13 +3,15 @@
 
 Three frames (:data:`FRAMES`): the floor's mean position (the paper's, and the report's other tables), the bed's
 lowest particle, and the floor's mean at phase 0 of each cycle (stroboscopic).  With Δz = C·T_f² and
-⟨(Δz)²⟩ = K·T_f³, the check reads μ0·K = 2C (eqs. 2a and 2b satisfy it); :func:`frame_fits` gives μ0·K/(2C) per frame.
+⟨(Δz)²⟩ = K·T_f³, the check reads μ0·K = 2C (eqs. 2a and 2b satisfy it); :func:`frame_fits` gives μ0·K/(2C) per frame,
+and :func:`pointwise_check` the ratio μ0·⟨(Δz)²⟩/(T_f²·dΔz/dT_f) at each point without assuming those laws.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
+import numpy as np
 import pandas as pd
 
 from lmpgran.analysis import observables
@@ -45,8 +47,23 @@ def frame_fits(table: pd.DataFrame, mu0: float) -> dict[str, dict]:
     return out
 
 
+def pointwise_check(table: pd.DataFrame, mu0: float, frame: str = "floor mean") -> np.ndarray:
+    """μ0·⟨(Δz)²⟩ / (T_f²·dΔz/dT_f) at each point of a Γ sweep, in order of T_f (dΔz/dT_f by second-order finite
+    differences over the sweep's points, :func:`numpy.gradient`); empty with fewer than 3 points or no such frame."""
+    dz, dz2 = FRAMES[frame]
+    if not {dz, dz2, "T_f [cm]"} <= set(table):
+        return np.empty(0)
+    t = table.dropna(subset=["T_f [cm]", dz, dz2]).sort_values("T_f [cm]")
+    if len(t) < 3 or t["T_f [cm]"].duplicated().any():
+        return np.empty(0)
+    t_f = t["T_f [cm]"].to_numpy(dtype=float)
+    slope = np.gradient(t[dz].to_numpy(dtype=float), t_f, edge_order=2)
+    return mu0 * t[dz2].to_numpy(dtype=float) / (t_f**2 * slope)
+
+
 def frames_context(tables: Mapping[str, tuple[pd.DataFrame, list]]) -> dict:
-    """``frame_rows``: per Γ sweep and frame, C and K [95 %] and μ0·K/(2C) ± error (empty without the columns)."""
+    """``frame_rows``: per Γ sweep and frame, C and K [95 %], μ0·K/(2C) ± error, and the pointwise ratio's median
+    (range) (empty without the own frames' columns)."""
     rows = []
     for stem in GAMMA_SETS:
         if stem not in tables:
@@ -55,7 +72,9 @@ def frames_context(tables: Mapping[str, tuple[pd.DataFrame, list]]) -> dict:
         mu0 = analyses[0].statepoint.mu0
         for frame, fit in frame_fits(table, mu0).items():
             c, k, (ratio, error) = fit["C"], fit["K"], fit["check"]
+            points = pointwise_check(table, mu0, frame)
+            pointwise = (f"{np.median(points):.3g} ({points.min():.3g} … {points.max():.3g})" if points.size else "–")
             rows.append([stem, frame, f"{c.slope:.3g} [{c.low:.3g}, {c.high:.3g}]",
-                         f"{k.slope:.3g} [{k.low:.3g}, {k.high:.3g}]", f"{ratio:.3g} ± {error:.2g}"])
+                         f"{k.slope:.3g} [{k.low:.3g}, {k.high:.3g}]", f"{ratio:.3g} ± {error:.2g}", pointwise])
     has_own = any(row[1] != "floor mean" for row in rows)
     return {"frame_rows": rows if has_own else []}
