@@ -149,7 +149,8 @@ def nearest(analyses, gamma: float = DISTRIBUTION_GAMMA):
 
 def distribution_rows(tables: Tables) -> list:
     """Per kinetic sweep, at the Γ nearest :data:`DISTRIBUTION_GAMMA`: each band and component's kurtosis, tail
-    weight and tail exponent (formatted)."""
+    weight and tail exponent (formatted).
+    """
     rows = []
     for stem, label in KINETIC_SETS.items():
         if stem not in tables:

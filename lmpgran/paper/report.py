@@ -64,7 +64,8 @@ _SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"),
 
 def _length_context(tables: Tables) -> dict:
     """How long the runs ran: their cycles (per point, the replicas' mean), and for runs that stop when converged
-    the range of their targets and the points where a replica stopped at ``max_cycles`` instead."""
+    the range of their targets and the points where a replica stopped at ``max_cycles`` instead.
+    """
     cycles, targets, not_converged = [], [], []
     for stem, (t, _a) in tables.items():
         ran = t["cycles run"].fillna(t["cycles"]) if "cycles run" in t else t["cycles"]
@@ -275,7 +276,8 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
 
 def kinetic_figures_of(tables: Tables) -> dict:
     """The figures of the kinetic section: T_f against T_kin, the T_kin(z) profiles, the velocity distributions,
-    the 3D density profiles."""
+    the 3D density profiles.
+    """
     present = {label: stem for stem, label in KINETIC_SETS.items()
                if stem in tables and "T_kin x [cm]" in tables[stem][0]}
     figures = {}

@@ -79,7 +79,8 @@ def tkin_profiles_figure(sets: Mapping[str, Sequence]) -> Figure:
 
 def velocity_figure(sets: Mapping[str, Sequence]) -> Figure:
     """f(c) per band (columns) for the lateral and the vertical component (rows), one line per sweep, semilog,
-    with the unit-variance Gaussian and exp(−c^{3/2}) densities."""
+    with the unit-variance Gaussian and exp(−c^{3/2}) densities.
+    """
     names = ("floor", "surface", "above")
     fig = Figure(figsize=(12, 7))
     axes = fig.subplots(2, len(names))

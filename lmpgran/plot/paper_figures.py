@@ -60,7 +60,8 @@ class StiffnessSet(NamedTuple):
 
 def figure1(analyses: Sequence) -> Figure:
     """Fig. 1: profiles (log scale) with the Fermi and Boltzmann fits, one marker per run (Γ = 2 and 20; the
-    first replica of each point with replicas, its error bars and fits within that run)."""
+    first replica of each point with replicas, its error bars and fits within that run).
+    """
     fig = Figure(figsize=(7, 5))
     ax = fig.subplots()
     for a, marker in zip(analyses, ("o", "s")):

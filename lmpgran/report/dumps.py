@@ -92,7 +92,8 @@ def _run_folder_defaults(first_file) -> dict:
 
 def _first_frame_defaults(frame) -> dict:
     """Axis and layer width from a dump's first frame: 2D dumps (no z, or every z equal) use y, 3D z; D from
-    radius/diameter."""
+    radius/diameter.
+    """
     flat_z = "z" in frame.axes and frame.n_atoms > 1 and np.ptp(frame.position("z")) == 0  # a 2D run's z = 0
     out = {"axis": "y" if frame.axes == ("x", "y") or flat_z else "z"}
     for name, factor in (("diameter", 1.0), ("radius", 2.0)):
@@ -296,7 +297,8 @@ def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
 
 def _mda_call(files, topology, what, call):
     """``call()``, any error in it (MDAnalysis raises EOFError, AttributeError … on a bad file) an InputError
-    naming the files."""
+    naming the files.
+    """
     failure = None
     try:
         return call()

@@ -151,7 +151,8 @@ def _kinetic(run_dir, reference, prof, fermi):
 
 def results_table(rows: Sequence[dict]) -> pd.DataFrame:
     """The per-run table of result rows (:meth:`RunSummary.row`, in their order), with every column of
-    :data:`TABLE_COLUMNS` (NaN where no run has it)."""
+    :data:`TABLE_COLUMNS` (NaN where no run has it).
+    """
     table = pd.DataFrame(list(rows))
     for col in TABLE_COLUMNS:
         if col not in table:
@@ -195,7 +196,8 @@ def summarize_ensemble(run_dirs: Iterable[str | Path], reference: str = "mean"
 
 def per_point(table: pd.DataFrame, analyses: Sequence[RunAnalysis]) -> tuple[pd.DataFrame, list[RunAnalysis]]:
     """A per-run table and its analyses as one row per state point (replicas aggregated) and the first
-    analysis of each point, in the same order."""
+    analysis of each point, in the same order.
+    """
     seen, first = set(), []
     for a in analyses:
         if a.statepoint.point_id not in seen:
@@ -222,7 +224,8 @@ def error_legend(table: pd.DataFrame) -> str:
 
 def format_table(table: pd.DataFrame) -> str:
     """The headline columns as text for a terminal (with the engine when not all are LAMMPS, and the
-    replica columns when a point has several)."""
+    replica columns when a point has several).
+    """
     columns = list(TABLE_COLUMNS)
     if has_replicas(table):
         at = columns.index("T_f err [cm]") + 1
@@ -271,7 +274,8 @@ def headline(outcome) -> str:
 
 def velocity_distributions(analysis: RunAnalysis) -> list:
     """The velocity distributions of a run in its height bands (:func:`lmpgran.analysis.velocity.distributions`);
-    [] for a run that recorded none."""
+    [] for a run that recorded none.
+    """
     from lmpgran import engines
     from lmpgran.analysis import velocity
 

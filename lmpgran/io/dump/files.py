@@ -26,7 +26,8 @@ _DECOMPRESSION_ERRORS = (OSError, EOFError, ValueError, lzma.LZMAError, zlib.err
 
 class DumpNotice(UserWarning):
     """Something about a dump that is read as it should be but is worth saying once (CRLF line ends,
-    files given out of step order); :func:`~lmpgran.report.analyse_dump` puts these in its summary."""
+    files given out of step order); :func:`~lmpgran.report.analyse_dump` puts these in its summary.
+    """
 
 
 class DumpNotFoundError(InputError, FileNotFoundError):

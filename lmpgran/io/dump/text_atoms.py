@@ -90,7 +90,8 @@ class _Done:
 
 class _Sentinels:
     """A parse whose result is None unless the sentinel lines (``id`` -1) are exactly where the atom counts put
-    them."""
+    them.
+    """
 
     def __init__(self, parse, sentinels):
         self.parse, self.sentinels = parse, sentinels

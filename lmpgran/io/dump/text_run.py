@@ -53,7 +53,8 @@ _TIMESTEP = b"ITEM: TIMESTEP\n"
 
 def _repeat_head(buf, pos, tail, timed):
     """(step, time, offset of the first atom line) of the frame at ``pos`` if its header is ``ITEM: TIME`` and its
-    line (when ``timed``), ``ITEM: TIMESTEP`` and its line, then ``tail``; else None."""
+    line (when ``timed``), ``ITEM: TIMESTEP`` and its line, then ``tail``; else None.
+    """
     time = None
     if timed:
         if not buf.startswith(_TIME, pos):
@@ -181,7 +182,8 @@ class _RunReader:
     def frames_of_run(self, run, table, stride, use):
         """The Frames of a parsed _Run: its frames' rows lie ``stride`` apart, so each column is a (frames, atoms)
         view, and a frame's columns are a :class:`~lmpgran.io.dump.frame._RowColumns` of its row (no slicing
-        per frame but of its positions)."""
+        per frame but of its positions).
+        """
         k, n, h = len(run.steps), run.header.n_atoms, run.header
         plain = _plain_columns(use, False) or ()
         lab = _read_only(np.column_stack([table[c] for c in plain])).reshape(k, stride, len(plain))[:, :n] \
