@@ -153,7 +153,7 @@ def _file_frames(path, wanted, strict, names, chunk_bytes):
             yield from _text_frames(head, path, wanted, strict, chunk_bytes)
 
 
-def read_frames(paths: str | os.PathLike | typing.Iterable[str | os.PathLike], **options) -> list[Frame]:
+def read_frames(paths: str | os.PathLike | typing.Iterable[str | os.PathLike], **options: typing.Any) -> list[Frame]:
     """All frames of ``paths`` as a list (convenience for small dumps; see :func:`read`)."""
     return list(read(paths, **options))
 
@@ -166,11 +166,12 @@ def _sorted(frame):
     order = np.argsort(ids, kind="stable")
     lab = None if frame.lab is None else _read_only(frame.lab[order])
     plain = _plain_columns(frame.names, False) if lab is not None else ()
-    cols = MappingProxyType({k: lab[:, plain.index(k)] if k in plain else _read_only(v[order])
+    cols = MappingProxyType({k: lab[:, plain.index(k)] if k in plain else _read_only(v[order])  # type: ignore[index]
                              for k, v in frame.columns.items()})
     return Frame(frame.step, frame.time, frame.box, cols, frame.units, frame.source, frame.index, frame.n_atoms, lab)
 
 
 __all__ = ["AXES", "Box", "DumpFormatError", "DumpFormatWarning", "DumpNotFoundError", "DumpNotice", "Frame",
-           "MissingDecompressorError", "expand_paths", "first_step", "in_step_order", "open_stream", "read", "read_frames"]
+           "MissingDecompressorError", "expand_paths", "first_step", "in_step_order", "open_stream", "read",
+           "read_frames"]
 

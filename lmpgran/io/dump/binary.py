@@ -12,6 +12,7 @@ from __future__ import annotations
 import struct
 import warnings
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from .columns import _as_int64, _expand_wanted, _is_int, _read_only, _unique_nam
 from .diagnose import _Bad
 from .frame import Frame, _new_frame, _plain_columns
 
-_STRUCTS = {}
+_STRUCTS: dict[str, struct.Struct] = {}
 _DUMP_ATOM_BINARY_COLUMNS = ("id", "type", "xs", "ys", "zs")
 
 
@@ -48,9 +49,9 @@ class _BinaryReader:
         self.offset = 0  # file offset of buf[0]
         self.frames = 0
         self.units = None
-        self.box_cache = None
+        self.box_cache: Any = None  # (boundary codes and box numbers, their Box)
         self.layout = None  # of the last frame read alone, for batch()
-        self.fixed = None  # (offsets, bytes) that repeat in every record of that layout
+        self.fixed: Any = None  # (offsets, bytes) that repeat in every record of that layout
         self.skip = self.backoff = 0  # frames to read alone before the next batch() try, and the current backoff
 
     # ----------------------------------------------------------------------- the buffer
@@ -110,7 +111,7 @@ class _BinaryReader:
         if 8 * n <= have or 8 * n < self.chunk:
             return np.frombuffer(self.take_bytes(8 * n), dtype="<f8")
         out = np.empty(n, dtype="<f8")
-        view = memoryview(out).cast("B")
+        view = out.data.cast("B")
         view[:have] = self.buf[self.pos:]
         self.offset += len(self.buf)
         self.buf, self.pos = memoryview(b""), 0
@@ -173,7 +174,8 @@ class _BinaryReader:
         step, magic, revision, step_at = self._step(start)
         n_atoms, triclinic = self.take("<qi")
         if n_atoms < 0 or n_atoms > 1 << 40:
-            raise _Bad(f"number of atoms {n_atoms} is implausible (not a LAMMPS binary dump?)", self.here() - start - 12)
+            raise _Bad(f"number of atoms {n_atoms} is implausible (not a LAMMPS binary dump?)",
+                       self.here() - start - 12)
         if triclinic not in (0, 1, 2):
             raise _Bad(f"triclinic flag {triclinic} is not 0, 1 or 2", self.here() - start - 4)
         boundary_codes, box_at, box_len = self._box(start, triclinic)
@@ -192,7 +194,10 @@ class _BinaryReader:
                      int(n_atoms), lab)
 
     def _step(self, start):
-        """(step, magic string or None, revision, offset of the step in the record): the new header's magic, then the step."""
+        """(step, magic string or None, revision, offset of the step in the record).
+
+        Read from the new header's magic, then the step.
+        """
         (step,) = self.take("<q")
         if step >= 0:
             return step, None, 1, 0
@@ -238,7 +243,7 @@ class _BinaryReader:
         return units, time, time_at, names
 
     @staticmethod
-    def _column_names(names, size_one):
+    def _column_names(names, size_one) -> tuple:
         """The column names as a tuple, ``id type xs ys zs`` for an old-style dump of 5 values per atom."""
         if names is None:
             if size_one != len(_DUMP_ATOM_BINARY_COLUMNS):
@@ -279,7 +284,7 @@ class _BinaryReader:
         cols = {}
         for name in use:
             if plain and name in plain:
-                cols[name] = lab[:, plain.index(name)]  # a view of the frame's positions
+                cols[name] = lab[:, plain.index(name)]  # type: ignore[index]  # (plain: lab is not None)
                 continue
             values = table[:, names.index(name)]
             if _is_int(name):
@@ -361,7 +366,8 @@ class _BinaryReader:
         for i in range(count):
             # each frame gets its own arrays, as from frame(): a frame kept keeps neither its batch nor the buffer
             own = None if lab is None else _read_only(lab[i].copy())
-            cols = {n: own[:, k] if v is None else _read_only(v[i].copy()) for n, v, k in sources}
+            cols = {n: own[:, k] if v is None else _read_only(v[i].copy())  # type: ignore[index]  # (own: a position)
+                    for n, v, k in sources}
             frames.append(_new_frame(steps[i], times[i], boxes[i], MappingProxyType(cols), self.units, self.path,
                                      self.frames + i, layout.n_atoms, own))
         self.frames += count
@@ -371,7 +377,8 @@ class _BinaryReader:
         """The Box of each record of a batch from its box numbers, shape (count, box_len); one Box while they repeat."""
         first = tuple(numbers[0].tolist())
         if self.box_cache[0] != (layout.boundary_codes, first):
-            self.box_cache = ((layout.boundary_codes, first), _binary_box(layout.boundary_codes, first, layout.triclinic))
+            box = _binary_box(layout.boundary_codes, first, layout.triclinic)
+            self.box_cache = ((layout.boundary_codes, first), box)
         if (numbers == numbers[0]).all():
             return [self.box_cache[1]] * len(numbers)
         boxes = []

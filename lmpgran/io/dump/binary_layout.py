@@ -45,7 +45,10 @@ class _BinaryLayout(typing.NamedTuple):
         return np.ndarray((count, n), dtype, buf, offset + at, (self.size, 8))
 
     def values(self, buf, offset, count):
-        """The per-atom doubles of the ``count`` records at ``buf[offset:]``, a view of shape (count, n_atoms, size_one)."""
+        """The per-atom doubles of the ``count`` records at ``buf[offset:]``.
+
+        A view of shape (count, n_atoms, size_one).
+        """
         parts = [np.ndarray((count, atoms, self.size_one), "<f8", buf, offset + at, (self.size, 8 * self.size_one, 8))
                  for at, atoms in self.segments]
         return parts[0] if len(parts) == 1 else np.concatenate(parts, axis=1)

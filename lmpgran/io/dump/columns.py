@@ -26,10 +26,11 @@ _INT64_MIN, _INT64_MAX = np.iinfo(np.int64).min, np.iinfo(np.int64).max
 
 
 def _unique_names(names):
-    """Column names with repeats made unique: LIGGGHTS's tutorials dump ``id type type …``,
-    and the second ``type`` becomes ``type#2``.
+    """Column names with repeats made unique.
+
+    LIGGGHTS's tutorials dump ``id type type …``, and the second ``type`` becomes ``type#2``.
     """
-    seen = {}
+    seen: dict[str, int] = {}
     out = []
     for n in names:
         seen[n] = seen.get(n, 0) + 1

@@ -1,5 +1,6 @@
-"""What is wrong with a damaged part of a dump: the exception the parsers raise, and the
-line-by-line diagnosis of an atom block the fast parsers reject.
+"""What is wrong with a damaged part of a dump.
+
+The exception the parsers raise, and the line-by-line diagnosis of an atom block the fast parsers reject.
 
 The readers turn a diagnosis into :class:`~lmpgran.errors.DumpFormatError` (naming the
 file, the line or byte offset, and the frames complete before it) or, with
@@ -14,7 +15,10 @@ from .columns import _is_int
 
 
 class _Bad(Exception):
-    """A damaged header or block: message and line offset within the buffer (text) or byte offset in the frame (binary)."""
+    """A damaged header or block.
+
+    Its message, and its line offset within the buffer (text) or its byte offset in the frame (binary).
+    """
 
     def __init__(self, reason, pos):
         super().__init__(reason)

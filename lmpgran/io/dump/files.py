@@ -25,8 +25,10 @@ _DECOMPRESSION_ERRORS = (OSError, EOFError, ValueError, lzma.LZMAError, zlib.err
 
 
 class DumpNotice(UserWarning):
-    """Something about a dump that is read as it should be but is worth saying once (CRLF line ends,
-    files given out of step order); :func:`~lmpgran.report.analyse_dump` puts these in its summary.
+    """Something about a dump that is read as it should be but is worth saying once.
+
+    CRLF line ends, files given out of step order; :func:`~lmpgran.report.analyse_dump` puts these in its
+    summary.
     """
 
 
@@ -34,7 +36,7 @@ class DumpNotFoundError(InputError, FileNotFoundError):
     """A dump path or pattern that names no file (an :class:`~lmpgran.errors.InputError` and a FileNotFoundError)."""
 
 
-class MissingDecompressorError(InputError, ModuleNotFoundError):
+class MissingDecompressorError(InputError, ModuleNotFoundError):  # type: ignore[misc]  # (path: str, not None)
     """A compressed dump whose decompressor is not installed (``.zst`` without the ``zstandard`` package)."""
 
 
@@ -101,11 +103,11 @@ def open_stream(path: str | os.PathLike) -> typing.BinaryIO:
         head = f.read(6)
     kind = next((k for magic, k in _MAGIC if head.startswith(magic)), None)
     if kind == "gz":
-        return gzip.open(path, "rb")
+        return typing.cast(typing.BinaryIO, gzip.open(path, "rb"))
     if kind == "bz2":
-        return bz2.open(path, "rb")
+        return typing.cast(typing.BinaryIO, bz2.open(path, "rb"))
     if kind == "xz":
-        return lzma.open(path, "rb")
+        return typing.cast(typing.BinaryIO, lzma.open(path, "rb"))
     if kind == "zst":
         try:
             import zstandard
@@ -184,7 +186,8 @@ class _Peek:
             view[:got], self.data = self.data[:got], self.data[got:]
         try:
             while got < len(view) and not self.damage:
-                filled = self.stream.readinto1(view[got:got + self.piece]) if self.piece else self.stream.readinto(view[got:])
+                filled = (self.stream.readinto1(view[got:got + self.piece]) if self.piece
+                          else self.stream.readinto(view[got:]))
                 if not filled:
                     break
                 got += filled

@@ -57,7 +57,7 @@ class Box:
     @property
     def lo(self) -> np.ndarray:
         """Box origin, shape (3,): ``xlo, ylo, zlo`` of the (restricted) box."""
-        if self.vectors is not None:
+        if self.vectors is not None and self.origin is not None:
             return self.origin
         if not self.triclinic:
             return self.bounds[:, 0]
@@ -193,6 +193,8 @@ class _RowColumns(Mapping):
     """
 
     __slots__ = ("_index", "_rows")
+    _rows: Mapping[str, np.ndarray]
+    _index: int
 
     def __getitem__(self, name):
         return self._rows[name][self._index]
@@ -211,7 +213,7 @@ class _RowColumns(Mapping):
             return other._index == self._index
         return Mapping.__eq__(self, other)
 
-    __hash__ = None
+    __hash__ = None  # type: ignore[assignment]  # (a mapping compared by content is not hashable)
 
     def __repr__(self):
         return f"<columns {', '.join(self._rows)} of frame {self._index} of a run>"

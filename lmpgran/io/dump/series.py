@@ -82,18 +82,18 @@ def in_step_order(files: typing.Sequence[str]) -> list[str]:
     return [p for _, _, _, p, _ in ordered]
 
 
-def kept_last(steps: np.ndarray) -> np.ndarray:
+def kept_last(steps: typing.Sequence[int] | np.ndarray) -> np.ndarray:
     """Which frames ``dedupe="last"`` keeps, from the steps of a whole series in reading order.
 
     A frame is kept when every frame after it has a higher step (the frames a restart wrote
     again, and the first of a repeated step, are superseded).  Shape (n_frames,) of bool.
     """
-    steps = np.asarray(steps, dtype=np.int64)
-    if steps.size == 0:
+    order = np.asarray(steps, dtype=np.int64)
+    if order.size == 0:
         return np.zeros(0, dtype=bool)
-    later_min = np.minimum.accumulate(steps[::-1])[::-1]
-    keep = np.ones(steps.size, dtype=bool)
-    keep[:-1] = steps[:-1] < later_min[1:]
+    later_min = np.minimum.accumulate(order[::-1])[::-1]
+    keep = np.ones(order.size, dtype=bool)
+    keep[:-1] = order[:-1] < later_min[1:]
     return keep
 
 

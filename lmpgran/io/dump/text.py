@@ -131,7 +131,7 @@ class _TextReader(_RunReader):
         runs are pending (a run whose lines do not check out is read again from its start, and the
         runs found after it are dropped).
         """
-        pending = collections.deque()  # (the parse under way, its run), oldest first
+        pending: collections.deque[tuple] = collections.deque()  # (the parse under way, its run), oldest first
         while True:
             batch = self.scan(can_fill=not pending)
             if batch and len(batch) == 1 and batch[0].__class__ is _Run:  # most batches: one run
@@ -168,7 +168,8 @@ class _TextReader(_RunReader):
         ``can_fill`` False (frames before these are still being parsed), only what the buffer
         holds, possibly an empty list, and no damage is acted on yet.
         """
-        batch, size = [], self.chunk // BATCHES_PER_CHUNK
+        batch: list = []
+        size = self.chunk // BATCHES_PER_CHUNK
         while True:
             if self.repeat is not None and self.pos >= self.careful_until:
                 run = self.fast_run(batch[0].start if batch else self.pos, size)
@@ -243,7 +244,7 @@ class _TextReader(_RunReader):
         return _Pending(header, start, end, first_line)
 
     @staticmethod
-    def miscounted(header, block_lines, first_line, at_end):
+    def miscounted(header, block_lines, first_line, at_end) -> _Stop:
         """The _Stop of a block with another number of lines than the header's atoms."""
         if at_end and block_lines < header.n_atoms:
             return _Stop(_TRUNCATED, f"the last frame (step {header.step}) is truncated: {block_lines} of "
@@ -408,7 +409,8 @@ class _TextReader(_RunReader):
                 self.units = h.units
             n = h.n_atoms
             own = None if lab is None else lab[a:a + n]
-            cols = MappingProxyType({name: own[:, k] if v is None else v[a:a + n] for name, v, k in sources})
+            cols = MappingProxyType({name: own[:, k] if v is None else v[a:a + n]  # type: ignore[index]  # (a position)
+                                     for name, v, k in sources})
             frames.append(_new_frame(step, h.time, h.box, cols, self.units, self.path, self.frames, n, own))
             self.frames += 1
         return frames
@@ -416,7 +418,7 @@ class _TextReader(_RunReader):
     def _blob(self, group):
         """The atom lines of a group of frames as one bytes object, each block ending in a newline."""
         buf, view = self.buf, memoryview(self.buf)
-        pieces = [view[p.start:p.end] for p in group]  # views: join copies each block once
+        pieces: list[bytes | memoryview] = [view[p.start:p.end] for p in group]  # views: join copies each block once
         for k, p in enumerate(group):
             if p.end > p.start and buf[p.end - 1] != 10:  # a last line without its newline (end of the file)
                 pieces[k] = bytes(pieces[k]) + b"\n"

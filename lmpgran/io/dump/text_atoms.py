@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import io
 import os
+import typing
 
 import numpy as np
 
@@ -66,7 +67,7 @@ def _parse_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None)
     return start_block(blob, names, use, n_lines, strings, sentinels).result()
 
 
-def start_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None):
+def start_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None) -> _Done | _Sentinels:
     """:func:`_parse_block` begun: an object whose ``result()`` is its table (or None).
 
     With polars the parse runs in polars's own threads (no Python thread, so no wait for the GIL
@@ -89,9 +90,7 @@ class _Done:
 
 
 class _Sentinels:
-    """A parse whose result is None unless the sentinel lines (``id`` -1) are exactly where the atom counts put
-    them.
-    """
+    """A parse whose result is None unless the sentinel lines (``id`` -1) are where the atom counts put them."""
 
     def __init__(self, parse, sentinels):
         self.parse, self.sentinels = parse, sentinels
@@ -108,7 +107,7 @@ def _joined(blob):
     return blob if isinstance(blob, (bytes, bytearray)) else b"".join(blob)
 
 
-_PARSER = {}  # process id → the parser chosen in that process
+_PARSER: dict[int, typing.Any] = {}  # process id → the parser chosen in that process
 
 
 def _fast_parser():
@@ -151,8 +150,9 @@ def _layout(blob, names):
 
 
 def _start_block_polars(pl, blob, names, use, n_lines, strings=frozenset()):
-    """:func:`_parse_block` with polars's CSV reader (``pl``: the polars module), started as a query in the
-    background (``result()`` collects it).
+    """:func:`_parse_block` with polars's CSV reader (``pl``: the polars module), started in the background.
+
+    It is started as a query, and ``result()`` collects it.
 
     polars takes the number of values per line from the first line and reads a longer line after it without a
     word, so a *head* line with one value more than the columns goes first: its last column (``_EXTRA``) must

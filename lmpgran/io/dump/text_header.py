@@ -153,7 +153,7 @@ def _parse_header(buf, pos, line, previous_box):
 
 def _parse_header_slow(buf, pos, line):
     """Item by item, for header layouts the fast pattern does not cover (and for errors)."""
-    items = {}
+    items: dict[str, typing.Any] = {}
     box_text = None
     start_line = line
     while True:
@@ -203,7 +203,7 @@ def _header_from_items(items, names, end, start_line):
     for key in ("TIMESTEP", "NUMBER OF ATOMS", "BOX BOUNDS"):
         if key not in items:
             raise _Bad(f"frame header has no 'ITEM: {key}'", start_line)
-    step = _int(*items["TIMESTEP"][:1], "timestep", items["TIMESTEP"][1])
+    step = _int(items["TIMESTEP"][0], "timestep", items["TIMESTEP"][1])
     n_atoms = _int(items["NUMBER OF ATOMS"][0], "number of atoms", items["NUMBER OF ATOMS"][1])
     if n_atoms < 0:
         raise _Bad(f"number of atoms: {n_atoms} is negative", items["NUMBER OF ATOMS"][1])

@@ -11,6 +11,7 @@ the run's start to read it frame by frame.
 from __future__ import annotations
 
 import typing
+from typing import Any
 
 import numpy as np
 
@@ -30,10 +31,10 @@ def _next_item(buf, start):
 
 
 class _Run(typing.NamedTuple):
-    """Frames found by :meth:`_TextReader.fast_run`: the header of each repeats ``header`` but for its step
-    (and its time, for dumps with ``ITEM: TIME``).
+    """Frames found by :meth:`_TextReader.fast_run`, whose headers repeat ``header`` but for the step.
 
-    Their numbers of lines are not counted yet: :meth:`_TextReader.emit_run` checks them.
+    (And but for the time, for dumps with ``ITEM: TIME``.)  Their numbers of lines are not counted yet:
+    :meth:`_TextReader.emit_run` checks them.
     """
 
     header: _Header  # the remembered header (its step is the first frame's)
@@ -52,8 +53,10 @@ _TIMESTEP = b"ITEM: TIMESTEP\n"
 
 
 def _repeat_head(buf, pos, tail, timed):
-    """(step, time, offset of the first atom line) of the frame at ``pos`` if its header is ``ITEM: TIME`` and its
-    line (when ``timed``), ``ITEM: TIMESTEP`` and its line, then ``tail``; else None.
+    """(step, time, offset of the first atom line) of the frame at ``pos`` if its header repeats; else None.
+
+    It repeats when it is ``ITEM: TIME`` and its line (when ``timed``), ``ITEM: TIMESTEP`` and its line, then
+    ``tail``.
     """
     time = None
     if timed:
@@ -85,6 +88,21 @@ class _RunReader:
     ``repeat`` is (the header bytes after the step line, the header they came with, whether each header
     starts with ``ITEM: TIME`` and its line).
     """
+
+    # supplied by the text reader
+    buf: bytes | bytearray
+    pos: int
+    line: int
+    frames: int
+    careful_until: int
+    repeat: Any
+    wanted: Any
+    units: str | None
+    path: str
+
+    def strings_of(self, names, start):
+        """The columns of ``names`` that hold words (the text reader's)."""
+        raise NotImplementedError
 
     def fast_run(self, batch_start, size):
         """The frames at ``pos`` whose headers repeat the remembered one but for the step: a _Run, or None.
@@ -156,11 +174,12 @@ class _RunReader:
         use = _expand_wanted(self.wanted, names)
         strings = self.strings_of(names, run.spans[0][0]) if n else frozenset()
         view = memoryview(self.buf)
+        job: tuple[Any, ...]
         if n and "id" in names:
             sentinel = " ".join(str(SENTINEL_ID) if c == "id" else "0" for c in names).encode()
             eol = self.buf.find(b"\n", run.spans[0][0])
             sentinel += b" \n" if self.buf[eol - 1] == 32 else b"\n"
-            pieces = [sentinel] * (2 * k)
+            pieces: list[bytes | memoryview] = [sentinel] * (2 * k)
             pieces[::2] = [view[a:b] for a, b in run.spans]
             job = (pieces, names, use, k * (n + 1), strings, np.arange(n, k * (n + 1), n + 1))
             stride = n + 1
@@ -180,16 +199,18 @@ class _RunReader:
         return self.frames_of_run(run, table, stride, use)
 
     def frames_of_run(self, run, table, stride, use):
-        """The Frames of a parsed _Run: its frames' rows lie ``stride`` apart, so each column is a (frames, atoms)
-        view, and a frame's columns are a :class:`~lmpgran.io.dump.frame._RowColumns` of its row (no slicing
-        per frame but of its positions).
+        """The Frames of a parsed _Run.
+
+        Its frames' rows lie ``stride`` apart, so each column is a (frames, atoms) view, and a frame's columns are
+        a :class:`~lmpgran.io.dump.frame._RowColumns` of its row (no slicing per frame but of its positions).
         """
         k, n, h = len(run.steps), run.header.n_atoms, run.header
         plain = _plain_columns(use, False) or ()
-        lab = _read_only(np.column_stack([table[c] for c in plain])).reshape(k, stride, len(plain))[:, :n] \
-            if plain else None
-        rows = {c: lab[:, :, plain.index(c)] if c in plain else _read_only(table[c]).reshape(k, stride)[:, :n]
+        stacked = _read_only(np.column_stack([table[c] for c in plain])).reshape(k, stride, len(plain))[:, :n] \
+            if plain else np.empty((k, 0, 0))
+        rows = {c: stacked[:, :, plain.index(c)] if c in plain else _read_only(table[c]).reshape(k, stride)[:, :n]
                 for c in use}
+        lab = stacked if plain else None
         # each Frame's fields: a copy of one dict, its own few set (a third of the time of keyword arguments)
         template = {"step": 0, "time": h.time, "box": h.box, "columns": None, "units": self.units, "source": self.path,
                     "index": 0, "n_atoms": n, "lab": None}
