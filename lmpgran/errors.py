@@ -142,11 +142,6 @@ class EngineRunError(LmpgranError, RuntimeError):
         where = f" (log: {self.log_path})" if self.log_path else ""
         super().__init__(f"{engine} failed: {self.engine_message}{where}")
 
-    @property
-    def lammps_message(self):
-        """The engine's own error text (the name this attribute had before there were two engines)."""
-        return self.engine_message
-
 
 class RelaxationError(EngineRunError):
     """The bed was not still within ``relax_max_time``."""
@@ -219,12 +214,9 @@ class RunInterrupted(LmpgranError):
         self.interrupted = list(interrupted)
         self.resumes = resumes
         self.every_rank = False
+        self.exit_status = 128 + self.signum
         name = _signal.Signals(self.signum).name
         super().__init__(message or f"stopped by {name}")
-
-    @property
-    def exit_status(self):
-        return 128 + self.signum
 
 
 class WorkerDied(LmpgranError, RuntimeError):

@@ -127,7 +127,7 @@ def test_lammps_failure_raises_and_manifest_says_failed(tmp_path):
         runner.run(sp, tmp_path / sp.run_id, progress=False)
     assert str(info.value).startswith(f"LAMMPS failed: bed not still after {sp.relax_max_steps:,} steps "
                                       "(relax_max_time = 0.005 s)")
-    assert "relax_friction = 'static'" in info.value.lammps_message
+    assert "relax_friction = 'static'" in info.value.engine_message
     assert isinstance(info.value, errors.EngineRunError)
     assert info.value.log_path == (tmp_path / sp.run_id / "log.lammps").resolve()
     manifest = RunFolder(tmp_path / sp.run_id).read_manifest()

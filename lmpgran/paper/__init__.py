@@ -18,6 +18,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lmpgran.io.runfolder import SweepFolder
 from lmpgran.paper.report import paper_markdown, write_paper_report
@@ -46,11 +47,14 @@ from lmpgran.paper.study import (
 )
 from lmpgran.paper.tables import com_fits, mu_sensitivity, paper_tables, scaling_fits, stiffness_fits
 
+if TYPE_CHECKING:
+    from lmpgran.driver.specs import SweepSpec
+
 __all__ = [
-    "BEYOND_3D", "BEYOND_DAMPING", "BEYOND_PRESETS", "BEYOND_STIFFNESS", "BEYOND_STIFFNESS_E", "FIG1", "FIG2", "GAMMA_SETS",
-    "JUMP_SWEEP", "JUMP_TABLE", "KINETIC_SETS", "PAPER_C", "PAPER_DAMPING", "PAPER_PRESETS", "PRESETS", "REPORT_REPLICAS",
-    "SCALING_SETS",
-    "SNAPSHOT", "STIFFNESS_SETS", "com_fits", "jump_spec", "mu_sensitivity", "paper_markdown", "paper_tables", "report_replicas",
+    "BEYOND_3D", "BEYOND_DAMPING", "BEYOND_PRESETS", "BEYOND_STIFFNESS", "BEYOND_STIFFNESS_E", "FIG1", "FIG2",
+    "GAMMA_SETS", "JUMP_SWEEP", "JUMP_TABLE", "KINETIC_SETS", "PAPER_C", "PAPER_DAMPING", "PAPER_PRESETS", "PRESETS",
+    "REPORT_REPLICAS", "SCALING_SETS", "SNAPSHOT", "STIFFNESS_SETS", "com_fits", "jump_spec", "mu_sensitivity",
+    "paper_markdown", "paper_tables", "report_replicas",
     "run_all", "scaling_fits", "stiffness_fits", "write", "write_paper_report",
 ]
 
@@ -58,8 +62,10 @@ __all__ = [
 def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None = None, progress: bool = True,
             on_outcome: Callable | None = None, on_sweep: Callable | None = None,
             replicas: int | None = None) -> list:
-    """Run (or reuse) every sweep of the paper, the single-ball jumps, the sweeps beyond the paper, and the run with
-    a dump the report draws the bed from (:data:`SNAPSHOT`, one point, never replicated).
+    """Run (or reuse) every sweep of the report, then write it.
+
+    The sweeps are the paper's, the single-ball jumps, the sweeps beyond the paper, and the run with a dump the
+    report draws the bed from (:data:`SNAPSHOT`, one point, never replicated).
 
     Parameters
     ----------
@@ -103,7 +109,7 @@ def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None =
     return outcomes
 
 
-def jump_spec(quick: bool = True):
+def jump_spec(quick: bool = True) -> SweepSpec:
     """The single-ball jumps of eq. 1b: the paper's contact, 100 cycles (``quick``) or 400 (a SweepSpec)."""
     from lmpgran.driver import jump
 

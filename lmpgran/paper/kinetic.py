@@ -1,5 +1,6 @@
-"""Beyond the paper: the Fermi temperature against the kinetic temperature, in 2D and 3D, and the velocity
-distributions — the tables and fits of the report's section on them.
+"""Beyond the paper: the Fermi temperature against the kinetic temperature, and the velocity distributions.
+
+In 2D and 3D: the tables and fits of the report's section on them.
 
 The sweeps are :data:`lmpgran.paper.study.KINETIC_SETS` (the paper's N = 100 sine Γ sweep and the 3D sweep
 ``beyond_3d_n400_w4``): per point T_f (Fermi fit), the bulk kinetic temperatures T_kin x and T_kin z
@@ -13,6 +14,7 @@ independent.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +23,7 @@ import pandas as pd
 from lmpgran.analysis import observables
 from lmpgran.paper.study import BEYOND_3D, KINETIC_SETS
 from lmpgran.paper.tables import Tables
-from lmpgran.report.runs import velocity_distributions
+from lmpgran.report.runs import RunAnalysis, velocity_distributions
 
 #: The components the factor is measured for: lateral x, vertical z.
 COMPONENTS = ("x", "z")
@@ -48,7 +50,7 @@ class Factor:
     mean: float
     error: float
     chi2_reduced: float
-    slope: object | None
+    slope: observables.LineFit | None
     n: int
 
 
@@ -142,20 +144,23 @@ def fermi_boltzmann_rows(tables: Tables, stem: str = BEYOND_3D) -> list:
     return rows
 
 
-def nearest(analyses, gamma: float = DISTRIBUTION_GAMMA):
+def nearest(analyses: Sequence[RunAnalysis], gamma: float = DISTRIBUTION_GAMMA) -> RunAnalysis | None:
     """The analysis of the point whose Γ is nearest ``gamma`` (None for none)."""
     return min(analyses, key=lambda a: abs(a.statepoint.gamma - gamma)) if analyses else None
 
 
 def distribution_rows(tables: Tables) -> list:
-    """Per kinetic sweep, at the Γ nearest :data:`DISTRIBUTION_GAMMA`: each band and component's kurtosis, tail
-    weight and tail exponent (formatted).
+    """Per kinetic sweep, at the Γ nearest :data:`DISTRIBUTION_GAMMA`, the shape of its velocity distributions.
+
+    Each band and component's kurtosis, tail weight and tail exponent (formatted).
     """
     rows = []
     for stem, label in KINETIC_SETS.items():
         if stem not in tables:
             continue
         analysis = nearest(tables[stem][1])
+        if analysis is None:
+            continue
         for d in velocity_distributions(analysis):
             rows.append([label, f"{analysis.statepoint.gamma:g}", d.band.name, d.component, f"{d.velocities:.3g}",
                          _pm(d.kurtosis, d.kurtosis_error), _pm(d.tail_ratio, d.tail_ratio_error),

@@ -63,20 +63,24 @@ _SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"),
 
 
 def _length_context(tables: Tables) -> dict:
-    """How long the runs ran: their cycles (per point, the replicas' mean), and for runs that stop when converged
-    the range of their targets and the points where a replica stopped at ``max_cycles`` instead.
+    """How long the runs ran.
+
+    Their cycles (per point, the replicas' mean), and for runs that stop when converged the range of their
+    targets and the points where a replica stopped at ``max_cycles`` instead.
     """
-    cycles, targets, not_converged = [], [], []
+    cycles: list[float] = []
+    target_errors: list[float] = []
+    not_converged: list[str] = []
     for stem, (t, _a) in tables.items():
         ran = t["cycles run"].fillna(t["cycles"]) if "cycles run" in t else t["cycles"]
         cycles.extend(ran.round())
         if "target error" in t:
-            targets.extend(t["target error"].dropna())
+            target_errors.extend(t["target error"].dropna())
         if "not converged" in t:
             swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
             for _, row in t[t["not converged"].fillna(False).astype(bool)].iterrows():
                 not_converged.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
-    targets = pd.Series(targets, dtype=float)
+    targets = pd.Series(target_errors, dtype=float)
     if targets.empty:
         target_range = None
     elif targets.nunique() == 1:
@@ -224,7 +228,8 @@ def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
     """
     scaling = [[label, _fmt_fit(fit), f"{SCALING_SETS[stem][1]:.3g}", f"{SCALING_SETS[stem][2]:+.2g}"]
                for stem, (fit, _t) in scaling_fits(tables).items() for label in [SCALING_SETS[stem][3]]]
-    return {**_error_context(tables), "length": _length_context(tables), "ratio_rows": _ratio_rows(tables), "ceiling_bound": _ceiling_bound(tables),
+    return {**_error_context(tables), "length": _length_context(tables), "ratio_rows": _ratio_rows(tables),
+            "ceiling_bound": _ceiling_bound(tables),
             "chi2_rows": _chi2_rows(tables), "eq1_rows": _eq1_rows(tables, jump_table), "scaling_rows": scaling,
             **_com_context(tables), "stiffness": _stiffness_sections(tables), "damping_rows": _damping_rows(tables),
             **kinetic.kinetic_context(tables), "figures": [f for f in figures if f != SNAPSHOT_FIGURE],
@@ -252,7 +257,7 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
         figures["fig2.png"] = profiles_figure(tables[FIG2][1], title="Fig. 2: N = 100, Ω = 4, sine floor",
                                               table=tables[FIG2][0])
     if any(s in tables for s in GAMMA_SETS):
-        sets = {}
+        sets: dict[str, list] = {}
         for stem, label in GAMMA_SETS.items():
             if stem in tables:
                 sp0 = tables[stem][1][0].statepoint
@@ -275,8 +280,9 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
 
 
 def kinetic_figures_of(tables: Tables) -> dict:
-    """The figures of the kinetic section: T_f against T_kin, the T_kin(z) profiles, the velocity distributions,
-    the 3D density profiles.
+    """The figures of the kinetic section.
+
+    T_f against T_kin, the T_kin(z) profiles, the velocity distributions, the 3D density profiles.
     """
     present = {label: stem for stem, label in KINETIC_SETS.items()
                if stem in tables and "T_kin x [cm]" in tables[stem][0]}
@@ -289,7 +295,8 @@ def kinetic_figures_of(tables: Tables) -> dict:
         figures["fig9_tkin_profiles.png"] = kinetic_figures.tkin_profiles_figure(
             {label: tables[stem][1] for label, stem in present.items()})
         figures["fig10_velocities.png"] = kinetic_figures.velocity_figure(
-            {label: kinetic.velocity_distributions(kinetic.nearest(tables[stem][1])) for label, stem in present.items()})
+            {label: kinetic.velocity_distributions(kinetic.nearest(tables[stem][1]))
+             for label, stem in present.items()})
     if BEYOND_3D in tables:
         figures["fig11_3d_profiles.png"] = profiles_figure(tables[BEYOND_3D][1], title=KINETIC_SETS[BEYOND_3D],
                                                            table=tables[BEYOND_3D][0])

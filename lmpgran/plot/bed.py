@@ -114,8 +114,10 @@ class View:
 
 
 def views(geometry: BedGeometry) -> tuple[View, ...]:
-    """The views of a bed: its plane when it has one lateral axis; else a side view along each further lateral
-    axis and a slice one diameter thick on either side of the box's middle.
+    """The views of a bed.
+
+    Its plane when it has one lateral axis; else a side view along each further lateral axis and a slice one
+    diameter thick on either side of the box's middle.
 
     Parameters
     ----------

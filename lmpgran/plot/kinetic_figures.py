@@ -11,16 +11,20 @@ The inputs are per-point results tables (columns ``T_f [cm]``, ``T_kin x [cm]`` 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 
 from lmpgran.analysis import velocity
 
+if TYPE_CHECKING:
+    import pandas as pd
+
 _MARKERS = ("o", "s", "^", "D")
 
 
-def tkin_figure(sets: Mapping[str, object], factors: Mapping | None = None) -> Figure:
+def tkin_figure(sets: Mapping[str, pd.DataFrame], factors: Mapping | None = None) -> Figure:
     """T_f against T_kin x (left) and T_kin z (right), one marker per sweep.
 
     Parameters
@@ -78,8 +82,9 @@ def tkin_profiles_figure(sets: Mapping[str, Sequence]) -> Figure:
 
 
 def velocity_figure(sets: Mapping[str, Sequence]) -> Figure:
-    """f(c) per band (columns) for the lateral and the vertical component (rows), one line per sweep, semilog,
-    with the unit-variance Gaussian and exp(−c^{3/2}) densities.
+    """f(c) per band (columns) for the lateral and the vertical component (rows), one line per sweep.
+
+    On a log scale, with the unit-variance Gaussian and exp(−c^{3/2}) densities.
     """
     names = ("floor", "surface", "above")
     fig = Figure(figsize=(12, 7))

@@ -14,7 +14,7 @@ import contextlib
 import os
 import shutil
 import subprocess
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator
 from pathlib import Path
 
 import matplotlib as mpl
@@ -67,10 +67,10 @@ def _writer(path: Path, fps: float) -> Iterator:
     from matplotlib import animation
 
     if path.suffix.lower() == ".gif":
-        yield animation.PillowWriter(fps=fps)
+        yield animation.PillowWriter(fps=fps)  # type: ignore[arg-type]  # (matplotlib takes any rate)
         return
     with mpl.rc_context({"animation.ffmpeg_path": ffmpeg_executable()}):
-        yield animation.FFMpegWriter(fps=fps, codec="h264")
+        yield animation.FFMpegWriter(fps=fps, codec="h264")  # type: ignore[arg-type]
 
 
 def save_movie(movie: BedMovie, frames: Callable[[], Iterable[BedFrame]], count: int, path: str | os.PathLike,
@@ -117,7 +117,10 @@ def save_movie(movie: BedMovie, frames: Callable[[], Iterable[BedFrame]], count:
             check()
         return movie.show(frame)
 
-    animation = FuncAnimation(movie.figure, draw, frames=lambda: iter(frames()), init_func=list,
+    def each_frame() -> Generator[BedFrame, None, None]:
+        yield from frames()
+
+    animation = FuncAnimation(movie.figure, draw, frames=each_frame, init_func=list,
                               save_count=count, cache_frame_data=False, repeat=False)
     with tqdm(total=count, unit="frame", desc=path.name, disable=not progress, leave=False) as bar:
         try:

@@ -8,7 +8,7 @@ where there are several, else within the run).
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -17,12 +17,17 @@ from lmpgran.model import theory
 from lmpgran.model.params import StatePoint
 from lmpgran.plot.profiles import EQ1A_REFERENCES, draw_fits
 
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from lmpgran.analysis.observables import LineFit
+
 
 class GammaSet(NamedTuple):
     """One Γ sweep for Fig. 3: its label, per-point table and a StatePoint of it (D, f, g, waveform)."""
 
     label: str
-    table: object
+    table: pd.DataFrame
     statepoint: StatePoint
 
 
@@ -37,17 +42,17 @@ class ScalingPanel(NamedTuple):
     column: str
     paper: float
     eq1a: float
-    fit: object | None
-    table: object | None
+    fit: LineFit | None
+    table: pd.DataFrame | None
 
 
 class ComSet(NamedTuple):
     """One Γ sweep for Figs. 5 and 6: its per-point table and the slopes C (Δz/T_f²) and K (⟨(Δz)²⟩/T_f³)."""
 
     label: str
-    table: object
-    c_fit: object | None
-    k_fit: object | None
+    table: pd.DataFrame
+    c_fit: LineFit | None
+    k_fit: LineFit | None
 
 
 class StiffnessSet(NamedTuple):
@@ -59,8 +64,9 @@ class StiffnessSet(NamedTuple):
 
 
 def figure1(analyses: Sequence) -> Figure:
-    """Fig. 1: profiles (log scale) with the Fermi and Boltzmann fits, one marker per run (Γ = 2 and 20; the
-    first replica of each point with replicas, its error bars and fits within that run).
+    """Fig. 1: profiles (log scale) with the Fermi and Boltzmann fits, one marker per run (Γ = 2 and 20).
+
+    For a point with replicas, its first replica: its error bars and fits are within that run.
     """
     fig = Figure(figsize=(7, 5))
     ax = fig.subplots()
@@ -115,7 +121,7 @@ def figure4(panels: Sequence[ScalingPanel]) -> Figure:
     fig = Figure(figsize=(15, 4.5))
     axes = fig.subplots(1, len(panels))
     for letter, ax, panel in zip("abc", axes, panels):
-        if panel.fit is not None:
+        if panel.fit is not None and panel.table is not None:
             t, fit, column = panel.table, panel.fit, panel.column
             ax.errorbar(t[column], t["T_f [cm]"], yerr=t["T_f err [cm]"], fmt="o", ms=4, capsize=2, label="measured")
             xx = np.geomspace(t[column].min(), t[column].max(), 100)

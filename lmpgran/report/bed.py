@@ -20,6 +20,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -46,7 +47,7 @@ def run_dump(run_dir: str | os.PathLike) -> tuple[StatePoint, Path]:
     InputError
         ``run_dir`` is not an lmpgran run folder, or its run wrote no dump.
     """
-    folder = RunFolder(run_dir)
+    folder = RunFolder(Path(run_dir))
     if not folder.path.is_dir():
         raise InputError(folder.path, "no such run folder")
     sp = folder.statepoint()
@@ -104,7 +105,7 @@ def bed_frames(sp: StatePoint, path: str | os.PathLike) -> Iterator[BedFrame]:
             positions[:, AXES.index(axis)] = frame.position(axis)
         speeds = np.sqrt(sum(np.asarray(frame[f"v{axis}"]) ** 2 for axis in space.moving_axes))
         radii = np.asarray(frame["radius"]) if "radius" in frame else np.full(frame.n_atoms, sp.radius)
-        time = frame.step * sp.timestep
+        time = frame.step * cast(float, sp.timestep)  # (a StatePoint fills it in)
         yield BedFrame(positions, speeds, radii, float(sp.floor_position(frame.step)), time, frame_label(sp, time))
 
 
@@ -149,7 +150,8 @@ def phase_frames(frames: Iterable[BedFrame], period: float, phases: Sequence[flo
 def _snapshot_label(sp: StatePoint, frame: BedFrame, phase: float) -> str:
     """``phase 1/4 (0.25)`` and ``t = … s, cycle k``: the phase asked for, the frame's own, its time."""
     cycle, actual = cycle_phase(sp, frame.time)
-    return f"phase {_PHASE_NAMES.get(round(phase, 6), f'{phase:g}')} ({actual:.2f})\nt = {frame.time:.4f} s, cycle {cycle}"
+    name = _PHASE_NAMES.get(round(phase, 6), f"{phase:g}")
+    return f"phase {name} ({actual:.2f})\nt = {frame.time:.4f} s, cycle {cycle}"
 
 
 def scene(sp: StatePoint, frames: Iterable[BedFrame] = (), top: float | None = None,
@@ -176,8 +178,9 @@ def scene(sp: StatePoint, frames: Iterable[BedFrame] = (), top: float | None = N
         speed_max = float(np.percentile(speeds, 99)) if speeds.size else 0.0
     floor = sp.floor_position(np.arange(0, sp.steps_per_cycle + 1, max(1, sp.steps_per_cycle // 200)))
     bottom = float(floor.min()) - sp.diameter
-    shown = min(top + 2 * sp.diameter, sp.box_height + 0.5 * sp.diameter)
-    return BedScene(sp.geometry, bottom, max(shown, float(floor.max()) + 2 * sp.diameter), sp.box_height,
+    box_height = cast(float, sp.box_height)  # (a StatePoint fills it in)
+    shown = min(top + 2 * sp.diameter, box_height + 0.5 * sp.diameter)
+    return BedScene(sp.geometry, bottom, max(shown, float(floor.max()) + 2 * sp.diameter), box_height,
                     speed_max or 1.0, title)
 
 
@@ -263,7 +266,7 @@ def _scan(sp: StatePoint, path: Path, check: Callable[[], None] | None) -> tuple
     for frame in bed_frames(sp, path):
         if check is not None:
             check()
-        steps.append(round(frame.time / sp.timestep))
+        steps.append(round(frame.time / cast(float, sp.timestep)))
         if len(frame.radii):
             top = max(top, float(np.max(frame.positions[:, vertical] + frame.radii)))
             speed = max(speed, float(np.percentile(frame.speeds, 99)))

@@ -91,11 +91,12 @@ def _run_folder_defaults(first_file) -> dict:
 
 
 def _first_frame_defaults(frame) -> dict:
-    """Axis and layer width from a dump's first frame: 2D dumps (no z, or every z equal) use y, 3D z; D from
-    radius/diameter.
+    """Axis and layer width from a dump's first frame.
+
+    2D dumps (no z, or every z equal) use y, 3D z; D comes from radius or diameter.
     """
     flat_z = "z" in frame.axes and frame.n_atoms > 1 and np.ptp(frame.position("z")) == 0  # a 2D run's z = 0
-    out = {"axis": "y" if frame.axes == ("x", "y") or flat_z else "z"}
+    out: dict[str, str | float] = {"axis": "y" if frame.axes == ("x", "y") or flat_z else "z"}
     for name, factor in (("diameter", 1.0), ("radius", 2.0)):
         if name in frame.columns and frame.n_atoms:
             out["layer_width"] = float(np.median(frame[name])) * factor
@@ -174,7 +175,7 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
                                 strict=strict, unwrap=unwrap, topology=topology, progress=progress, names=names,
                                 dedupe=dedupe)
     finally:
-        said = {}
+        said: dict[tuple, warnings.WarningMessage] = {}
         for w in caught:
             said.setdefault((w.category, str(w.message)), w)
         for (category, message) in said:
@@ -296,8 +297,9 @@ def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
 
 
 def _mda_call(files, topology, what, call):
-    """``call()``, any error in it (MDAnalysis raises EOFError, AttributeError … on a bad file) an InputError
-    naming the files.
+    """``call()``, any error in it an InputError naming the files.
+
+    MDAnalysis raises EOFError, AttributeError … on a bad file.
     """
     failure = None
     try:
@@ -394,7 +396,7 @@ def format_dump_summary(analysis: DumpAnalysis) -> str:
     lines.append("settings: " + ", ".join(f"{k} = {_jsonable(v)!s} ({s})" for k, (v, s) in analysis.settings.items()))
     lines.append(f"profile: {p.layer.size} layers of D = {p.diameter:.4g} {unit}, {p.n_blocks} blocks of "
                  f"{p.samples_per_block} frames, {p.particles:.4g} particles counted per frame")
-    if analysis.fermi is not None:
+    if analysis.fermi is not None and analysis.boltzmann is not None:
         fe, bo = analysis.fermi, analysis.boltzmann
         lines.append(f"Fermi: T_f = {fe.params['T_f']:.4g} ± {fe.errors['T_f']:.2g} {unit}, "
                      f"μ = {fe.params['mu']:.4g} ± {fe.errors['mu']:.2g} {unit}, ρ_c = {fe.params['rho_c']:.3g}, "

@@ -69,9 +69,10 @@ def record_ceiling(analysis: RunAnalysis) -> None:
 
 
 def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, title: str | None = None) -> Results:
-    """A sweep's finished runs → ``results.csv``, ``replicas.csv``, ``profiles.png`` in its folder, and in each
-    run folder its ``profile.csv``, ``kinetic.csv`` (T_kin per layer, when it recorded velocities) and ``fit.json``
-    (and the ceiling check in its manifest).
+    """A sweep's finished runs → ``results.csv``, ``replicas.csv``, ``profiles.png`` in its folder.
+
+    And in each run folder its ``profile.csv``, ``kinetic.csv`` (T_kin per layer, when it recorded velocities) and
+    ``fit.json`` (and the ceiling check in its manifest).
     """
     sweep_dir = Path(sweep_dir)
     table, replicas, analyses = summarize_ensemble(run_dirs)
@@ -88,8 +89,10 @@ def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, t
 
 
 def write_run_analysis(run_dirs: Sequence[str | Path], out_dir: str | Path | None, reference: str = "mean") -> Results:
-    """Finished run folders analysed anew (for one height reference); written to ``out_dir`` if given:
-    ``results.csv``, ``replicas.csv``, ``profiles.png`` and ``profile_<run-id>.csv``, ``fit_<run-id>.json``.
+    """Finished run folders analysed anew (for one height reference).
+
+    Written to ``out_dir`` if given: ``results.csv``, ``replicas.csv``, ``profiles.png`` and
+    ``profile_<run-id>.csv``, ``fit_<run-id>.json``.
     """
     table, replicas, analyses = summarize_ensemble(run_dirs, reference=reference)
     written = []

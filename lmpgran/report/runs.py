@@ -18,6 +18,7 @@ import pandas as pd
 
 from lmpgran.analysis import confinement, ensemble, fits, kinetic, observables, profiles
 from lmpgran.analysis.ensemble import count_range
+from lmpgran.analysis.kinetic import BulkTemperature, KineticProfile
 from lmpgran.io.runfolder import RunFolder, write_atomic
 from lmpgran.model.params import StatePoint
 from lmpgran.report.summary import (
@@ -85,8 +86,8 @@ class RunAnalysis:
     fit_error: str
     observables: observables.RunObservables | None
     ceiling: confinement.CeilingCheck | None
-    kinetic: kinetic.KineticProfile | None
-    bulk: kinetic.BulkTemperature | None
+    kinetic: KineticProfile | None
+    bulk: BulkTemperature | None
     summary: RunSummary
 
 
@@ -114,7 +115,7 @@ def analyse_run(run_dir: str | Path, reference: str = "mean") -> RunAnalysis:
     -------
     RunAnalysis
     """
-    folder = RunFolder(run_dir)
+    folder = RunFolder(Path(run_dir))
     sp = folder.statepoint()
     prof = profiles.load_run(folder.path, reference)
     fermi, boltz, error = fit_both(prof)
@@ -150,8 +151,9 @@ def _kinetic(run_dir, reference, prof, fermi):
 
 
 def results_table(rows: Sequence[dict]) -> pd.DataFrame:
-    """The per-run table of result rows (:meth:`RunSummary.row`, in their order), with every column of
-    :data:`TABLE_COLUMNS` (NaN where no run has it).
+    """The per-run table of result rows (:meth:`RunSummary.row`, in their order).
+
+    It has every column of :data:`TABLE_COLUMNS` (NaN where no run has it).
     """
     table = pd.DataFrame(list(rows))
     for col in TABLE_COLUMNS:
@@ -195,8 +197,9 @@ def summarize_ensemble(run_dirs: Iterable[str | Path], reference: str = "mean"
 
 
 def per_point(table: pd.DataFrame, analyses: Sequence[RunAnalysis]) -> tuple[pd.DataFrame, list[RunAnalysis]]:
-    """A per-run table and its analyses as one row per state point (replicas aggregated) and the first
-    analysis of each point, in the same order.
+    """A per-run table and its analyses as one row per state point, and the first analysis of each point.
+
+    The replicas of a point are aggregated into its row; the analyses are in the rows' order.
     """
     seen, first = set(), []
     for a in analyses:
@@ -223,8 +226,9 @@ def error_legend(table: pd.DataFrame) -> str:
 
 
 def format_table(table: pd.DataFrame) -> str:
-    """The headline columns as text for a terminal (with the engine when not all are LAMMPS, and the
-    replica columns when a point has several).
+    """The headline columns as text for a terminal.
+
+    With the engine when not all are LAMMPS, and the replica columns when a point has several.
     """
     columns = list(TABLE_COLUMNS)
     if has_replicas(table):
@@ -272,13 +276,16 @@ def headline(outcome) -> str:
     return f"{text}  {outcome.wall_s:.1f} s" if outcome.wall_s else text
 
 
-def velocity_distributions(analysis: RunAnalysis) -> list:
-    """The velocity distributions of a run in its height bands (:func:`lmpgran.analysis.velocity.distributions`);
-    [] for a run that recorded none.
+def velocity_distributions(analysis: RunAnalysis | None) -> list:
+    """The velocity distributions of a run in its height bands.
+
+    See :func:`lmpgran.analysis.velocity.distributions`; [] for a run that recorded none (or for None).
     """
     from lmpgran import engines
     from lmpgran.analysis import velocity
 
+    if analysis is None:
+        return []
     sp, folder = analysis.statepoint, RunFolder(analysis.run_dir)
     engine = engines.get(sp.engine)
     histograms, moments = engine.band_histograms(sp, folder), engine.block_moments(sp, folder)
