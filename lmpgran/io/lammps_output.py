@@ -56,7 +56,9 @@ def read_ave_chunk(path) -> ChunkBlocks:
     """
     path = Path(path)
     lines = [ln for ln in path.read_text().splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-    steps, totals, blocks = [], [], []
+    steps: list[int] = []
+    totals: list[float] = []
+    blocks: list[np.ndarray] = []
     i = 0
     while i < len(lines):
         head = lines[i].split()
@@ -135,7 +137,7 @@ def read_ave_histo(path) -> HistogramBlocks:
                            np.array(blocks, dtype=float).reshape(len(blocks), -1))
 
 
-def read_ave_time(path):
+def read_ave_time(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Read a ``fix ave/time … file`` with scalar values.
 
     Returns
@@ -158,7 +160,7 @@ def read_ave_time(path):
     return data[:, 0].astype(np.int64), data[:, 1:], names
 
 
-def read_key_values(path):
+def read_key_values(path) -> dict[str, float]:
     """Read a line ``key value key value …`` (as the bed template's ``relax.txt``)."""
     words = Path(path).read_text().split()
     if len(words) % 2:
