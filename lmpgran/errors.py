@@ -254,7 +254,7 @@ class StorageError(LmpgranError, OSError):
     exit_status = 1
     ERRNOS = frozenset({28, 30, 122})  # ENOSPC, EROFS, EDQUOT (Linux)
 
-    def __init__(self, err: OSError, where=None):
+    def __init__(self, err: OSError, where: object = None):
         self.errno, self.filename = err.errno, err.filename or where
         super().__init__(f"{(err.strerror or str(err)).lower()}: {self.filename}")
 

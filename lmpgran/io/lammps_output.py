@@ -8,6 +8,7 @@ whole: they hold one row per block or per sample, never per atom.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,7 +39,7 @@ class ChunkBlocks:
     values: np.ndarray
 
 
-def read_ave_chunk(path) -> ChunkBlocks:
+def read_ave_chunk(path: str | os.PathLike) -> ChunkBlocks:
     """Read a ``fix ave/chunk`` output file written with ``compress no``.
 
     Parameters
@@ -106,7 +107,7 @@ class HistogramBlocks:
     counts: np.ndarray
 
 
-def read_ave_histo(path) -> HistogramBlocks:
+def read_ave_histo(path: str | os.PathLike) -> HistogramBlocks:
     """Read a ``fix ave/histo`` output file (``#`` lines anywhere: a resumed run appends its header again).
 
     LAMMPS prints counts with ``%g``: exact below 10⁶ per bin and block.
@@ -137,7 +138,7 @@ def read_ave_histo(path) -> HistogramBlocks:
                            np.array(blocks, dtype=float).reshape(len(blocks), -1))
 
 
-def read_ave_time(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
+def read_ave_time(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """Read a ``fix ave/time … file`` with scalar values.
 
     Returns
@@ -160,7 +161,7 @@ def read_ave_time(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
     return data[:, 0].astype(np.int64), data[:, 1:], names
 
 
-def read_key_values(path) -> dict[str, float]:
+def read_key_values(path: str | os.PathLike) -> dict[str, float]:
     """Read a line ``key value key value …`` (as the bed template's ``relax.txt``)."""
     words = Path(path).read_text().split()
     if len(words) % 2:

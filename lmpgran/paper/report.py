@@ -124,7 +124,7 @@ def _chi2_rows(tables: Tables) -> list:
     return rows
 
 
-def _eq1_rows(tables: Tables, jump_table) -> list:
+def _eq1_rows(tables: Tables, jump_table: pd.DataFrame | None) -> list:
     """Measured T_f against eq. 1a (both H0, the runs' waveform) and eq. 1b (MD h̄0), per point."""
     rows = []
     for stem in GAMMA_SETS:

@@ -16,9 +16,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from matplotlib import colormaps
+from matplotlib.axes import Axes
 from matplotlib.cm import ScalarMappable
 from matplotlib.collections import EllipseCollection
 from matplotlib.colors import Normalize
@@ -181,7 +183,7 @@ class BedScene:
 class _Panel:
     """One Axes showing one view; :meth:`show` draws an instant on it."""
 
-    def __init__(self, ax, scene: BedScene, view: View):
+    def __init__(self, ax: Axes, scene: BedScene, view: View):
         self.ax, self.view, self.scene = ax, view, scene
         width = scene.geometry.widths[0]
         pad = 0.06 * width + scene.geometry.diameter / 2
@@ -189,7 +191,7 @@ class _Panel:
         ax.set_ylim(scene.bottom, scene.top)
         ax.set_aspect("equal", adjustable="box")
         walls = dict(scene.geometry.side_walls())
-        style = {"color": WALL, "lw": 2.0, "solid_capstyle": "butt"} if view.horizontal in walls else \
+        style: dict[str, Any] = {"color": WALL, "lw": 2.0, "solid_capstyle": "butt"} if view.horizontal in walls else \
             {"color": WALL, "lw": 0.8, "ls": "--"}  # a periodic boundary
         for x in (0.0, width):
             ax.plot([x, x], [scene.bottom, scene.top], **style)
@@ -220,11 +222,11 @@ class _Panel:
         return [self.particles, self.floor]
 
 
-def _colourbar(fig: Figure, cax, scene: BedScene) -> None:
+def _colourbar(fig: Figure, cax: Axes, scene: BedScene) -> None:
     fig.colorbar(ScalarMappable(scene.norm, colormaps[CMAP]), cax=cax, label="speed |v| (cm/s)", extend="max")
 
 
-def _grid(fig: Figure, rows: int, columns: int):
+def _grid(fig: Figure, rows: int, columns: int) -> tuple[np.ndarray, Axes]:
     """``rows`` × ``columns`` panels and a narrow colourbar column at the right: (panels, colourbar axes)."""
     spec = fig.add_gridspec(rows, columns + 1, width_ratios=[1.0] * columns + [0.08])
     panels = np.array([[fig.add_subplot(spec[r, c]) for c in range(columns)] for r in range(rows)])

@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 import numpy as np
@@ -18,6 +19,10 @@ from matplotlib.figure import Figure
 from lmpgran.analysis.ensemble import count_range
 from lmpgran.model import theory
 from lmpgran.model.params import StatePoint
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
+    import pandas as pd
 
 #: The two closed-form jump heights eq. 1a is drawn with, and their line styles.
 EQ1A_REFERENCES = (("takeoff", "--"), ("plate_mean", ":"))
@@ -45,7 +50,7 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 120) -> Path:
     return path
 
 
-def draw_fits(ax: Axes, fits_: Sequence, diameter: float, label: Callable, **style) -> Axes:
+def draw_fits(ax: Axes, fits_: Sequence, diameter: float, label: Callable, **style: Any) -> Axes:
     """The Fermi (solid) and Boltzmann (dashed) fits over their range plus two layers.
 
     Parameters
@@ -66,7 +71,7 @@ def draw_fits(ax: Axes, fits_: Sequence, diameter: float, label: Callable, **sty
     return ax
 
 
-def eq1a_curve(statepoint: StatePoint, gammas, reference: str = "takeoff") -> np.ndarray:
+def eq1a_curve(statepoint: StatePoint, gammas: npt.ArrayLike, reference: str = "takeoff") -> np.ndarray:
     """Eq. 1a's T_f (cm) at ``gammas`` for a state point's D, f, g and *its waveform*: the curve ``profiles.png`` draws.
 
     Parameters
@@ -94,7 +99,7 @@ def _first_of_each_point(analyses):
     return first
 
 
-def _with_replicas(table) -> bool:
+def _with_replicas(table: pd.DataFrame | None) -> bool:
     return table is not None and "replicas" in table and bool((table["replicas"] > 1).any())
 
 
@@ -123,7 +128,7 @@ def draw_profiles(ax: Axes, analyses: Sequence) -> Axes:
     return ax
 
 
-def draw_temperatures(ax: Axes, analyses: Sequence, table=None) -> Axes:
+def draw_temperatures(ax: Axes, analyses: Sequence, table: pd.DataFrame | None = None) -> Axes:
     """T_f/D against Γ (one marker per engine) with eq. 1a for the runs' waveform (:func:`eq1a_curve`).
 
     Parameters
@@ -136,7 +141,7 @@ def draw_temperatures(ax: Axes, analyses: Sequence, table=None) -> Axes:
     """
     engines = sorted({a.statepoint.engine for a in analyses})
     mixed = len(engines) > 1
-    if _with_replicas(table):
+    if table is not None and _with_replicas(table):
         gam, tf, tf_err = (table[c].to_numpy() for c in ("Gamma", "T_f [cm]", "T_f err [cm]"))
         measured = f"measured: mean of {count_range(table['replicas'])} replicas ± between-replica error"
     else:
@@ -163,7 +168,7 @@ def draw_temperatures(ax: Axes, analyses: Sequence, table=None) -> Axes:
     return ax
 
 
-def profiles_figure(analyses: Sequence, title: str | None = None, table=None) -> Figure:
+def profiles_figure(analyses: Sequence, title: str | None = None, table: pd.DataFrame | None = None) -> Figure:
     """``profiles.png``: occupancy against z/D of each run with its Fermi fit, and T_f against Γ.
 
     Parameters
@@ -191,7 +196,7 @@ def profiles_figure(analyses: Sequence, title: str | None = None, table=None) ->
     return fig
 
 
-def draw_dump_profile(ax: Axes, analysis) -> Axes:
+def draw_dump_profile(ax: Axes, analysis: Any) -> Axes:
     """A dump's occupancy against z/D with error bars, its Fermi and Boltzmann fits drawn.
 
     Parameters
@@ -213,7 +218,7 @@ def draw_dump_profile(ax: Axes, analysis) -> Axes:
     return ax
 
 
-def dump_profile_figure(analysis) -> Figure:
+def dump_profile_figure(analysis: Any) -> Figure:
     """``profile.png`` of a dump analysis (:func:`draw_dump_profile` on a 7 × 5 in figure)."""
     fig = Figure(figsize=(7, 5))
     draw_dump_profile(fig.subplots(), analysis)

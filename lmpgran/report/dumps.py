@@ -17,6 +17,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from lmpgran.analysis import fits, profiles
 from lmpgran.errors import InputError, LmpgranError, ParameterError
 from lmpgran.io.runfolder import RunFolder, write_atomic
 from lmpgran.report.runs import fit_both
+
+if TYPE_CHECKING:
+    from lmpgran.io.dump import Frame
 
 #: File suffixes read through MDAnalysis rather than lmpgran's dump reader.
 MDANALYSIS_SUFFIXES = frozenset({".dcd", ".xtc", ".trr", ".h5md", ".nc", ".ncdf", ".gro", ".pdb", ".xyz", ".trj",
@@ -74,7 +78,7 @@ class DumpAnalysis:
         return "cm" if self.length_unit == "cm" else "L"
 
 
-def _run_folder_defaults(first_file) -> dict:
+def _run_folder_defaults(first_file: str | os.PathLike) -> dict:
     """Defaults from the lmpgran run folder holding the dump (its StatePoint and manifest), else {}."""
     folder = RunFolder(Path(first_file).parent)
     if not folder.is_run():
@@ -90,7 +94,7 @@ def _run_folder_defaults(first_file) -> dict:
     return out
 
 
-def _first_frame_defaults(frame) -> dict:
+def _first_frame_defaults(frame: Frame) -> dict:
     """Axis and layer width from a dump's first frame.
 
     2D dumps (no z, or every z equal) use y, 3D z; D comes from radius or diameter.
@@ -105,7 +109,8 @@ def _first_frame_defaults(frame) -> dict:
 
 
 def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None = None,
-                 layer_width: float | None = None, columns: int | None = None, floor=None, skip_frames: int = 0,
+                 layer_width: float | None = None, columns: int | None = None,
+                 floor: float | str | profiles.FloorSeries | None = None, skip_frames: int = 0,
                  skip_steps: int | None = None, samples_per_block: int | None = None, blocks: int | None = None,
                  strict: bool = True, unwrap: bool = False, topology: str | None = None,
                  progress: bool = False, names: str | Sequence[str] | None = None,

@@ -12,6 +12,7 @@ import json
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -254,7 +255,7 @@ def write_fit_json(analysis: RunAnalysis, path: str | Path) -> None:
     write_atomic(path, json.dumps(payload, indent=2) + "\n")
 
 
-def headline(outcome) -> str:
+def headline(outcome: Any) -> str:
     """One line for a completed run: state, Γ, fit headline numbers, wall time."""
     sp = outcome.statepoint
     text = f"{outcome.status:9s} {sp.run_id}  Γ = {sp.gamma:<5g} {sp.waveform:8s}"

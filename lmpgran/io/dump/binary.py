@@ -243,7 +243,7 @@ class _BinaryReader:
         return units, time, time_at, names
 
     @staticmethod
-    def _column_names(names, size_one) -> tuple:
+    def _column_names(names: tuple[str, ...] | None, size_one: int) -> tuple[str, ...]:
         """The column names as a tuple, ``id type xs ys zs`` for an old-style dump of 5 values per atom."""
         if names is None:
             if size_one != len(_DUMP_ATOM_BINARY_COLUMNS):

@@ -244,7 +244,7 @@ class _TextReader(_RunReader):
         return _Pending(header, start, end, first_line)
 
     @staticmethod
-    def miscounted(header, block_lines, first_line, at_end) -> _Stop:
+    def miscounted(header: _Header, block_lines: int, first_line: int, at_end: bool) -> _Stop:
         """The _Stop of a block with another number of lines than the header's atoms."""
         if at_end and block_lines < header.n_atoms:
             return _Stop(_TRUNCATED, f"the last frame (step {header.step}) is truncated: {block_lines} of "

@@ -67,7 +67,9 @@ def _parse_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None)
     return start_block(blob, names, use, n_lines, strings, sentinels).result()
 
 
-def start_block(blob, names, use, n_lines, strings=frozenset(), sentinels=None) -> _Done | _Sentinels:
+def start_block(blob: bytes | typing.Sequence[bytes | memoryview], names: tuple[str, ...], use: tuple[str, ...],
+                n_lines: int, strings: frozenset[str] = frozenset(), sentinels: np.ndarray | None = None
+                ) -> _Done | _Sentinels:
     """:func:`_parse_block` begun: an object whose ``result()`` is its table (or None).
 
     With polars the parse runs in polars's own threads (no Python thread, so no wait for the GIL
