@@ -24,6 +24,8 @@ ToolError              an external tool (ffmpeg) failed        RuntimeError
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterable
 from pathlib import Path
 
 
@@ -52,7 +54,7 @@ class ParameterError(LmpgranError, ValueError):
         What would be accepted.
     """
 
-    def __init__(self, parameter, value, allowed):
+    def __init__(self, parameter: str, value: object, allowed: str):
         self.parameter = parameter
         self.value = value
         self.allowed = allowed
@@ -70,7 +72,7 @@ class InputError(LmpgranError, ValueError):
         What is wrong with it.
     """
 
-    def __init__(self, path, reason):
+    def __init__(self, path: str | os.PathLike, reason: str):
         self.path, self.reason = str(path), reason
         super().__init__(f"{self.path}: {reason}")
 
@@ -92,13 +94,14 @@ class DumpFormatError(InputError):
         What is wrong.
     """
 
-    def __init__(self, path, reason, *, line=None, offset=None, frames_complete=0):
+    def __init__(self, path: str | os.PathLike, reason: str, *, line: int | None = None, offset: int | None = None,
+                 frames_complete: int = 0):
         self.line, self.offset, self.frames_complete = line, offset, frames_complete
         where = f"line {line}" if line is not None else f"byte {offset}" if offset is not None else "?"
         super().__init__(path, reason)
         self.args = (f"{self.path}: {where}: {reason} ({frames_complete} complete frames before it)",)
 
-    def __str__(self):
+    def __str__(self) -> str:
         return self.args[0]
 
 
@@ -109,7 +112,7 @@ class DumpFormatWarning(UserWarning):
 class OutputFormatError(InputError):
     """A LAMMPS output file is malformed or truncated (the message names file and line)."""
 
-    def __init__(self, message):
+    def __init__(self, message: str):
         LmpgranError.__init__(self, message)
         self.path, self.reason = "", str(message)
 
@@ -135,7 +138,7 @@ class EngineRunError(LmpgranError, RuntimeError):
 
     exit_status = 1
 
-    def __init__(self, engine_message, log_path=None, engine="LAMMPS"):
+    def __init__(self, engine_message: str, log_path: str | os.PathLike | None = None, engine: str = "LAMMPS"):
         self.engine_message = str(engine_message).strip()
         self.log_path = Path(log_path) if log_path else None
         self.engine = engine
@@ -159,7 +162,7 @@ class RunLockedError(LmpgranError, RuntimeError):
 
     exit_status = 1
 
-    def __init__(self, run_dir, holder):
+    def __init__(self, run_dir: str | os.PathLike, holder: dict | None):
         self.run_dir = Path(run_dir)
         self.holder = holder or {}
         who = f"pid {self.holder.get('pid')} on {self.holder.get('host')}" if self.holder else "another process"
@@ -183,7 +186,7 @@ class ToolError(LmpgranError, RuntimeError):
 
     exit_status = 1
 
-    def __init__(self, tool, reason):
+    def __init__(self, tool: str, reason: str):
         self.tool, self.reason = tool, reason
         super().__init__(f"{tool} {reason}")
 
@@ -207,7 +210,7 @@ class RunInterrupted(LmpgranError):
     The command line exits with 128 + the signal's number (130 for SIGINT, 143 for SIGTERM).
     """
 
-    def __init__(self, signum, message="", interrupted=(), resumes=True):
+    def __init__(self, signum: int, message: str = "", interrupted: Iterable = (), resumes: bool = True):
         import signal as _signal
 
         self.signum = int(signum)
@@ -230,7 +233,7 @@ class WorkerDied(LmpgranError, RuntimeError):
 
     exit_status = 1
 
-    def __init__(self, exitcode):
+    def __init__(self, exitcode: int | None):
         import signal as _signal
 
         self.exitcode = exitcode
@@ -258,5 +261,5 @@ class StorageError(LmpgranError, OSError):
         self.errno, self.filename = err.errno, err.filename or where
         super().__init__(f"{(err.strerror or str(err)).lower()}: {self.filename}")
 
-    def __str__(self):
+    def __str__(self) -> str:
         return self.args[0]
