@@ -63,24 +63,19 @@ _SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"),
 
 
 def _length_context(tables: Tables) -> dict:
-    """How long the runs ran.
-
-    Their cycles (per point, the replicas' mean), and for runs that stop when converged the range of their
-    targets and the points where a replica stopped at ``max_cycles`` instead.
-    """
-    cycles: list[float] = []
-    target_errors: list[float] = []
-    not_converged: list[str] = []
+    """How long the runs ran: their cycles (per point, the replicas' mean), and for runs that stop when converged
+    the range of their targets and the points where a replica stopped at ``max_cycles`` instead."""
+    cycles, targets, not_converged = [], [], []
     for stem, (t, _a) in tables.items():
         ran = t["cycles run"].fillna(t["cycles"]) if "cycles run" in t else t["cycles"]
         cycles.extend(ran.round())
         if "target error" in t:
-            target_errors.extend(t["target error"].dropna())
+            targets.extend(t["target error"].dropna())
         if "not converged" in t:
             swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
             for _, row in t[t["not converged"].fillna(False).astype(bool)].iterrows():
                 not_converged.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
-    targets = pd.Series(target_errors, dtype=float)
+    targets = pd.Series(targets, dtype=float)
     if targets.empty:
         target_range = None
     elif targets.nunique() == 1:
