@@ -119,7 +119,7 @@ def _chi2_rows(tables: Tables) -> list:
     return rows
 
 
-def _eq1_rows(tables: Tables, jump_table) -> list:
+def _eq1_rows(tables: Tables, jump_table: pd.DataFrame | None) -> list:
     """Measured T_f against eq. 1a (both H0, the runs' waveform) and eq. 1b (MD h̄0), per point."""
     rows = []
     for stem in GAMMA_SETS:
@@ -223,7 +223,8 @@ def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
     """
     scaling = [[label, _fmt_fit(fit), f"{SCALING_SETS[stem][1]:.3g}", f"{SCALING_SETS[stem][2]:+.2g}"]
                for stem, (fit, _t) in scaling_fits(tables).items() for label in [SCALING_SETS[stem][3]]]
-    return {**_error_context(tables), "length": _length_context(tables), "ratio_rows": _ratio_rows(tables), "ceiling_bound": _ceiling_bound(tables),
+    return {**_error_context(tables), "length": _length_context(tables), "ratio_rows": _ratio_rows(tables),
+            "ceiling_bound": _ceiling_bound(tables),
             "chi2_rows": _chi2_rows(tables), "eq1_rows": _eq1_rows(tables, jump_table), "scaling_rows": scaling,
             **_com_context(tables), "stiffness": _stiffness_sections(tables), "damping_rows": _damping_rows(tables),
             **kinetic.kinetic_context(tables), "figures": [f for f in figures if f != SNAPSHOT_FIGURE],
@@ -251,7 +252,7 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
         figures["fig2.png"] = profiles_figure(tables[FIG2][1], title="Fig. 2: N = 100, Ω = 4, sine floor",
                                               table=tables[FIG2][0])
     if any(s in tables for s in GAMMA_SETS):
-        sets = {}
+        sets: dict[str, list] = {}
         for stem, label in GAMMA_SETS.items():
             if stem in tables:
                 sp0 = tables[stem][1][0].statepoint
@@ -274,8 +275,10 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
 
 
 def kinetic_figures_of(tables: Tables) -> dict:
-    """The figures of the kinetic section: T_f against T_kin, the T_kin(z) profiles, the velocity distributions,
-    the 3D density profiles."""
+    """The figures of the kinetic section.
+
+    T_f against T_kin, the T_kin(z) profiles, the velocity distributions, the 3D density profiles.
+    """
     present = {label: stem for stem, label in KINETIC_SETS.items()
                if stem in tables and "T_kin x [cm]" in tables[stem][0]}
     figures = {}
@@ -287,7 +290,8 @@ def kinetic_figures_of(tables: Tables) -> dict:
         figures["fig9_tkin_profiles.png"] = kinetic_figures.tkin_profiles_figure(
             {label: tables[stem][1] for label, stem in present.items()})
         figures["fig10_velocities.png"] = kinetic_figures.velocity_figure(
-            {label: kinetic.velocity_distributions(kinetic.nearest(tables[stem][1])) for label, stem in present.items()})
+            {label: kinetic.velocity_distributions(kinetic.nearest(tables[stem][1]))
+             for label, stem in present.items()})
     if BEYOND_3D in tables:
         figures["fig11_3d_profiles.png"] = profiles_figure(tables[BEYOND_3D][1], title=KINETIC_SETS[BEYOND_3D],
                                                            table=tables[BEYOND_3D][0])
