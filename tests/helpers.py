@@ -37,13 +37,13 @@ def kill_after_checkpoint(sp, run_dir, min_step, dump_every=500):
     proc = subprocess.Popen([sys.executable, "-c", code])
     deadline = time.time() + 120
     while time.time() < deadline:
-        record = RunFolder(run_dir).read_checkpoint()
+        record = RunFolder(run_dir).checkpoints.resume_record()
         if record and record["step"] >= min_step:
             break
         time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)  # a LIGGGHTS child dies with it (PR_SET_PDEATHSIG)
     proc.wait()
-    return RunFolder(run_dir).read_checkpoint()["step"]
+    return RunFolder(run_dir).checkpoints.resume_record()["step"]
 
 
 def sampled_fermi_profile(rho_c, mu, t_f, n_blocks=20, samples=200, seed=1, layers=60, diameter=0.2, columns=4):

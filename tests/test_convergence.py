@@ -28,12 +28,12 @@ def data(path):
 def test_a_run_stops_at_the_first_block_at_or_below_its_target(tmp_path):
     sp = StatePoint(**BASE, target_error=0.06, max_cycles=150)
     manifest = runner.run(sp, tmp_path / "run", progress=False)
-    done = manifest["convergence"]
+    done = manifest.convergence
     assert done["converged"] and done["relative_error"] <= 0.06
     errors = [convergence.progress(tmp_path / "run", b).relative for b in range(sp.n_blocks, done["blocks"] + 1)]
     assert errors[-1] == pytest.approx(done["relative_error"])
     assert all(e > 0.06 for e in errors[:-1])  # no earlier block (after the minimum cycles) was good enough
-    assert manifest["vibration"]["blocks"] == done["blocks"] >= sp.n_blocks
+    assert manifest.vibration["blocks"] == done["blocks"] >= sp.n_blocks
     assert list((tmp_path / "run").glob("restart.*.bin"))  # kept: the run may be extended later
 
 
@@ -43,8 +43,8 @@ def test_a_run_that_cannot_reach_its_target_stops_at_max_cycles_and_says_so(tmp_
 
     sp = StatePoint(**BASE, target_error=0.001, max_cycles=40)
     manifest = runner.run(sp, tmp_path / "run", progress=False)
-    assert not manifest["convergence"]["converged"]
-    assert manifest["vibration"]["cycles"] == pytest.approx(40)
+    assert not manifest.convergence["converged"]
+    assert manifest.vibration["cycles"] == pytest.approx(40)
     summary = report.analyse_run(tmp_path / "run").summary
     assert summary.convergence.not_converged and summary.cycles_run == pytest.approx(40) and summary.blocks == 6
     row = summary.row()
@@ -61,14 +61,14 @@ def test_a_sweep_run_that_ran_past_its_cycles_is_finished_to_status_and_reused_b
     spec = sweep.SweepSpec("past", {**BASE, "target_error": 0.001, "max_cycles": 40}, {"gamma": [2.5]})
     first = sweep.run_sweep(spec, root=tmp_path, workers=1, progress=False)
     run_dir = first[0].run_dir
-    manifest = RunFolder(run_dir).read_manifest()
-    assert manifest["vibration"]["blocks"] == 6 > first[0].statepoint.n_blocks
-    assert damage.damage(RunFolder(run_dir)) is None
+    manifest = RunFolder(run_dir).manifest()
+    assert manifest.vibration["blocks"] == 6 > first[0].statepoint.n_blocks
+    assert damage.folder_damage(RunFolder(run_dir)) is None
     assert cli.main(["status", str(tmp_path / "past")]) == 0
     assert "1 finished" in capsys.readouterr().out
     again = sweep.run_sweep(spec, root=tmp_path, workers=1, progress=False)
     assert again[0].status == "reused" and not list((tmp_path / "past").glob("*.damaged-*"))
-    assert RunFolder(run_dir).read_manifest()["attempts"] == manifest["attempts"]
+    assert RunFolder(run_dir).manifest().attempts == manifest.attempts
 
 
 def _run_in_child(sp, run_dir):
@@ -82,23 +82,23 @@ def _run_in_child(sp, run_dir):
 def test_an_extension_killed_and_resumed_equals_an_uninterrupted_run(tmp_path):
     run_dir = tmp_path / "run"
     first = runner.run(StatePoint(**BASE, target_error=0.06, max_cycles=150), run_dir, progress=False)
-    start = first["convergence"]["steps"]
-    tighter = StatePoint(**BASE, target_error=0.001, max_cycles=first["vibration"]["cycles"] + 25)
-    assert tighter.run_id == first["run_id"]  # run controls are not part of the run id
+    start = first.convergence["steps"]
+    tighter = StatePoint(**BASE, target_error=0.001, max_cycles=first.vibration["cycles"] + 25)
+    assert tighter.run_id == first.run_id  # run controls are not part of the run id
     child = _run_in_child(tighter, run_dir)
     deadline = time.time() + 120
     while time.time() < deadline:
-        record = RunFolder(run_dir).read_checkpoint()
+        record = RunFolder(run_dir).checkpoints.resume_record()
         if record and record["step"] >= start + 2 * tighter.block_steps:
             break
         time.sleep(0.01)
     child.send_signal(signal.SIGKILL)
     child.wait()
-    assert RunFolder(run_dir).state() == runfolder.INTERRUPTED
+    assert RunFolder(run_dir).state() == runfolder.RunState.INTERRUPTED
     manifest = runner.run(tighter, run_dir, progress=False, reuse=True)
-    steps = [a["resumed_from_step"] for a in manifest["attempts"]]
+    steps = [a.resumed_from_step for a in manifest.attempts]
     assert steps[0] == 0 and steps[1] == start and steps[2] > start  # extended, then resumed: never rerun
-    assert manifest["vibration"]["cycles"] == pytest.approx(tighter.max_cycles)
+    assert manifest.vibration["cycles"] == pytest.approx(tighter.max_cycles)
     reference = tmp_path / "reference"
     runner.run(tighter.at_length(tighter.max_cycles), reference, progress=False, checkpoint_every=1)
     for name in ("layers_mean.txt", "layers_floor.txt", "layers_lowest.txt", "com.txt"):
@@ -109,10 +109,10 @@ def test_an_extension_killed_and_resumed_equals_an_uninterrupted_run(tmp_path):
 def test_a_finished_run_is_reused_when_it_meets_the_target_and_extended_when_not(tmp_path):
     sp = StatePoint(**BASE, target_error=0.5)
     first = runner.run(sp, tmp_path / "run", progress=False)
-    assert first["convergence"]["converged"]
+    assert first.convergence["converged"]
     assert runner.run(sp, tmp_path / "run", progress=False, reuse=True).get("reused")
     assert runlength.satisfies(first, StatePoint(**BASE, target_error=0.9))
-    assert not runlength.satisfies(first, StatePoint(**BASE, target_error=first["convergence"]["relative_error"] / 2))
+    assert not runlength.satisfies(first, StatePoint(**BASE, target_error=first.convergence["relative_error"] / 2))
 
 
 @pytest.mark.parametrize("args, key", [

@@ -247,9 +247,9 @@ def test_a_killed_3d_run_resumes_as_if_uninterrupted(tmp_path, engine, relax_fri
     full, cut = tmp_path / "full", tmp_path / "cut"
     runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
     kill_after_checkpoint(sp, cut, 2 * sp.block_steps)
-    step = RunFolder(cut).read_checkpoint()["step"]
+    step = RunFolder(cut).checkpoints.resume_record()["step"]
     manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
-    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    assert [a.resumed_from_step for a in manifest.attempts] == [0, step]
     name = engines.get(engine).dump_name()
     frames = lambda p: [(int(b.split(b"\n", 1)[0]), b) for b in p.read_bytes().split(b"ITEM: TIMESTEP\n")[1:]]
     a, b = frames(full / name), frames(cut / name)

@@ -61,7 +61,7 @@ def _wait_for_checkpoints(root, n=1, timeout=120):
     deadline = time.time() + timeout
     while time.time() < deadline:
         folders = [p for p in (root / "faults").glob("*") if p.is_dir()]
-        if sum(RunFolder(p).read_checkpoint() is not None for p in folders) >= n:
+        if sum(RunFolder(p).checkpoints.resume_record() is not None for p in folders) >= n:
             return
         time.sleep(0.1)
     raise AssertionError("no checkpoint was written")
@@ -104,7 +104,7 @@ def test_a_signal_stops_the_sweep_cleanly_and_it_resumes(tmp_path, uninterrupted
     assert "interrupted" in out and "resumes from cycle" in out
     assert _run(["pgrep", "-f", f"{root}"]).returncode == 1  # nothing of the sweep left running
     states = {RunFolder(p).state() for p in (root / "faults").glob("*")}
-    assert runfolder.INTERRUPTED in states and runfolder.RUNNING not in states
+    assert runfolder.RunState.INTERRUPTED in states and runfolder.RunState.RUNNING not in states
     again = _run(_command(tmp_path, root))
     assert again.returncode == 0, again.stderr
     assert "resumed" in again.stdout
@@ -124,7 +124,7 @@ def test_a_second_signal_stops_at_once_and_the_state_stays_consistent(tmp_path):
     assert proc.returncode == 130
     time.sleep(0.5)
     for folder in (RunFolder(p) for p in (root / "faults").glob("*")):
-        assert folder.damage() is None and folder.lock_holder() is None
+        assert folder.record_damage() is None and folder.lock_holder() is None
 
 
 def test_a_worker_killed_midway_is_replaced_and_its_point_retried(tmp_path, uninterrupted):
@@ -167,7 +167,7 @@ def test_a_damaged_folder_is_named_set_aside_and_rerun(tmp_path, uninterrupted_r
 
 
 def _two_checkpoints(path):
-    found = RunFolder(path).checkpoints()
+    found = RunFolder(path).checkpoints.found()
     return len(found) == 2 and all(c.intact for c in found)
 
 
@@ -190,7 +190,7 @@ def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, un
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 130, out
     cut, unreadable, both = [p for p in sorted((root / "faults").glob("*")) if _two_checkpoints(p)][:3]
-    steps = {p.name: [c.step for c in RunFolder(p).checkpoints()] for p in (cut, unreadable, both)}
+    steps = {p.name: [c.step for c in RunFolder(p).checkpoints.found()] for p in (cut, unreadable, both)}
     restart = cut / RunFolder.restart_name(steps[cut.name][0])
     os.truncate(restart, restart.stat().st_size - 100)
     (unreadable / RunFolder.CHECKPOINT).write_text("{ not json")
@@ -211,8 +211,8 @@ def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, un
     assert f"{cut.name}: checkpoint at step {steps[cut.name][0]} damaged ({restart}: " in again.stderr
     for folder in (cut, unreadable):
         assert f"), resuming from step {steps[folder.name][1]}\n" in again.stderr
-        attempt = RunFolder(folder).read_manifest()["attempts"][-1]
-        assert attempt["resumed_from_step"] == steps[folder.name][1] and attempt["checkpoint_damaged"] in again.stderr
+        attempt = RunFolder(folder).manifest().attempts[-1]
+        assert attempt.resumed_from_step == steps[folder.name][1] and attempt.checkpoint_damaged in again.stderr
     assert f"damaged: {both.name}" in again.stderr and "moved to" in again.stderr
     assert [p.name.split(".damaged-")[0] for p in sorted(cut.glob("*.damaged-*"))] == ["checkpoint.json", restart.name]
     assert [p.name.split(".damaged-")[0] for p in unreadable.glob("*.damaged-*")] == ["checkpoint.json"]
@@ -228,8 +228,8 @@ def test_a_folder_whose_statepoint_is_not_its_name_is_refused(tmp_path):
     other = sp.replace(gamma=2.5)
     folder = RunFolder(tmp_path / sp.run_id)
     folder.write_statepoint(other)
-    assert f"hashes to {other.run_id}, not {sp.run_id}" in folder.damage()
-    assert folder.state() == runfolder.DAMAGED
+    assert f"hashes to {other.run_id}, not {sp.run_id}" in folder.record_damage()
+    assert folder.state() == runfolder.RunState.DAMAGED
 
 
 def test_a_full_disk_fails_the_point_with_one_line_and_the_manifest_stays_valid(tmp_path, monkeypatch):
@@ -247,12 +247,12 @@ def test_a_full_disk_fails_the_point_with_one_line_and_the_manifest_stays_valid(
     with pytest.raises(Exception) as err:
         runner.run(sp, folder.path, checkpoint_every=1, progress=False)
     assert str(err.value).startswith("no space left on device: ") and str(err.value).endswith(RunFolder.CHECKPOINT)
-    manifest = folder.read_manifest()
-    assert manifest is not None and manifest["attempts"][-1]["status"] == runfolder.FAILED  # valid JSON
-    assert manifest["error"].startswith("no space left on device") and folder.state() == runfolder.INTERRUPTED
+    manifest = folder.manifest()
+    assert manifest is not None and manifest.attempts[-1].status == runfolder.RunState.FAILED  # valid JSON
+    assert manifest.error.startswith("no space left on device") and folder.state() == runfolder.RunState.INTERRUPTED
     monkeypatch.setattr(runfolder, "write_atomic", real)
     rerun = runner.run(sp, folder.path, checkpoint_every=1, progress=False)  # space freed: it runs
-    assert rerun["status"] == runfolder.FINISHED
+    assert rerun.status == runfolder.RunState.FINISHED
     assert SweepFolder(tmp_path).runs()[0].is_finished(sp.run_id)
 
 
@@ -274,8 +274,8 @@ def test_a_real_full_disk_stops_the_sweep_and_a_rerun_after_space_is_freed_finis
         assert full.returncode == 1 and "Traceback" not in full.stdout + full.stderr
         assert "no space left on device: " in full.stderr and ": None" not in full.stderr
         for folder in (RunFolder(p) for p in (root / "faults").glob("*")):
-            assert folder.damage() is None or "outputs" in folder.damage()  # manifests stay valid JSON
-        assert not any(RunFolder(p).is_finished() and RunFolder(p).damage() for p in (root / "faults").glob("*"))
+            assert folder.record_damage() is None or "outputs" in folder.record_damage()  # manifests stay valid JSON
+        assert not any(RunFolder(p).is_finished() and RunFolder(p).record_damage() for p in (root / "faults").glob("*"))
         subprocess.run(["mount", "-o", "remount,size=40m", str(disk)], check=True)  # space freed
         again = _run(_command(tmp_path, root))
         assert again.returncode == 0, again.stderr

@@ -106,9 +106,9 @@ def test_checkpoint_keeps_later_restart_files(tmp_path):
     """LIGGGHTS may be restarts ahead of the runner: recording one must not delete the newer ones."""
     for step in (100, 200, 300):
         (tmp_path / f"restart.{step}.bin").write_bytes(b"x")
-    RunFolder(tmp_path).write_checkpoint({"step": 200, "restart": "restart.200.bin"})
+    RunFolder(tmp_path).checkpoints.record({"step": 200, "restart": "restart.200.bin"})
     assert sorted(p.name for p in tmp_path.glob("restart.*.bin")) == ["restart.200.bin", "restart.300.bin"]
-    assert RunFolder(tmp_path).read_checkpoint()["step"] == 200
+    assert RunFolder(tmp_path).checkpoints.resume_record()["step"] == 200
 
 
 def test_liggghts_input_has_the_same_bed_and_floor():
@@ -212,9 +212,9 @@ def liggghts_run(tmp_path_factory):
 
 def test_liggghts_bed_runs_to_a_finished_folder(liggghts_run):
     sp, run_dir, manifest = liggghts_run
-    assert manifest["status"] == "finished" and manifest["engine"] == "liggghts"
-    assert manifest["liggghts"]["version"] == "LIGGGHTS-PUBLIC 3.8.0"
-    assert manifest["template"]["name"] == engines.get("liggghts").template
+    assert manifest.status == "finished" and manifest.engine == "liggghts"
+    assert manifest.engine_info["version"] == "LIGGGHTS-PUBLIC 3.8.0"
+    assert manifest.template["name"] == engines.get("liggghts").template
     assert RunFolder(run_dir).is_finished(sp.run_id)
     for name in ("in.liggghts", "floor.stl", "log.liggghts", "screen.liggghts", "samples.liggghts", "relax.txt"):
         assert (run_dir / name).exists(), name
@@ -246,7 +246,7 @@ def test_liggghts_error_lines_are_surfaced(tmp_path, monkeypatch):
     with pytest.raises(errors.EngineRunError, match="LIGGGHTS failed: ERROR: Mesh error") as err:
         runner.run(StatePoint(**LIGGGHTS), tmp_path / "bad", progress=False)
     assert err.value.log_path == tmp_path / "bad" / "screen.liggghts"
-    assert RunFolder(tmp_path / "bad").read_manifest()["status"] == runfolder.FAILED
+    assert RunFolder(tmp_path / "bad").manifest().status == runfolder.RunState.FAILED
 
 
 @needs_liggghts
@@ -264,11 +264,11 @@ def test_killed_liggghts_run_resumes_from_its_checkpoint(tmp_path):
     runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
-    assert RunFolder(cut).state() == runfolder.INTERRUPTED
-    step = RunFolder(cut).read_checkpoint()["step"]
+    assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED
+    step = RunFolder(cut).checkpoints.resume_record()["step"]
     manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
-    assert manifest["status"] == "finished"
-    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    assert manifest.status == "finished"
+    assert [a.resumed_from_step for a in manifest.attempts] == [0, step]
     assert (cut / "in.resume.liggghts").exists()
     frame_steps = lambda p: [int(b.split(b"\n", 2)[1]) for b in p.read_bytes().split(b"ITEM: TIMESTEP")[1:]]
     for name in ("samples.liggghts", "dump.liggghts"):
@@ -289,13 +289,13 @@ def test_a_liggghts_run_whose_latest_checkpoint_is_damaged_resumes_from_the_one_
     runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
-    latest, previous = RunFolder(cut).checkpoints()
+    latest, previous = RunFolder(cut).checkpoints.found()
     assert latest.intact and previous.intact and previous.step < latest.step
     restart = cut / RunFolder.restart_name(latest.step)
     os.truncate(restart, restart.stat().st_size // 2)
     manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
-    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, previous.step]
-    assert manifest["attempts"][-1]["checkpoint_damaged"].endswith(f"resuming from step {previous.step}")
+    assert [a.resumed_from_step for a in manifest.attempts] == [0, previous.step]
+    assert manifest.attempts[-1].checkpoint_damaged.endswith(f"resuming from step {previous.step}")
     assert list(cut.glob(f"{restart.name}.damaged-*")) and f"restart.{previous.step}.bin" in (
         cut / "in.resume.liggghts").read_text()
     frame_steps = lambda p: [int(b.split(b"\n", 2)[1]) for b in p.read_bytes().split(b"ITEM: TIMESTEP")[1:]]
@@ -351,9 +351,9 @@ def test_a_liggghts_run_stops_at_the_first_block_at_or_below_its_target(tmp_path
 
     sp = StatePoint(gamma=2.5, **LIGGGHTS, target_error=0.08, max_cycles=150)
     manifest = runner.run(sp, tmp_path / "run", progress=False)
-    reached = manifest["convergence"]
-    assert manifest["status"] == "finished" and reached["converged"] and reached["relative_error"] <= 0.08
-    assert reached["cycles_run"] < 150 and manifest["vibration"]["blocks"] == reached["blocks"]
+    reached = manifest.convergence
+    assert manifest.status == "finished" and reached["converged"] and reached["relative_error"] <= 0.08
+    assert reached["cycles_run"] < 150 and manifest.vibration["blocks"] == reached["blocks"]
     errors = [convergence.progress(tmp_path / "run", b).relative for b in range(sp.n_blocks, reached["blocks"] + 1)]
     assert all(e > 0.08 for e in errors[:-1]) and errors[-1] == pytest.approx(reached["relative_error"])
     assert profiles.load_run(tmp_path / "run").n_blocks == reached["blocks"]
@@ -374,8 +374,8 @@ def test_a_liggghts_run_stops_at_the_first_block_at_or_below_its_target(tmp_path
 def test_a_liggghts_run_that_cannot_reach_its_target_stops_at_max_cycles(tmp_path):
     sp = StatePoint(gamma=2.5, **LIGGGHTS, target_error=0.001, max_cycles=40)
     manifest = runner.run(sp, tmp_path / "run", progress=False)
-    assert manifest["status"] == "finished" and not manifest["convergence"]["converged"]
-    assert manifest["vibration"]["cycles"] == pytest.approx(40)
+    assert manifest.status == "finished" and not manifest.convergence["converged"]
+    assert manifest.vibration["cycles"] == pytest.approx(40)
     assert profiles.load_run(tmp_path / "run").n_blocks == 6
 
 
@@ -419,7 +419,7 @@ def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     deadline = time.time() + 120
-    while time.time() < deadline and not ((record := RunFolder(cut).read_checkpoint()) and record["step"] >= periodic):
+    while time.time() < deadline and not ((record := RunFolder(cut).checkpoints.resume_record()) and record["step"] >= periodic):
         time.sleep(0.01)
     sent = time.monotonic()
     (os.killpg if to_group else os.kill)(proc.pid, signum)
@@ -428,11 +428,11 @@ def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_
     assert proc.returncode == exit_status and "Traceback" not in out, out
     assert took < 10, took
     print(f"signal to exit: {took:.2f} s")
-    step = RunFolder(cut).read_checkpoint()["step"]
+    step = RunFolder(cut).checkpoints.resume_record()["step"]
     assert step > periodic and step % sp.block_steps == 0 and step % periodic, step  # off the grid: the stop's own
     assert f"interrupted {sp.run_id} (Γ = 2): resumes from cycle {step / sp.steps_per_cycle:g}" in out, out
     assert (cut / RunFolder.restart_name(step)).exists() and not (cut / RunFolder.STOP_REQUEST).exists()
-    assert RunFolder(cut).state() == runfolder.INTERRUPTED
+    assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED
     assert f"lmpgran: checkpoint {step}\n" in (cut / "screen.liggghts").read_text()  # its screen copied to the end
     assert subprocess.run(["pgrep", "-f", str(cut)], check=False).returncode == 1  # LIGGGHTS did not outlive it
     status = subprocess.run([sys.executable, "-m", "lmpgran", "status", str(root / "stop")], capture_output=True,
@@ -441,8 +441,8 @@ def test_a_liggghts_run_stopped_by_a_signal_checkpoints_at_the_block_it_reached_
     assert "interrupted" in line and f"checkpoint at cycle {step / sp.steps_per_cycle:g}" in line, status.stdout
     again = subprocess.run(command, capture_output=True, text=True, check=False, timeout=300)
     assert again.returncode == 0, again.stdout + again.stderr
-    manifest = RunFolder(cut).read_manifest()
-    assert manifest["status"] == "finished" and [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    manifest = RunFolder(cut).manifest()
+    assert manifest.status == "finished" and [a.resumed_from_step for a in manifest.attempts] == [0, step]
     full = uninterrupted_liggghts_run
     frame_steps = lambda p: [int(b.split(b"\n", 2)[1]) for b in p.read_bytes().split(b"ITEM: TIMESTEP")[1:]]
     assert frame_steps(full / "samples.liggghts") == frame_steps(cut / "samples.liggghts")  # once each, in order

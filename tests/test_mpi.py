@@ -32,9 +32,9 @@ def test_two_ranks_give_the_physics_of_one(tmp_path):
     assert done.returncode == 0, done.stdout + done.stderr
     assert done.stdout.count("relaxed in") == 1  # rank 0 reports, rank 1 only computes
     runner.run(sp, serial_dir, progress=False)
-    mpi, serial = RunFolder(mpi_dir).read_manifest(), RunFolder(serial_dir).read_manifest()
+    mpi, serial = RunFolder(mpi_dir).manifest(), RunFolder(serial_dir).manifest()
     assert mpi["status"] == "finished" and mpi["run_id"] == sp.run_id
-    assert mpi["lammps"]["processes"] == 2 and serial["lammps"]["processes"] == 1
+    assert mpi.engine_info["processes"] == 2 and serial.engine_info["processes"] == 1
     assert "2 by 1 by 1" in (mpi_dir / "log.lammps").read_text()  # ranks across the bed, not up its height
     # the same bed at rest (the decomposition only reorders sums), and the same profile within errors
     assert mpi["relaxation"]["com_rest_cm"] == pytest.approx(serial["relaxation"]["com_rest_cm"], abs=1e-4 * sp.diameter)
@@ -54,11 +54,11 @@ def test_a_run_under_mpiexec_stops_when_converged_on_every_rank(tmp_path):
     done = subprocess.run([mpiexec_executable(), "-n", "2", sys.executable, "-m", "lmpgran", "run", *options, "-o",
                            str(tmp_path / "run"), "-q"], capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stdout + done.stderr
-    manifest = RunFolder(tmp_path / "run").read_manifest()
-    assert manifest["status"] == "finished" and manifest["lammps"]["processes"] == 2
-    reached = manifest["convergence"]
+    manifest = RunFolder(tmp_path / "run").manifest()
+    assert manifest.status == "finished" and manifest.engine_info["processes"] == 2
+    reached = manifest.convergence
     assert reached["converged"] and reached["relative_error"] <= 0.06 and reached["cycles_run"] < 150
-    assert manifest["vibration"]["blocks"] == reached["blocks"]
+    assert manifest.vibration["blocks"] == reached["blocks"]
     assert len(profiles.load_run(tmp_path / "run").occupancy_blocks) == reached["blocks"]
     assert not (tmp_path / "run" / RunFolder.STOP_VOTE).exists()
 
@@ -102,15 +102,15 @@ def test_a_run_under_mpiexec_stopped_by_a_signal_checkpoints_at_the_block_rank_0
     assert took < 10, took
     print(f"signal to exit: {took:.2f} s")
     assert out.count(f"stopped by {signal.Signals(signum).name}") == 1  # rank 0 reports, rank 1 exits as it does
-    record = RunFolder(cut).read_checkpoint()
+    record = RunFolder(cut).checkpoints.resume_record()
     step = record["step"]
     assert step % sp.block_steps == 0 and step > sp.transient_blocks * sp.block_steps
     assert step % (runner.CHECKPOINT_EVERY * sp.block_steps), "the stop fell on the checkpoint grid: nothing shown"
-    assert RunFolder(cut).state() == runfolder.INTERRUPTED and not (cut / RunFolder.STOP_VOTE).exists()
+    assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED and not (cut / RunFolder.STOP_VOTE).exists()
     again = subprocess.run([*launch, str(cut)], capture_output=True, text=True, timeout=300, check=False)
     assert again.returncode == 0, again.stdout + again.stderr
-    manifest = RunFolder(cut).read_manifest()
-    assert manifest["status"] == "finished" and [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    manifest = RunFolder(cut).manifest()
+    assert manifest.status == "finished" and [a.resumed_from_step for a in manifest.attempts] == [0, step]
     data = lambda path: [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]
     for name in ("layers_mean.txt", "layers_floor.txt", "com.txt"):  # two ranks both times: the same run
         assert data(cut / name) == data(full / name), name

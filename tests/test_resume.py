@@ -15,7 +15,7 @@ from lmpgran import cli, engines
 from lmpgran.analysis import profiles
 from lmpgran.driver import runner, sweep
 from lmpgran.engines import render
-from lmpgran.io import checkpoints, runfolder
+from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
 
@@ -67,11 +67,11 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path, waveform):
     runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
-    assert RunFolder(cut).state() == runfolder.INTERRUPTED  # manifest says running, nobody holds the lock
-    step = RunFolder(cut).read_checkpoint()["step"]
+    assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED  # manifest says running, nobody holds the lock
+    step = RunFolder(cut).checkpoints.resume_record()["step"]
     manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
-    assert manifest["status"] == "finished"
-    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    assert manifest.status == "finished"
+    assert [a.resumed_from_step for a in manifest.attempts] == [0, step]
     assert not list(cut.glob("restart.*.bin")) and not (cut / "checkpoint.json").exists()
     a, b = profiles.load_run(full), profiles.load_run(cut)
     assert a.n_blocks == b.n_blocks == sp.n_blocks
@@ -105,7 +105,7 @@ def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, un
     sp, full = uninterrupted_sine
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
-    latest, previous = RunFolder(cut).checkpoints()
+    latest, previous = RunFolder(cut).checkpoints.found()
     assert latest.intact and previous.intact and previous.step == latest.step - sp.block_steps
     assert sorted(p.name for p in cut.glob("restart.*.bin")) == sorted(
         RunFolder.restart_name(s) for s in (previous.step, latest.step))  # two restart files, no more
@@ -116,12 +116,12 @@ def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, un
     else:
         (cut / RunFolder.CHECKPOINT).write_text('{"step": 12')
         what = f"the latest checkpoint damaged ({cut / RunFolder.CHECKPOINT}: not JSON ("
-    assert RunFolder(cut).state() == runfolder.INTERRUPTED and RunFolder(cut).damage() is None
+    assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED and RunFolder(cut).record_damage() is None
     manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
     [line] = [ln for ln in capsys.readouterr().err.splitlines() if "damaged" in ln]
     assert line.startswith(f"{sp.run_id}: {what}") and line.endswith(f"), resuming from step {previous.step}")
-    assert manifest["status"] == "finished" and manifest["attempts"][-1]["checkpoint_damaged"] == line
-    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, previous.step]
+    assert manifest.status == "finished" and manifest.attempts[-1].checkpoint_damaged == line
+    assert [a.resumed_from_step for a in manifest.attempts] == [0, previous.step]
     assert f"read_restart    restart.{previous.step}.bin" in (cut / "in.resume.lammps").read_text()
     aside = sorted(p.name for p in cut.glob("*.damaged-*"))  # kept in the folder, never deleted
     assert [n.split(".damaged-")[0] for n in aside] == (
@@ -164,7 +164,7 @@ def test_sweep_killed_midway_resumes(tmp_path):
     while time.time() < deadline:
         done = [d for d in dirs if RunFolder(d).is_finished()]
         midway = [d for d in dirs if d not in done  # a run that just finished may not have cleared its checkpoints yet
-                  and (RunFolder(d).read_checkpoint() or {}).get("step", 0) >= 2 * points[0].block_steps]
+                  and (RunFolder(d).checkpoints.resume_record() or {}).get("step", 0) >= 2 * points[0].block_steps]
         if done and midway:
             break
         time.sleep(0.02)
@@ -174,10 +174,10 @@ def test_sweep_killed_midway_resumes(tmp_path):
     while any(RunFolder(d).lock_holder() for d in dirs) and time.time() < deadline:
         time.sleep(0.1)
     before = {d.name: RunFolder(d).state() for d in dirs}
-    interrupted = [d for d in dirs if before[d.name] == runfolder.INTERRUPTED]
-    finished_first = [d for d in dirs if before[d.name] == runfolder.FINISHED]
+    interrupted = [d for d in dirs if before[d.name] == runfolder.RunState.INTERRUPTED]
+    finished_first = [d for d in dirs if before[d.name] == runfolder.RunState.FINISHED]
     assert finished_first and interrupted, before
-    checkpoint_steps = {d.name: RunFolder(d).read_checkpoint()["step"] for d in interrupted if RunFolder(d).read_checkpoint()}
+    checkpoint_steps = {d.name: RunFolder(d).checkpoints.resume_record()["step"] for d in interrupted if RunFolder(d).checkpoints.resume_record()}
     assert checkpoint_steps
 
     again = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", str(spec_path), "--root", str(root), "-q",
@@ -185,14 +185,14 @@ def test_sweep_killed_midway_resumes(tmp_path):
                            check=False)
     assert again.returncode == 0, again.stdout + again.stderr
     for d in dirs:
-        manifest = RunFolder(d).read_manifest()
-        assert manifest["status"] == "finished"
-        finished_attempts = [a for a in manifest["attempts"] if a.get("status") == "finished"]
-        assert len(finished_attempts) == 1, manifest["attempts"]  # finished exactly once
+        manifest = RunFolder(d).manifest()
+        assert manifest.status == "finished"
+        finished_attempts = [a for a in manifest.attempts if a.status == "finished"]
+        assert len(finished_attempts) == 1, manifest.attempts  # finished exactly once
         if d in finished_first:
-            assert len(manifest["attempts"]) == 1  # never touched again
+            assert len(manifest.attempts) == 1  # never touched again
         if d.name in checkpoint_steps:
-            assert manifest["attempts"][-1]["resumed_from_step"] == checkpoint_steps[d.name]  # not rerun from zero
+            assert manifest.attempts[-1].resumed_from_step == checkpoint_steps[d.name]  # not rerun from zero
 
     # an uninterrupted sweep with the same seeds gives the same profiles
     clean = sweep.run_sweep(sweep.parse_spec(SPEC), root=tmp_path / "clean", workers=2, progress=False,
@@ -211,9 +211,9 @@ def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
     out = [p.communicate(timeout=300)[0] for p in (first, second)]
     assert first.returncode == 0 and second.returncode == 0, out
     for sp in sweep.parse_spec(spec).statepoints():
-        manifest = RunFolder(root / "twice" / sp.run_id).read_manifest()
-        assert manifest["status"] == "finished"
-        assert len(manifest["attempts"]) == 1, manifest["attempts"]
+        manifest = RunFolder(root / "twice" / sp.run_id).manifest()
+        assert manifest.status == "finished"
+        assert len(manifest.attempts) == 1, manifest.attempts
     # between them the two sweeps ran every point once, and each reports all four points
     ran = sum(int(o.split(" run,")[0].rsplit(" ", 1)[1]) for o in out)
     assert ran == 4, out
@@ -249,11 +249,11 @@ def test_failed_point_is_recorded_and_retried_only_when_asked(tmp_path, capsys):
     assert cli.main(args) == 1  # not retried by default
     assert "0 run, 0 resumed, 1 reused, 1 failed (1 earlier" in capsys.readouterr().out
     failed_dir = root / "fails" / sweep.parse_spec(spec).statepoints()[1].run_id
-    assert len(RunFolder(failed_dir).read_manifest()["attempts"]) == 1
+    assert len(RunFolder(failed_dir).manifest().attempts) == 1
 
     assert cli.main([*args, "--retry-failed"]) == 1
     assert "0 run, 0 resumed, 1 reused, 1 failed" in capsys.readouterr().out
-    assert len(RunFolder(failed_dir).read_manifest()["attempts"]) == 2
+    assert len(RunFolder(failed_dir).manifest().attempts) == 2
 
 
 def test_status_lists_pending_points(tmp_path, capsys):
@@ -288,16 +288,16 @@ def test_a_run_stopped_by_a_signal_checkpoints_where_it_stops_and_resumes_bit_fo
     os.killpg(proc.pid, signal.SIGINT)
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in out, out
-    record = RunFolder(cut).read_checkpoint()
-    assert record is not None, f"no intact checkpoint: {checkpoints.found(RunFolder(cut))}\n{out}"
+    record = RunFolder(cut).checkpoints.resume_record()
+    assert record is not None, f"no intact checkpoint: {RunFolder(cut).checkpoints.found()}\n{out}"
     step = record["step"]
     assert step % sp.block_steps == 0 and step > sp.transient_blocks * sp.block_steps
     assert step % (runner.CHECKPOINT_EVERY * sp.block_steps), "the stop fell on the checkpoint grid: nothing shown"
-    assert RunFolder(cut).state() == runfolder.INTERRUPTED
+    assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED
     assert subprocess.run([sys.executable, "-m", "lmpgran", "run", *args, "-o", str(cut)], capture_output=True,
                           check=False).returncode == 0
-    manifest = RunFolder(cut).read_manifest()
-    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    manifest = RunFolder(cut).manifest()
+    assert [a.resumed_from_step for a in manifest.attempts] == [0, step]
     full = tmp_path / "full"
     runner.run(sp, full, progress=False)
     data = lambda path: [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]  # a resumed file

@@ -130,8 +130,8 @@ def test_lammps_failure_raises_and_manifest_says_failed(tmp_path):
     assert "relax_friction = 'static'" in info.value.lammps_message
     assert isinstance(info.value, errors.EngineRunError)
     assert info.value.log_path == (tmp_path / sp.run_id / "log.lammps").resolve()
-    manifest = RunFolder(tmp_path / sp.run_id).read_manifest()
-    assert manifest["status"] == "failed" and "bed not still" in manifest["error"]
+    manifest = RunFolder(tmp_path / sp.run_id).manifest()
+    assert manifest.status == "failed" and "bed not still" in manifest.error
     assert not RunFolder(tmp_path / sp.run_id).is_finished()
 
 

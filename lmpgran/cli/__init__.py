@@ -65,7 +65,7 @@ def _print_interrupted(err, argv):
     if not err.resumes:
         return
     for outcome in err.interrupted:
-        checkpoint = RunFolder(outcome.run_dir).read_checkpoint()
+        checkpoint = RunFolder(outcome.run_dir).checkpoints.resume_record()
         where = f"resumes from cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet: starts anew"
         print(f"  interrupted {outcome.statepoint.run_id} (Γ = {outcome.statepoint.gamma:g}): {where}", file=sys.stderr)
     print(f"resume with: python -m lmpgran {shlex.join(argv)}", file=sys.stderr)

@@ -9,7 +9,7 @@ import typing
 from pathlib import Path
 
 from lmpgran.errors import EngineRunError, EngineUnavailableError, RunInterrupted
-from lmpgran.io.runfolder import RunFolder
+from lmpgran.io.runfolder import RunFolder, SweepFolder
 from lmpgran.model import params
 
 _EXIT_BAD_INPUT = 2
@@ -89,10 +89,10 @@ def _cmd_run(args):
     except (EngineRunError, EngineUnavailableError) as err:
         print(f"lmpgran: error: {err}", file=sys.stderr)
         return 1
-    relax = manifest["relaxation"]
+    relax = manifest.relaxation
     print(f"relaxed in {relax['time_s']:.3g} s ({relax['steps']} steps), z(0) = {relax['com_rest_cm']:.4g} cm; "
-          f"wall time {manifest['timings']['wall_s']:.1f} s")
-    if done := manifest.get("convergence"):
+          f"wall time {manifest.wall_s:.1f} s")
+    if done := manifest.convergence:
         verdict = "converged" if done["converged"] else "not converged (max_cycles reached)"
         print(f"{verdict} after {done['cycles_run']:g} cycles: T_f relative error {done['relative_error']:.3g}, "
               f"target {done['target_error']:g}")
@@ -189,7 +189,7 @@ def _cmd_jump(args):
         print(f"  failed {o.statepoint.run_id} (Γ = {o.statepoint.gamma:g}): {o.error}", file=sys.stderr)
     if done:
         table = jump.table(done)
-        out = Path(args.root) / spec.name / "jump_heights.csv"
+        out = Path(args.root) / spec.name / SweepFolder.JUMP_HEIGHTS
         table.to_csv(out, index=False)
         shown = [c for c in table.columns if c != "run_id"]
         print(table[shown].to_string(index=False, float_format=lambda v: f"{v:.4g}"))

@@ -1,7 +1,7 @@
 """Damaged run folders: found, named, and moved aside — never reported as finished, never deleted.
 
-:func:`damage` says what is wrong with a run folder: its own files (:meth:`RunFolder.damage
-<lmpgran.io.runfolder.RunFolder.damage>`: manifest, statepoint, checkpoint record, restart file) and,
+:func:`folder_damage` says what is wrong with a run folder: its own records (:meth:`RunFolder.record_damage
+<lmpgran.io.runfolder.RunFolder.record_damage>`: manifest, statepoint, checkpoint record, restart file) and,
 for a run its manifest calls finished, the engine's outputs (layer and centre-of-mass files cut
 mid-line, a sampling dump short of frames).  A sweep moves each damaged folder of its points to
 ``<run-id>.damaged-<UTC time>/`` and runs the point anew.
@@ -19,7 +19,6 @@ from pathlib import Path
 
 from lmpgran import engines
 from lmpgran.errors import EngineRunError, LmpgranError
-from lmpgran.io import runfolder
 from lmpgran.io.checkpoints import Checkpoint, falls_back
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.runlength import finished_blocks
@@ -32,7 +31,8 @@ def stamp() -> str:
 
 def what_is_damaged(checkpoints: list[Checkpoint]) -> str:
     """Which checkpoint is damaged and how (``checkpoint at step S damaged (<the file>: <what>)``), for a folder
-    whose latest checkpoint is damaged (``checkpoints`` as :meth:`RunFolder.checkpoints` gives them)."""
+    whose latest checkpoint is damaged (``checkpoints`` as :meth:`Checkpoints.found
+    <lmpgran.io.checkpoints.Checkpoints.found>` gives them)."""
     latest = checkpoints[0]
     return f"{latest.name()} damaged ({latest.problem})"
 
@@ -40,18 +40,19 @@ def what_is_damaged(checkpoints: list[Checkpoint]) -> str:
 def fallback_note(folder: RunFolder) -> str | None:
     """For a folder whose run will resume from the previous checkpoint because the latest is damaged: which one is
     damaged and which one it resumes from; else None."""
-    found = folder.checkpoints()
+    found = folder.checkpoints.found()
     if not falls_back(found):
         return None
     return f"{what_is_damaged(found)}; resumes from step {found[1].step} (cycle {found[1].record.get('cycles', 0):g})"
 
 
-def damage(folder: RunFolder, run_id: str | None = None) -> str | None:
-    """What is wrong with a run folder, naming the file; None if nothing is."""
-    if (problem := folder.damage(run_id)) is not None:
+def folder_damage(folder: RunFolder, run_id: str | None = None) -> str | None:
+    """What is wrong with a run folder (its records, and a finished run's outputs), naming the file; None if
+    nothing is."""
+    if (problem := folder.record_damage(run_id)) is not None:
         return problem
-    manifest = folder.read_manifest()
-    if not manifest or manifest.get("status") != runfolder.FINISHED:
+    manifest = folder.manifest()
+    if manifest is None or not manifest.is_finished:
         return None
     try:
         sp = folder.statepoint()
@@ -68,6 +69,6 @@ def set_aside_damaged(sweep_dir: str | Path, run_ids: Iterable[str]) -> list[tup
     moved = []
     for run_id in run_ids:
         folder = RunFolder(Path(sweep_dir) / run_id)
-        if folder.path.is_dir() and folder.lock_holder() is None and (problem := damage(folder, run_id)):
+        if folder.path.is_dir() and folder.lock_holder() is None and (problem := folder_damage(folder, run_id)):
             moved.append((run_id, folder.set_aside(now), problem))
     return moved

@@ -44,8 +44,9 @@ from lmpgran import __version__, engines
 from lmpgran.driver import damage, signals
 from lmpgran.engines.base import Plan, RunHooks
 from lmpgran.errors import EngineRunError, RunInterrupted, StorageError
-from lmpgran.io import checkpoints, lammps_output, runfolder
-from lmpgran.io.runfolder import RunFolder
+from lmpgran.io import checkpoints, lammps_output
+from lmpgran.io.manifest import Attempt, Manifest
+from lmpgran.io.runfolder import RunFolder, RunState
 from lmpgran.model import geometry
 from lmpgran.model.params import StatePoint
 from lmpgran.model.runlength import rendered_length, sampling_blocks, satisfies
@@ -87,7 +88,7 @@ def _usable_checkpoint(folder, sp, engine, dump_every, checkpoint_every):
     (dict or None, str or None)
         The record, and the line saying which checkpoint was damaged (None when the latest is used).
     """
-    found = folder.checkpoints()
+    found = folder.checkpoints.found()
     back = checkpoints.falls_back(found)
     chosen = found[1] if back else (found[0] if found and found[0].intact else None)
     if chosen is None or not _same_setup(chosen.record, sp, engine, dump_every, checkpoint_every) \
@@ -95,7 +96,7 @@ def _usable_checkpoint(folder, sp, engine, dump_every, checkpoint_every):
         return None, None
     if not back:
         return chosen.record, None
-    folder.fall_back_checkpoint(damage.stamp())
+    folder.checkpoints.fall_back(damage.stamp())
     note = f"{sp.run_id}: {damage.what_is_damaged(found)}, resuming from step {chosen.step}"
     print(note, file=sys.stderr, flush=True)
     return chosen.record, note
@@ -122,7 +123,7 @@ def _prepare(sp, folder, engine, dump_every, checkpoint_every, resume):
     for name, text in engine.companion_files(sp).items():
         folder.write_text(name, text)
     if record is None:
-        folder.clear_checkpoints()
+        folder.checkpoints.clear()
         text = _render(sp, engine, dump_every, checkpoint_every)
         folder.write_text(engine.input_name, text)
         for name in (*engine.outputs, RunFolder.RELAX, engine.log_name):
@@ -134,29 +135,19 @@ def _prepare(sp, folder, engine, dump_every, checkpoint_every, resume):
     return Plan(text, record["step"]), note
 
 
-def _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every, note=None):
-    attempts = list(previous.get("attempts", [])) if previous and previous.get("run_id") == sp.run_id else []
-    attempts.append({"started": _now(), "host": platform.node(), "pid": os.getpid(),
-                     "resumed_from_step": plan.resume_step, **({"checkpoint_damaged": note} if note else {})})
-    return {
-        "status": runfolder.RUNNING,
-        "run_id": sp.run_id,
-        "statepoint": sp.to_dict(),
-        "lmpgran_version": __version__,
-        "engine": sp.engine,
-        "template": {"name": engine.template, "sha256": engine.template_hash()},
-        "host": platform.node(),
-        "pid": os.getpid(),
-        "started": attempts[0]["started"],
-        "dump_every": dump_every,
-        "checkpoint_every": checkpoint_every,
-        "attempts": attempts,
-    }
+def _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every, note=None) -> Manifest:
+    attempts = previous.attempts if previous is not None and previous.run_id == sp.run_id else ()
+    attempt = Attempt(started=_now(), host=platform.node(), pid=os.getpid(), resumed_from_step=plan.resume_step,
+                      checkpoint_damaged=note)
+    return Manifest(status=RunState.RUNNING, run_id=sp.run_id, statepoint=sp.to_dict(), lmpgran_version=__version__,
+                    engine=sp.engine, template={"name": engine.template, "sha256": engine.template_hash()},
+                    host=platform.node(), pid=os.getpid(), started=(attempts or (attempt,))[0].started,
+                    dump_every=dump_every, checkpoint_every=checkpoint_every, attempts=(*attempts, attempt))
 
 
 def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool = True, label: str | None = None,
         checkpoint_every: int | None = CHECKPOINT_EVERY, resume: bool = True, reuse: bool = False,
-        wait: bool = False, position: int | None = None) -> dict:
+        wait: bool = False, position: int | None = None) -> Manifest | dict:
     """Run one StatePoint and leave a finished (or failed) run folder.
 
     Parameters
@@ -177,7 +168,7 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
         StatePoint, template, ``dump_every`` and ``checkpoint_every``); else start anew.
     reuse : bool
         If the folder already holds this run finished, return its manifest (with
-        ``"reused": True``) instead of running it again.
+        ``reused`` true) instead of running it again.
     wait : bool
         Wait for another process's lock on the folder instead of raising.
     position : int or None
@@ -185,8 +176,9 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
 
     Returns
     -------
-    dict
-        The final manifest.
+    Manifest or dict
+        The final manifest (on MPI ranks other than 0, what the engine's :meth:`~lmpgran.engines.base.Engine.follow`
+        returns).
 
     Raises
     ------
@@ -225,9 +217,9 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
 def _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, resume, reuse, wait, position):
     """Rank 0 (or the only process): lock the folder, reuse a finished run or run an attempt."""
     with folder.lock(wait=wait):
-        previous = folder.read_manifest()
+        previous = folder.manifest()
         if reuse and folder.is_finished(sp.run_id) and satisfies(previous, sp):
-            return {**previous, "reused": True}
+            return previous.replace(reused=True)
         try:
             return _attempt(sp, folder, engine, previous, dump_every, checkpoint_every, resume,
                             _progress_bar(sp, progress, label, position))
@@ -246,7 +238,7 @@ def _attempt(sp, folder, engine, previous, dump_every, checkpoint_every, resume,
     folder.write_manifest(manifest)
     bar.n = bar.initial = round(plan.resume_step / sp.steps_per_cycle)
     try:
-        _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, bar)
+        wall_s = _execute(sp, folder, engine, plan, dump_every, checkpoint_every, bar)
     except EngineRunError as engine_failure:
         failure = engine_failure  # an engine writing to a full disk fails in its own words, or not at all:
         if _disk_full(folder):
@@ -260,16 +252,22 @@ def _attempt(sp, folder, engine, previous, dump_every, checkpoint_every, resume,
         _record_failure(folder, manifest, failure)
         raise failure from None
     except RunInterrupted:  # still running on disk: with its lock free it shows as interrupted, and resumes
-        _close_attempt(manifest, runfolder.RUNNING, attempt_status="interrupted")
-        folder.write_manifest(manifest)
+        folder.write_manifest(_latest(folder, manifest).closed(RunState.RUNNING, _now(),
+                                                               attempt_status=RunState.INTERRUPTED))
         raise
-    _close_attempt(manifest, runfolder.FINISHED)
-    _finish_manifest(sp, folder, manifest)
+    manifest = _finish_manifest(sp, folder, _latest(folder, manifest).with_attempt(wall_s=wall_s)
+                                .closed(RunState.FINISHED, _now()))
     folder.write_manifest(manifest)
     if not sp.converges:  # a run that converges keeps its last restart file: it may be extended later
-        folder.clear_checkpoints()
+        folder.checkpoints.clear()
     folder.clear_plan()
     return manifest
+
+
+def _latest(folder, manifest):
+    """The manifest as the attempt last wrote it (the engine's own record and the convergence are added while it
+    runs)."""
+    return folder.manifest() or manifest
 
 
 #: Below this many free bytes a folder's file system counts as full.
@@ -290,14 +288,15 @@ def _record_failure(folder, manifest, failure):
     A run the disk stopped is not the point's failure: it stays *running* on disk (with its lock free,
     interrupted), so the next sweep resumes it once there is space.
     """
-    status = runfolder.RUNNING if isinstance(failure, StorageError) else runfolder.FAILED
-    _close_attempt(manifest, status, error=str(failure), attempt_status=runfolder.FAILED)
+    status = RunState.RUNNING if isinstance(failure, StorageError) else RunState.FAILED
     with contextlib.suppress(OSError):
-        folder.write_manifest(manifest)
+        folder.write_manifest(_latest(folder, manifest).closed(status, _now(), error=str(failure),
+                                                               attempt_status=RunState.FAILED))
 
 
-def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, bar):
-    """Rank 0: run the plan through the engine, recording checkpoints and progress; check its outputs."""
+def _execute(sp, folder, engine, plan, dump_every, checkpoint_every, bar):
+    """Rank 0: run the plan through the engine, recording checkpoints and progress; check its outputs; return the
+    engine's wall time in s."""
     base_steps = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
     longest = rendered_length(sp)
     rendered_total = (longest.transient_blocks + longest.n_blocks) * sp.block_steps
@@ -324,11 +323,10 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
         signals.check(f"run {sp.run_id}")
         if not sp.converges or step < base_steps:
             return False
-        return _converged_at(sp, folder, manifest, step)
+        return _converged_at(sp, folder, step)
 
     def started(info):
-        manifest[engine.name] = info
-        folder.write_manifest(manifest)
+        folder.update_manifest(lambda manifest: manifest.replace(engine_info=info))
         if (note := decomposition_note(sp, info.get("processes", 1))) is not None:
             print(f"lmpgran: {note}", file=sys.stderr, flush=True)
 
@@ -339,8 +337,9 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
                                                    interrupted=lambda: signals.check(f"run {sp.run_id}")))
     finally:
         bar.close()
-    manifest["attempts"][-1]["wall_s"] = time.perf_counter() - t_start
-    engine.check_outputs(sp, folder, sampling_blocks(sp, manifest))
+    wall_s = time.perf_counter() - t_start
+    engine.check_outputs(sp, folder, sampling_blocks(sp, folder.manifest()))
+    return wall_s
 
 
 def checkpoint_here_on_stop(sp: StatePoint, engine, step: int, checkpoint_every: int | None, total: int) -> bool:
@@ -374,22 +373,9 @@ def relaxation_progress(sp: StatePoint, step: int, ke_ratio: float) -> str:
             f"{step:,} of ≤ {sp.relax_max_steps:,} steps")
 
 
-def _close_attempt(manifest, status, error=None, attempt_status=None):
-    manifest["status"] = status
-    ended = _now()
-    if status != runfolder.RUNNING:
-        manifest["finished"] = ended
-    manifest["attempts"][-1].update(ended=ended, status=attempt_status or status)
-    if error:
-        manifest["error"] = error
-        manifest["attempts"][-1]["error"] = error
-    elif status != runfolder.RUNNING:
-        manifest.pop("error", None)
-
-
 def _record_checkpoint(sp, folder, engine, step, dump_every, checkpoint_every):
     """Record the checkpoint of vibration step ``step`` (its restart file's size and SHA-256 are added)."""
-    folder.write_checkpoint({
+    folder.checkpoints.record({
         "run_id": sp.run_id,
         "step": step,
         "cycles": step / sp.steps_per_cycle,
@@ -409,7 +395,7 @@ def _progress_bar(sp, progress, label, position):
                 position=position)
 
 
-def _converged_at(sp, folder, manifest, step):
+def _converged_at(sp, folder, step):
     """Record the T_f error after the block ending at vibration ``step``; whether the run may stop there."""
     from lmpgran.analysis import convergence  # the stopping rule is the analysis's; imported only by runs that converge
 
@@ -417,18 +403,17 @@ def _converged_at(sp, folder, manifest, step):
     cycles_run = step / sp.steps_per_cycle
     longest = rendered_length(sp)
     at_cap = step >= (longest.transient_blocks + longest.n_blocks) * sp.block_steps
-    manifest["convergence"] = {"target_error": sp.target_error, "max_cycles": sp.max_cycles,
-                               "cycles_run": round(cycles_run, 6), "steps": step,
-                               "converged": now.reached(sp.target_error), **now.to_dict()}
-    folder.write_manifest(manifest)
+    reached = {"target_error": sp.target_error, "max_cycles": sp.max_cycles, "cycles_run": round(cycles_run, 6),
+               "steps": step, "converged": now.reached(sp.target_error), **now.to_dict()}
+    folder.update_manifest(lambda manifest: manifest.replace(convergence=reached))
     return now.reached(sp.target_error) or at_cap
 
 
-def _finish_manifest(sp, folder, manifest):
+def _finish_manifest(sp, folder, manifest) -> Manifest:
     relax = lammps_output.read_key_values(folder.file(RunFolder.RELAX))
     blocks = sampling_blocks(sp, manifest)
-    manifest["timings"] = {"wall_s": sum(a.get("wall_s", 0.0) for a in manifest["attempts"])}
-    manifest.update(
+    return manifest.replace(
+        timings={"wall_s": sum(a.wall_s or 0.0 for a in manifest.attempts)},
         relaxation={
             "steps": int(relax["relax_steps"]),
             "time_s": relax["relax_steps"] * sp.timestep,
@@ -441,5 +426,5 @@ def _finish_manifest(sp, folder, manifest):
             "blocks": blocks,
             "block_steps": sp.block_steps,
         },
-        outputs=sorted(p.name for p in folder.path.iterdir() if not p.name.startswith(".") and p.is_file()),
+        outputs=tuple(sorted(p.name for p in folder.path.iterdir() if not p.name.startswith(".") and p.is_file())),
     )

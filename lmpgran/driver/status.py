@@ -5,10 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from lmpgran.driver.damage import damage, fallback_note
+from lmpgran.driver.damage import fallback_note, folder_damage
 from lmpgran.errors import LmpgranError
-from lmpgran.io import runfolder
-from lmpgran.io.runfolder import SweepFolder
+from lmpgran.io.runfolder import Manifest, RunState, SweepFolder
 
 
 @dataclass(frozen=True)
@@ -18,8 +17,8 @@ class PointStatus:
     Attributes
     ----------
     run_id : str
-    state : str
-        One of :data:`lmpgran.io.runfolder.STATES`, ``interrupted`` or ``damaged``.
+    state : RunState
+        Where the point stands (a recorded state, ``interrupted`` or ``damaged``).
     swept : str
         The swept parameters' values (``gamma=2.0 replica=1``).
     detail : str
@@ -29,7 +28,7 @@ class PointStatus:
     """
 
     run_id: str
-    state: str
+    state: RunState
     swept: str
     detail: str
 
@@ -38,7 +37,7 @@ def _detail(folder, state, manifest, problem):
     if problem is not None:
         return problem
     note = fallback_note(folder)  # the latest checkpoint damaged, the one before it intact
-    if state in (runfolder.RUNNING, runfolder.INTERRUPTED):
+    if state in (RunState.RUNNING, RunState.INTERRUPTED):
         return _running_detail(folder, state, manifest, note)
     detail = _settled_detail(state, manifest)
     return f"{detail}; {note}" if detail and note else detail or note or ""
@@ -46,27 +45,29 @@ def _detail(folder, state, manifest, problem):
 
 def _running_detail(folder, state, manifest, note):
     if note is None:
-        checkpoint = folder.read_checkpoint()
+        checkpoint = folder.checkpoints.resume_record()
         note = f"checkpoint at cycle {checkpoint['cycles']:g}" if checkpoint else "no checkpoint yet"
     detail = note
-    if state == runfolder.RUNNING:
+    if state == RunState.RUNNING:
         holder = folder.lock_holder() or {}
         detail += f", pid {holder.get('pid')} on {holder.get('host')}"
-    elif error := manifest.get("error"):
+    elif manifest is not None and (error := manifest.error):
         detail += f" (last attempt: {error})"
     return detail
 
 
-def _settled_detail(state, manifest):
-    if state == runfolder.FAILED:
-        return manifest.get("error", "")
-    if state != runfolder.FINISHED:
+def _settled_detail(state, manifest: Manifest | None):
+    if manifest is None:
         return ""
-    detail = f"{manifest.get('timings', {}).get('wall_s', 0):.1f} s, {len(manifest.get('attempts', []))} attempt(s)"
-    if done := manifest.get("convergence"):
+    if state == RunState.FAILED:
+        return manifest.error or ""
+    if state != RunState.FINISHED:
+        return ""
+    detail = f"{(manifest.timings or {}).get('wall_s', 0):.1f} s, {len(manifest.attempts)} attempt(s)"
+    if done := manifest.convergence:
         detail += (f", {done['cycles_run']:g} cycles, T_f error {done['relative_error']:.3g} "
                    + ("≤" if done["converged"] else "> (not converged)") + f" target {done['target_error']:g}")
-    if "ceiling-bound" in manifest.get("flags", []):
+    if "ceiling-bound" in manifest.flags:
         detail += ", ceiling-bound"
     return detail
 
@@ -92,10 +93,10 @@ def sweep_status(sweep_dir: str | Path) -> tuple[dict, list[PointStatus]]:
     points = []
     for run_id in record["run_ids"]:
         folder = sweep.run(run_id)
-        problem = damage(folder, run_id)
-        state = runfolder.DAMAGED if problem else folder.state()
-        manifest = folder.read_manifest() or {}
-        values = manifest.get("statepoint") or _statepoint_values(folder)
+        problem = folder_damage(folder, run_id)
+        state = RunState.DAMAGED if problem else folder.state()
+        manifest = folder.manifest()
+        values = (manifest.statepoint if manifest is not None else None) or _statepoint_values(folder)
         swept = " ".join(f"{k}={values.get(k)!r}" for k in [*record.get("grid", {}), *record.get("zip", {})])
         if values.get("replica"):
             swept += f" replica={values['replica']}"

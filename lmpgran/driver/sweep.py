@@ -43,7 +43,7 @@ from lmpgran.driver.specs import (  # noqa: F401 - the specs' API, where sweep u
 )
 from lmpgran.errors import RunInterrupted, StorageError, WorkerDied
 from lmpgran.io import runfolder
-from lmpgran.io.runfolder import RunFolder, SweepFolder
+from lmpgran.io.runfolder import Manifest, RunFolder, RunState, SweepFolder
 from lmpgran.model import runlength
 from lmpgran.model.params import ParameterError, StatePoint
 
@@ -99,10 +99,10 @@ def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
         return "disk", str(err), 0.0
     except Exception as err:  # noqa: BLE001 - a failing run is recorded; the sweep goes on
         return "failed", f"{type(err).__name__}: {err}" if not isinstance(err, runner.EngineRunError) else str(err), 0.0
-    if manifest.get("reused"):
+    if manifest.reused:
         return "reused", "", 0.0
-    status = "resumed" if manifest["attempts"][-1]["resumed_from_step"] else "finished"
-    return status, "", manifest["timings"]["wall_s"]
+    status = "resumed" if manifest.attempts[-1].resumed_from_step else "finished"
+    return status, "", manifest.wall_s
 
 
 #: Line of this worker's per-run progress bar, below the overall bar (set in each pool worker).
@@ -136,12 +136,12 @@ def _record_sweep(spec, points, sweep_dir):
                         **({"dump_every": spec.dump_every} if spec.dump_every else {})})
     for sp in points:
         folder = sweep.run(sp.run_id)
-        if folder.read_manifest() is not None:
+        if folder.manifest() is not None:
             continue
         with contextlib.suppress(runfolder.RunLockedError), folder.lock():
-            if folder.read_manifest() is None:
+            if folder.manifest() is None:
                 folder.write_statepoint(sp)
-                folder.write_manifest({"status": runfolder.PENDING, "run_id": sp.run_id, "statepoint": sp.to_dict()})
+                folder.write_manifest(Manifest(RunState.PENDING, run_id=sp.run_id, statepoint=sp.to_dict()))
 
 
 def load_sweep_record(sweep_dir):
@@ -239,13 +239,13 @@ def _select(points, sweep_dir, retry_failed):
     for sp in points:
         run_dir = sweep_dir / sp.run_id
         now = RunFolder(run_dir).state()
-        if (now == runfolder.FINISHED and RunFolder(run_dir).is_finished(sp.run_id)
-                and runlength.satisfies(RunFolder(run_dir).read_manifest(), sp)):
+        if (now == RunState.FINISHED and RunFolder(run_dir).is_finished(sp.run_id)
+                and runlength.satisfies(RunFolder(run_dir).manifest(), sp)):
             known[sp.run_id] = RunOutcome(sp, run_dir, "reused")
-        elif now == runfolder.FAILED and not retry_failed:
-            error = (RunFolder(run_dir).read_manifest() or {}).get("error", "")
+        elif now == RunState.FAILED and not retry_failed:
+            error = getattr(RunFolder(run_dir).manifest(), "error", None) or ""
             known[sp.run_id] = RunOutcome(sp, run_dir, "skipped", error)
-        elif retry_failed and now != runfolder.FAILED:
+        elif retry_failed and now != RunState.FAILED:
             continue  # only failed points are retried
         elif sp.run_id not in seen:
             todo.append(sp)
@@ -379,10 +379,7 @@ def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, 
 
 def _record_death(run_dir, error):
     """A point whose worker died twice: failed, with the signal named in its manifest."""
-    folder = RunFolder(run_dir)
-    if (manifest := folder.read_manifest()) is not None and folder.lock_holder() is None:
-        manifest.update(status=runfolder.FAILED, error=error)
-        folder.write_manifest(manifest)
+    RunFolder(run_dir).update_manifest(lambda manifest: manifest.replace(status=RunState.FAILED, error=error))
     return "failed"
 
 

@@ -1,22 +1,21 @@
 """A run folder's checkpoints: the latest and the one before it, each a record and a restart file.
 
-The runner records a checkpoint once the engine has written its restart file
-``restart.STEP.bin`` complete: the step, the sizes of the outputs at that step, and the restart
-file's size and SHA-256 (read back, after an ``fsync``, when it is recorded).  A folder keeps two
-checkpoints: the latest (its record :attr:`RunFolder.CHECKPOINT
-<lmpgran.io.runfolder.RunFolder.CHECKPOINT>`) and the one before it
-(:attr:`~lmpgran.io.runfolder.RunFolder.PREVIOUS_CHECKPOINT`), and their two restart files; older
-restart files are deleted once a newer one is recorded.  Each record is replaced atomically, and
-the latest record always names a complete restart file.
+The runner records a checkpoint once the engine has written its restart file complete: the step,
+the sizes of the outputs at that step, and the restart file's size and SHA-256 (read back, after an
+``fsync``, when it is recorded).  A folder keeps two checkpoints: the latest and the one before it,
+and their two restart files; older restart files are deleted once a newer one is recorded.  Each
+record is replaced atomically, and the latest record always names a complete restart file.
 
 A checkpoint is *damaged* when its record cannot be read (or is not a checkpoint record), when its
 restart file is gone, or when that file's size or SHA-256 is not the recorded one (a record
 written before sizes were recorded is checked for its file's presence only).  A run whose latest
-checkpoint is damaged resumes from the one before it when that one is intact (:func:`fall_back`
-moves the damaged record and restart file aside, never deletes them); with no intact checkpoint
-the folder is damaged (:func:`damage`).
+checkpoint is damaged resumes from the one before it when that one is intact
+(:meth:`Checkpoints.fall_back` moves the damaged record and restart file aside, never deletes
+them); with no intact checkpoint the folder is damaged (:meth:`Checkpoints.none_intact`).
 
-The functions take a :class:`~lmpgran.io.runfolder.RunFolder`, which names the files and writes them.
+:class:`Checkpoints` is a component of :class:`~lmpgran.io.runfolder.RunFolder` (its ``checkpoints``),
+which gives it the paths of the two records and the pattern of the restart files' names; it knows
+nothing else of the folder.
 """
 
 from __future__ import annotations
@@ -25,12 +24,12 @@ import functools
 import hashlib
 import json
 import os
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
-    from lmpgran.io.runfolder import RunFolder
+from lmpgran.errors import InputError
+from lmpgran.io.files import make_folder, read_json_object, write_atomic
 
 #: Bytes read at a time when a restart file is hashed.
 _HASH_CHUNK = 1 << 20
@@ -43,7 +42,7 @@ class Checkpoint:
     Attributes
     ----------
     record_path : Path
-        Its record (``checkpoint.json`` or ``checkpoint.previous.json``).
+        Its record (the latest's or the previous one's).
     record : dict or None
         The record as written; None when it cannot be read as a checkpoint record.
     problem : str or None
@@ -77,19 +76,13 @@ def _is_step(value) -> bool:
 
 
 def _load(path: Path) -> tuple[dict | None, str | None]:
-    """A record file's content and what is wrong with it (one of the two is None)."""
+    """A record file's content and what is wrong with it, naming the file (one of the two is None)."""
     try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        return None, "not there"
-    except UnicodeDecodeError:
-        return None, "not text"
-    except OSError as err:
-        return None, f"unreadable ({err.strerror})"
-    except ValueError as err:
-        return None, f"not JSON ({err})"
-    if not isinstance(data, dict) or not _is_step(data.get("step")) or not isinstance(data.get("restart"), str):
-        return None, "not a checkpoint record (no step and restart file)"
+        data = read_json_object(path)
+    except InputError as err:
+        return None, str(err)
+    if not _is_step(data.get("step")) or not isinstance(data.get("restart"), str):
+        return None, f"{path}: not a checkpoint record (no step and restart file)"
     return data, None
 
 
@@ -127,53 +120,6 @@ def _restart_problem(record: dict, restart: Path) -> str | None:
     return None
 
 
-def verify(folder: RunFolder, record_path: Path) -> Checkpoint:
-    """The checkpoint of one record file, checked (see the module docstring)."""
-    record, problem = _load(record_path)
-    if record is None:
-        return Checkpoint(record_path, None, f"{record_path}: {problem}")
-    expected = folder.restart_name(record["step"])
-    if record["restart"] != expected:
-        return Checkpoint(record_path, record, f"{record_path}: names {record['restart']!r}, not {expected!r}")
-    restart = folder.file(expected)
-    if not restart.is_file():
-        return Checkpoint(record_path, record, f"{record_path}: names {expected!r}, which is not there", restart)
-    return Checkpoint(record_path, record, _restart_problem(record, restart), restart)
-
-
-def found(folder: RunFolder) -> list[Checkpoint]:
-    """The folder's checkpoints, latest first: none, the latest, or the latest and the one before it.
-
-    A previous record without a latest one (removed by hand) gives a latest checkpoint whose
-    record is not there.
-    """
-    latest, previous = folder.file(folder.CHECKPOINT), folder.file(folder.PREVIOUS_CHECKPOINT)
-    if not latest.exists() and not previous.exists():
-        return []
-    return [verify(folder, latest), *([verify(folder, previous)] if previous.exists() else [])]
-
-
-def resumable(folder: RunFolder) -> Checkpoint | None:
-    """The checkpoint a run resumes from: the latest if intact, else the one before it if intact, else None."""
-    return next((c for c in found(folder) if c.intact), None)
-
-
-def falls_back(checkpoints: list[Checkpoint]) -> bool:
-    """Whether these (from :func:`found`) make a run resume from the previous checkpoint: the latest damaged,
-    the one before it intact."""
-    return len(checkpoints) == 2 and not checkpoints[0].intact and checkpoints[1].intact
-
-
-def damage(folder: RunFolder) -> str | None:
-    """What is wrong with the folder's checkpoints when none is intact to resume from (None otherwise)."""
-    checkpoints = found(folder)
-    if not checkpoints or any(c.intact for c in checkpoints):
-        return None
-    if len(checkpoints) == 1:
-        return checkpoints[0].problem
-    return f"{checkpoints[0].problem}; the checkpoint before it: {checkpoints[1].problem}"
-
-
 def _fingerprint(path: Path) -> dict:
     """Size and SHA-256 of a complete restart file (read anew, not from the cache), after making sure it is on
     the disk."""
@@ -182,59 +128,147 @@ def _fingerprint(path: Path) -> dict:
     return {"restart_bytes": path.stat().st_size, "restart_sha256": _digest(path)}
 
 
-def record(folder: RunFolder, entry: dict) -> None:
-    """Record a complete checkpoint; the latest one becomes the previous one; delete older restart files.
+def falls_back(checkpoints: list[Checkpoint]) -> bool:
+    """Whether these (from :meth:`Checkpoints.found`) make a run resume from the previous checkpoint: the latest
+    damaged, the one before it intact."""
+    return len(checkpoints) == 2 and not checkpoints[0].intact and checkpoints[1].intact
 
-    Later restart files are kept: an engine running as a child process may have written them
-    already while the runner was still reading the line that announced this one.
+
+@dataclass(frozen=True)
+class Checkpoints:
+    """The checkpoints of one run folder: two records and their restart files.
 
     Parameters
     ----------
-    folder : RunFolder
-    entry : dict
-        At least ``step`` and ``restart`` (the restart file's name); its size and SHA-256 are added.
+    latest : Path
+        The latest checkpoint's record.
+    previous : Path
+        The record of the checkpoint before it.
+    restart_pattern : str
+        The restart files' names, with ``{step}`` for the vibration step (``restart.{step}.bin``); they lie
+        beside the records.
     """
-    restart = folder.file(entry["restart"])
-    if restart.is_file():
-        entry = {**entry, **_fingerprint(restart)}
-    latest, _ = _load(folder.file(folder.CHECKPOINT))
-    previous, _ = _load(folder.file(folder.PREVIOUS_CHECKPOINT))
-    if latest is not None and latest["step"] < entry["step"]:
-        folder.write_text(folder.PREVIOUS_CHECKPOINT, json.dumps(latest, indent=2) + "\n")
-        previous = latest
-    folder.write_text(folder.CHECKPOINT, json.dumps(entry, indent=2) + "\n")
-    kept = previous["step"] if previous is not None and previous["step"] < entry["step"] else None
-    for old, step in folder.restart_files():
-        if step < entry["step"] and step != kept:
+
+    latest: Path
+    previous: Path
+    restart_pattern: str
+
+    @property
+    def folder(self) -> Path:
+        """The folder holding the records and restart files."""
+        return self.latest.parent
+
+    def restart_name(self, step: int) -> str:
+        """The restart file of vibration step ``step``."""
+        return self.restart_pattern.format(step=step)
+
+    def restart_files(self) -> Iterator[tuple[Path, int]]:
+        """Every restart file of the folder with its step."""
+        for path in self.folder.glob(self.restart_pattern.format(step="*")):
+            prefix, _, rest = self.restart_pattern.partition("{step}")
+            step = path.name.removeprefix(prefix).removesuffix(rest)
+            if step.isdigit() and path.name == self.restart_name(int(step)):
+                yield path, int(step)
+
+    # ------------------------------------------------------------------ what is on disk
+
+    def verify(self, record_path: Path) -> Checkpoint:
+        """The checkpoint of one record file, checked (see the module docstring)."""
+        record, problem = _load(record_path)
+        if record is None:
+            return Checkpoint(record_path, None, problem)
+        expected = self.restart_name(record["step"])
+        if record["restart"] != expected:
+            return Checkpoint(record_path, record, f"{record_path}: names {record['restart']!r}, not {expected!r}")
+        restart = self.folder / expected
+        if not restart.is_file():
+            return Checkpoint(record_path, record, f"{record_path}: names {expected!r}, which is not there", restart)
+        return Checkpoint(record_path, record, _restart_problem(record, restart), restart)
+
+    def found(self) -> list[Checkpoint]:
+        """The checkpoints, latest first: none, the latest, or the latest and the one before it.
+
+        A previous record without a latest one (removed by hand) gives a latest checkpoint whose
+        record is not there.
+        """
+        if not self.latest.exists() and not self.previous.exists():
+            return []
+        return [self.verify(self.latest), *([self.verify(self.previous)] if self.previous.exists() else [])]
+
+    def resumable(self) -> Checkpoint | None:
+        """The checkpoint a run resumes from: the latest if intact, else the one before it if intact, else None."""
+        return next((c for c in self.found() if c.intact), None)
+
+    def resume_record(self) -> dict | None:
+        """The record of the checkpoint a run resumes from (the latest intact one), or None."""
+        found = self.resumable()
+        return found.record if found is not None else None
+
+    def none_intact(self) -> str | None:
+        """What is wrong with the checkpoints when there are some and none is intact to resume from (None
+        otherwise)."""
+        checkpoints = self.found()
+        if not checkpoints or any(c.intact for c in checkpoints):
+            return None
+        if len(checkpoints) == 1:
+            return checkpoints[0].problem
+        return f"{checkpoints[0].problem}; the checkpoint before it: {checkpoints[1].problem}"
+
+    # ------------------------------------------------------------------ changing them
+
+    def _write(self, path: Path, record: dict) -> None:
+        make_folder(path.parent)
+        write_atomic(path, json.dumps(record, indent=2) + "\n")
+
+    def record(self, entry: dict) -> None:
+        """Record a complete checkpoint; the latest one becomes the previous one; delete older restart files.
+
+        Later restart files are kept: an engine running as a child process may have written them
+        already while the runner was still reading the line that announced this one.
+
+        Parameters
+        ----------
+        entry : dict
+            At least ``step`` and ``restart`` (the restart file's name); its size and SHA-256 are added.
+        """
+        restart = self.folder / entry["restart"]
+        if restart.is_file():
+            entry = {**entry, **_fingerprint(restart)}
+        latest, _ = _load(self.latest)
+        previous, _ = _load(self.previous)
+        if latest is not None and latest["step"] < entry["step"]:
+            self._write(self.previous, latest)
+            previous = latest
+        self._write(self.latest, entry)
+        kept = previous["step"] if previous is not None and previous["step"] < entry["step"] else None
+        for old, step in self.restart_files():
+            if step < entry["step"] and step != kept:
+                old.unlink(missing_ok=True)
+
+    def clear(self) -> None:
+        """Remove both records and every restart file (not those moved aside)."""
+        self.latest.unlink(missing_ok=True)
+        self.previous.unlink(missing_ok=True)
+        for old, _step in self.restart_files():
             old.unlink(missing_ok=True)
 
+    def fall_back(self, now: str) -> list[Path]:
+        """Make the previous checkpoint the latest: move the damaged latest one's restart file and record aside.
 
-def clear(folder: RunFolder) -> None:
-    """Remove both checkpoint records and every restart file (not those moved aside)."""
-    folder.file(folder.CHECKPOINT).unlink(missing_ok=True)
-    folder.file(folder.PREVIOUS_CHECKPOINT).unlink(missing_ok=True)
-    for old, _step in folder.restart_files():
-        old.unlink(missing_ok=True)
+        They go to ``<name>.damaged-<now>`` beside them (never deleted).  Call it only when
+        :func:`falls_back` says so, holding the folder's lock.
 
-
-def fall_back(folder: RunFolder, now: str) -> list[Path]:
-    """Make the previous checkpoint the latest: move the damaged latest one's restart file and record aside.
-
-    They go to ``<name>.damaged-<now>`` in the folder (never deleted).  Call it only when
-    :func:`falls_back` says so, holding the folder's lock.
-
-    Returns
-    -------
-    list of Path
-        Where the damaged files went.
-    """
-    latest = verify(folder, folder.file(folder.CHECKPOINT))
-    previous = verify(folder, folder.file(folder.PREVIOUS_CHECKPOINT))
-    moved = []
-    for path in (latest.restart_path, latest.record_path):  # the restart file first: its record names it
-        if path is not None and path.exists() and path != previous.restart_path:
-            target = path.with_name(f"{path.name}.damaged-{now}")
-            path.rename(target)
-            moved.append(target)
-    os.replace(folder.file(folder.PREVIOUS_CHECKPOINT), folder.file(folder.CHECKPOINT))
-    return moved
+        Returns
+        -------
+        list of Path
+            Where the damaged files went.
+        """
+        latest, previous = self.verify(self.latest), self.verify(self.previous)
+        moved = []
+        for path in (latest.restart_path, latest.record_path):  # the restart file first: its record names it
+            if path is not None and path.exists() and path != previous.restart_path:
+                target = path.with_name(f"{path.name}.damaged-{now}")
+                path.rename(target)
+                moved.append(target)
+        os.replace(self.previous, self.latest)
+        return moved

@@ -33,68 +33,25 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import functools
 import json
 import os
 import platform
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 from lmpgran.errors import InputError, RunLockedError
-from lmpgran.io import checkpoints as _checkpoints
+from lmpgran.io.checkpoints import Checkpoints
+from lmpgran.io.files import FILE_MODE, FOLDER_MODE, make_folder, read_json_object, write_atomic
+from lmpgran.io.manifest import RECORDED, Manifest, RunState
 from lmpgran.model.params import StatePoint
 
-PENDING, RUNNING, FINISHED, FAILED = "pending", "running", "finished", "failed"
-#: Shown by ``status`` (never written): a ``running`` manifest whose lock is free.
-INTERRUPTED = "interrupted"
-#: Shown by ``status`` (never written): a file of the folder cannot be read (see :meth:`RunFolder.damage`).
-DAMAGED = "damaged"
-STATES = (PENDING, RUNNING, FINISHED, FAILED)
+__all__ = ["FILE_MODE", "FOLDER_MODE", "RECORDED", "Manifest", "RunFolder", "RunState", "SweepFolder", "make_folder",
+           "write_atomic"]
 
-
-#: Permissions of what lmpgran writes: nobody but the owner may change it (whatever the umask).
-FILE_MODE, FOLDER_MODE = 0o644, 0o755
-
-
-def make_folder(path) -> Path:
-    """Create a folder (and its parents) writable by its owner only."""
-    path = Path(path)
-    if not path.is_dir():
-        path.mkdir(parents=True, exist_ok=True)
-        os.chmod(path, FOLDER_MODE)
-    return path
-
-
-def write_atomic(path, text):
-    """Write text to ``path`` through a temporary file, fsync and a rename (owner-writable only)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as handle:
-        os.fchmod(handle.fileno(), FILE_MODE)
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
-
-
-def _read_json(path):
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, ValueError):
-        return None
-
-
-def _json_problem(path):
-    """What is wrong with a JSON file that exists (None if it reads as a JSON object)."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except UnicodeDecodeError:
-        return "not text"
-    except OSError as err:
-        return f"unreadable ({err.strerror})"
-    except ValueError as err:
-        return f"not JSON ({err})"
-    return None if isinstance(data, dict) else "not a JSON object"
+#: The run folders whose lock this process holds (their absolute paths).
+_HELD: set[Path] = set()
 
 
 def _try_flock(handle):
@@ -119,55 +76,11 @@ def _looks_like_run_id(name):
 
 
 @dataclass(frozen=True)
-class Manifest:
-    """What a run folder's ``manifest.json`` says, read once (a frozen view; the runner writes dicts).
-
-    Attributes
-    ----------
-    status : str
-        One of :data:`STATES`.
-    run_id : str or None
-    engine : str
-        ``"lammps"`` for manifests written before there were two engines.
-    raw : dict
-        The whole manifest as written (attempts, versions, timings, relaxation, …).
-    """
-
-    status: str
-    run_id: str | None
-    engine: str
-    raw: dict
-
-    @classmethod
-    def from_dict(cls, data: dict) -> Manifest:
-        """The view of a manifest dict."""
-        return cls(status=data.get("status", PENDING), run_id=data.get("run_id"),
-                   engine=data.get("engine", "lammps"), raw=data)
-
-    @property
-    def finished(self) -> bool:
-        """Whether the run finished."""
-        return self.status == FINISHED
-
-    @property
-    def wall_s(self) -> float:
-        """Engine wall time over all attempts, in s (nan if not recorded)."""
-        return float(self.raw.get("timings", {}).get("wall_s", float("nan")))
-
-    @property
-    def cycles_run(self) -> float | None:
-        """Cycles of vibration a run that stops when converged ran (None for fixed-length runs)."""
-        done = self.raw.get("convergence")
-        return done.get("cycles_run") if done else None
-
-    def get(self, key, default=None):
-        """A top-level entry of the manifest as written."""
-        return self.raw.get(key, default)
-
-
-@dataclass(frozen=True)
 class RunFolder:
     """One run folder: its paths, manifest, lock and checkpoints.
+
+    Every name of a file lmpgran keeps in a run folder is a constant of this class (the engines name
+    their own outputs, and ask the folder for their paths).
 
     Parameters
     ----------
@@ -182,6 +95,8 @@ class RunFolder:
     CHECKPOINT = "checkpoint.json"
     #: The checkpoint before the latest (see :mod:`lmpgran.io.checkpoints`).
     PREVIOUS_CHECKPOINT = "checkpoint.previous.json"
+    #: The restart file of a checkpoint, by its vibration step.
+    RESTART = "restart.{step}.bin"
     LOCK = ".lock"
     PLAN = ".plan.json"
     #: The runner's word, at a checkpoint of a run that stops when converged: stop (1) or go on (0) (read by every
@@ -194,8 +109,12 @@ class RunFolder:
     COM = "com.txt"
     #: Relaxation steps and the rest centre of mass z(0) (written by the engine's input).
     RELAX = "relax.txt"
-    #: The profile ``analyze`` writes of a run folder.
+    #: The profile ``analyze`` writes of a run folder (or of a dump, in the folder it is asked for).
     PROFILE = "profile.csv"
+    #: The fits of the profile written beside it.
+    FIT = "fit.json"
+    #: The figure of a dump's profile and fits (``analyze`` of a dump).
+    PROFILE_FIGURE = "profile.png"
     #: The kinetic temperature per layer a sweep writes of a run folder that recorded velocities.
     KINETIC = "kinetic.csv"
 
@@ -209,15 +128,21 @@ class RunFolder:
         """The path of a file of this run (an engine's output, by the name the engine gives it)."""
         return self.path / name
 
-    @staticmethod
-    def restart_name(step: int) -> str:
+    @classmethod
+    def restart_name(cls, step: int) -> str:
         """The restart file of vibration step ``step``."""
-        return f"restart.{step}.bin"
+        return cls.RESTART.format(step=step)
 
     @property
     def name(self) -> str:
         """The folder's name (the run id, for folders lmpgran made)."""
         return self.path.name
+
+    @functools.cached_property
+    def checkpoints(self) -> Checkpoints:
+        """The folder's checkpoints (:class:`~lmpgran.io.checkpoints.Checkpoints`): the latest and the one before
+        it, their restart files, recording, clearing, falling back."""
+        return Checkpoints(self.file(self.CHECKPOINT), self.file(self.PREVIOUS_CHECKPOINT), self.RESTART)
 
     # ------------------------------------------------------------------ the statepoint
 
@@ -236,9 +161,10 @@ class RunFolder:
         path = self.file(self.STATEPOINT)
         if not path.is_file():
             raise InputError(self.path, f"not an lmpgran run folder (no {self.STATEPOINT})")
+        data = read_json_object(path)
         try:
-            return StatePoint.from_json(path.read_text())
-        except (OSError, ValueError, TypeError) as err:
+            return StatePoint.from_dict(data)
+        except (ValueError, TypeError) as err:
             raise InputError(path, f"unreadable: {err}") from None
 
     def write_statepoint(self, sp: StatePoint) -> None:
@@ -248,56 +174,96 @@ class RunFolder:
 
     # ------------------------------------------------------------------ the manifest
 
-    def read_manifest(self) -> dict | None:
-        """The manifest as a dict, or None if there is none (or it is unreadable)."""
-        return _read_json(self.file(self.MANIFEST))
+    def _read_manifest(self) -> Manifest:
+        """The manifest (InputError naming the file and what is wrong; ``not there`` when there is none)."""
+        path = self.file(self.MANIFEST)
+        data = read_json_object(path)
+        try:
+            return Manifest.from_dict(data)
+        except (ValueError, TypeError) as err:
+            raise InputError(path, str(err)) from None
 
     def manifest(self) -> Manifest | None:
-        """The manifest as a frozen :class:`Manifest`, or None."""
-        data = self.read_manifest()
-        return Manifest.from_dict(data) if isinstance(data, dict) else None
+        """The manifest as a frozen :class:`~lmpgran.io.manifest.Manifest`, or None if there is none (or it is
+        damaged: see :meth:`record_damage`)."""
+        try:
+            return self._read_manifest()
+        except InputError:
+            return None
 
-    def write_manifest(self, manifest: dict) -> None:
-        """Replace the manifest atomically."""
-        if manifest.get("status") not in STATES:
-            raise ValueError(f"manifest status {manifest.get('status')!r} is not one of {STATES}")
-        write_atomic(self.file(self.MANIFEST), json.dumps(manifest, indent=2) + "\n")
+    def write_manifest(self, manifest: Manifest) -> None:
+        """Replace the manifest whole, atomically; only by the process holding the folder's lock.
+
+        Raises
+        ------
+        RuntimeError
+            This process does not hold the folder's lock.
+        """
+        if self.path.absolute() not in _HELD:
+            raise RuntimeError(f"{self.file(self.MANIFEST)}: written without the folder's lock")
+        write_atomic(self.file(self.MANIFEST), manifest.to_json())
+
+    def update_manifest(self, change: Callable[[Manifest], Manifest | None]) -> Manifest | None:
+        """Change the manifest under the folder's lock: ``change`` gets the manifest and returns the new one
+        (or None: no change); returns what the folder holds after.
+
+        The lock is taken for the change unless this process holds it already.  When another process
+        holds it (it is running the point), or the folder holds no manifest, nothing changes.
+        """
+        if not self.file(self.MANIFEST).exists():
+            return None
+        if self.path.absolute() in _HELD:
+            return self._change_manifest(change)
+        try:
+            with self.lock():
+                return self._change_manifest(change)
+        except RunLockedError:
+            return self.manifest()
+
+    def _change_manifest(self, change):
+        manifest = self.manifest()
+        if manifest is None:
+            return None
+        new = change(manifest)
+        if new is None or new == manifest:
+            return manifest
+        self.write_manifest(new)
+        return new
 
     def is_finished(self, run_id: str | None = None) -> bool:
         """Whether the folder holds a finished run (of ``run_id``, if given)."""
-        manifest = self.read_manifest()
-        if not manifest or manifest.get("status") != FINISHED:
+        manifest = self.manifest()
+        if manifest is None or not manifest.is_finished:
             return False
-        return run_id is None or manifest.get("run_id") == run_id
+        return run_id is None or manifest.run_id == run_id
 
-    def state(self) -> str:
-        """One of :data:`STATES`, :data:`INTERRUPTED` (running, lock free) or :data:`DAMAGED` (see :meth:`damage`)."""
-        if self.damage() is not None:
-            return DAMAGED
-        manifest = self.read_manifest()
+    def state(self) -> RunState:
+        """Where the run stands: a state a manifest records, ``INTERRUPTED`` (running, lock free) or ``DAMAGED``
+        (see :meth:`record_damage`)."""
+        if self.record_damage() is not None:
+            return RunState.DAMAGED
+        manifest = self.manifest()
         if manifest is None:
-            return PENDING
-        status = manifest.get("status", PENDING)
-        if status == RUNNING and self.lock_holder() is None:
-            return INTERRUPTED
-        return status
+            return RunState.PENDING
+        if manifest.status == RunState.RUNNING and self.lock_holder() is None:
+            return RunState.INTERRUPTED
+        return manifest.status
 
-    def damage(self, run_id: str | None = None) -> str | None:
-        """What is wrong with the folder's own files, naming the file; None if nothing is.
+    def record_damage(self, run_id: str | None = None) -> str | None:
+        """What is wrong with the records lmpgran keeps in the folder, naming the file; None if nothing is.
 
-        A manifest or statepoint that is there but cannot be read as JSON, a manifest whose status
-        is not a state, a statepoint that does not hash to ``run_id`` (by default the folder's name,
-        when that is a run id), checkpoints none of which is intact (a record that cannot be read,
-        a restart file gone or not of the recorded size and SHA-256; a damaged latest checkpoint
+        A manifest or statepoint that is there but cannot be read (as JSON, as a manifest: a status
+        that is not a state), a statepoint that does not hash to ``run_id`` (by default the folder's
+        name, when that is a run id), checkpoints none of which is intact (a record that cannot be
+        read, a restart file gone or not of the recorded size and SHA-256; a damaged latest checkpoint
         with an intact one before it is not damage: the run resumes from that one).  The engine's
-        outputs are checked by :func:`lmpgran.driver.damage.damage`.
+        outputs are checked by :func:`lmpgran.driver.damage.folder_damage`.
         """
-        for name in (self.MANIFEST, self.STATEPOINT):
-            if self.file(name).exists() and (problem := _json_problem(self.file(name))):
-                return f"{self.file(name)}: {problem}"
-        manifest = self.read_manifest()
-        if manifest is not None and manifest.get("status") not in STATES:
-            return f"{self.file(self.MANIFEST)}: status {manifest.get('status')!r} is not one of {', '.join(STATES)}"
+        if self.file(self.MANIFEST).exists():
+            try:
+                self._read_manifest()
+            except InputError as err:
+                return str(err)
         if self.file(self.STATEPOINT).exists():
             try:
                 sp = self.statepoint()
@@ -306,7 +272,7 @@ class RunFolder:
             expected = run_id or (self.name if _looks_like_run_id(self.name) else None)
             if expected is not None and sp.run_id != expected:
                 return f"{self.file(self.STATEPOINT)}: its StatePoint hashes to {sp.run_id}, not {expected}"
-        return _checkpoints.damage(self)
+        return self.checkpoints.none_intact()
 
     def set_aside(self, now: str) -> Path:
         """Move the folder to ``<name>.damaged-<now>`` beside it (never deleted); return where it went."""
@@ -349,7 +315,11 @@ class RunFolder:
             handle.truncate()
             handle.write(json.dumps({"host": platform.node(), "pid": os.getpid()}) + "\n")
             handle.flush()
-            yield {"stale": previous}
+            _HELD.add(self.path.absolute())
+            try:
+                yield {"stale": previous}
+            finally:
+                _HELD.discard(self.path.absolute())
             handle.seek(0)
             handle.truncate()
             handle.flush()
@@ -367,37 +337,7 @@ class RunFolder:
                 return None
             return _parse_holder(handle.read()) or {}
 
-    # ------------------------------------------------------------------ checkpoints and the plan
-
-    def checkpoints(self) -> list[_checkpoints.Checkpoint]:
-        """The latest checkpoint and the one before it, as far as they exist, each checked."""
-        return _checkpoints.found(self)
-
-    def read_checkpoint(self) -> dict | None:
-        """The record of the checkpoint a run resumes from (the latest intact one), or None."""
-        found = _checkpoints.resumable(self)
-        return found.record if found is not None else None
-
-    def write_checkpoint(self, record: dict) -> None:
-        """Record a complete checkpoint (:func:`lmpgran.io.checkpoints.record`: its restart file's size and
-        SHA-256 added, the latest kept as the previous one, older restart files deleted)."""
-        _checkpoints.record(self, record)
-
-    def fall_back_checkpoint(self, now: str) -> list[Path]:
-        """Resume from the previous checkpoint: the damaged latest one's files moved aside to
-        ``<name>.damaged-<now>``; returns where they went (:func:`lmpgran.io.checkpoints.fall_back`)."""
-        return _checkpoints.fall_back(self, now)
-
-    def clear_checkpoints(self) -> None:
-        """Remove both checkpoint records and every restart file (not those moved aside)."""
-        _checkpoints.clear(self)
-
-    def restart_files(self) -> Iterator[tuple[Path, int]]:
-        """Every ``restart.STEP.bin`` of the folder with its step."""
-        for path in self.path.glob("restart.*.bin"):
-            step = path.name.split(".")[1]
-            if step.isdigit() and path.name == self.restart_name(int(step)):
-                yield path, int(step)
+    # ------------------------------------------------------------------ the plan and other files
 
     def write_plan(self, text: str) -> None:
         """Store the plan of the current attempt (for the other MPI ranks)."""
@@ -430,6 +370,14 @@ class SweepFolder:
     path: Path
 
     RECORD = "sweep.json"
+    #: The sweep's table: one row per state point (replicas aggregated).
+    RESULTS = "results.csv"
+    #: One row per run.
+    REPLICAS = "replicas.csv"
+    #: The profiles of every point, with their fits.
+    PROFILES = "profiles.png"
+    #: The jump heights of a sweep of single-ball jumps.
+    JUMP_HEIGHTS = "jump_heights.csv"
 
     def __post_init__(self):
         object.__setattr__(self, "path", Path(self.path))
@@ -437,10 +385,6 @@ class SweepFolder:
     def run(self, run_id: str) -> RunFolder:
         """The run folder of one point."""
         return RunFolder(self.path / run_id)
-
-    def has_record(self) -> bool:
-        """Whether the folder holds a ``sweep.json``."""
-        return (self.path / self.RECORD).is_file()
 
     def read_record(self) -> dict:
         """The sweep's record (name, base, grid, zip, replicas, run_ids).
@@ -451,13 +395,10 @@ class SweepFolder:
             No ``sweep.json`` here, or it is damaged.
         """
         path = self.path / self.RECORD
-        try:
-            record = json.loads(path.read_text())
-        except FileNotFoundError:
-            raise InputError(self.path, f"no {self.RECORD} here: not a sweep folder") from None
-        except (OSError, ValueError) as err:
-            raise InputError(path, f"damaged ({err})") from None
-        if not isinstance(record, dict) or not isinstance(record.get("run_ids"), list):
+        if not path.exists():
+            raise InputError(self.path, f"no {self.RECORD} here: not a sweep folder")
+        record = read_json_object(path)
+        if not isinstance(record.get("run_ids"), list):
             raise InputError(path, "damaged (no list of run_ids)")
         return record
 

@@ -12,26 +12,26 @@ def rendered_length(sp: StatePoint) -> StatePoint:
     return sp.at_length(sp.max_cycles) if sp.converges else sp
 
 
-def satisfies(manifest, sp):
-    """Whether a finished run's manifest is all ``sp`` asks for: its length, or for a run that converges,
-    an error at or below the target or ``max_cycles`` reached."""
-    if not manifest or not sp.converges:
+def satisfies(manifest, sp) -> bool:
+    """Whether a finished run's manifest (a :class:`lmpgran.io.manifest.Manifest`, or None) is all ``sp`` asks for:
+    its length, or for a run that converges, an error at or below the target or ``max_cycles`` reached."""
+    if manifest is None or not sp.converges:
         return True
-    done = manifest.get("convergence")
+    done = manifest.convergence
     if not done:
         return False  # a fixed-length run, asked now to converge: run it (again) as one
     return done["relative_error"] <= sp.target_error or done["cycles_run"] >= sp.max_cycles
 
 
-def sampling_blocks(sp, manifest=None):
+def sampling_blocks(sp, manifest=None) -> int:
     """Blocks averaged by a run: ``sp.n_blocks``, or for a run that converges, those it ran (its manifest)."""
-    done = (manifest or {}).get("convergence")
+    done = getattr(manifest, "convergence", None)
     if sp.converges and done:
         return int(done["blocks"])
     return sp.n_blocks
 
 
-def finished_blocks(sp, manifest):
+def finished_blocks(sp, manifest) -> int:
     """Blocks a finished run's outputs hold: those its manifest records (``vibration.blocks``), else
     :func:`sampling_blocks`.
 
@@ -39,7 +39,7 @@ def finished_blocks(sp, manifest):
     StatePoint a folder keeps has no run controls (``target_error``), so a run that converged after
     more blocks than its ``cycles`` would otherwise look as if its outputs held too many.
     """
-    vibration = (manifest or {}).get("vibration")
+    vibration = getattr(manifest, "vibration", None)
     recorded = vibration.get("blocks") if isinstance(vibration, dict) else None
     if recorded is None:
         return sampling_blocks(sp, manifest)

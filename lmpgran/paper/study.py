@@ -6,6 +6,8 @@ Every preset named here ships as ``runs/<name>.toml`` and ``runs/<name>_quick.to
 
 from __future__ import annotations
 
+from lmpgran.io.runfolder import SweepFolder
+
 #: Contact damping γ_n (s⁻¹) of every paper sweep (``damping`` in runs/paper_*.toml) and of the
 #: single-ball jumps that feed their eq. 1b: one contact for all five beds, as in the paper.
 PAPER_DAMPING = 500.0
@@ -55,7 +57,7 @@ SNAPSHOT = "bed_snapshot"
 
 #: The single-ball jumps' sweep (``paper_jump`` or ``paper_jump_quick``) and their table in it.
 JUMP_SWEEP = "paper_jump"
-JUMP_TABLE = "jump_heights.csv"
+JUMP_TABLE = SweepFolder.JUMP_HEIGHTS
 
 
 def suffix(quick: bool) -> str:

@@ -29,7 +29,7 @@ from lmpgran.report.runs import fit_both
 MDANALYSIS_SUFFIXES = frozenset({".dcd", ".xtc", ".trr", ".h5md", ".nc", ".ncdf", ".gro", ".pdb", ".xyz", ".trj",
                                  ".gsd", ".tng", ".netcdf"})
 #: The files :func:`write_dump_analysis` writes.
-PROFILE_CSV, FIT_JSON, PROFILE_PNG = "profile.csv", "fit.json", "profile.png"
+PROFILE_CSV, FIT_JSON, PROFILE_PNG = RunFolder.PROFILE, RunFolder.FIT, RunFolder.PROFILE_FIGURE
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ def _run_folder_defaults(first_file) -> dict:
     out = {"axis": sp.geometry.space.vertical, "layer_width": sp.diameter, "columns": sp.degeneracy,
            "floor": sp.floor_mean,
            "skip_steps": sp.transient_blocks * sp.block_steps, "floor_top": sp.amplitude, "reference": "mean"}
-    dump_every = manifest.get("dump_every") if manifest is not None else None
+    dump_every = manifest.dump_every if manifest is not None else None
     if dump_every:
         out["samples_per_block"] = sp.block_steps // dump_every
     return out

@@ -14,11 +14,11 @@ import pandas as pd
 
 from lmpgran import plot
 from lmpgran.io import runfolder
-from lmpgran.io.runfolder import RunFolder
+from lmpgran.io.runfolder import Manifest, RunFolder, SweepFolder
 from lmpgran.report.runs import RunAnalysis, summarize_ensemble, write_fit_json
 
 #: Files a sweep's results are written to, in its folder.
-RESULTS, REPLICAS, PROFILES = "results.csv", "replicas.csv", "profiles.png"
+RESULTS, REPLICAS, PROFILES = SweepFolder.RESULTS, SweepFolder.REPLICAS, SweepFolder.PROFILES
 
 
 @dataclass(frozen=True)
@@ -55,17 +55,19 @@ def write_table(table: pd.DataFrame, path: str | Path) -> Path:
 
 
 def record_ceiling(analysis: RunAnalysis) -> None:
-    """Add the ceiling check to a finished run's manifest (``ceiling``, and the flag ``ceiling-bound``)."""
-    folder = RunFolder(analysis.run_dir)
-    manifest = folder.read_manifest()
-    if analysis.ceiling is None or not manifest or manifest.get("status") != runfolder.FINISHED:
+    """Add the ceiling check to a finished run's manifest (``ceiling``, and the flag ``ceiling-bound``), under the
+    folder's lock (left as it is while another process holds it: that one is running the point again)."""
+    if analysis.ceiling is None:
         return
     check = analysis.ceiling.to_dict()
-    if manifest.get("ceiling") != check:
-        manifest["ceiling"] = check
-        if check["bound"]:
-            manifest["flags"] = sorted(set(manifest.get("flags", [])) | {"ceiling-bound"})
-        folder.write_manifest(manifest)
+
+    def add_check(manifest: Manifest) -> Manifest | None:
+        if not manifest.is_finished or manifest.ceiling == check:
+            return None
+        flags = tuple(sorted({*manifest.flags, "ceiling-bound"})) if check["bound"] else manifest.flags
+        return manifest.replace(ceiling=check, flags=flags)
+
+    RunFolder(analysis.run_dir).update_manifest(add_check)
 
 
 def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, title: str | None = None) -> Results:
@@ -81,7 +83,7 @@ def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, t
         write_table(a.profile.to_frame(), folder.file(RunFolder.PROFILE))
         if a.kinetic is not None:
             write_table(a.kinetic.to_frame(), folder.file(RunFolder.KINETIC))
-        write_fit_json(a, folder.file("fit.json"))
+        write_fit_json(a, folder.file(RunFolder.FIT))
         record_ceiling(a)
     return Results(table, replicas, analyses, written)
 

@@ -287,8 +287,8 @@ def convergence_of(manifest: Manifest | None) -> tuple[float | None, Convergence
     """(cycles run, how it converged) from a run's manifest; (None, None) when it records neither."""
     if manifest is None:
         return None, None
-    cycles = (manifest.get("vibration") or {}).get("cycles")
-    done = manifest.get("convergence")
+    cycles = (manifest.vibration or {}).get("cycles")
+    done = manifest.convergence
     summary = (ConvergenceSummary(done["target_error"], done["relative_error"], not done["converged"])
                if done else None)
     return (float(cycles) if cycles is not None else None), summary
