@@ -67,10 +67,48 @@ def test_engine_names_only_in_their_engines():
     assert [p for p in spelled if not allowed.match(p)] == []
 
 
+def _docstrings(tree):
+    """The string constants that are docstrings (of the module, its classes and functions)."""
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                yield first.value
+
+
+def _string_constants(path):
+    """(line, text) of every string constant of a module's code (its docstrings are not code)."""
+    tree = ast.parse(path.read_text())
+    docstrings = set(map(id, _docstrings(tree)))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings:
+            yield node.lineno, node.value
+
+
+def _run_folder_file_names():
+    """A pattern matching the name of every file the run folder and the sweep folder name (their constants; a
+    ``{step}`` in one stands for any step)."""
+    from lmpgran.io.runfolder import RunFolder, SweepFolder
+
+    names = [value for cls in (RunFolder, SweepFolder) for key, value in vars(cls).items()
+             if key.isupper() and isinstance(value, str)]
+    return re.compile("|".join(re.escape(name).replace(re.escape("{step}"), r"[\w*{}]+") for name in names))
+
+
 def test_run_folder_file_names_only_in_the_run_folder():
-    names = re.compile(r"manifest\.json|statepoint\.json|com\.txt|sweep\.json")
-    spelled = [path.relative_to(PACKAGE).as_posix() for path in PACKAGE.rglob("*.py") if names.search(path.read_text())]
-    assert spelled == ["io/runfolder.py"]
+    names = _run_folder_file_names()
+    spelled = [f"{path.relative_to(PACKAGE).as_posix()}:{line}: {text!r}" for path in PACKAGE.rglob("*.py")
+               for line, text in _string_constants(path) if names.fullmatch(text)]
+    assert [where for where in spelled if not where.startswith("io/runfolder.py:")] == []
+    assert len(spelled) >= 20  # each constant once, in the run folder
+
+
+def test_the_file_name_rule_reads_code_not_docstrings(tmp_path):
+    module = tmp_path / "m.py"
+    module.write_text('"""Writes fit.json."""\n\n\ndef f():\n    """Reads manifest.json."""\n    return "fit.json"\n')
+    names = _run_folder_file_names()
+    assert [text for _line, text in _string_constants(module) if names.fullmatch(text)] == ["fit.json"]
+    assert names.fullmatch("restart.1200.bin") and names.fullmatch("restart.*.bin") and not names.fullmatch("x.csv")
 
 
 def test_no_module_is_long():

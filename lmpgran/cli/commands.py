@@ -297,9 +297,9 @@ def _cmd_analyze(args):
                   file=sys.stderr)
             return _EXIT_BAD_INPUT
     out = Path(args.output) if args.output else Path("analysis")
-    report.write_dump_analysis(analysis, out)
+    written = report.write_dump_analysis(analysis, out)
     print(report.format_dump_summary(analysis))
-    print(f"wrote {out / 'profile.csv'}, {out / 'fit.json'}, {out / 'profile.png'}")
+    print(f"wrote {', '.join(map(str, written))}")
     return 0
 
 
