@@ -24,6 +24,7 @@ import os
 import signal
 import time
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 
 from tqdm import tqdm
@@ -48,6 +49,32 @@ from lmpgran.model import runlength
 from lmpgran.model.params import ParameterError, StatePoint
 
 
+class Outcome(StrEnum):
+    """What happened to one point of a sweep (the value is the word the sweep's summary prints)."""
+
+    FINISHED = "finished"
+    #: Finished here, continuing from a checkpoint.
+    RESUMED = "resumed"
+    #: Found finished: not run again.
+    REUSED = "reused"
+    FAILED = "failed"
+    #: Failed earlier and not retried.
+    SKIPPED = "skipped"
+    #: Stopped by a signal (it keeps its last checkpoint).
+    INTERRUPTED = "interrupted"
+    #: A worker's word, never a point's outcome: another process holds the point's lock.
+    BUSY = "busy"
+    #: A worker's word: the disk is full (the point fails, the sweep stops starting points).
+    DISK = "disk"
+    #: A worker's word: the worker died (the point runs once more, then fails).
+    DIED = "died"
+
+    @property
+    def done(self) -> bool:
+        """Whether the point's results exist."""
+        return self in (Outcome.FINISHED, Outcome.RESUMED, Outcome.REUSED)
+
+
 @dataclass(frozen=True)
 class RunOutcome:
     """What happened to one point of a sweep.
@@ -56,9 +83,8 @@ class RunOutcome:
     ----------
     statepoint : StatePoint
     run_dir : Path
-    status : {"finished", "resumed", "reused", "failed", "skipped", "interrupted"}
-        ``resumed``: finished here, continuing from a checkpoint; ``skipped``: failed
-        earlier and not retried; ``interrupted``: stopped by a signal (it keeps its last checkpoint).
+    status : Outcome
+        Finished, resumed, reused, failed, skipped or interrupted (see :class:`Outcome`).
     error : str
     wall_s : float
         Wall time of the run's attempts in s (0 when reused).
@@ -70,7 +96,7 @@ class RunOutcome:
 
     statepoint: StatePoint
     run_dir: Path
-    status: str
+    status: Outcome
     error: str = ""
     wall_s: float = 0.0
     retried_after: str = ""
@@ -79,7 +105,7 @@ class RunOutcome:
     @property
     def done(self):
         """Whether the point's results exist."""
-        return self.status in ("finished", "resumed", "reused")
+        return Outcome(self.status).done
 
 
 def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
@@ -92,16 +118,16 @@ def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
         manifest = runner.run(sp, run_dir, dump_every=dump_every, progress=run_bars, checkpoint_every=checkpoint_every,
                               reuse=True, wait=wait, position=_BAR_LINE, label=f"{sp.run_id[:8]} Γ={sp.gamma:g}")
     except runfolder.RunLockedError as err:
-        return "busy", str(err), 0.0
+        return Outcome.BUSY, str(err), 0.0
     except RunInterrupted as err:
-        return "interrupted", str(err), 0.0
+        return Outcome.INTERRUPTED, str(err), 0.0
     except StorageError as err:
-        return "disk", str(err), 0.0
+        return Outcome.DISK, str(err), 0.0
     except Exception as err:  # noqa: BLE001 - a failing run is recorded; the sweep goes on
-        return "failed", f"{type(err).__name__}: {err}" if not isinstance(err, runner.EngineRunError) else str(err), 0.0
+        return Outcome.FAILED, f"{type(err).__name__}: {err}" if not isinstance(err, runner.EngineRunError) else str(err), 0.0
     if manifest.reused:
-        return "reused", "", 0.0
-    status = "resumed" if manifest.attempts[-1].resumed_from_step else "finished"
+        return Outcome.REUSED, "", 0.0
+    status = Outcome.RESUMED if manifest.attempts[-1].resumed_from_step else Outcome.FINISHED
     return status, "", manifest.wall_s
 
 
@@ -241,10 +267,10 @@ def _select(points, sweep_dir, retry_failed):
         now = RunFolder(run_dir).state()
         if (now == RunState.FINISHED and RunFolder(run_dir).is_finished(sp.run_id)
                 and runlength.satisfies(RunFolder(run_dir).manifest(), sp)):
-            known[sp.run_id] = RunOutcome(sp, run_dir, "reused")
+            known[sp.run_id] = RunOutcome(sp, run_dir, Outcome.REUSED)
         elif now == RunState.FAILED and not retry_failed:
             error = getattr(RunFolder(run_dir).manifest(), "error", None) or ""
-            known[sp.run_id] = RunOutcome(sp, run_dir, "skipped", error)
+            known[sp.run_id] = RunOutcome(sp, run_dir, Outcome.SKIPPED, error)
         elif retry_failed and now != RunState.FAILED:
             continue  # only failed points are retried
         elif sp.run_id not in seen:
@@ -300,7 +326,7 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     workers = max(1, min(workers, len(todo) or 1))
     total = len(outcomes) + len(todo)
     bar = tqdm(total=total, initial=len(outcomes), unit="run", desc=spec.name, disable=not progress)
-    failed = sum(o.status == "skipped" for o in outcomes.values())
+    failed = sum(o.status == Outcome.SKIPPED for o in outcomes.values())
     if failed:
         bar.set_postfix(failed=failed)
     executors = []
@@ -313,16 +339,16 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
                     if outcome.statepoint.run_id in moved:
                         outcome = dataclasses.replace(outcome, set_aside=moved[outcome.statepoint.run_id])
                     outcomes[outcome.statepoint.run_id] = outcome
-                    failed += outcome.status == "failed"
+                    failed += outcome.status == Outcome.FAILED
                     bar.set_postfix(failed=failed)
-                    bar.update(outcome.status != "interrupted")
+                    bar.update(outcome.status != Outcome.INTERRUPTED)
                     if on_outcome:
                         on_outcome(outcome)
         bar.close()
     if signals.by_signal():
         raise RunInterrupted(signals.requested(), f"sweep {spec.name!r} stopped by "
                              f"{signal.Signals(signals.requested()).name}",
-                             [o for o in outcomes.values() if o.status == "interrupted"])
+                             [o for o in outcomes.values() if o.status == Outcome.INTERRUPTED])
     return [outcomes[sp.run_id] for sp in points if sp.run_id in outcomes]
 
 
@@ -352,7 +378,7 @@ def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, 
             stop_since = stop_since or _forward_stop(executor)
             if time.monotonic() - stop_since > STOP_GRACE_S:
                 if not hasattr(executor, "kill_busy"):  # a Dask cluster: its workers stop with it
-                    yield from (RunOutcome(sp, sweep_dir / sp.run_id, "interrupted", "stopped") for sp in running.values())
+                    yield from (RunOutcome(sp, sweep_dir / sp.run_id, Outcome.INTERRUPTED, "stopped") for sp in running.values())
                     return
                 executor.kill_busy()
         if not running:
@@ -361,16 +387,16 @@ def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, 
         for future in finished:
             sp = running.pop(future)
             status, error, wall = _result(future)
-            if status == "died" and sp.run_id not in retried and not signals.requested():
+            if status == Outcome.DIED and sp.run_id not in retried and not signals.requested():
                 retried[sp.run_id] = error  # once more, from its checkpoint
                 waiting.appendleft((sp, False))
                 continue
-            if status == "died":
-                status = "interrupted" if signals.requested() else _record_death(sweep_dir / sp.run_id, error)
-            if status == "disk":  # the disk is shared: start nothing more, let the running points stop
-                status = "failed"
+            if status == Outcome.DIED:
+                status = Outcome.INTERRUPTED if signals.requested() else _record_death(sweep_dir / sp.run_id, error)
+            if status == Outcome.DISK:  # the disk is shared: start nothing more, let the running points stop
+                status = Outcome.FAILED
                 signals.request(signal.SIGTERM, by_signal=False)
-            if status == "busy":
+            if status == Outcome.BUSY:
                 # someone else runs it: try the others first, then wait for it
                 waiting.append((sp, not any(not w for _, w in waiting)))
                 continue
@@ -380,7 +406,7 @@ def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, 
 def _record_death(run_dir, error):
     """A point whose worker died twice: failed, with the signal named in its manifest."""
     RunFolder(run_dir).update_manifest(lambda manifest: manifest.replace(status=RunState.FAILED, error=error))
-    return "failed"
+    return Outcome.FAILED
 
 
 def _forward_stop(executor):
@@ -395,6 +421,6 @@ def _result(future):
     try:
         return future.result()
     except WorkerDied as err:
-        return "died", str(err), 0.0
+        return Outcome.DIED, str(err), 0.0
     except Exception as err:  # noqa: BLE001 - a worker that died must not stop the sweep
-        return "failed", f"{type(err).__name__}: {err}", 0.0
+        return Outcome.FAILED, f"{type(err).__name__}: {err}", 0.0

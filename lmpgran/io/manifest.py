@@ -46,7 +46,7 @@ class RunState(StrEnum):
 RECORDED = (RunState.PENDING, RunState.RUNNING, RunState.FINISHED, RunState.FAILED)
 
 
-def _state(value: object, where: str) -> RunState:
+def _state(value: Any, where: str) -> RunState:
     try:
         return RunState(value)
     except ValueError:
@@ -119,8 +119,9 @@ class Manifest:
     run_id : str or None
     statepoint : Mapping or None
         The StatePoint's parameters (``StatePoint.to_dict``).
-    engine : str
-        The engine's name (``"lammps"`` for manifests written before there were two engines).
+    engine : str or None
+        The engine's name (None in a pending manifest, and in those written before there were two engines,
+        which ran LAMMPS).
     engine_info : Mapping or None
         What the engine said of itself when it started (version, packages, processes), written under
         the engine's name.
@@ -158,7 +159,7 @@ class Manifest:
     run_id: str | None = None
     statepoint: Mapping[str, Any] | None = None
     lmpgran_version: str | None = None
-    engine: str = "lammps"
+    engine: str | None = None
     template: Mapping[str, Any] | None = None
     host: str | None = None
     pid: int | None = None
@@ -201,7 +202,7 @@ class Manifest:
             if isinstance(known.get(name), list):
                 known[name] = tuple(known[name])
         known.setdefault("schema_version", 1)
-        engine = known.get("engine", "lammps")
+        engine = known.get("engine") or "lammps"
         info = data.get(engine)
         extra = {k: v for k, v in data.items() if k not in known and k != engine}
         return cls(**known, engine_info=info, extra=extra)
@@ -212,7 +213,7 @@ class Manifest:
         for name in _fields_of(type(self)):
             value = getattr(self, name)
             if name == "attempts":
-                value = [a.to_dict() for a in value]
+                value = [a.to_dict() for a in value] or None
             elif name in ("outputs", "flags") and value is not None:
                 value = list(value) or None
             elif name == "schema_version":
@@ -220,7 +221,7 @@ class Manifest:
             if value is not None or (name in ("dump_every", "checkpoint_every") and self.started is not None):
                 out[name] = value  # a run's intervals are written even when None (no dump, no checkpoints)
             if name == "attempts" and self.engine_info is not None:
-                out[self.engine] = self.engine_info
+                out[self.engine or "lammps"] = self.engine_info
         return {**out, **self.extra}
 
     def to_json(self) -> str:

@@ -1,10 +1,12 @@
 """Run folders and sweep folders: the objects that own every file name lmpgran keeps on disk.
 
 A run folder ``<root>/<sweep>/<run-id>/`` (:class:`RunFolder`) holds one StatePoint's
-``statepoint.json``, its ``manifest.json``, the per-run lock, the checkpoint record and
-whatever the engine wrote (the engine names its own outputs; it asks the folder for their
-paths).  It is in one of four states, written in the manifest (always through a temporary
-file and a rename):
+``statepoint.json``, its ``manifest.json`` (a frozen :class:`~lmpgran.io.manifest.Manifest`,
+written whole, only by the process holding the folder's lock), the per-run lock, the
+checkpoints (:attr:`RunFolder.checkpoints`) and whatever the engine wrote (the engine names
+its own inputs, log and raw outputs; it asks the folder for their paths).  It is in one of
+four states (:class:`~lmpgran.io.manifest.RunState`), written in the manifest (always through
+a temporary file and a rename):
 
 ``pending``   the sweep knows the point; nothing has run
 ``running``   an attempt started (the engine is running, or the process was killed)
@@ -25,7 +27,8 @@ checkpoint before it, kept with its restart file so that a run whose latest chec
 damaged resumes from that one (:mod:`lmpgran.io.checkpoints`).
 
 A sweep folder ``<root>/<sweep>/`` (:class:`SweepFolder`) holds ``sweep.json`` (the spec
-as it last ran and its run ids) and one run folder per point.
+as it last ran and its run ids), one run folder per point, and the tables and figures of its
+results.
 """
 
 from __future__ import annotations
