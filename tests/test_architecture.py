@@ -87,12 +87,12 @@ def _string_constants(path):
 
 def _run_folder_file_names():
     """A pattern matching the name of every file the run folder and the sweep folder name (their constants; a
-    ``{step}`` in one stands for any step)."""
+    field such as ``{step}`` in one stands for any value)."""
     from lmpgran.io.runfolder import RunFolder, SweepFolder
 
     names = [value for cls in (RunFolder, SweepFolder) for key, value in vars(cls).items()
              if key.isupper() and isinstance(value, str)]
-    return re.compile("|".join(re.escape(name).replace(re.escape("{step}"), r"[\w*{}]+") for name in names))
+    return re.compile("|".join(re.sub(r"\\\{\w+\\\}", lambda _: r"[\w*{}]+", re.escape(name)) for name in names))
 
 
 def test_run_folder_file_names_only_in_the_run_folder():
@@ -100,7 +100,7 @@ def test_run_folder_file_names_only_in_the_run_folder():
     spelled = [f"{path.relative_to(PACKAGE).as_posix()}:{line}: {text!r}" for path in PACKAGE.rglob("*.py")
                for line, text in _string_constants(path) if names.fullmatch(text)]
     assert [where for where in spelled if not where.startswith("io/runfolder.py:")] == []
-    assert len(spelled) >= 20  # each constant once, in the run folder
+    assert len(spelled) >= 22  # each constant once, in the run folder
 
 
 def test_the_file_name_rule_reads_code_not_docstrings(tmp_path):
@@ -109,6 +109,7 @@ def test_the_file_name_rule_reads_code_not_docstrings(tmp_path):
     names = _run_folder_file_names()
     assert [text for _line, text in _string_constants(module) if names.fullmatch(text)] == ["fit.json"]
     assert names.fullmatch("restart.1200.bin") and names.fullmatch("restart.*.bin") and not names.fullmatch("x.csv")
+    assert names.fullmatch("layers_mean.txt") and names.fullmatch("velocities_floor_z.txt")
 
 
 def test_no_module_is_long():

@@ -51,12 +51,12 @@ _RUN_LINE = re.compile(r"^run\s+(\d+)\s*$")
 
 def layer_file(reference: str) -> str:
     """The live profile file of one height reference."""
-    return f"layers_{reference}.txt"
+    return RunFolder.LAYERS.format(reference=reference)
 
 
 def velocity_file(band: str, component: str) -> str:
     """The live velocity histogram of one band and component (analysis name: z is vertical)."""
-    return f"velocities_{band}_{component}.txt"
+    return RunFolder.VELOCITIES.format(band=band, component=component)
 
 
 #: Every velocity histogram a bed may write (3D beds write all, 2D beds those of x and z).

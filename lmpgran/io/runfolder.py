@@ -112,6 +112,10 @@ class RunFolder:
     COM = "com.txt"
     #: Relaxation steps and the rest centre of mass z(0) (written by the engine's input).
     RELAX = "relax.txt"
+    #: The live layer counts of one height reference (written by a LAMMPS input).
+    LAYERS = "layers_{reference}.txt"
+    #: The live velocity histogram of one height band and component (written by a LAMMPS input).
+    VELOCITIES = "velocities_{band}_{component}.txt"
     #: The profile ``analyze`` writes of a run folder (or of a dump, in the folder it is asked for).
     PROFILE = "profile.csv"
     #: The fits of the profile written beside it.
