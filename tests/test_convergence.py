@@ -110,7 +110,7 @@ def test_a_finished_run_is_reused_when_it_meets_the_target_and_extended_when_not
     sp = StatePoint(**BASE, target_error=0.5)
     first = runner.run(sp, tmp_path / "run", progress=False)
     assert first.convergence["converged"]
-    assert runner.run(sp, tmp_path / "run", progress=False, reuse=True).get("reused")
+    assert runner.run(sp, tmp_path / "run", progress=False, reuse=True).reused
     assert runlength.satisfies(first, StatePoint(**BASE, target_error=0.9))
     assert not runlength.satisfies(first, StatePoint(**BASE, target_error=first.convergence["relative_error"] / 2))
 
