@@ -16,7 +16,7 @@ import pytest
 
 from lmpgran.analysis import profiles
 from lmpgran.driver import runner
-from lmpgran.io import runfolder
+from lmpgran.io import checkpoints, runfolder
 from lmpgran.io.runfolder import RunFolder, SweepFolder
 from lmpgran.model.params import StatePoint
 
@@ -236,21 +236,21 @@ def test_a_full_disk_fails_the_point_with_one_line_and_the_manifest_stays_valid(
     """ENOSPC injected at the checkpoint record (the machine may not allow a small tmpfs)."""
     sp = StatePoint(n_particles=60, columns=4, cycles=40, transient_cycles=10, block_cycles=5)
     folder = RunFolder(tmp_path / sp.run_id)
-    real = runfolder.write_atomic
+    real = checkpoints.write_atomic
 
     def full(path, text):
         if Path(path).name == RunFolder.CHECKPOINT:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         return real(path, text)
 
-    monkeypatch.setattr(runfolder, "write_atomic", full)
+    monkeypatch.setattr(checkpoints, "write_atomic", full)
     with pytest.raises(Exception) as err:
         runner.run(sp, folder.path, checkpoint_every=1, progress=False)
     assert str(err.value).startswith("no space left on device: ") and str(err.value).endswith(RunFolder.CHECKPOINT)
     manifest = folder.manifest()
     assert manifest is not None and manifest.attempts[-1].status == runfolder.RunState.FAILED  # valid JSON
     assert manifest.error.startswith("no space left on device") and folder.state() == runfolder.RunState.INTERRUPTED
-    monkeypatch.setattr(runfolder, "write_atomic", real)
+    monkeypatch.setattr(checkpoints, "write_atomic", real)
     rerun = runner.run(sp, folder.path, checkpoint_every=1, progress=False)  # space freed: it runs
     assert rerun.status == runfolder.RunState.FINISHED
     assert SweepFolder(tmp_path).runs()[0].is_finished(sp.run_id)
