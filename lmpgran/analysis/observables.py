@@ -24,6 +24,7 @@ position while vibrating, and ``z(0)`` above its rest position (the bed at rest)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -235,7 +236,22 @@ def _t95(dof):
     return float(t.ppf(0.975, max(dof, 1)))
 
 
-def _line(x, y, sigma, through_origin):
+def _scale(chi2, dof, sigma_given, error_dof):
+    """(variance scale, its degrees of freedom) of a weighted fit's parameter errors.
+
+    No errors: the residual scatter (n − p). Errors known up to the fit's own scatter (``error_dof``
+    None or < 1): at least 1, the residual scatter where larger (n − p either way). Pooled errors whose
+    scale has ``error_dof`` = ν degrees of freedom (:mod:`lmpgran.analysis.pooled`): the scale pooled
+    with the fit's residuals, (ν + (n − p)·χ²_ν)/(ν + n − p), with ν + n − p degrees of freedom.
+    """
+    if not sigma_given:
+        return chi2, dof
+    if error_dof is None or error_dof < 1:
+        return max(chi2, 1.0), dof
+    return (error_dof + dof * chi2) / (error_dof + dof), error_dof + dof
+
+
+def _line(x, y, sigma, through_origin, error_dof=None):
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     w = np.ones_like(x) if sigma is None else 1.0 / np.asarray(sigma, dtype=float) ** 2
     keep = np.isfinite(x) & np.isfinite(y) & np.isfinite(w) & (w > 0)
@@ -256,31 +272,82 @@ def _line(x, y, sigma, through_origin):
         cov = np.linalg.inv(a)[0, 0]
     dof = x.size - p
     chi2 = float(np.sum(w * resid**2) / dof)
-    error = float(np.sqrt(cov * max(chi2, 1.0 if sigma is not None else chi2)))
-    half = _t95(dof) * error
+    scale, scale_dof = _scale(chi2, dof, sigma is not None, error_dof)
+    error = float(np.sqrt(cov * scale))
+    half = _t95(scale_dof) * error
     return LineFit(float(slope), error, float(slope - half), float(slope + half), float(intercept), int(x.size))
 
 
-def power_law_fit(x, y, y_error=None):
+def power_law_fit(x, y, y_error=None, error_dof=None):
     """Exponent m of y ∝ x^m: a weighted line through (log x, log y), with its 95 % interval.
 
     ``y_error`` (absolute) becomes the error of log y, y_error / y.  Points with y ≤ 0 are left out.
+    ``error_dof``: the degrees of freedom of ``y_error``'s common scale when they are pooled errors
+    (:mod:`lmpgran.analysis.pooled`; None: errors trusted only up to the fit's own scatter).
     """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     ok = (x > 0) & (y > 0)
     sigma = None if y_error is None else (np.asarray(y_error, dtype=float) / np.where(y > 0, y, np.nan))[ok]
-    return _line(np.log(x[ok]), np.log(y[ok]), sigma, through_origin=False)
+    return _line(np.log(x[ok]), np.log(y[ok]), sigma, through_origin=False, error_dof=error_dof)
 
 
-def slope_through_origin(x, y, y_error=None):
-    """Slope C of y = C·x (e.g. Δz against T_f²), weighted by ``y_error``, with its 95 % interval."""
-    return _line(x, y, y_error, through_origin=True)
+def slope_through_origin(x, y, y_error=None, error_dof=None):
+    """Slope C of y = C·x (e.g. Δz against T_f²), weighted by ``y_error``, with its 95 % interval
+    (``error_dof`` as in :func:`power_law_fit`)."""
+    return _line(x, y, y_error, through_origin=True, error_dof=error_dof)
 
 
-def line_fit(x, y, y_error=None):
-    """Slope and intercept of y = C·x + b, weighted by ``y_error``, with the 95 % interval of C.
+def line_fit(x, y, y_error=None, error_dof=None):
+    """Slope and intercept of y = C·x + b, weighted by ``y_error``, with the 95 % interval of C
+    (``error_dof`` as in :func:`power_law_fit`).
 
     For Δz against T_f² when the bed's T → 0 state is not the still bed it started from (a bed
     that compacts while it is shaken): the intercept b absorbs the offset of z(0).
     """
-    return _line(x, y, y_error, through_origin=False)
+    return _line(x, y, y_error, through_origin=False, error_dof=error_dof)
+
+
+@dataclass(frozen=True)
+class MeanFit:
+    """A weighted mean with a 95 % interval (e.g. one factor T_f / T_kin over a sweep's points).
+
+    Attributes
+    ----------
+    mean, error : float
+        The weighted mean and its standard error (scaled as :func:`power_law_fit`'s slope is).
+    low, high : float
+        95 % interval.
+    chi2_reduced : float
+        Of the points about the mean, with the errors given (≫ 1: not one value).
+    n : int
+        Points used.
+    """
+
+    mean: float
+    error: float
+    low: float
+    high: float
+    chi2_reduced: float
+    n: int
+
+
+def weighted_mean(y, y_error, error_dof=None) -> MeanFit:
+    """Mean of ``y`` weighted by 1/``y_error``², with its 95 % interval (``error_dof`` as in :func:`power_law_fit`).
+
+    Raises
+    ------
+    ValueError
+        With fewer than two usable points.
+    """
+    y, e = np.asarray(y, dtype=float), np.asarray(y_error, dtype=float)
+    ok = np.isfinite(y) & np.isfinite(e) & (e > 0)
+    if np.count_nonzero(ok) < 2:
+        raise ValueError(f"{int(np.count_nonzero(ok))} usable points: a weighted mean needs at least 2")
+    w = 1.0 / e[ok] ** 2
+    mean = float(np.sum(w * y[ok]) / np.sum(w))
+    dof = int(np.count_nonzero(ok)) - 1
+    chi2 = float(np.sum(w * (y[ok] - mean) ** 2) / dof)
+    scale, scale_dof = _scale(chi2, dof, True, error_dof)
+    error = float(math.sqrt(scale / np.sum(w)))
+    half = _t95(scale_dof) * error
+    return MeanFit(mean, error, mean - half, mean + half, chi2, dof + 1)

@@ -6,8 +6,9 @@ The sweeps are :data:`lmpgran.paper.study.KINETIC_SETS` (the paper's N = 100 sin
 (⟨δv²⟩/g over the fluidized layers, :mod:`lmpgran.analysis.kinetic`) and their ratios.  The factor
 k = T_f / T_kin of a sweep is the weighted mean of its points' ratios; whether it depends on Γ is the slope of the
 ratio against Γ (with its 95 % interval); whether it depends on the dimension is the difference of the two
-sweeps' factors in units of its error.  Ratio errors combine the two within-run (or between-replica) errors as if
-independent.
+sweeps' factors in units of its error.  Ratio errors combine the two errors as if independent; the factor and its
+slope are weighted by the sweep's pooled errors (:mod:`lmpgran.analysis.pooled`), the per-point table shows each
+point's own.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from lmpgran.analysis import observables
+from lmpgran.analysis import observables, pooled
 from lmpgran.paper.study import BEYOND_3D, KINETIC_SETS
 from lmpgran.paper.tables import Tables
 from lmpgran.report.runs import velocity_distributions
@@ -36,7 +37,8 @@ class Factor:
     Attributes
     ----------
     mean, error : float
-        Weighted mean of the points' ratios and its error (scaled by √χ²ν when the points scatter more).
+        Mean of the points' ratios weighted by pooled errors, and its error
+        (:func:`lmpgran.analysis.observables.weighted_mean`).
     chi2_reduced : float
         Of the ratios about their mean (≫ 1: not one factor).
     slope : lmpgran.analysis.observables.LineFit or None
@@ -52,32 +54,44 @@ class Factor:
     n: int
 
 
-def ratios(table: pd.DataFrame, component: str) -> tuple[np.ndarray, np.ndarray]:
-    """T_f / T_kin of each point and its error (NaN where a point has no T_kin)."""
-    t_f, e_f = table["T_f [cm]"].to_numpy(float), table["T_f err [cm]"].to_numpy(float)
+def ratios(table: pd.DataFrame, component: str, weights: str = "table") -> tuple[np.ndarray, np.ndarray]:
+    """T_f / T_kin of each point and its error (NaN where a point has no T_kin).
+
+    ``weights``: ``"table"`` combines the table's errors (between replicas, or within the run with one);
+    ``"pooled"`` the sweep's pooled errors of T_f and T_kin (:mod:`lmpgran.analysis.pooled`).
+    """
+    t_f = table["T_f [cm]"].to_numpy(float)
     name = f"T_kin {component} [cm]"
     if name not in table:
         return np.full(len(table), np.nan), np.full(len(table), np.nan)
-    t_k, e_k = table[name].to_numpy(float), table[f"T_kin {component} err [cm]"].to_numpy(float)
+    t_k = table[name].to_numpy(float)
+    if weights == "pooled":
+        e_f, e_k = (pooled.pooled_errors(table, c)[0] for c in ("T_f err [cm]", f"T_kin {component} err [cm]"))
+    else:
+        e_f, e_k = table["T_f err [cm]"].to_numpy(float), table[f"T_kin {component} err [cm]"].to_numpy(float)
     r = t_f / t_k
     return r, np.abs(r) * np.sqrt((e_f / t_f) ** 2 + (e_k / t_k) ** 2)
 
 
+def _ratio_dof(table: pd.DataFrame, component: str) -> int:
+    """Degrees of freedom of the pooled ratio errors' scale: the fewer of T_f's and T_kin's."""
+    return min(pooled.sweep_dispersion(table, c).dof for c in ("T_f err [cm]", f"T_kin {component} err [cm]"))
+
+
 def factor(table: pd.DataFrame, component: str) -> Factor | None:
-    """The factor k of one sweep's table (None with fewer than two points that have both temperatures)."""
-    r, e = ratios(table, component)
+    """The factor k of one sweep's table, weighted by pooled errors (None with fewer than two points that have both
+    temperatures)."""
+    r, e = ratios(table, component, weights="pooled")
     ok = np.isfinite(r) & np.isfinite(e) & (e > 0)
     if np.count_nonzero(ok) < 2:
         return None
-    w = 1.0 / e[ok] ** 2
-    mean = float(np.sum(w * r[ok]) / np.sum(w))
-    chi2 = float(np.sum(w * (r[ok] - mean) ** 2) / (np.count_nonzero(ok) - 1))
-    error = float(math.sqrt(1.0 / np.sum(w)) * math.sqrt(max(chi2, 1.0)))
+    dof = _ratio_dof(table, component)
+    mean = observables.weighted_mean(r[ok], e[ok], error_dof=dof)
     try:
-        slope = observables.line_fit(table["Gamma"].to_numpy(float)[ok], r[ok], e[ok])
+        slope = observables.line_fit(table["Gamma"].to_numpy(float)[ok], r[ok], e[ok], error_dof=dof)
     except ValueError:
         slope = None
-    return Factor(mean, error, chi2, slope, int(np.count_nonzero(ok)))
+    return Factor(mean.mean, mean.error, mean.chi2_reduced, slope, mean.n)
 
 
 def _pm(value, error, digits=3):

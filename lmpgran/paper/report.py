@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from lmpgran.analysis import pooled
 from lmpgran.analysis.ensemble import count_range
 from lmpgran.errors import InputError
 from lmpgran.io.runfolder import SweepFolder, write_atomic
@@ -88,13 +89,20 @@ def _length_context(tables: Tables) -> dict:
 
 
 def _ratio_rows(tables: Tables) -> list:
-    """Between-replica scatter over within-run error, per sweep (only where points have replicas)."""
+    """Between-replica scatter over within-run error, per sweep (only where points have replicas): its median and
+    range, the median honest errors give for the sweep's K, the pooled factor φ̂ and whether it is consistent with 1."""
     rows = []
     for stem, (t, _a) in tables.items():
         if "T_f err ratio" in t and (_replica_counts(t) > 1).any():
             r = t["T_f err ratio"].dropna()
             if not r.empty:
-                rows.append([stem, count_range(t["replicas"]), f"{r.median():.2f}", f"{r.min():.2f}–{r.max():.2f}"])
+                dispersion = pooled.sweep_dispersion(t)
+                test = pooled.honesty(dispersion)
+                low, high = dispersion.interval()
+                expected = pooled.honest_median(int(np.median(t["replicas"])))
+                rows.append([stem, count_range(t["replicas"]), f"{r.median():.2f}", f"{r.min():.2f}–{r.max():.2f}",
+                             f"{expected:.2f}", f"{dispersion.factor:.3g} [{low:.3g}, {high:.3g}] (ν = {dispersion.dof})",
+                             f"{test.p_value:.2g}", test.verdict])
     return rows
 
 

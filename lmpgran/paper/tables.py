@@ -3,7 +3,10 @@
 :func:`paper_tables` reads every sweep of :mod:`lmpgran.paper.study` found under a results
 root into a per-point table (replicas aggregated) with the paper's own columns added to the
 generic results (:data:`PAPER_COLUMNS`: the Fermi fit with μ held at μ0·D, as the paper fits).
-The fits below take those tables: ``{stem: (table, analyses)}``.
+The fits below take those tables: ``{stem: (table, analyses)}``.  Every fit across a sweep's points is
+weighted by the sweep's pooled errors (:mod:`lmpgran.analysis.pooled`: within-run errors times one
+between-replica factor per sweep and observable), never by each point's own between-replica error,
+which with two replicas has one degree of freedom.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran.analysis import fits, observables
+from lmpgran.analysis import fits, observables, pooled
 from lmpgran.io.runfolder import SweepFolder
 from lmpgran.model import theory
 from lmpgran.paper.study import (
@@ -99,6 +102,12 @@ def jump_h0(jump_table: pd.DataFrame | None, waveform: str, gammas) -> np.ndarra
     return np.interp(gammas, t["Gamma"], t["h0 max above mean [cm]"], left=np.nan, right=np.nan)
 
 
+def weighted(table: pd.DataFrame, error_column: str) -> dict:
+    """``y_error`` and ``error_dof`` of a fit of ``table``'s observable: its pooled errors (keyword arguments)."""
+    errors, dispersion = pooled.pooled_errors(table, error_column)
+    return {"y_error": errors, "error_dof": dispersion.dof}
+
+
 def scaling_fits(tables: Tables) -> dict:
     """Exponents of T_f against f, g and D with 95 % intervals: {stem: (LineFit, table)}."""
     out = {}
@@ -106,7 +115,7 @@ def scaling_fits(tables: Tables) -> dict:
         if stem in tables:
             t = tables[stem][0].dropna(subset=["T_f [cm]"])
             try:
-                out[stem] = (observables.power_law_fit(t[column], t["T_f [cm]"], t["T_f err [cm]"]), t)
+                out[stem] = (observables.power_law_fit(t[column], t["T_f [cm]"], **weighted(t, "T_f err [cm]")), t)
             except ValueError:
                 continue
     return out
@@ -127,15 +136,16 @@ def com_fits(tables: Tables) -> dict:
             continue  # no run of the set has observables (too few blocks, or the fits failed)
         t = tables[stem][0].dropna(subset=["T_f [cm]", "dz [cm]", "dz2 [cm2]"])
         row = {"table": t, "statepoint": tables[stem][1][0].statepoint}
-        for key, fn, args in (
-            ("C", observables.slope_through_origin, (t["T_f [cm]"] ** 2, t["dz [cm]"], t["dz err [cm]"])),
-            ("C free z0", observables.line_fit, (t["T_f [cm]"] ** 2, t["dz [cm]"], t["dz err [cm]"])),
-            ("K", observables.slope_through_origin, (t["T_f [cm]"] ** 3, t["dz2 [cm2]"], t["dz2 err [cm2]"])),
-            ("dz exponent", observables.power_law_fit, (t["T_f [cm]"], t["dz [cm]"], t["dz err [cm]"])),
-            ("dz2 exponent", observables.power_law_fit, (t["T_f [cm]"], t["dz2 [cm2]"], t["dz2 err [cm2]"])),
+        dz, dz2 = weighted(t, "dz err [cm]"), weighted(t, "dz2 err [cm2]")
+        for key, fn, args, kwargs in (
+            ("C", observables.slope_through_origin, (t["T_f [cm]"] ** 2, t["dz [cm]"]), dz),
+            ("C free z0", observables.line_fit, (t["T_f [cm]"] ** 2, t["dz [cm]"]), dz),
+            ("K", observables.slope_through_origin, (t["T_f [cm]"] ** 3, t["dz2 [cm2]"]), dz2),
+            ("dz exponent", observables.power_law_fit, (t["T_f [cm]"], t["dz [cm]"]), dz),
+            ("dz2 exponent", observables.power_law_fit, (t["T_f [cm]"], t["dz2 [cm2]"]), dz2),
         ):
             try:
-                row[key] = fn(*args)
+                row[key] = fn(*args, **kwargs)
             except ValueError:
                 row[key] = None
         row.update(mu_sensitivity(t))
@@ -175,11 +185,14 @@ def stiffness_fits(tables: Tables, stem: str = BEYOND_STIFFNESS) -> dict:
         return {}
     t = tables[stem][0].copy()
     t["C run [1/cm]"] = t["dz [cm]"] / t["T_f [cm]"] ** 2
+    errors, dispersion = pooled.pooled_errors(t, "T_f err [cm]")  # one factor for the whole sweep
+    t["T_f err pooled [cm]"] = errors
     out = {}
     for mass, rows in t.groupby("m [g]"):
         rows = rows.sort_values("K [dyn/cm1.5]")
         try:
-            fit = observables.power_law_fit(rows["K [dyn/cm1.5]"], rows["T_f [cm]"], rows["T_f err [cm]"])
+            fit = observables.power_law_fit(rows["K [dyn/cm1.5]"], rows["T_f [cm]"], rows["T_f err pooled [cm]"],
+                                            error_dof=dispersion.dof)
         except ValueError:
             fit = None
         out[float(mass)] = (rows, fit)
