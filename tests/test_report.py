@@ -68,22 +68,23 @@ def test_report_writes_the_figures_and_the_tables(paper_root):
 
 
 def test_the_report_says_how_long_runs_that_stop_when_converged_ran():
-    """The targets' range, the cycles the points ran, and every point where a replica did not converge."""
+    """The targets' range, the cycles the points ran, and every point where a replica did not converge or drifts."""
     import pandas as pd
 
     from lmpgran.paper import report
 
     gamma_sweep = pd.DataFrame({"Gamma": [2.0, 3.0], "g [cm/s2]": [981.0, 981.0], "cycles": [500, 500],
                                 "cycles run": [725.0, 2000.0], "target error": [0.02, 0.02],
-                                "not converged": [False, True]})
+                                "not converged": [False, True], "drifting": [True, False]})
     gravity_sweep = pd.DataFrame({"Gamma": [2.0, 2.0], "g [cm/s2]": [150.0, 300.0], "cycles": [500, 500],
                                   "cycles run": [500.0, 1250.0], "target error": [0.035, 0.035],
                                   "not converged": [False, False]})
     context = report._length_context({"paper_a": (gamma_sweep, []), "paper_gravity": (gravity_sweep, [])})
     assert context == {"cycles_range": "500–2000", "minimum_range": "500", "target_range": "2–3.5 %",
-                       "not_converged": ["paper_a Γ = 3"]}
+                       "not_converged": ["paper_a Γ = 3"], "drifting": ["paper_a Γ = 2"]}
     fixed = report._length_context({"paper_a": (gamma_sweep[["Gamma", "cycles"]].assign(cycles=150), [])})
-    assert fixed == {"cycles_range": "150", "minimum_range": "150", "target_range": None, "not_converged": []}
+    assert fixed == {"cycles_range": "150", "minimum_range": "150", "target_range": None, "not_converged": [],
+                     "drifting": []}
 
 
 def test_line_fits_recover_known_slopes_with_intervals():

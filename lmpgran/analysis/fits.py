@@ -352,3 +352,28 @@ def fit_boltzmann(profile: Profile) -> FitResult:
     m = boltzmann(data.z, *theta)
     cov, method = _covariance(data, m, _boltzmann_log_gradient(data.z, *theta))
     return _result("boltzmann", ("rho_0", "T_f"), theta, cov, data, m, 2, method)
+
+
+def block_estimates(profile: Profile, fit: FitResult) -> np.ndarray:
+    """Each block's parameters linearised about the fit: θ̂ + A⁻¹·s_b, shape (n_blocks, p) in ``fit.params`` order.
+
+    s_b is block b's score about the mean profile and A the Fisher matrix (module docstring): the
+    values the fit would give on block b alone, to first order.  Their mean is θ̂ and the standard
+    error of that mean is the sandwich error, so a series of them over the run's blocks carries the
+    run's drift (:mod:`lmpgran.analysis.stationarity`).
+    A parameter held fixed (μ of a held-μ fit) stays at its value.
+    """
+    data = _Data.of(profile)
+    theta = np.array(list(fit.params.values()), dtype=float)
+    if fit.model == "fermi":
+        gradient = _fermi_log_gradient(data.z, *theta)
+    else:
+        gradient = _boltzmann_log_gradient(data.z, *theta)
+    free = np.array([fit.errors[name] > 0 or not (fit.model == "fermi" and name == "mu") for name in fit.params])
+    g = gradient[:, free]
+    m = np.maximum(fit.predict(data.z), _TINY)
+    fisher = g.T @ (m[:, None] * g)
+    scores = (data.blocks - data.y) @ g  # (K, p_free)
+    out = np.tile(theta, (data.n_blocks, 1))
+    out[:, free] += scores @ np.linalg.pinv(fisher, rcond=1e-13).T
+    return out

@@ -90,3 +90,27 @@ def sample_profile(truth: FermiTruth, rng: np.random.Generator, n_blocks=13, sam
     draws = rng.binomial(truth.columns * configurations, truth.occupancy(layer), size=(n_blocks, layer.size))
     return profiles.from_blocks(draws / configurations, layer, truth.diameter, truth.columns, samples_per_block,
                                 reference="floor", floor_top=0.0)
+
+
+def sample_changing_profile(truths, rng: np.random.Generator, samples_per_block=450, hold=30):
+    """A profile whose block b is drawn from ``truths[b]``: a run that drifts (a bed heating, or compacting).
+
+    Parameters
+    ----------
+    truths : sequence of FermiTruth, length n_blocks
+        The same D and Ω for all; the layers cover the highest of them.
+    rng, samples_per_block, hold
+        As in :func:`sample_profile`.
+
+    Returns
+    -------
+    lmpgran.analysis.profiles.Profile
+    """
+    if samples_per_block % hold:
+        raise ValueError(f"samples_per_block = {samples_per_block}: must be a multiple of hold = {hold}")
+    layer = max((t.layers() for t in truths), key=len)
+    configurations = samples_per_block // hold
+    draws = np.stack([rng.binomial(t.columns * configurations, t.occupancy(layer)) for t in truths])
+    first = truths[0]
+    return profiles.from_blocks(draws / configurations, layer, first.diameter, first.columns, samples_per_block,
+                                reference="floor", floor_top=0.0)

@@ -160,7 +160,7 @@ def _tls_option(args):
 
 
 def _print_results(results):
-    """The results table, what its errors are, and a line per ceiling-bound run."""
+    """The results table, what its errors are, and a line per ceiling-bound and per drifting run."""
     from lmpgran import report
 
     print(report.format_table(results.table))
@@ -170,6 +170,9 @@ def _print_results(results):
         print(f"ceiling-bound: {a.statepoint.run_id} (Γ = {a.statepoint.gamma:g}): {c.particles:.3g} ± "
               f"{c.error:.2g} particles per sample within 2 D of the ceiling at {c.height:.4g} cm; "
               "its profile is shaped by the box: raise box_height", file=sys.stderr)
+    for a in results.drifting:
+        print(f"drifting: {a.statepoint.run_id} (Γ = {a.statepoint.gamma:g}): {a.stationarity.describe()}; "
+              "not a stationary state: run it longer", file=sys.stderr)
 
 
 def _cmd_jump(args):

@@ -66,8 +66,9 @@ def _settled_detail(state, manifest):
     if done := manifest.get("convergence"):
         detail += (f", {done['cycles_run']:g} cycles, T_f error {done['relative_error']:.3g} "
                    + ("≤" if done["converged"] else "> (not converged)") + f" target {done['target_error']:g}")
-    if "ceiling-bound" in manifest.get("flags", []):
-        detail += ", ceiling-bound"
+    for flag in ("ceiling-bound", "drifting"):
+        if flag in manifest.get("flags", []) or (flag == "drifting" and (done or {}).get("drifting")):
+            detail += f", {flag}"
     return detail
 
 

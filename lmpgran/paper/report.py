@@ -65,8 +65,9 @@ _SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"),
 
 def _length_context(tables: Tables) -> dict:
     """How long the runs ran: their cycles (per point, the replicas' mean), and for runs that stop when converged
-    the range of their targets and the points where a replica stopped at ``max_cycles`` instead."""
-    cycles, targets, not_converged = [], [], []
+    the range of their targets and the points where a replica stopped at ``max_cycles`` instead, and the points where
+    a replica drifts (:mod:`lmpgran.analysis.stationarity`)."""
+    cycles, targets, not_converged, drifting = [], [], [], []
     for stem, (t, _a) in tables.items():
         ran = t["cycles run"].fillna(t["cycles"]) if "cycles run" in t else t["cycles"]
         cycles.extend(ran.round())
@@ -76,6 +77,10 @@ def _length_context(tables: Tables) -> dict:
             swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
             for _, row in t[t["not converged"].fillna(False).astype(bool)].iterrows():
                 not_converged.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
+        if "drifting" in t:
+            swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
+            for _, row in t[t["drifting"].fillna(False).astype(bool)].iterrows():
+                drifting.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
     targets = pd.Series(targets, dtype=float)
     if targets.empty:
         target_range = None
@@ -85,7 +90,7 @@ def _length_context(tables: Tables) -> dict:
         target_range = f"{100 * targets.min():.2g}–{100 * targets.max():.2g} %"
     minimum = count_range(pd.concat([t["cycles"] for t, _a in tables.values()])) if tables else "?"
     return {"cycles_range": count_range(cycles), "minimum_range": minimum, "target_range": target_range,
-            "not_converged": not_converged}
+            "not_converged": not_converged, "drifting": drifting}
 
 
 def _ratio_rows(tables: Tables) -> list:

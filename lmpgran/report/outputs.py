@@ -47,6 +47,11 @@ class Results:
         """The runs whose profile is shaped by the box's ceiling."""
         return [a for a in self.analyses if a.ceiling is not None and a.ceiling.bound]
 
+    @property
+    def drifting(self) -> list[RunAnalysis]:
+        """The runs whose blocks fail the drift test (not stationary)."""
+        return [a for a in self.analyses if a.stationarity is not None and a.stationarity.drifting]
+
 
 def write_table(table: pd.DataFrame, path: str | Path) -> Path:
     """Write a table as CSV under a temporary name, then rename (never half-written)."""
@@ -54,17 +59,30 @@ def write_table(table: pd.DataFrame, path: str | Path) -> Path:
     return Path(path)
 
 
-def record_ceiling(analysis: RunAnalysis) -> None:
-    """Add the ceiling check to a finished run's manifest (``ceiling``, and the flag ``ceiling-bound``)."""
+def record_checks(analysis: RunAnalysis) -> None:
+    """Add the ceiling check and the drift test to a finished run's manifest (``ceiling``, ``stationarity``, and
+    the flags ``ceiling-bound`` and ``drifting``)."""
     folder = RunFolder(analysis.run_dir)
     manifest = folder.read_manifest()
-    if analysis.ceiling is None or not manifest or manifest.get("status") != runfolder.FINISHED:
+    if not manifest or manifest.get("status") != runfolder.FINISHED:
         return
-    check = analysis.ceiling.to_dict()
-    if manifest.get("ceiling") != check:
+    flags = set(manifest.get("flags", []))
+    changed = False
+    if analysis.ceiling is not None and manifest.get("ceiling") != (check := analysis.ceiling.to_dict()):
         manifest["ceiling"] = check
         if check["bound"]:
-            manifest["flags"] = sorted(set(manifest.get("flags", [])) | {"ceiling-bound"})
+            flags.add("ceiling-bound")
+        changed = True
+    if analysis.stationarity is not None and analysis.stationarity.tested:
+        test = analysis.stationarity.to_dict()
+        if manifest.get("stationarity") != test:
+            manifest["stationarity"] = test
+            changed = True
+        flags = flags | {"drifting"} if test["drifting"] else flags - {"drifting"}
+    if changed or sorted(flags) != manifest.get("flags", []):
+        manifest["flags"] = sorted(flags)
+        if not flags:
+            manifest.pop("flags")
         folder.write_manifest(manifest)
 
 
@@ -82,7 +100,7 @@ def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, t
         if a.kinetic is not None:
             write_table(a.kinetic.to_frame(), folder.file(RunFolder.KINETIC))
         write_fit_json(a, folder.file("fit.json"))
-        record_ceiling(a)
+        record_checks(a)
     return Results(table, replicas, analyses, written)
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran.analysis import confinement, ensemble, fits, kinetic, observables, profiles
+from lmpgran.analysis import confinement, ensemble, fits, kinetic, observables, profiles, stationarity
 from lmpgran.analysis.ensemble import count_range
 from lmpgran.io.runfolder import RunFolder, write_atomic
 from lmpgran.model.params import StatePoint
@@ -26,6 +26,7 @@ from lmpgran.report.summary import (
     FermiSummary,
     KineticSummary,
     RunSummary,
+    StationaritySummary,
     convergence_of,
     eq1a_takeoff_and_plate_mean,
 )
@@ -75,6 +76,8 @@ class RunAnalysis:
         The kinetic temperature of the fluidized layers.
     summary : RunSummary
         The results-table row of the run, typed.
+    stationarity : lmpgran.analysis.stationarity.Stationarity or None
+        The drift test of its blocks (None when not tested).
     """
 
     run_dir: Path
@@ -88,6 +91,7 @@ class RunAnalysis:
     kinetic: kinetic.KineticProfile | None
     bulk: kinetic.BulkTemperature | None
     summary: RunSummary
+    stationarity: stationarity.Stationarity | None = None
 
 
 def fit_both(prof: profiles.Profile) -> tuple[fits.FitResult | None, fits.FitResult | None, str]:
@@ -129,6 +133,7 @@ def analyse_run(run_dir: str | Path, reference: str = "mean") -> RunAnalysis:
     cycles_run, convergence = convergence_of(folder.manifest())
     takeoff, plate_mean = eq1a_takeoff_and_plate_mean(sp)
     kinetic_profile, bulk = _kinetic(folder.path, reference, prof, fermi)
+    drift = stationarity.drift(prof, fermi)
     summary = RunSummary(
         statepoint=sp, blocks=prof.n_blocks, reference=prof.reference, t_f_eq1a_takeoff=takeoff,
         t_f_eq1a_plate_mean=plate_mean, fit_error=error,
@@ -136,8 +141,8 @@ def analyse_run(run_dir: str | Path, reference: str = "mean") -> RunAnalysis:
         boltzmann=BoltzmannSummary.of(boltz) if boltz is not None else None,
         centre_of_mass=CentreOfMassSummary.of(obs) if obs is not None else None,
         ceiling=ceiling, cycles_run=cycles_run, convergence=convergence,
-        kinetic=KineticSummary.of(bulk) if bulk is not None else None)
-    return RunAnalysis(folder.path, sp, prof, fermi, boltz, error, obs, ceiling, kinetic_profile, bulk, summary)
+        kinetic=KineticSummary.of(bulk) if bulk is not None else None, stationarity=StationaritySummary.of(drift))
+    return RunAnalysis(folder.path, sp, prof, fermi, boltz, error, obs, ceiling, kinetic_profile, bulk, summary, drift)
 
 
 def _kinetic(run_dir, reference, prof, fermi):
@@ -266,6 +271,8 @@ def headline(outcome) -> str:
         text += (f"  {summary.cycles_run:g} cycles, " + (f"not converged (error {c.t_f_relative_error:.3g} > target "
                  f"{c.target_error:g} at max_cycles)" if c.not_converged else
                  f"converged (error {c.t_f_relative_error:.3g} ≤ {c.target_error:g})"))
+    if summary.stationarity is not None and summary.stationarity.drifting:
+        text += "  drifting"
     return f"{text}  {outcome.wall_s:.1f} s" if outcome.wall_s else text
 
 

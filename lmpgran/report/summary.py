@@ -10,9 +10,10 @@ Lengths are in cm, like every length of a run folder; the column names carry the
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
-from lmpgran.analysis import confinement
+from lmpgran.analysis import confinement, stationarity
 from lmpgran.analysis.fits import FitResult
 from lmpgran.analysis.kinetic import BulkTemperature
 from lmpgran.analysis.observables import RunObservables
@@ -199,6 +200,30 @@ class ConvergenceSummary:
 
 
 @dataclass(frozen=True)
+class StationaritySummary:
+    """A run's drift test (:mod:`lmpgran.analysis.stationarity`): its two halves of blocks compared.
+
+    Attributes
+    ----------
+    drifting : bool
+        T_f or ⟨z⟩ differs between the halves (p below the test's level); False when not tested.
+    t_f_t, z_t : float
+        The halves' difference over its error, for T_f and for the profile's mean height (NaN when not tested).
+    """
+
+    drifting: bool
+    t_f_t: float
+    z_t: float
+
+    COLUMNS = (("drifting", "drifting"), ("t_f_t", "drift T_f t"), ("z_t", "drift z t"))
+
+    @classmethod
+    def of(cls, test: stationarity.Stationarity) -> StationaritySummary:
+        """From a :class:`~lmpgran.analysis.stationarity.Stationarity`."""
+        return cls(bool(test.drifting), *(s.t if s is not None else math.nan for s in (test.t_f, test.height)))
+
+
+@dataclass(frozen=True)
 class RunSummary:
     """One finished run's parameters and results: a row of the results table.
 
@@ -225,6 +250,8 @@ class RunSummary:
         For runs that stop when converged.
     kinetic : KineticSummary or None
         The bulk kinetic temperature (None for runs that recorded no velocities).
+    stationarity : StationaritySummary or None
+        The drift test (None when the profile was not tested).
     """
 
     statepoint: StatePoint
@@ -240,6 +267,7 @@ class RunSummary:
     cycles_run: float | None = None
     convergence: ConvergenceSummary | None = None
     kinetic: KineticSummary | None = None
+    stationarity: StationaritySummary | None = None
 
     @property
     def amplitude_over_diameter(self) -> float:
@@ -271,7 +299,8 @@ class RunSummary:
         row.update(confinement.table_columns(self.ceiling))
         if self.cycles_run is not None:
             row["cycles run"] = self.cycles_run
-        for group in (self.convergence, self.fermi, self.boltzmann, self.centre_of_mass, self.kinetic):
+        for group in (self.convergence, self.stationarity, self.fermi, self.boltzmann, self.centre_of_mass,
+                      self.kinetic):
             if group is not None:
                 row.update(_row(group, group.COLUMNS))
         return row
@@ -296,7 +325,8 @@ def convergence_of(manifest: Manifest | None) -> tuple[float | None, Convergence
 
 def _check_columns():
     """Every field of every group has its column (run at import: a missing one fails at once)."""
-    for group in (FermiSummary, BoltzmannSummary, CentreOfMassSummary, ConvergenceSummary, KineticSummary):
+    for group in (FermiSummary, BoltzmannSummary, CentreOfMassSummary, ConvergenceSummary, KineticSummary,
+                  StationaritySummary):
         if [f.name for f in fields(group)] != [name for name, _column in group.COLUMNS]:
             raise TypeError(f"{group.__name__}.COLUMNS does not name every field in order")
 
