@@ -13,7 +13,8 @@ within-run error (``T_f``, ``mu``, ``rho_c``, ``z``, ``dz``, ``dz2``) the ensemb
                      above 1 where it understates the seed-to-seed scatter (NaN for K = 1);
 
 and ``replicas`` = K.  Other numeric columns (fit quality, parameters) are averaged; text
-columns are the first replica's; a flag (``ceiling-bound``) is set when any replica's is.  With K = 1 the rows are the runs' rows, plus these columns.
+columns are the first replica's; a flag (``ceiling-bound``, ``drifting``) is set when any replica's is, and a
+fit's flags (``Fermi flags``) are those of any replica.  With K = 1 the rows are the runs' rows, plus these columns.
 """
 
 from __future__ import annotations
@@ -125,6 +126,8 @@ def _ensemble_row(group: pd.DataFrame) -> dict:
             row[column] = bool(values.any())  # a flag of any replica flags the point
         elif pd.api.types.is_numeric_dtype(values):
             row[column] = float(values.mean()) if values.notna().any() else np.nan
+        elif column.endswith(" flags"):  # a fit's flags: those of any replica
+            row[column] = "; ".join(dict.fromkeys(f for v in values.dropna() for f in str(v).split("; ") if f))
         else:
             row[column] = first[column]
     fitted = group["T_f [cm]"].notna().sum() if "T_f [cm]" in group else 0

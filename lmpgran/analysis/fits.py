@@ -36,6 +36,11 @@ floor sweeps through are partly filled by the floor itself) up to one layer abov
 occupied one.  Starting values come from the data: ρ_c from the plateau, μ from the half-height
 crossing, T_f from the 25 %–75 % width.  The estimator's bias and coverage on profiles sampled
 from known Fermi functions are in ``docs/estimator.md`` (``python docs/estimator.py``).
+
+**Identification.**  Every fit is checked for parameters the profile does not determine
+(:mod:`lmpgran.analysis.identification`: the Boltzmann limit of Fermi, a decay length beyond the data or
+below a layer, μ above the data, a zero error); such parameters' errors are NaN and the fit's ``flags``
+and ``warnings`` say why.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from lmpgran.analysis import identification
 from lmpgran.analysis.profiles import Profile
 from lmpgran.errors import FitError
 
@@ -81,6 +87,13 @@ class FitResult:
     dispersion : float
         φ, block variance of the sparse layers' counts over their Poisson variance: the number of
         samples per independent one (1 with one block).
+    flags : tuple of str
+        :class:`~lmpgran.analysis.identification.FitFlag` values: why some parameters are not determined
+        (their ``errors`` are then NaN); empty when all are.
+    warnings : tuple of str
+        One line per flag, saying what it means for this fit.
+    held : tuple of str
+        Parameters held fixed (μ of a held-μ Fermi fit).
     """
 
     model: str
@@ -93,6 +106,14 @@ class FitResult:
     error_method: str = "sandwich"
     n_blocks: int = 1
     dispersion: float = 1.0
+    flags: tuple = ()
+    warnings: tuple = ()
+    held: tuple = ()
+
+    @property
+    def identified(self) -> bool:
+        """Whether every parameter is determined (no flag)."""
+        return not self.flags
 
     def predict(self, z):
         """Model occupancy at heights ``z`` (cm)."""
@@ -106,7 +127,7 @@ class FitResult:
         return {
             "model": self.model,
             "params": dict(self.params),
-            "errors": dict(self.errors),
+            "errors": {name: (e if math.isfinite(e) else None) for name, e in self.errors.items()},  # null: not determined
             "error_method": self.error_method,
             "n_blocks": self.n_blocks,
             "dispersion": self.dispersion,
@@ -114,6 +135,9 @@ class FitResult:
             "chi2_reduced": self.chi2_reduced,
             "n_points": self.n_points,
             "z_range_cm": list(self.z_range),
+            "flags": list(self.flags),
+            "warnings": list(self.warnings),
+            "held": list(self.held),
         }
 
 
@@ -274,21 +298,17 @@ def _r_squared(y, m):
     return 1.0 - float(np.sum((y - m) ** 2)) / ss_tot if ss_tot > 0 else float("nan")
 
 
-def _result(model_name, names, theta, cov, data: _Data, m, n_params, method):
-    errors = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    dispersion = data.dispersion()
-    return FitResult(
-        model_name,
-        {n: float(v) for n, v in zip(names, theta)},
-        {n: float(e) for n, e in zip(names, errors)},
-        _r_squared(data.y, m),
-        _chi2_reduced(data, m, n_params, dispersion),
-        int(data.z.size),
-        (float(data.z.min()), float(data.z.max())),
-        method,
-        int(data.n_blocks),
-        dispersion,
-    )
+def _result(model_name, names, theta, cov, data: _Data, m, n_params, method, diameter, held=()):
+    errors = dict(zip(names, (float(e) for e in np.sqrt(np.clip(np.diag(cov), 0.0, None)))))
+    params = {n: float(v) for n, v in zip(names, theta)}
+    z_range = (float(data.z.min()), float(data.z.max()))
+    found = identification.diagnose(model_name, params, errors, z_range, diameter, held)
+    for undetermined in found.values():
+        errors.update(dict.fromkeys(undetermined, math.nan))
+    warnings = tuple(identification.describe(flag, found[flag], model_name, params, z_range, diameter) for flag in found)
+    return FitResult(model_name, params, errors, _r_squared(data.y, m), _chi2_reduced(data, m, n_params, data.dispersion()),
+                     int(data.z.size), z_range, method, int(data.n_blocks), data.dispersion(),
+                     tuple(flag.value for flag in found), warnings, tuple(held))
 
 
 def fit_fermi(profile: Profile, mu: float | None = None) -> FitResult:
@@ -325,7 +345,7 @@ def fit_fermi(profile: Profile, mu: float | None = None) -> FitResult:
         cov2, method = _covariance(data, m, gradient)
         cov = np.zeros((3, 3))
         cov[np.ix_([0, 2], [0, 2])] = cov2  # μ is held: no variance
-        return _result("fermi", ("rho_c", "mu", "T_f"), theta, cov, data, m, 2, method)
+        return _result("fermi", ("rho_c", "mu", "T_f"), theta, cov, data, m, 2, method, profile.diameter, ("mu",))
     # μ may go far below the fitted layers, so that the fit can reach its Boltzmann limit (μ → −∞ with
     # ρ_c·exp(μ/T_f) fixed) on a dilute profile: 20 times the fitted height range below them.
     span = data.z.max() - data.z.min()
@@ -334,7 +354,7 @@ def fit_fermi(profile: Profile, mu: float | None = None) -> FitResult:
     theta = _maximise_likelihood(fermi, data, (rho_c0, mu0, t0), bounds, "fermi")
     m = fermi(data.z, *theta)
     cov, method = _covariance(data, m, _fermi_log_gradient(data.z, *theta))
-    return _result("fermi", ("rho_c", "mu", "T_f"), theta, cov, data, m, 3, method)
+    return _result("fermi", ("rho_c", "mu", "T_f"), theta, cov, data, m, 3, method, profile.diameter)
 
 
 def fit_boltzmann(profile: Profile) -> FitResult:
@@ -351,7 +371,7 @@ def fit_boltzmann(profile: Profile) -> FitResult:
                                  "boltzmann")
     m = boltzmann(data.z, *theta)
     cov, method = _covariance(data, m, _boltzmann_log_gradient(data.z, *theta))
-    return _result("boltzmann", ("rho_0", "T_f"), theta, cov, data, m, 2, method)
+    return _result("boltzmann", ("rho_0", "T_f"), theta, cov, data, m, 2, method, profile.diameter)
 
 
 def block_estimates(profile: Profile, fit: FitResult) -> np.ndarray:
@@ -369,7 +389,7 @@ def block_estimates(profile: Profile, fit: FitResult) -> np.ndarray:
         gradient = _fermi_log_gradient(data.z, *theta)
     else:
         gradient = _boltzmann_log_gradient(data.z, *theta)
-    free = np.array([fit.errors[name] > 0 or not (fit.model == "fermi" and name == "mu") for name in fit.params])
+    free = np.array([name not in fit.held for name in fit.params])
     g = gradient[:, free]
     m = np.maximum(fit.predict(data.z), _TINY)
     fisher = g.T @ (m[:, None] * g)

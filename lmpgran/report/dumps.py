@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import gc
 import json
+import math
 import os
 import sys
 import warnings
@@ -340,7 +341,7 @@ def _universe_without_topology(mda, files):
 
 
 def _fit(files, settings, read, prof, unit):
-    return DumpAnalysis(tuple(map(str, files)), settings, read, prof, *fit_both(prof), unit)
+    return DumpAnalysis(tuple(map(str, files)), settings, read, prof, *fit_both(prof, " ".join(map(str, files))), unit)
 
 
 def _jsonable(value):
@@ -382,6 +383,19 @@ def write_dump_analysis(analysis: DumpAnalysis, out_dir: str | Path) -> list[Pat
     return [out / PROFILE_CSV, out / FIT_JSON, out / PROFILE_PNG]
 
 
+def _pm(fit, name: str, unit: str = "") -> str:
+    """``"value ± error unit"``, or ``"value unit (not determined)"`` where the fit could not determine it."""
+    value, error = fit.params[name], fit.errors[name]
+    unit = f" {unit}" if unit else ""
+    if name in fit.held:
+        return f"{value:.4g}{unit} (held)"
+    return f"{value:.4g} ± {error:.2g}{unit}" if math.isfinite(error) else f"{value:.4g}{unit} (not determined)"
+
+
+def _flagged(fit) -> str:
+    return f" [flags: {', '.join(fit.flags)}]" if fit.flags else ""
+
+
 def format_dump_summary(analysis: DumpAnalysis) -> str:
     """A few lines for the terminal: what was read, with which settings, and the fits."""
     f, p = analysis.frames, analysis.profile
@@ -394,12 +408,11 @@ def format_dump_summary(analysis: DumpAnalysis) -> str:
                  f"{p.samples_per_block} frames, {p.particles:.4g} particles counted per frame")
     if analysis.fermi is not None:
         fe, bo = analysis.fermi, analysis.boltzmann
-        lines.append(f"Fermi: T_f = {fe.params['T_f']:.4g} ± {fe.errors['T_f']:.2g} {unit}, "
-                     f"μ = {fe.params['mu']:.4g} ± {fe.errors['mu']:.2g} {unit}, ρ_c = {fe.params['rho_c']:.3g}, "
-                     f"χ²ν = {fe.chi2_reduced:.3g}, R² = {fe.r_squared:.4f}")
-        lines.append(f"Boltzmann: T_f = {bo.params['T_f']:.4g} ± {bo.errors['T_f']:.2g} {unit}, "
+        lines.append(f"Fermi: T_f = {_pm(fe, 'T_f', unit)}, μ = {_pm(fe, 'mu', unit)}, ρ_c = {_pm(fe, 'rho_c')}, "
+                     f"χ²ν = {fe.chi2_reduced:.3g}, R² = {fe.r_squared:.4f}" + _flagged(fe))
+        lines.append(f"Boltzmann: T_f = {_pm(bo, 'T_f', unit)}, "
                      f"χ²ν = {bo.chi2_reduced:.3g} → {'Fermi' if fe.chi2_reduced < bo.chi2_reduced else 'Boltzmann'}"
-                     " fits better")
+                     " fits better" + _flagged(bo))
         lines.append(f"errors: within this one trajectory ({fe.error_method}; Poisson-likelihood fit); "
                      "independent realizations give the scatter between them")
     else:

@@ -9,6 +9,7 @@ per-point one (replicas aggregated by :func:`lmpgran.analysis.ensemble.aggregate
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,8 @@ from lmpgran.report.summary import (
     eq1a_takeoff_and_plate_mean,
 )
 
+logger = logging.getLogger(__name__)
+
 #: Columns printed by :func:`format_table` (all are in the CSV; :func:`summarize` adds any missing as NaN).
 TABLE_COLUMNS = [
     "Gamma",
@@ -50,6 +53,8 @@ TABLE_COLUMNS = [
 ]
 #: Columns :func:`format_table` adds when some run has them (the kinetic temperature).
 KINETIC_COLUMNS = ["T_kin x [cm]", "T_kin z [cm]", "T_kin z/x"]
+#: Columns :func:`format_table` adds when some run has them set: the fits' flags and the drift test's.
+FLAG_COLUMNS = ["Fermi flags", "Boltzmann flags", "drifting"]
 #: Columns :func:`format_table` adds when some point has more than one replica.
 ENSEMBLE_COLUMNS = ["replicas", "T_f err within [cm]", "T_f err ratio"]
 
@@ -94,14 +99,21 @@ class RunAnalysis:
     stationarity: stationarity.Stationarity | None = None
 
 
-def fit_both(prof: profiles.Profile) -> tuple[fits.FitResult | None, fits.FitResult | None, str]:
-    """(Fermi fit, Boltzmann fit, error text) of a profile; a fit that fails is None and the text says why."""
+def fit_both(prof: profiles.Profile, label: str = "") -> tuple[fits.FitResult | None, fits.FitResult | None, str]:
+    """(Fermi fit, Boltzmann fit, error text) of a profile; a fit that fails is None and the text says why.
+
+    A fit with parameters the profile does not determine (its ``flags``) is logged: one warning line per
+    flag, prefixed by ``label`` (the run id or the files).
+    """
     fermi = None
     try:
         fermi = fits.fit_fermi(prof)
-        return fermi, fits.fit_boltzmann(prof), ""
+        boltzmann = fits.fit_boltzmann(prof)
     except fits.FitError as err:
         return fermi, None, str(err)
+    for line in (*fermi.warnings, *boltzmann.warnings):
+        logger.warning("%s%s", f"{label}: " if label else "", line)
+    return fermi, boltzmann, ""
 
 
 def analyse_run(run_dir: str | Path, reference: str = "mean") -> RunAnalysis:
@@ -121,7 +133,7 @@ def analyse_run(run_dir: str | Path, reference: str = "mean") -> RunAnalysis:
     folder = RunFolder(run_dir)
     sp = folder.statepoint()
     prof = profiles.load_run(folder.path, reference)
-    fermi, boltz, error = fit_both(prof)
+    fermi, boltz, error = fit_both(prof, sp.run_id)
     obs = None
     if fermi is not None and boltz is not None and prof.n_blocks >= 3:
         try:
@@ -237,6 +249,7 @@ def format_table(table: pd.DataFrame) -> str:
     if "dimension" in table and set(table["dimension"].dropna()) - {2}:
         columns[1:1] = ["dimension", "Omega"]
     columns += [c for c in KINETIC_COLUMNS if c in table and table[c].notna().any()]
+    columns += [c for c in FLAG_COLUMNS if c in table and table[c].fillna("").astype(bool).any()]
     return table[columns].to_string(index=False, float_format=lambda v: f"{v:.4g}")
 
 
@@ -266,7 +279,7 @@ def headline(outcome) -> str:
         return f"{text} (analysis failed: {err})"
     if (fermi := summary.fermi) is not None:
         text += (f" T_f = {fermi.t_f:.3g} ± {fermi.t_f_err:.2g} cm  μ/(μ0 D) = {fermi.mu_over_mu0d:.3f}"
-                 f"  R² = {fermi.r_squared:.3f}")
+                 f"  R² = {fermi.r_squared:.3f}" + (f" [{fermi.flags}]" if fermi.flags else ""))
     if (c := summary.convergence) is not None:
         text += (f"  {summary.cycles_run:g} cycles, " + (f"not converged (error {c.t_f_relative_error:.3g} > target "
                  f"{c.target_error:g} at max_cycles)" if c.not_converged else

@@ -43,6 +43,9 @@ class FermiSummary:
         Close-packed occupancy ρ_c and its error (particles per layer / Ω).
     r_squared, chi2_reduced : float
         R² and reduced χ² of the fit.
+    flags : str
+        Why some parameters are not determined (:mod:`lmpgran.analysis.identification`; their errors are NaN),
+        ``"; "``-separated; "" when all are.
     """
 
     t_f: float
@@ -54,17 +57,18 @@ class FermiSummary:
     rho_c_err: float
     r_squared: float
     chi2_reduced: float
+    flags: str = ""
 
     COLUMNS = (("t_f", "T_f [cm]"), ("t_f_err", "T_f err [cm]"), ("mu", "mu [cm]"), ("mu_err", "mu err [cm]"),
                ("mu_over_mu0d", "mu/(mu0 D)"), ("rho_c", "rho_c"), ("rho_c_err", "rho_c err"),
-               ("r_squared", "R2 Fermi"), ("chi2_reduced", "chi2r Fermi"))
+               ("r_squared", "R2 Fermi"), ("chi2_reduced", "chi2r Fermi"), ("flags", "Fermi flags"))
 
     @classmethod
     def of(cls, fit: FitResult, mu0_d: float) -> FermiSummary:
         """From a Fermi :class:`~lmpgran.analysis.fits.FitResult` and μ0·D (cm)."""
         p, e = fit.params, fit.errors
         return cls(p["T_f"], e["T_f"], p["mu"], e["mu"], p["mu"] / mu0_d, p["rho_c"], e["rho_c"], fit.r_squared,
-                   fit.chi2_reduced)
+                   fit.chi2_reduced, "; ".join(fit.flags))
 
 
 @dataclass(frozen=True)
@@ -76,18 +80,22 @@ class BoltzmannSummary:
     t_f : float
         Its temperature (cm).
     r_squared, chi2_reduced : float
+    flags : str
+        As :class:`FermiSummary`'s.
     """
 
     t_f: float
     r_squared: float
     chi2_reduced: float
+    flags: str = ""
 
-    COLUMNS = (("t_f", "T_f Boltzmann [cm]"), ("r_squared", "R2 Boltzmann"), ("chi2_reduced", "chi2r Boltzmann"))
+    COLUMNS = (("t_f", "T_f Boltzmann [cm]"), ("r_squared", "R2 Boltzmann"), ("chi2_reduced", "chi2r Boltzmann"),
+               ("flags", "Boltzmann flags"))
 
     @classmethod
     def of(cls, fit: FitResult) -> BoltzmannSummary:
         """From a Boltzmann :class:`~lmpgran.analysis.fits.FitResult`."""
-        return cls(fit.params["T_f"], fit.r_squared, fit.chi2_reduced)
+        return cls(fit.params["T_f"], fit.r_squared, fit.chi2_reduced, "; ".join(fit.flags))
 
 
 @dataclass(frozen=True)
