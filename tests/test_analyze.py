@@ -22,6 +22,14 @@ def _counts(profile):
                                                     * profile.samples_per_block).astype(int).T.tolist()))
 
 
+def _reader_lines(stderr):
+    """The lines of ``stderr`` other than the fits' warnings (a dilute pour's Fermi fit is at its Boltzmann limit,
+    an LJ crystal's a step between layers: tests/test_identification.py), each of which must be one."""
+    lines = stderr.splitlines()
+    fit_lines = [line for line in lines if " fit at its Boltzmann limit" in line or " fit failed: " in line]
+    return [line for line in lines if line not in fit_lines]
+
+
 def _nonzero(counts):
     return {k: v for k, v in counts.items() if any(v)}
 
@@ -118,7 +126,7 @@ def test_cli_damaged_dump_strict_and_lenient(tmp_path):
     assert res.returncode == 2 and "truncated" in res.stderr and "line" in res.stderr and not (tmp_path / "x").exists()
     res = _cli(cut, "--lenient", "-o", tmp_path / "y")
     assert res.returncode == 0 and "8 frames read" in res.stdout
-    (line,) = res.stderr.splitlines()  # one line, without lmpgran's own source line
+    (line,) = _reader_lines(res.stderr)  # one line, without lmpgran's own source line
     assert line.startswith("lmpgran: warning: ") and "cut.lammpstrj: line" in line and "truncated" in line
 
 
@@ -186,7 +194,7 @@ def test_cli_repeated_step_warns_on_one_line_and_dedupes(tmp_path):
     for mode, counted in (("first", 5), ("last", 5), ("none", 6)):
         res = _cli(DATA / "repeat_step.lammpstrj", "--layer-width", "0.84", "--dedupe", mode, "-q", "-o", tmp_path / mode)
         assert res.returncode == 0, res.stderr
-        (line,) = res.stderr.splitlines()
+        (line,) = _reader_lines(res.stderr)
         assert line.startswith("lmpgran: warning: ") and "step 500 repeats at frame 3" in line
         assert f"{counted} frames read" in res.stdout
 
@@ -195,7 +203,7 @@ def test_cli_crlf_said_once_in_the_summary(tmp_path):
     crlf = tmp_path / "pour_crlf.lammpstrj"
     crlf.write_bytes((DATA / "pour.lammpstrj").read_bytes().replace(b"\n", b"\r\n"))
     res = _cli(crlf, "--skip-frames", "1", "-q", "-o", tmp_path / "c")
-    assert res.returncode == 0 and res.stderr == ""
+    assert res.returncode == 0 and _reader_lines(res.stderr) == []
     assert "9 frames read, 8 counted" in res.stdout and res.stdout.count("CRLF") == 1
     assert f"note: {crlf}: CRLF (Windows) line ends, read as LF" in res.stdout
 

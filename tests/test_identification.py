@@ -42,6 +42,7 @@ def test_a_dilute_pour_is_reported_at_the_boltzmann_limit(tmp_path, caplog):
     product = fermi.params["rho_c"] * math.exp(fermi.params["mu"] / fermi.params["T_f"])
     assert product == pytest.approx(boltzmann.params["rho_0"], rel=1e-2)
     assert boltzmann.identified
+    assert (round(fermi.params["mu"]), f"{fermi.params['rho_c']:.0e}", f"{product:.3g}") == (-84, "6e+07", "12.8")  # docs
     assert [r.message for r in caplog.records] == [f"{DATA / 'pour.lammpstrj'}: {fermi.warnings[0]}"]
     assert "Boltzmann limit" in fermi.warnings[0] and f"{product:.4g}" in fermi.warnings[0]
     done, payload = _analyze(tmp_path, "pour.lammpstrj")
@@ -59,6 +60,7 @@ def test_a_flat_gas_fails_both_fits_and_says_so(tmp_path):
     assert payload["boltzmann"]["params"]["T_f"] > payload["boltzmann"]["z_range_cm"][1]
     assert payload["fermi"]["flags"] == ["below-resolution"] and payload["fermi"]["errors"]["T_f"] is None
     assert "T_f = 223.6 L (not determined)" in done.stdout
+    assert np.diff(payload["boltzmann"]["z_range_cm"]).item() == 21  # docs/errors.md: 224 over 21 layers
     assert "exceeds the data's height range" in done.stderr and "below 0.1 of the layer width" in done.stderr
     assert "± 0 " not in done.stdout and "e-3" not in done.stdout
 
@@ -68,6 +70,7 @@ def test_zero_errors_are_flagged_not_printed(tmp_path):
     done, payload = _analyze(tmp_path, "liggghts_custom.liggghts")
     assert "below-resolution" in payload["fermi"]["flags"]
     assert payload["fermi"]["errors"]["T_f"] is None
+    assert payload["fermi"]["params"]["T_f"] / 0.01568 == pytest.approx(0.03, abs=0.005)  # D = 0.01568: 0.03 layers
     assert "± 0 " not in done.stdout and "not determined" in done.stdout
 
 

@@ -111,6 +111,7 @@ class Stationarity:
 
     @property
     def tested(self) -> bool:
+        """Whether the run had blocks enough for the test."""
         return self.height is not None or self.t_f is not None
 
     @property
@@ -127,7 +128,8 @@ class Stationarity:
         return "drifting: " + "; ".join(parts) + " over the two halves of the blocks" if parts else "stationary"
 
     def to_dict(self) -> dict:
-        out = {"drifting": self.drifting, "blocks": self.blocks}
+        """JSON-ready dict (a run manifest's ``stationarity``): the flag, the blocks and each series' halves."""
+        out: dict[str, object] = {"drifting": self.drifting, "blocks": self.blocks}
         for name, s in (("T_f", self.t_f), ("z", self.height)):
             if s is not None:
                 out[name] = {"first_cm": s.first, "second_cm": s.second, "t": s.t, "dof": s.dof, "rho": s.rho,
