@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from lmpgran.analysis import confinement, ensemble, fits, kinetic, observables, profiles, stationarity
+from lmpgran.analysis import confinement, ensemble, fits, kinetic, observables, pooled, profiles, stationarity
 from lmpgran.analysis.ensemble import count_range
 from lmpgran.io.runfolder import RunFolder, write_atomic
 from lmpgran.model.params import StatePoint
@@ -229,9 +229,11 @@ def has_replicas(table: pd.DataFrame) -> bool:
 def error_legend(table: pd.DataFrame) -> str:
     """One line saying what the table's error bars are and how many realizations stand behind them."""
     if has_replicas(table):
+        k = int(np.median(table["replicas"]))
         return (f"errors: T_f err = standard error of the mean between {count_range(table['replicas'])} replicas "
                 "per point; T_f err within = mean within-run error (fit over each run's blocks); "
-                "T_f err ratio = between-replica standard deviation / within-run error")
+                "T_f err ratio = between-replica standard deviation / within-run error (its median is "
+                f"{pooled.honest_median(k):.2f} for K = {k} when the within-run errors are honest)")
     blocks = table["blocks"] if "blocks" in table else pd.Series(dtype=float)
     return (f"errors: within one run per point (fit over its {count_range(blocks)} blocks); "
             "run with --replicas K for errors between independent realizations")
