@@ -176,6 +176,11 @@ def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(paper_r
     assert "## Beyond the paper: the contact damping" in text and "| 100 | 1000 | 2 |" in text
     assert "## How far one run's error bar can be trusted" in text
     assert "| paper_sine_n100_w4 | 2 |" in text
+    # the ratio table: the median honest errors give for K = 2, the pooled factor and the verdict on it
+    row = next(line for line in text.splitlines() if line.startswith("| paper_sine_n100_w4 | 2 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[4] == "0.67" and "(ν = 3)" in cells[5]
+    assert cells[7] in ("consistent", "within-run errors too small", "within-run errors too large")
     assert "## Confinement" in text
     tables = paper.paper_tables(tmp_path, "_quick")
     table, analyses = tables["paper_sine_n100_w4"]
