@@ -67,8 +67,9 @@ def _settled_detail(state, manifest: Manifest | None):
     if done := manifest.convergence:
         detail += (f", {done['cycles_run']:g} cycles, T_f error {done['relative_error']:.3g} "
                    + ("≤" if done["converged"] else "> (not converged)") + f" target {done['target_error']:g}")
-    if "ceiling-bound" in manifest.flags:
-        detail += ", ceiling-bound"
+    for flag in ("ceiling-bound", "drifting"):
+        if flag in manifest.flags or (flag == "drifting" and (done or {}).get("drifting")):
+            detail += f", {flag}"
     return detail
 
 

@@ -145,8 +145,10 @@ class Manifest:
         The files a finished run left.
     ceiling : Mapping or None
         The ceiling check the analysis added.
+    stationarity : Mapping or None
+        The drift test the analysis added (:mod:`lmpgran.analysis.stationarity`).
     flags : tuple of str
-        ``ceiling-bound``, …
+        ``ceiling-bound``, ``drifting``, …
     extra : Mapping
         What the manifest holds that these fields do not name (kept as written).
     schema_version : int
@@ -176,6 +178,7 @@ class Manifest:
     vibration: Mapping[str, Any] | None = None
     outputs: tuple[str, ...] | None = None
     ceiling: Mapping[str, Any] | None = None
+    stationarity: Mapping[str, Any] | None = None
     flags: tuple[str, ...] = ()
     extra: Mapping[str, Any] = field(default_factory=dict, metadata={"json": False})
     schema_version: int = SCHEMA_VERSION

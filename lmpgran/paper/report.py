@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from lmpgran.analysis import pooled
 from lmpgran.analysis.ensemble import count_range
 from lmpgran.errors import InputError
 from lmpgran.io.runfolder import SweepFolder, write_atomic
@@ -64,8 +65,9 @@ _SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"),
 
 def _length_context(tables: Tables) -> dict:
     """How long the runs ran: their cycles (per point, the replicas' mean), and for runs that stop when converged
-    the range of their targets and the points where a replica stopped at ``max_cycles`` instead."""
-    cycles, targets, not_converged = [], [], []
+    the range of their targets and the points where a replica stopped at ``max_cycles`` instead, and the points where
+    a replica drifts (:mod:`lmpgran.analysis.stationarity`)."""
+    cycles, targets, not_converged, drifting = [], [], [], []
     for stem, (t, _a) in tables.items():
         ran = t["cycles run"].fillna(t["cycles"]) if "cycles run" in t else t["cycles"]
         cycles.extend(ran.round())
@@ -75,6 +77,10 @@ def _length_context(tables: Tables) -> dict:
             swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
             for _, row in t[t["not converged"].fillna(False).astype(bool)].iterrows():
                 not_converged.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
+        if "drifting" in t:
+            swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
+            for _, row in t[t["drifting"].fillna(False).astype(bool)].iterrows():
+                drifting.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
     targets = pd.Series(targets, dtype=float)
     if targets.empty:
         target_range = None
@@ -84,17 +90,24 @@ def _length_context(tables: Tables) -> dict:
         target_range = f"{100 * targets.min():.2g}–{100 * targets.max():.2g} %"
     minimum = count_range(pd.concat([t["cycles"] for t, _a in tables.values()])) if tables else "?"
     return {"cycles_range": count_range(cycles), "minimum_range": minimum, "target_range": target_range,
-            "not_converged": not_converged}
+            "not_converged": not_converged, "drifting": drifting}
 
 
 def _ratio_rows(tables: Tables) -> list:
-    """Between-replica scatter over within-run error, per sweep (only where points have replicas)."""
+    """Between-replica scatter over within-run error, per sweep (only where points have replicas): its median and
+    range, the median honest errors give for the sweep's K, the pooled factor φ̂ and whether it is consistent with 1."""
     rows = []
     for stem, (t, _a) in tables.items():
         if "T_f err ratio" in t and (_replica_counts(t) > 1).any():
             r = t["T_f err ratio"].dropna()
             if not r.empty:
-                rows.append([stem, count_range(t["replicas"]), f"{r.median():.2f}", f"{r.min():.2f}–{r.max():.2f}"])
+                dispersion = pooled.sweep_dispersion(t)
+                test = pooled.honesty(dispersion)
+                low, high = dispersion.interval()
+                expected = pooled.honest_median(int(np.median(t["replicas"])))
+                rows.append([stem, count_range(t["replicas"]), f"{r.median():.2f}", f"{r.min():.2f}–{r.max():.2f}",
+                             f"{expected:.2f}", f"{dispersion.factor:.3g} [{low:.3g}, {high:.3g}] (ν = {dispersion.dof})",
+                             f"{test.p_value:.2g}", test.verdict])
     return rows
 
 

@@ -47,6 +47,11 @@ class Results:
         """The runs whose profile is shaped by the box's ceiling."""
         return [a for a in self.analyses if a.ceiling is not None and a.ceiling.bound]
 
+    @property
+    def drifting(self) -> list[RunAnalysis]:
+        """The runs whose blocks fail the drift test (not stationary)."""
+        return [a for a in self.analyses if a.stationarity is not None and a.stationarity.drifting]
+
 
 def write_table(table: pd.DataFrame, path: str | Path) -> Path:
     """Write a table as CSV under a temporary name, then rename (never half-written)."""
@@ -54,20 +59,34 @@ def write_table(table: pd.DataFrame, path: str | Path) -> Path:
     return Path(path)
 
 
-def record_ceiling(analysis: RunAnalysis) -> None:
-    """Add the ceiling check to a finished run's manifest (``ceiling``, and the flag ``ceiling-bound``), under the
-    folder's lock (left as it is while another process holds it: that one is running the point again)."""
-    if analysis.ceiling is None:
-        return
-    check = analysis.ceiling.to_dict()
+def record_checks(analysis: RunAnalysis) -> None:
+    """Add the ceiling check and the drift test to a finished run's manifest.
 
-    def add_check(manifest: Manifest) -> Manifest | None:
-        if not manifest.is_finished or manifest.ceiling == check:
+    They go in as ``ceiling``, ``stationarity`` and the flags ``ceiling-bound`` and ``drifting``, under the folder's
+    lock (the manifest is left as it is while another process holds it: that one is running the point again).
+    """
+    ceiling = analysis.ceiling.to_dict() if analysis.ceiling is not None else None
+    stationarity = analysis.stationarity
+    test = stationarity.to_dict() if stationarity is not None and stationarity.tested else None
+
+    def add_checks(manifest: Manifest) -> Manifest | None:
+        if not manifest.is_finished:
             return None
-        flags = tuple(sorted({*manifest.flags, "ceiling-bound"})) if check["bound"] else manifest.flags
-        return manifest.replace(ceiling=check, flags=flags)
+        flags = set(manifest.flags)
+        changes: dict = {}
+        if ceiling is not None and manifest.ceiling != ceiling:
+            changes["ceiling"] = ceiling
+            if ceiling["bound"]:
+                flags.add("ceiling-bound")
+        if test is not None:
+            if manifest.stationarity != test:
+                changes["stationarity"] = test
+            flags = flags | {"drifting"} if test["drifting"] else flags - {"drifting"}
+        if tuple(sorted(flags)) != tuple(manifest.flags):
+            changes["flags"] = tuple(sorted(flags))
+        return manifest.replace(**changes) if changes else None
 
-    RunFolder(analysis.run_dir).update_manifest(add_check)
+    RunFolder(analysis.run_dir).update_manifest(add_checks)
 
 
 def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, title: str | None = None) -> Results:
@@ -86,7 +105,7 @@ def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, t
         if a.kinetic is not None:
             write_table(a.kinetic.to_frame(), folder.file(RunFolder.KINETIC))
         write_fit_json(a, folder.file(RunFolder.FIT))
-        record_ceiling(a)
+        record_checks(a)
     return Results(table, replicas, analyses, written)
 
 

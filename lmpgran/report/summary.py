@@ -10,9 +10,10 @@ Lengths are in cm, like every length of a run folder; the column names carry the
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
-from lmpgran.analysis import confinement
+from lmpgran.analysis import confinement, stationarity
 from lmpgran.analysis.fits import FitResult
 from lmpgran.analysis.kinetic import BulkTemperature
 from lmpgran.analysis.observables import RunObservables
@@ -42,6 +43,9 @@ class FermiSummary:
         Close-packed occupancy ρ_c and its error (particles per layer / Ω).
     r_squared, chi2_reduced : float
         R² and reduced χ² of the fit.
+    flags : str
+        Why some parameters are not determined (:mod:`lmpgran.analysis.identification`; their errors are NaN),
+        ``"; "``-separated; "" when all are.
     """
 
     t_f: float
@@ -53,17 +57,18 @@ class FermiSummary:
     rho_c_err: float
     r_squared: float
     chi2_reduced: float
+    flags: str = ""
 
     COLUMNS = (("t_f", "T_f [cm]"), ("t_f_err", "T_f err [cm]"), ("mu", "mu [cm]"), ("mu_err", "mu err [cm]"),
                ("mu_over_mu0d", "mu/(mu0 D)"), ("rho_c", "rho_c"), ("rho_c_err", "rho_c err"),
-               ("r_squared", "R2 Fermi"), ("chi2_reduced", "chi2r Fermi"))
+               ("r_squared", "R2 Fermi"), ("chi2_reduced", "chi2r Fermi"), ("flags", "Fermi flags"))
 
     @classmethod
     def of(cls, fit: FitResult, mu0_d: float) -> FermiSummary:
         """From a Fermi :class:`~lmpgran.analysis.fits.FitResult` and μ0·D (cm)."""
         p, e = fit.params, fit.errors
         return cls(p["T_f"], e["T_f"], p["mu"], e["mu"], p["mu"] / mu0_d, p["rho_c"], e["rho_c"], fit.r_squared,
-                   fit.chi2_reduced)
+                   fit.chi2_reduced, "; ".join(fit.flags))
 
 
 @dataclass(frozen=True)
@@ -75,18 +80,22 @@ class BoltzmannSummary:
     t_f : float
         Its temperature (cm).
     r_squared, chi2_reduced : float
+    flags : str
+        As :class:`FermiSummary`'s.
     """
 
     t_f: float
     r_squared: float
     chi2_reduced: float
+    flags: str = ""
 
-    COLUMNS = (("t_f", "T_f Boltzmann [cm]"), ("r_squared", "R2 Boltzmann"), ("chi2_reduced", "chi2r Boltzmann"))
+    COLUMNS = (("t_f", "T_f Boltzmann [cm]"), ("r_squared", "R2 Boltzmann"), ("chi2_reduced", "chi2r Boltzmann"),
+               ("flags", "Boltzmann flags"))
 
     @classmethod
     def of(cls, fit: FitResult) -> BoltzmannSummary:
         """From a Boltzmann :class:`~lmpgran.analysis.fits.FitResult`."""
-        return cls(fit.params["T_f"], fit.r_squared, fit.chi2_reduced)
+        return cls(fit.params["T_f"], fit.r_squared, fit.chi2_reduced, "; ".join(fit.flags))
 
 
 @dataclass(frozen=True)
@@ -199,6 +208,30 @@ class ConvergenceSummary:
 
 
 @dataclass(frozen=True)
+class StationaritySummary:
+    """A run's drift test (:mod:`lmpgran.analysis.stationarity`): its two halves of blocks compared.
+
+    Attributes
+    ----------
+    drifting : bool
+        T_f or ⟨z⟩ differs between the halves (p below the test's level); False when not tested.
+    t_f_t, z_t : float
+        The halves' difference over its error, for T_f and for the profile's mean height (NaN when not tested).
+    """
+
+    drifting: bool
+    t_f_t: float
+    z_t: float
+
+    COLUMNS = (("drifting", "drifting"), ("t_f_t", "drift T_f t"), ("z_t", "drift z t"))
+
+    @classmethod
+    def of(cls, test: stationarity.Stationarity) -> StationaritySummary:
+        """From a :class:`~lmpgran.analysis.stationarity.Stationarity`."""
+        return cls(bool(test.drifting), *(s.t if s is not None else math.nan for s in (test.t_f, test.height)))
+
+
+@dataclass(frozen=True)
 class RunSummary:
     """One finished run's parameters and results: a row of the results table.
 
@@ -225,6 +258,8 @@ class RunSummary:
         For runs that stop when converged.
     kinetic : KineticSummary or None
         The bulk kinetic temperature (None for runs that recorded no velocities).
+    stationarity : StationaritySummary or None
+        The drift test (None when the profile was not tested).
     """
 
     statepoint: StatePoint
@@ -240,6 +275,7 @@ class RunSummary:
     cycles_run: float | None = None
     convergence: ConvergenceSummary | None = None
     kinetic: KineticSummary | None = None
+    stationarity: StationaritySummary | None = None
 
     @property
     def amplitude_over_diameter(self) -> float:
@@ -271,7 +307,8 @@ class RunSummary:
         row.update(confinement.table_columns(self.ceiling))
         if self.cycles_run is not None:
             row["cycles run"] = self.cycles_run
-        for group in (self.convergence, self.fermi, self.boltzmann, self.centre_of_mass, self.kinetic):
+        for group in (self.convergence, self.stationarity, self.fermi, self.boltzmann, self.centre_of_mass,
+                      self.kinetic):
             if group is not None:
                 row.update(_row(group, group.COLUMNS))
         return row
@@ -296,7 +333,8 @@ def convergence_of(manifest: Manifest | None) -> tuple[float | None, Convergence
 
 def _check_columns():
     """Every field of every group has its column (run at import: a missing one fails at once)."""
-    for group in (FermiSummary, BoltzmannSummary, CentreOfMassSummary, ConvergenceSummary, KineticSummary):
+    for group in (FermiSummary, BoltzmannSummary, CentreOfMassSummary, ConvergenceSummary, KineticSummary,
+                  StationaritySummary):
         if [f.name for f in fields(group)] != [name for name, _column in group.COLUMNS]:
             raise TypeError(f"{group.__name__}.COLUMNS does not name every field in order")
 
