@@ -13,6 +13,7 @@ import pytest
 from lmpgran.analysis import convergence, ensemble, fits, stationarity, synthetic
 from lmpgran.driver import status
 from lmpgran.report.summary import StationaritySummary
+from lmpgran.io.manifest import Manifest, RunState
 
 _TRUTH = synthetic.FermiTruth(0.95, 5.0, 0.25, 0.2, 4)  # dense, T_f/D = 1.25, μ/T_f = 20, 100 particles
 
@@ -103,8 +104,8 @@ def test_the_flag_is_a_results_column_any_replica_sets_and_status_shows_it():
     assert bool(row["drifting"])
     assert [c for _f, c in StationaritySummary.COLUMNS] == ["drifting", "drift T_f t", "drift z t"]
     manifest = {"status": "finished", "timings": {"wall_s": 1.0}, "attempts": [{}], "flags": ["drifting"]}
-    assert status._settled_detail("finished", manifest).endswith(", drifting")
+    assert status._settled_detail(RunState.FINISHED, Manifest.from_dict(manifest)).endswith(", drifting")
     live = {"status": "finished", "timings": {"wall_s": 1.0}, "attempts": [{}],
             "convergence": {"cycles_run": 900, "relative_error": 0.01, "converged": False, "target_error": 0.03,
                             "drifting": True}}
-    assert "drifting" in status._settled_detail("finished", live)
+    assert "drifting" in status._settled_detail(RunState.FINISHED, Manifest.from_dict(live))
