@@ -40,7 +40,7 @@ from lmpgran.model import params
 
 def timed_sweep(spec, root, workers):
     t0 = time.perf_counter()
-    outcomes = sweep.run_sweep(spec, root=root, workers=workers, progress=False)
+    outcomes = sweep.run_sweep(spec, root, executor=sweep.LocalPool(workers), progress=False)
     wall = time.perf_counter() - t0
     failed = [o for o in outcomes if not o.done]
     if failed:

@@ -31,7 +31,7 @@ from lmpgran.driver import sweep
 
 def time_sweep(spec, root, workers, dask=None):
     t0 = time.perf_counter()
-    outcomes = sweep.run_sweep(spec, root=root, workers=workers, progress=False, dask=dask)
+    outcomes = sweep.run_sweep(spec, root, executor=sweep.DaskCluster(dask, workers), progress=False)
     wall = time.perf_counter() - t0
     if not all(o.status == "finished" for o in outcomes):
         raise SystemExit(f"a run did not finish: {[o.error for o in outcomes if not o.done]}")

@@ -94,7 +94,7 @@ def main(argv=None):
     base = {"n_particles": 100, "columns": 4, "waveform": "sine", "cycles": args.cycles,
             "transient_cycles": args.cycles // 20, "block_cycles": max(5, args.cycles // 100)}
     spec = sweep.SweepSpec("engines", base, {"engine": ["lammps", "liggghts"], "gamma": list(GAMMAS)})
-    outcomes = sweep.run_sweep(spec, root=root, progress=True)
+    outcomes = sweep.run_sweep(spec, root, progress=True)
     rows = [("engine", o.statepoint.engine, o.statepoint.gamma, o.run_dir) for o in outcomes]
     folders = []
     for variant in ("sphere", "liggghts_laws", "liggghts_normal_viscous_friction"):

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from lmpgran import cli
 from lmpgran.driver import runner, sweep
+from lmpgran.driver.options import RunOptions
 from lmpgran.model.params import StatePoint
 
 HERE = Path(__file__).resolve().parent / "bed"
@@ -33,11 +34,11 @@ def main(argv=None) -> None:
     root = Path(args.root or tempfile.mkdtemp(prefix="lmpgran-bed-images-"))
     HERE.mkdir(exist_ok=True)
     spec = sweep.builtin_spec("bed_snapshot_quick")
-    (outcome,) = sweep.run_sweep(spec, root=root, workers=1, progress=False)
+    (outcome,) = sweep.run_sweep(spec, root, executor=sweep.LocalPool(1), progress=False)
     run_2d = outcome.run_dir
     sp = StatePoint(**BED_3D)
     run_3d = root / "bed_3d" / sp.run_id
-    runner.run(sp, run_3d, dump_every=spec.dump_every, progress=False)
+    runner.run(sp, run_3d, RunOptions(dump_every=spec.dump_every), progress=False)
     frames = 20 * 20 + 1  # 20 cycles of 20 frames and the last one
     for argv_ in (["snapshot", run_2d, "-o", HERE / "snapshot_2d.png"],
                   ["snapshot", run_3d, "-o", HERE / "snapshot_3d.png"],

@@ -31,9 +31,10 @@ def mpiexec_executable() -> str | None:
 def kill_after_checkpoint(sp, run_dir, min_step, dump_every=500):
     """Run ``sp`` in another process (checkpoint every block) and ``kill -9`` it once a
     checkpoint at vibration step ≥ ``min_step`` is recorded; returns that checkpoint's step."""
-    code = (f"from lmpgran.driver import runner; from lmpgran.model.params import StatePoint; "
-            f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(run_dir)!r}, checkpoint_every=1, "
-            f"dump_every={dump_every!r}, progress=False)")
+    code = (f"from lmpgran.driver import runner; from lmpgran.driver.options import RunOptions; "
+            f"from lmpgran.model.params import StatePoint; "
+            f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(run_dir)!r}, "
+            f"RunOptions(checkpoint_every=1, dump_every={dump_every!r}), progress=False)")
     proc = subprocess.Popen([sys.executable, "-c", code])
     deadline = time.time() + 120
     while time.time() < deadline:

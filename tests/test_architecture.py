@@ -26,6 +26,10 @@ ALLOWED = {
     "paper": {"errors", "model", "io", "engines", "analysis", "plot", "report", "driver"},
     "cli": {"errors", "model", "io", "engines", "analysis", "driver", "plot", "report", "paper"},
 }
+#: ``lmpgran.progress`` (the progress setting and its bars) sits beside ``errors``: any package may show progress.
+ALLOWED["progress"] = set()
+for _allowed in ALLOWED.values():
+    _allowed.add("progress")
 MAX_LINES = 500
 
 

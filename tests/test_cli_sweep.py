@@ -49,10 +49,10 @@ def _spec(tmp_path, **grid):
 @pytest.mark.slow
 def test_sweep_runs_then_reuses(tmp_path):
     spec = _spec(tmp_path)
-    first = sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False)
+    first = sweep.run_sweep(spec, tmp_path, executor=sweep.LocalPool(2), progress=False)
     assert [o.status for o in first] == ["finished", "finished"]
     mtimes = {o.run_dir: (o.run_dir / "manifest.json").stat().st_mtime_ns for o in first}
-    again = sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False)
+    again = sweep.run_sweep(spec, tmp_path, executor=sweep.LocalPool(2), progress=False)
     assert [o.status for o in again] == ["reused", "reused"]
     assert all((o.run_dir / "manifest.json").stat().st_mtime_ns == mtimes[o.run_dir] for o in again)
     assert all(RunFolder(o.run_dir).is_finished(o.statepoint.run_id) for o in again)

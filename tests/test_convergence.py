@@ -12,6 +12,7 @@ from helpers import SHORT
 
 from lmpgran.analysis import convergence
 from lmpgran.driver import runner
+from lmpgran.driver.options import RunOptions
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import runlength
@@ -59,22 +60,23 @@ def test_a_sweep_run_that_ran_past_its_cycles_is_finished_to_status_and_reused_b
     from lmpgran.driver import damage, sweep
 
     spec = sweep.SweepSpec("past", {**BASE, "target_error": 0.001, "max_cycles": 40}, {"gamma": [2.5]})
-    first = sweep.run_sweep(spec, root=tmp_path, workers=1, progress=False)
+    first = sweep.run_sweep(spec, tmp_path, executor=sweep.LocalPool(1), progress=False)
     run_dir = first[0].run_dir
     manifest = RunFolder(run_dir).read_manifest()
     assert manifest["vibration"]["blocks"] == 6 > first[0].statepoint.n_blocks
     assert damage.damage(RunFolder(run_dir)) is None
     assert cli.main(["status", str(tmp_path / "past")]) == 0
     assert "1 finished" in capsys.readouterr().out
-    again = sweep.run_sweep(spec, root=tmp_path, workers=1, progress=False)
+    again = sweep.run_sweep(spec, tmp_path, executor=sweep.LocalPool(1), progress=False)
     assert again[0].status == "reused" and not list((tmp_path / "past").glob("*.damaged-*"))
     assert RunFolder(run_dir).read_manifest()["attempts"] == manifest["attempts"]
 
 
 def _run_in_child(sp, run_dir):
-    code = (f"import json; from lmpgran.driver import runner; from lmpgran.model.params import StatePoint; "
+    code = (f"import json; from lmpgran.driver import runner; from lmpgran.driver.options import RunOptions; "
+            f"from lmpgran.model.params import StatePoint; "
             f"runner.run(StatePoint.from_dict(json.loads({json.dumps(sp.to_dict())!r})), {str(run_dir)!r}, "
-            f"progress=False, reuse=True)")
+            f"RunOptions(reuse=True), progress=False)")
     return subprocess.Popen([sys.executable, "-c", code])
 
 
@@ -95,12 +97,12 @@ def test_an_extension_killed_and_resumed_equals_an_uninterrupted_run(tmp_path):
     child.send_signal(signal.SIGKILL)
     child.wait()
     assert RunFolder(run_dir).state() == runfolder.INTERRUPTED
-    manifest = runner.run(tighter, run_dir, progress=False, reuse=True)
+    manifest = runner.run(tighter, run_dir, RunOptions(reuse=True), progress=False)
     steps = [a["resumed_from_step"] for a in manifest["attempts"]]
     assert steps[0] == 0 and steps[1] == start and steps[2] > start  # extended, then resumed: never rerun
     assert manifest["vibration"]["cycles"] == pytest.approx(tighter.max_cycles)
     reference = tmp_path / "reference"
-    runner.run(tighter.at_length(tighter.max_cycles), reference, progress=False, checkpoint_every=1)
+    runner.run(tighter.at_length(tighter.max_cycles), reference, RunOptions(checkpoint_every=1), progress=False)
     for name in ("layers_mean.txt", "layers_floor.txt", "layers_lowest.txt", "com.txt"):
         assert data(run_dir / name) == data(reference / name), name
 
@@ -110,7 +112,7 @@ def test_a_finished_run_is_reused_when_it_meets_the_target_and_extended_when_not
     sp = StatePoint(**BASE, target_error=0.5)
     first = runner.run(sp, tmp_path / "run", progress=False)
     assert first["convergence"]["converged"]
-    assert runner.run(sp, tmp_path / "run", progress=False, reuse=True).get("reused")
+    assert runner.run(sp, tmp_path / "run", RunOptions(reuse=True), progress=False).get("reused")
     assert runlength.satisfies(first, StatePoint(**BASE, target_error=0.9))
     assert not runlength.satisfies(first, StatePoint(**BASE, target_error=first["convergence"]["relative_error"] / 2))
 

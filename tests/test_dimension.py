@@ -14,6 +14,7 @@ from helpers import lmp_executable
 from lmpgran import cli, engines
 from lmpgran.analysis import profiles
 from lmpgran.driver import runner
+from lmpgran.driver.options import RunOptions
 from lmpgran.model import geometry, theory
 from lmpgran.model.params import StatePoint
 from lmpgran.report import runs
@@ -245,10 +246,10 @@ def test_a_killed_3d_run_resumes_as_if_uninterrupted(tmp_path, engine, relax_fri
     sp = StatePoint(gamma=2.5, engine=engine, waveform="triangle", relax_friction=relax_friction,
                     **{**BED3D, "cycles": 12})
     full, cut = tmp_path / "full", tmp_path / "cut"
-    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    runner.run(sp, full, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     kill_after_checkpoint(sp, cut, 2 * sp.block_steps)
     step = RunFolder(cut).read_checkpoint()["step"]
-    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
     name = engines.get(engine).dump_name()
     frames = lambda p: [(int(b.split(b"\n", 1)[0]), b) for b in p.read_bytes().split(b"ITEM: TIMESTEP\n")[1:]]

@@ -16,6 +16,7 @@ import pytest
 
 from lmpgran.analysis import profiles
 from lmpgran.driver import runner
+from lmpgran.driver.options import RunOptions
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder, SweepFolder
 from lmpgran.model.params import StatePoint
@@ -245,13 +246,13 @@ def test_a_full_disk_fails_the_point_with_one_line_and_the_manifest_stays_valid(
 
     monkeypatch.setattr(runfolder, "write_atomic", full)
     with pytest.raises(Exception) as err:
-        runner.run(sp, folder.path, checkpoint_every=1, progress=False)
+        runner.run(sp, folder.path, RunOptions(checkpoint_every=1), progress=False)
     assert str(err.value).startswith("no space left on device: ") and str(err.value).endswith(RunFolder.CHECKPOINT)
     manifest = folder.read_manifest()
     assert manifest is not None and manifest["attempts"][-1]["status"] == runfolder.FAILED  # valid JSON
     assert manifest["error"].startswith("no space left on device") and folder.state() == runfolder.INTERRUPTED
     monkeypatch.setattr(runfolder, "write_atomic", real)
-    rerun = runner.run(sp, folder.path, checkpoint_every=1, progress=False)  # space freed: it runs
+    rerun = runner.run(sp, folder.path, RunOptions(checkpoint_every=1), progress=False)  # space freed: it runs
     assert rerun["status"] == runfolder.FINISHED
     assert SweepFolder(tmp_path).runs()[0].is_finished(sp.run_id)
 

@@ -12,6 +12,7 @@ from helpers import lmp_executable
 from lmpgran import engines
 from lmpgran.analysis import kinetic
 from lmpgran.driver import runner
+from lmpgran.driver.options import RunOptions
 from lmpgran.engines import lammps
 from lmpgran.engines.base import BlockMoments
 from lmpgran.io import dump, lammps_output
@@ -97,7 +98,7 @@ def run_3d_with_dump(tmp_path_factory):
     sp = StatePoint(gamma=2.5, dimension=3, n_particles=48, columns=4, columns_y=3, cycles=8, transient_cycles=2,
                     block_cycles=2)
     run_dir = tmp_path_factory.mktemp("kin3d") / sp.run_id
-    runner.run(sp, run_dir, dump_every=sp.sample_every, progress=False)
+    runner.run(sp, run_dir, RunOptions(dump_every=sp.sample_every), progress=False)
     return sp, run_dir
 
 

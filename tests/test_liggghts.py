@@ -20,6 +20,7 @@ from helpers import SHORT, kill_after_checkpoint
 from lmpgran import engines, errors
 from lmpgran.analysis import profiles
 from lmpgran.driver import runner
+from lmpgran.driver.options import RunOptions
 from lmpgran.engines import liggghts, liggghts_env, liggghts_params
 from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
@@ -261,12 +262,12 @@ def test_liggghts_bed_that_never_settles_is_a_relaxation_error(tmp_path):
 def test_killed_liggghts_run_resumes_from_its_checkpoint(tmp_path):
     sp = StatePoint(**{**LIGGGHTS, "cycles": 40})
     full = tmp_path / "full"
-    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    runner.run(sp, full, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
     assert RunFolder(cut).state() == runfolder.INTERRUPTED
     step = RunFolder(cut).read_checkpoint()["step"]
-    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     assert manifest["status"] == "finished"
     assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
     assert (cut / "in.resume.liggghts").exists()
@@ -286,14 +287,14 @@ def test_a_liggghts_run_whose_latest_checkpoint_is_damaged_resumes_from_the_one_
     """The same protocol as LAMMPS's: the latest restart file cut, the run resumes from the checkpoint before it."""
     sp = StatePoint(**{**LIGGGHTS, "cycles": 40})
     full = tmp_path / "full"
-    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    runner.run(sp, full, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
     latest, previous = RunFolder(cut).checkpoints()
     assert latest.intact and previous.intact and previous.step < latest.step
     restart = cut / RunFolder.restart_name(latest.step)
     os.truncate(restart, restart.stat().st_size // 2)
-    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, previous.step]
     assert manifest["attempts"][-1]["checkpoint_damaged"].endswith(f"resuming from step {previous.step}")
     assert list(cut.glob(f"{restart.name}.damaged-*")) and f"restart.{previous.step}.bin" in (

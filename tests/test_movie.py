@@ -19,6 +19,7 @@ from PIL import Image
 
 from lmpgran import cli, paper
 from lmpgran.driver import sweep
+from lmpgran.driver.options import RunOptions
 from lmpgran.errors import ParameterError
 from lmpgran.io import dump
 from lmpgran.io.runfolder import RunFolder
@@ -40,7 +41,7 @@ def root_2d(tmp_path_factory):
     root = tmp_path_factory.mktemp("movie")
     spec = sweep.parse_spec({"name": f"{paper.SNAPSHOT}_quick", "dump_every": DUMP_EVERY, "base": SMALL,
                              "grid": {"gamma": [2.0]}})
-    (outcome,) = sweep.run_sweep(spec, root=root, workers=1, progress=False)
+    (outcome,) = sweep.run_sweep(spec, root, executor=sweep.LocalPool(1), progress=False)
     assert outcome.done, outcome.error
     return root
 
@@ -58,7 +59,7 @@ def run_3d(tmp_path_factory):
 
     sp = StatePoint(dimension=3, n_particles=32, **{k: v for k, v in SMALL.items() if k != "n_particles"})
     run_dir = tmp_path_factory.mktemp("movie3d") / sp.run_id
-    runner.run(sp, run_dir, dump_every=DUMP_EVERY, progress=False)
+    runner.run(sp, run_dir, RunOptions(dump_every=DUMP_EVERY), progress=False)
     return run_dir
 
 

@@ -12,6 +12,7 @@ from helpers import SHORT
 from lmpgran import errors
 from lmpgran.analysis import ensemble
 from lmpgran.driver import runner, sweep
+from lmpgran.driver.options import RunOptions
 from lmpgran.engines import liggghts_params
 from lmpgran.model import params
 from lmpgran.model.params import ParameterError, StatePoint
@@ -67,7 +68,7 @@ def test_two_replicas_differ_and_one_replica_twice_is_identical(tmp_path):
     runs = {}
     for name, point in (("a", sp), ("a again", sp), ("b", other)):
         runs[name] = tmp_path / name.replace(" ", "_")
-        runner.run(point, runs[name], progress=False, checkpoint_every=None)
+        runner.run(point, runs[name], RunOptions(checkpoint_every=None), progress=False)
     for out in ("layers_mean.txt", "com.txt"):
         assert filecmp.cmp(runs["a"] / out, runs["a again"] / out, shallow=False), out
         assert not filecmp.cmp(runs["a"] / out, runs["b"] / out, shallow=False), out
@@ -159,6 +160,6 @@ def test_liggghts_replicas_run_and_differ(tmp_path):
     runs = []
     for r in (1, 2):
         sp = StatePoint(engine="liggghts", gamma=2.0, replica=r, **SHORT)
-        runner.run(sp, tmp_path / str(r), progress=False, checkpoint_every=None)
+        runner.run(sp, tmp_path / str(r), RunOptions(checkpoint_every=None), progress=False)
         runs.append(tmp_path / str(r) / "samples.liggghts")
     assert runs[0].read_bytes() != runs[1].read_bytes()

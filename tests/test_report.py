@@ -31,7 +31,8 @@ def paper_root(tmp_path_factory):
         ("beyond_3d_n400_w4_quick", {"dimension": 3, "n_particles": 96, "columns": 4, "waveform": "sine"},
          {"gamma": [2.0, 3.0]}),
     ):
-        outcomes = sweep.run_sweep(sweep.SweepSpec(name, {**base, **TINY}, grid), root=root, workers=2, progress=False)
+        outcomes = sweep.run_sweep(sweep.SweepSpec(name, {**base, **TINY}, grid), root, executor=sweep.LocalPool(2),
+                                   progress=False)
         assert all(o.done for o in outcomes)
     return root
 
@@ -166,7 +167,7 @@ def test_report_on_replicas_gives_ensemble_intervals_and_the_ratio_table(paper_r
                                  replicas=2),
                  sweep.SweepSpec("beyond_stiffness_quick", {**bed, "gamma": 2.5},
                                  {"stiffness": [1e6, 1e7], "mass": [4.188e-3]}, replicas=2)):
-        assert all(o.done for o in sweep.run_sweep(spec, root=tmp_path, workers=2, progress=False))
+        assert all(o.done for o in sweep.run_sweep(spec, tmp_path, executor=sweep.LocalPool(2), progress=False))
     res = subprocess.run([sys.executable, "-m", "lmpgran", "report", "--no-run", "--root", str(tmp_path), "-q"],
                          capture_output=True, text=True, check=False)
     assert res.returncode == 0, res.stderr

@@ -14,6 +14,7 @@ from helpers import SHORT, kill_after_checkpoint
 from lmpgran import cli, engines
 from lmpgran.analysis import profiles
 from lmpgran.driver import runner, sweep
+from lmpgran.driver.options import RunOptions
 from lmpgran.engines import render
 from lmpgran.io import checkpoints, runfolder
 from lmpgran.io.runfolder import RunFolder
@@ -64,12 +65,12 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path, waveform):
     """kill -9 after a checkpoint; the next attempt resumes there and repeats the uninterrupted run."""
     sp = StatePoint(waveform=waveform, **{**SHORT, "cycles": 40})
     full = tmp_path / "full"
-    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    runner.run(sp, full, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
     assert RunFolder(cut).state() == runfolder.INTERRUPTED  # manifest says running, nobody holds the lock
     step = RunFolder(cut).read_checkpoint()["step"]
-    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     assert manifest["status"] == "finished"
     assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
     assert not list(cut.glob("restart.*.bin")) and not (cut / "checkpoint.json").exists()
@@ -93,7 +94,7 @@ def uninterrupted_sine(tmp_path_factory):
     """A sine run of 40 cycles with a checkpoint every block, run through: (StatePoint, folder)."""
     sp = StatePoint(**{**SHORT, "cycles": 40})
     full = tmp_path_factory.mktemp("uninterrupted") / "full"
-    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    runner.run(sp, full, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     return sp, full
 
 
@@ -117,7 +118,7 @@ def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, un
         (cut / RunFolder.CHECKPOINT).write_text('{"step": 12')
         what = f"the latest checkpoint damaged ({cut / RunFolder.CHECKPOINT}: not JSON ("
     assert RunFolder(cut).state() == runfolder.INTERRUPTED and RunFolder(cut).damage() is None
-    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     [line] = [ln for ln in capsys.readouterr().err.splitlines() if "damaged" in ln]
     assert line.startswith(f"{sp.run_id}: {what}") and line.endswith(f"), resuming from step {previous.step}")
     assert manifest["status"] == "finished" and manifest["attempts"][-1]["checkpoint_damaged"] == line
@@ -195,8 +196,8 @@ def test_sweep_killed_midway_resumes(tmp_path):
             assert manifest["attempts"][-1]["resumed_from_step"] == checkpoint_steps[d.name]  # not rerun from zero
 
     # an uninterrupted sweep with the same seeds gives the same profiles
-    clean = sweep.run_sweep(sweep.parse_spec(SPEC), root=tmp_path / "clean", workers=2, progress=False,
-                            checkpoint_every=1)
+    clean = sweep.run_sweep(sweep.parse_spec(SPEC), tmp_path / "clean", RunOptions(checkpoint_every=1),
+                            sweep.LocalPool(2), progress=False)
     for outcome, d in zip(clean, dirs):  # bit for bit: one process per run, same seeds, resumed or not
         np.testing.assert_array_equal(profiles.load_run(outcome.run_dir).occupancy_blocks,
                                       profiles.load_run(d).occupancy_blocks)
@@ -223,8 +224,8 @@ def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
 def test_dask_local_cluster_matches_local_pool(tmp_path):
     import distributed  # noqa: F401 -- in the test extra: without it this fails, it does not skip
     spec = sweep.parse_spec({**SPEC, "name": "dask", "base": {**SHORT, "cycles": 20}, "grid": {"gamma": [2.0, 3.0]}})
-    local = sweep.run_sweep(spec, root=tmp_path / "local", workers=2, progress=False)
-    on_dask = sweep.run_sweep(spec, root=tmp_path / "dask", workers=2, progress=False, dask="local")
+    local = sweep.run_sweep(spec, tmp_path / "local", executor=sweep.LocalPool(2), progress=False)
+    on_dask = sweep.run_sweep(spec, tmp_path / "dask", executor=sweep.DaskCluster("local", 2), progress=False)
     assert [o.status for o in on_dask] == ["finished", "finished"]
     for a, b in zip(local, on_dask):
         np.testing.assert_array_equal(profiles.load_run(a.run_dir).occupancy_blocks,

@@ -12,9 +12,17 @@ from lmpgran.errors import EngineRunError, EngineUnavailableError, RunInterrupte
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import params
 
-_EXIT_BAD_INPUT = 2
+#: Exit status of bad input (the status of :class:`lmpgran.errors.ParameterError`).
+EXIT_BAD_INPUT = 2
 #: OSErrors that mean a path given is wrong (bad input), not that the machine failed.
-_BAD_PATH_ERRNOS = {errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EACCES, errno.ENAMETOOLONG}
+BAD_PATH_ERRNOS = frozenset({errno.ENOENT, errno.ENOTDIR, errno.EISDIR, errno.EACCES, errno.ENAMETOOLONG})
+
+
+def _progress(args):
+    """The command's progress setting: bars unless ``-q`` (and per-run bars with ``sweep --run-bars``)."""
+    from lmpgran.progress import Progress
+
+    return Progress(bars=not args.quiet, run_bars=getattr(args, "run_bars", False))
 
 
 def _base_type(kind):
@@ -75,17 +83,18 @@ def _print_collisions(sp, engine):
 def _cmd_run(args):
     from lmpgran import engines, report
     from lmpgran.driver import runner
+    from lmpgran.driver.options import RunOptions
 
     sp = _statepoint_from_args(args)
     engine = engines.get(sp.engine)
     run_dir = Path(args.output) if args.output else Path("runs") / "single" / sp.run_id
     if engine.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
-        return runner.run(sp, run_dir, dump_every=args.dump_every, progress=False).get("exit_status", 0)
+        return runner.run(sp, run_dir, RunOptions(dump_every=args.dump_every), progress=False).get("exit_status", 0)
     print(f"run {sp.run_id}: {sp.dimension}D, Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, Ω = {sp.degeneracy}, "
           f"dt = {sp.timestep:.4g} s → {run_dir}")
     _print_collisions(sp, engine)
     try:
-        manifest = runner.run(sp, run_dir, dump_every=args.dump_every, progress=not args.quiet)
+        manifest = runner.run(sp, run_dir, RunOptions(dump_every=args.dump_every), _progress(args))
     except (EngineRunError, EngineUnavailableError) as err:
         print(f"lmpgran: error: {err}", file=sys.stderr)
         return 1
@@ -103,9 +112,10 @@ def _cmd_run(args):
 
 
 def _cmd_sweep(args):
-    from tqdm import tqdm
-
+    from lmpgran import progress
     from lmpgran.driver import sweep
+    from lmpgran.driver.executors import executor_of
+    from lmpgran.driver.options import RunOptions
     from lmpgran.report import outputs
     from lmpgran.report.runs import headline
 
@@ -113,14 +123,13 @@ def _cmd_sweep(args):
     if args.replicas is not None:
         spec = spec.with_replicas(args.replicas)
     points = spec.statepoints()
+    executor = executor_of(args.workers, args.dask, _tls_option(args))
     where = f" on Dask ({args.dask})" if args.dask else ""
     per_point = f" ({len(points) // spec.replicas} points × {spec.replicas} replicas)" if spec.replicas > 1 else ""
     print(f"sweep {spec.name!r}: {len(points)} runs{per_point} → {Path(args.root) / spec.name}{where}")
-    outcomes = sweep.run_sweep(spec, root=args.root, workers=args.workers, progress=not args.quiet,
-                               dump_every=args.dump_every, checkpoint_every=args.checkpoint_every or None,
-                               dask=args.dask, retry_failed=args.retry_failed, run_bars=args.run_bars,
-                               tls=_tls_option(args),
-                               on_outcome=lambda o: tqdm.write(headline(o)))
+    options = RunOptions(dump_every=args.dump_every, checkpoint_every=args.checkpoint_every or None)
+    outcomes = sweep.run_sweep(spec, args.root, options, executor, progress=_progress(args),
+                               retry_failed=args.retry_failed, on_outcome=lambda o: progress.write(headline(o)))
     sweep_dir = Path(args.root) / spec.name
     failed = [o for o in outcomes if not o.done]
     if done := [o for o in outcomes if o.done]:
@@ -129,8 +138,7 @@ def _cmd_sweep(args):
         _print_results(results)
         print(f"\nwrote {sweep_dir / outputs.RESULTS} (one row per state point), {sweep_dir / outputs.REPLICAS} "
               f"(one row per run) and {sweep_dir / outputs.PROFILES}")
-    counts = {s: sum(o.status == s for o in outcomes)
-              for s in ("finished", "resumed", "reused", "failed", "skipped", "interrupted")}
+    counts = {s.value: sum(o.status == s for o in outcomes) for s in sweep.Outcome}
     print(f"{len(outcomes)} runs: {counts['finished']} run, {counts['resumed']} resumed, {counts['reused']} reused, "
           f"{counts['failed'] + counts['skipped']} failed"
           + (f" ({counts['skipped']} earlier; rerun them with --retry-failed)" if counts["skipped"] else "")
@@ -148,7 +156,7 @@ def _cmd_sweep(args):
 
 def _tls_option(args):
     """--tls-ca-file, --tls-cert, --tls-key: all three, or none."""
-    from lmpgran.driver.sweep import DaskTLS
+    from lmpgran.driver.executors import DaskTLS
 
     given = {name: getattr(args, f"tls_{name}") for name in ("ca_file", "cert", "key")}
     if not any(given.values()):
@@ -182,7 +190,7 @@ def _cmd_jump(args):
     spec = jump.jump_spec(gammas, args.waveform, {"cycles": args.cycles, "transient_cycles": transient,
                                                   "block_cycles": max(1, min(20, (args.cycles - transient) // 2))})
     print(f"jump: {len(spec.statepoints())} single-ball runs → {Path(args.root) / spec.name}")
-    outcomes = sweep.run_sweep(spec, root=args.root, workers=args.workers, progress=not args.quiet)
+    outcomes = sweep.run_sweep(spec, args.root, executor=sweep.LocalPool(args.workers), progress=_progress(args))
     done = [o.run_dir for o in outcomes if o.done]
     failed = [o for o in outcomes if not o.done]
     for o in failed:
@@ -212,7 +220,7 @@ def _cmd_report(args):
         def sweep_done(name, done, seconds):
             print(f"{name}: {len(done)} runs ({sum(not o.done for o in done)} failed) in {seconds:.0f} s", flush=True)
 
-        outcomes = paper.run_all(args.root, quick=not args.full, workers=args.workers, progress=not args.quiet,
+        outcomes = paper.run_all(args.root, quick=not args.full, workers=args.workers, progress=_progress(args),
                                  on_sweep=sweep_done, replicas=replicas)
         failed = [o for o in outcomes if not o.done]
         for o in failed:
@@ -286,16 +294,16 @@ def _cmd_analyze(args):
                                            floor=_floor_option(args), skip_frames=args.skip_frames or 0,
                                            skip_steps=args.skip_steps, samples_per_block=args.block_frames,
                                            blocks=args.blocks, strict=not args.lenient, unwrap=args.unwrap,
-                                           topology=args.topology, progress=not args.quiet, names=args.names,
+                                           topology=args.topology, progress=_progress(args), names=args.names,
                                            dedupe=None if args.dedupe == "none" else args.dedupe,
                                            notes_as_warnings=False)
         except (FileNotFoundError, ValueError) as err:  # a missing or damaged dump, or a bad option: bad input
             print(f"lmpgran: error: {_one_line(err)}", file=sys.stderr)
-            return _EXIT_BAD_INPUT
+            return EXIT_BAD_INPUT
         except Exception as err:  # noqa: BLE001 - no traceback reaches a user: one line naming the files
             print(f"lmpgran: error: {' '.join(paths)}: cannot be analysed ({type(err).__name__}: {_one_line(err)})",
                   file=sys.stderr)
-            return _EXIT_BAD_INPUT
+            return EXIT_BAD_INPUT
     out = Path(args.output) if args.output else Path("analysis")
     report.write_dump_analysis(analysis, out)
     print(report.format_dump_summary(analysis))
@@ -322,7 +330,7 @@ def _cmd_movie(args):
                                  resumes=False)
 
     written = bed.write_movie(args.run_dir, args.output, every=args.every, frames=bed.frame_selection(args.frames),
-                              fps=args.fps, progress=not args.quiet, check=check)
+                              fps=args.fps, progress=_progress(args), check=check)
     width, height = written.size
     print(f"wrote {written.path}: {written.frames} frames of {width} × {height} pixels at {written.fps:g} fps "
           f"(steps {written.steps[0]}…{written.steps[1]})")

@@ -8,18 +8,56 @@ import typing
 
 from lmpgran import __version__
 from lmpgran.cli import commands as _commands
-from lmpgran.cli.commands import _base_type
+from lmpgran.cli.commands import EXIT_BAD_INPUT, _base_type
+from lmpgran.driver.options import CHECKPOINT_EVERY
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model import params
 
-EXIT_BAD_INPUT = 2
+#: Stands in a help text for the names of the figures the report writes (filled in only when help is shown).
+FIGURES = "{figures}"
+
+
+def figure_names() -> str:
+    """The figures ``lmpgran report`` writes, from where the report defines them (``fig1, fig2, …``)."""
+    import re
+    from pathlib import Path
+
+    from lmpgran.paper.study import FIGURES as written
+
+    stems = sorted((Path(name).stem for name in written), key=lambda stem: int(re.findall(r"\d+", stem)[0]))
+    return ", ".join(stems)
+
+
+class _Formatter(argparse.HelpFormatter):
+    """Help whose texts may name the report's figures (:data:`FIGURES`)."""
+
+    def _get_help_string(self, action):
+        return (action.help or "").replace(FIGURES, figure_names()) if FIGURES in (action.help or "") else action.help
+
+    def _format_text(self, text):
+        return super()._format_text(text.replace(FIGURES, figure_names()) if FIGURES in text else text)
 
 
 class _Parser(argparse.ArgumentParser):
     """ArgumentParser whose errors are one line on stderr."""
 
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _Formatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message):
         self.exit(EXIT_BAD_INPUT, f"lmpgran: error: {message}\n")
+
+
+def _verbosity_options():
+    """``-q`` and ``-v``, declared once: on the top parser, and given to every sub-command (``lmpgran sweep -q``)."""
+    shared = argparse.ArgumentParser(add_help=False)
+    group = shared.add_mutually_exclusive_group()
+    group.add_argument("-q", "--quiet", action="store_true", default=argparse.SUPPRESS,
+                       help="no progress bars, and only warnings and errors")
+    group.add_argument("-v", "--verbose", action="count", default=argparse.SUPPRESS,
+                       help="also say what each run does (resumed, reused)")
+    return shared
 
 
 _METAVARS = {int: "INT", float: "NUM", str: "TEXT"}
@@ -59,10 +97,18 @@ def _statepoint_options(parser):
 
 
 def build_parser():
-    """The argparse parser of the ``lmpgran`` command."""
-    parser = _Parser(prog="lmpgran", description="LAMMPS driver and post-processor for vibrated granular beds")
+    """The argparse parser of the ``lmpgran`` command (see :func:`parse` for its ``quiet`` and ``verbose``)."""
+    verbosity = _verbosity_options()
+    parser = _Parser(prog="lmpgran", description="LAMMPS driver and post-processor for vibrated granular beds",
+                     parents=[verbosity])
     parser.add_argument("--version", action="version", version=f"lmpgran {__version__}")
-    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+
+    class _SubParser(_Parser):
+        def __init__(self, *args, **kwargs):
+            kwargs.setdefault("parents", [verbosity])
+            super().__init__(*args, **kwargs)
+
+    sub = parser.add_subparsers(dest="command", parser_class=_SubParser)
 
     gen = sub.add_parser("generate", help="render a LAMMPS input for one StatePoint")
     _statepoint_options(gen)
@@ -74,7 +120,6 @@ def build_parser():
     _statepoint_options(run)
     run.add_argument("-o", "--output", default=None, help="run folder (default runs/single/<run-id>)")
     run.add_argument("--dump-every", type=_at_least(1), default=None, help="also write a dump every N steps")
-    run.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=_commands._cmd_run)
 
     swp = sub.add_parser("sweep", help="run a sweep (default: the built-in quickstart)")
@@ -84,8 +129,8 @@ def build_parser():
     swp.add_argument("--root", default="runs", help="results folder (default runs/)")
     swp.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
     swp.add_argument("--dump-every", type=_at_least(1), default=None, help="also write dumps every N steps")
-    swp.add_argument("--checkpoint-every", type=_at_least(0), default=5,
-                     help="blocks of vibration between checkpoints (default 5; 0 = none)")
+    swp.add_argument("--checkpoint-every", type=_at_least(0), default=CHECKPOINT_EVERY,
+                     help=f"blocks of vibration between checkpoints (default {CHECKPOINT_EVERY}; 0 = none)")
     swp.add_argument("--dask", default=None, metavar="local|tls://HOST:PORT",
                      help="run on Dask: 'local' starts a LocalCluster, else a scheduler's address (tls:// with "
                           "--tls-*; plain tcp:// is unauthenticated: trusted networks only)")
@@ -96,7 +141,6 @@ def build_parser():
                      help="independent runs per state point (default: the spec's replicas, else 1)")
     swp.add_argument("--retry-failed", action="store_true", help="rerun only the points that failed")
     swp.add_argument("--run-bars", action="store_true", help="also show a progress bar per run")
-    swp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     swp.set_defaults(func=_commands._cmd_sweep)
 
     jmp = sub.add_parser("jump", help="single-ball MD: jump heights h̄0(Γ) on sine and triangle floors (for eq. 1b)")
@@ -106,11 +150,10 @@ def build_parser():
     jmp.add_argument("--cycles", type=_at_least(2), default=200, help="vibration cycles per run (default 200)")
     jmp.add_argument("--root", default="runs", help="results folder (default runs/; the sweep is runs/jump)")
     jmp.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
-    jmp.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     jmp.set_defaults(func=_commands._cmd_jump)
 
-    rep = sub.add_parser("report", help="run the paper's sweeps (quick variants by default) and write figures 1–6 "
-                         "and report.md")
+    what = f"run the paper's sweeps (quick variants by default) and write the figures {FIGURES} and report.md"
+    rep = sub.add_parser("report", help=what, description=what)
     rep.add_argument("--full", action="store_true", help="the full-length presets (replicas that stop when converged, at most the "
                      "paper's 2000 cycles) instead of the quick variants")
     rep.add_argument("--no-run", action="store_true", help="only write the report from the runs already finished")
@@ -121,7 +164,6 @@ def build_parser():
                      help="independent runs per state point of every bed sweep (default 4 for the quick report, "
                           "the presets' own 2 with --full: every interval comes from the scatter between them; "
                           "1 for a quick look, whose intervals are within one run)")
-    rep.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_commands._cmd_report)
 
     sts = sub.add_parser("status", help="every point of a sweep and its state")
@@ -157,7 +199,6 @@ def build_parser():
     ana.add_argument("--dedupe", choices=("first", "last", "none"), default="first",
                      help="where steps repeat or go back (a dump appended to, a restarted run): keep the first frame "
                           "of each step (default), the frames written last, or every frame")
-    ana.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     ana.add_argument("--reference", default="mean", choices=("mean", "floor", "lowest"),
                      help="run folders: height reference (default: the floor's mean position)")
     ana.add_argument("-o", "--output", default=None,
@@ -172,7 +213,6 @@ def build_parser():
     mov.add_argument("--frames", default=None, metavar="A:B",
                      help="only the dump's frames A to B − 1 (from 0; either may be left out)")
     mov.add_argument("--fps", type=float, default=10.0, help="frames per second (default 10)")
-    mov.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     mov.set_defaults(func=_commands._cmd_movie)
 
     snap = sub.add_parser("snapshot", help="a run's bed at four phases of its dump's last whole cycle (PNG)")
@@ -182,3 +222,9 @@ def build_parser():
     return parser
 
 
+def parse(parser: argparse.ArgumentParser, argv: list[str] | None = None) -> argparse.Namespace:
+    """``argv`` parsed; ``quiet`` (False) and ``verbose`` (0) are set whether given before the sub-command or after."""
+    args = parser.parse_args(argv)
+    args.quiet = getattr(args, "quiet", False)
+    args.verbose = getattr(args, "verbose", 0)
+    return args

@@ -6,12 +6,20 @@ killer — fails only the task it was running, with :class:`lmpgran.errors.Worke
 the signal, and is replaced; the other workers and tasks go on.  :meth:`WorkerPool.stop`
 forwards a stop to every worker (SIGTERM, which a worker turns into a stop at its run's next
 chunk, see :mod:`lmpgran.driver.signals`) and, after a grace period, kills those still busy.
+
+A worker's log records go back through its pipe and are handled by the parent's loggers (at the
+levels the parent's had when the pool started), so the parent's handlers decide where they go.  A
+worker holds no multiprocessing primitive of its own: its progress bars share a thread lock
+(:func:`lmpgran.progress.use_thread_lock`), since a semaphore of a worker that is killed is never released
+and the resource tracker reports it leaked when the parent exits.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import ctypes
+import logging
+import logging.handlers
 import multiprocessing
 import os
 import queue
@@ -19,7 +27,11 @@ import signal
 import threading
 import time
 
+from lmpgran import progress
 from lmpgran.errors import WorkerDied
+
+#: Messages from a worker: a log record, or the end of a task.
+_LOG, _DONE = "log", "done"
 
 
 def _die_with_parent():
@@ -30,11 +42,38 @@ def _die_with_parent():
         pass
 
 
-def _serve(conn, slot, initializer, initargs):
+class _Outbox:
+    """The queue a worker's :class:`logging.handlers.QueueHandler` puts its records in: the pipe to the parent."""
+
+    def __init__(self, conn):
+        self.conn, self.lock = conn, threading.Lock()
+
+    def send(self, message):
+        with self.lock:  # records may come from any thread of the worker
+            self.conn.send(message)
+
+    def put_nowait(self, record):
+        self.send((_LOG, record))
+
+
+def _log_to(outbox, levels):
+    """Send this worker's log records to the parent, at the parent's levels (``{logger name: level}``)."""
+    root = logging.getLogger()
+    for handler in list(root.handlers):
+        root.removeHandler(handler)
+    root.addHandler(logging.handlers.QueueHandler(outbox))
+    for name, level in levels.items():
+        logging.getLogger(name or None).setLevel(level)
+
+
+def _serve(conn, slot, initializer, initargs, levels):
     """Worker process ``slot``: run (function, args) tasks from the pipe until it closes."""
     from lmpgran.driver import signals
 
     _die_with_parent()
+    outbox = _Outbox(conn)
+    _log_to(outbox, levels)
+    progress.use_thread_lock()
     signals.install_worker_handlers()
     if initializer is not None:
         initializer(slot, *initargs)
@@ -47,9 +86,9 @@ def _serve(conn, slot, initializer, initargs):
             return
         function, args = task
         try:
-            conn.send((True, function(*args)))
+            outbox.send((_DONE, True, function(*args)))
         except BaseException as err:  # noqa: BLE001 - handed back to the caller
-            conn.send((False, err))
+            outbox.send((_DONE, False, err))
 
 
 class _Worker:
@@ -61,7 +100,8 @@ class _Worker:
     def start(self):
         parent, child = self.pool.context.Pipe()
         self.process = self.pool.context.Process(target=_serve, args=(child, self.slot, self.pool.initializer,
-                                                                      self.pool.initargs), daemon=True)
+                                                                      self.pool.initargs, self.pool.levels),
+                                                 daemon=True)
         self.process.start()
         child.close()
         self.conn = parent
@@ -73,7 +113,7 @@ class _Worker:
         self.pool.busy[pid] = self
         try:
             self.conn.send((function, args))
-            ok, value = self.conn.recv()
+            ok, value = self._answer()
         except (EOFError, OSError):  # the process died while it ran the task
             self.process.join(5)
             future.set_exception(WorkerDied(self.process.exitcode))
@@ -86,6 +126,13 @@ class _Worker:
             future.set_result(value)
         else:
             future.set_exception(value)
+
+    def _answer(self):
+        """The task's (ok, value), handling the log records the worker sends before it."""
+        while (message := self.conn.recv())[0] == _LOG:
+            record = message[1]
+            logging.getLogger(record.name).handle(record)
+        return message[1:]
 
     def close(self):
         if self.process is not None and self.process.is_alive():
@@ -113,6 +160,8 @@ class WorkerPool(cf.Executor):
 
     def __init__(self, workers: int, initializer=None, initargs=()):
         self.context = multiprocessing.get_context("spawn")
+        #: The levels a worker's loggers take: the parent's, as the pool starts.
+        self.levels = {name: logging.getLogger(name or None).getEffectiveLevel() for name in ("", "lmpgran")}
         self.initializer, self.initargs = initializer, initargs
         self.tasks: queue.Queue = queue.Queue()
         self.busy: dict[int, _Worker] = {}

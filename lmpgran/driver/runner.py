@@ -8,13 +8,14 @@ samples (live layer counts per block and the centre-of-mass series for LAMMPS, a
 for LIGGGHTS), a dump when one was asked for, and the manifest (state, attempts, versions,
 timings).
 
-A run holds the folder's lock while it runs.  Every ``checkpoint_every`` blocks the engine
+A run holds the folder's lock while it runs.  Every ``checkpoint_every`` blocks (its
+:class:`~lmpgran.driver.options.RunOptions`) the engine
 writes a restart file and the runner records it with the sizes of the output files (and the
 restart file's size and SHA-256; the checkpoint before it is kept too, see
 :mod:`lmpgran.io.checkpoints`); an attempt that finds a checkpoint of the same run continues
 from it: output files are cut back to the recorded sizes and the rest of the vibration runs
 from the restart file.  When the latest checkpoint is damaged and the one before it intact, the
-attempt continues from that one (the damaged files moved aside, one line on stderr).  Because the
+attempt continues from that one (the damaged files moved aside, a warning logged).  Because the
 uninterrupted run also starts a new ``run`` (and, for the sine floor, defines its floor anew)
 at every block, a resumed run repeats the uninterrupted one bit for bit on one process (tested
 for both waveforms; LIGGGHTS repeats it frame for frame up to the checkpoint).  A run stopped by
@@ -32,16 +33,16 @@ from __future__ import annotations
 import contextlib
 import datetime as _dt
 import errno
+import logging
 import os
 import platform
-import sys
 import time
 from pathlib import Path
 
-from tqdm import tqdm
-
 from lmpgran import __version__, engines
+from lmpgran import progress as bars
 from lmpgran.driver import damage, signals
+from lmpgran.driver.options import CHECKPOINT_EVERY, RunOptions  # noqa: F401 - the default, where runs look for it
 from lmpgran.engines.base import Plan, RunHooks
 from lmpgran.errors import EngineRunError, RunInterrupted, StorageError
 from lmpgran.io import checkpoints, lammps_output, runfolder
@@ -50,18 +51,17 @@ from lmpgran.model import geometry
 from lmpgran.model.params import StatePoint
 from lmpgran.model.runlength import rendered_length, sampling_blocks, satisfies
 
-#: Default checkpoint interval, in blocks of vibration.
-CHECKPOINT_EVERY = 5
+logger = logging.getLogger(__name__)
 
 
 def _now():
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
-def _same_setup(record, sp, engine, dump_every, checkpoint_every):
+def _same_setup(record, sp, engine, options):
     """Whether a checkpoint was written by this run (same StatePoint, template, dump and checkpoint intervals)."""
     return (record.get("run_id") == sp.run_id and record.get("template_sha256") == engine.template_hash()
-            and record.get("dump_every") == dump_every and record.get("checkpoint_every") == checkpoint_every)
+            and options.wrote(record))
 
 
 def _outputs_reach(folder, record):
@@ -76,11 +76,11 @@ def _outputs_reach(folder, record):
     return True
 
 
-def _usable_checkpoint(folder, sp, engine, dump_every, checkpoint_every):
+def _usable_checkpoint(folder, sp, engine, options):
     """The checkpoint record to resume from, or None (no checkpoint intact, or one of another setup).
 
     When the latest checkpoint is damaged and the one before it is usable, the damaged one's files
-    are moved aside, the run resumes from the previous one, and one line on stderr says so.
+    are moved aside, the run resumes from the previous one, and a warning says so.
 
     Returns
     -------
@@ -90,14 +90,14 @@ def _usable_checkpoint(folder, sp, engine, dump_every, checkpoint_every):
     found = folder.checkpoints()
     back = checkpoints.falls_back(found)
     chosen = found[1] if back else (found[0] if found and found[0].intact else None)
-    if chosen is None or not _same_setup(chosen.record, sp, engine, dump_every, checkpoint_every) \
+    if chosen is None or not _same_setup(chosen.record, sp, engine, options) \
             or not _outputs_reach(folder, chosen.record):
         return None, None
     if not back:
         return chosen.record, None
     folder.fall_back_checkpoint(damage.stamp())
     note = f"{sp.run_id}: {damage.what_is_damaged(found)}, resuming from step {chosen.step}"
-    print(note, file=sys.stderr, flush=True)
+    logger.warning("%s", note)
     return chosen.record, note
 
 
@@ -110,31 +110,32 @@ def _cut_outputs_back(folder, record, engine):
             folder.file(name).unlink(missing_ok=True)
 
 
-def _render(sp, engine, dump_every, checkpoint_every, resume_step=None):
-    return engine.render(rendered_length(sp), dump_every=dump_every, checkpoint_every=checkpoint_every,
+def _render(sp, engine, options, resume_step=None):
+    return engine.render(rendered_length(sp), dump_every=options.dump_every, checkpoint_every=options.checkpoint_every,
                          resume_step=resume_step, checkpoint_at_end=sp.converges, converging=sp.converges)
 
 
-def _prepare(sp, folder, engine, dump_every, checkpoint_every, resume):
+def _prepare(sp, folder, engine, options):
     """Rank 0: decide fresh start or resume, set files up; return the plan and the line saying which damaged
     checkpoint was passed over (or None)."""
-    record, note = _usable_checkpoint(folder, sp, engine, dump_every, checkpoint_every) if resume else (None, None)
+    record, note = _usable_checkpoint(folder, sp, engine, options) if options.resume else (None, None)
     for name, text in engine.companion_files(sp).items():
         folder.write_text(name, text)
     if record is None:
         folder.clear_checkpoints()
-        text = _render(sp, engine, dump_every, checkpoint_every)
+        text = _render(sp, engine, options)
         folder.write_text(engine.input_name, text)
         for name in (*engine.outputs, RunFolder.RELAX, engine.log_name):
             folder.file(name).unlink(missing_ok=True)
         return Plan(text, 0), None
     _cut_outputs_back(folder, record, engine)
-    text = _render(sp, engine, dump_every, checkpoint_every, resume_step=record["step"])
+    text = _render(sp, engine, options, resume_step=record["step"])
+    logger.debug("run %s: resuming from vibration step %d", sp.run_id, record["step"])
     folder.write_text(engine.resume_name, text)
     return Plan(text, record["step"]), note
 
 
-def _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every, note=None):
+def _new_manifest(sp, engine, previous, plan, options, note=None):
     attempts = list(previous.get("attempts", [])) if previous and previous.get("run_id") == sp.run_id else []
     attempts.append({"started": _now(), "host": platform.node(), "pid": os.getpid(),
                      "resumed_from_step": plan.resume_step, **({"checkpoint_damaged": note} if note else {})})
@@ -148,15 +149,14 @@ def _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every, note
         "host": platform.node(),
         "pid": os.getpid(),
         "started": attempts[0]["started"],
-        "dump_every": dump_every,
-        "checkpoint_every": checkpoint_every,
+        "dump_every": options.dump_every,
+        "checkpoint_every": options.checkpoint_every,
         "attempts": attempts,
     }
 
 
-def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool = True, label: str | None = None,
-        checkpoint_every: int | None = CHECKPOINT_EVERY, resume: bool = True, reuse: bool = False,
-        wait: bool = False, position: int | None = None) -> dict:
+def run(sp: StatePoint, run_dir: str | Path, options: RunOptions | None = None,
+        progress: bars.Progress | bool = True) -> dict:
     """Run one StatePoint and leave a finished (or failed) run folder.
 
     Parameters
@@ -164,29 +164,17 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
     sp : StatePoint
     run_dir : str or Path
         Folder of this run (created if needed).
-    dump_every : int or None
-        Also write a dump every so many steps of the vibration.
-    progress : bool
-        Show a progress bar over vibration cycles.
-    label : str or None
-        Text in front of the progress bar (default: Γ and the waveform).
-    checkpoint_every : int or None
-        Write a restart file every so many blocks of vibration (None: never).
-    resume : bool
-        Continue from the folder's checkpoint when it has one of this run (same
-        StatePoint, template, ``dump_every`` and ``checkpoint_every``); else start anew.
-    reuse : bool
-        If the folder already holds this run finished, return its manifest (with
-        ``"reused": True``) instead of running it again.
-    wait : bool
-        Wait for another process's lock on the folder instead of raising.
-    position : int or None
-        Line of the progress bar (for several bars at once).
+    options : RunOptions or None
+        Dumps, checkpoints, resuming, reusing a finished run, waiting for a lock
+        (:class:`~lmpgran.driver.options.RunOptions`; default ``RunOptions()``).
+    progress : Progress or bool
+        A progress bar over vibration cycles (:class:`lmpgran.progress.Progress`; its ``label``
+        defaults to Γ and the waveform).
 
     Returns
     -------
     dict
-        The final manifest.
+        The final manifest (with ``"reused": True`` when ``options.reuse`` found the run finished).
 
     Raises
     ------
@@ -200,53 +188,51 @@ def run(sp: StatePoint, run_dir, dump_every: int | None = None, progress: bool =
     """
     folder = RunFolder(Path(run_dir).resolve())
     engine = engines.get(sp.engine)
-    if sp.converges:
-        checkpoint_every = 1  # it may stop, or be extended, after any block
+    options = (options or RunOptions()).for_point(sp)
+    progress = bars.Progress.of(progress)
     engine.check_available()
     if not engine.under_launcher():
-        return _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, resume, reuse, wait, position)
+        return _lead(sp, folder, engine, options, progress)
     try:  # under mpiexec a rank that fails takes every rank with it: none may wait for it forever
         if engine.launcher_rank() != 0:
             return engine.follow(sp, folder)
-        return _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, resume, reuse, wait, position)
+        return _lead(sp, folder, engine, options, progress)
     except RunInterrupted as err:
         if not err.every_rank:  # stopped alone (while the bed relaxed): the other ranks would wait for rank 0
-            print(f"lmpgran: {err} (MPI rank {engine.launcher_rank()}: every rank stops with it)", file=sys.stderr,
-                  flush=True)
+            logger.error("%s (MPI rank %d: every rank stops with it)", err, engine.launcher_rank())
             engine.abort_launch(err.exit_status)
         raise
     except Exception as err:
-        print(f"lmpgran: error on MPI rank {engine.launcher_rank()}: {' '.join(str(err).split())}", file=sys.stderr,
-              flush=True)
+        logger.error("error on MPI rank %d: %s", engine.launcher_rank(), " ".join(str(err).split()))
         engine.abort_launch(getattr(err, "exit_status", 1))
         raise
 
 
-def _lead(sp, folder, engine, dump_every, progress, label, checkpoint_every, resume, reuse, wait, position):
+def _lead(sp, folder, engine, options, progress):
     """Rank 0 (or the only process): lock the folder, reuse a finished run or run an attempt."""
-    with folder.lock(wait=wait):
+    with folder.lock(wait=options.wait):
         previous = folder.read_manifest()
-        if reuse and folder.is_finished(sp.run_id) and satisfies(previous, sp):
+        if options.reuse and folder.is_finished(sp.run_id) and satisfies(previous, sp):
+            logger.debug("run %s: finished already, reused", sp.run_id)
             return {**previous, "reused": True}
         try:
-            return _attempt(sp, folder, engine, previous, dump_every, checkpoint_every, resume,
-                            _progress_bar(sp, progress, label, position))
+            return _attempt(sp, folder, engine, previous, options, _progress_bar(sp, progress))
         except OSError as err:  # the disk refused a write before or after the engine ran
             if err.errno in StorageError.ERRNOS:
                 raise StorageError(err, where=folder.path) from None
             raise
 
 
-def _attempt(sp, folder, engine, previous, dump_every, checkpoint_every, resume, bar):
+def _attempt(sp, folder, engine, previous, options, bar):
     """One attempt, holding the lock: set the folder up, run the engine, record how it ended."""
     folder.write_statepoint(sp)
-    plan, note = _prepare(sp, folder, engine, dump_every, checkpoint_every, resume)
+    plan, note = _prepare(sp, folder, engine, options)
     folder.write_plan(plan.to_json())
-    manifest = _new_manifest(sp, engine, previous, plan, dump_every, checkpoint_every, note)
+    manifest = _new_manifest(sp, engine, previous, plan, options, note)
     folder.write_manifest(manifest)
     bar.n = bar.initial = round(plan.resume_step / sp.steps_per_cycle)
     try:
-        _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, bar)
+        _execute(sp, folder, engine, plan, manifest, options, bar)
     except EngineRunError as engine_failure:
         failure = engine_failure  # an engine writing to a full disk fails in its own words, or not at all:
         if _disk_full(folder):
@@ -296,14 +282,13 @@ def _record_failure(folder, manifest, failure):
         folder.write_manifest(manifest)
 
 
-def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, bar):
+def _execute(sp, folder, engine, plan, manifest, options, bar):
     """Rank 0: run the plan through the engine, recording checkpoints and progress; check its outputs."""
-    base_steps = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
-    longest = rendered_length(sp)
-    rendered_total = (longest.transient_blocks + longest.n_blocks) * sp.block_steps
+    base_steps = vibration_steps(sp)
+    rendered_total = vibration_steps(rendered_length(sp))
 
     def stop_asked(step):
-        if checkpoint_here_on_stop(sp, engine, step, checkpoint_every, rendered_total):
+        if checkpoint_here_on_stop(sp, engine, step, options.checkpoint_every, rendered_total):
             return True  # the engine writes a checkpoint here (or at the end of the block under way), whose hook
         signals.check(f"run {sp.run_id}")  # then stops the run; else a stop ends it here, keeping its last one
         return False
@@ -320,7 +305,7 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
         signals.check(f"run {sp.run_id}")
 
     def checkpoint(step):
-        _record_checkpoint(sp, folder, engine, step, dump_every, checkpoint_every)
+        _record_checkpoint(sp, folder, engine, step, options)
         signals.check(f"run {sp.run_id}")
         if not sp.converges or step < base_steps:
             return False
@@ -330,7 +315,7 @@ def _execute(sp, folder, engine, plan, manifest, dump_every, checkpoint_every, b
         manifest[engine.name] = info
         folder.write_manifest(manifest)
         if (note := decomposition_note(sp, info.get("processes", 1))) is not None:
-            print(f"lmpgran: {note}", file=sys.stderr, flush=True)
+            logger.warning("%s", note)
 
     t_start = time.perf_counter()
     try:
@@ -387,7 +372,7 @@ def _close_attempt(manifest, status, error=None, attempt_status=None):
         manifest.pop("error", None)
 
 
-def _record_checkpoint(sp, folder, engine, step, dump_every, checkpoint_every):
+def _record_checkpoint(sp, folder, engine, step, options):
     """Record the checkpoint of vibration step ``step`` (its restart file's size and SHA-256 are added)."""
     folder.write_checkpoint({
         "run_id": sp.run_id,
@@ -396,17 +381,25 @@ def _record_checkpoint(sp, folder, engine, step, dump_every, checkpoint_every):
         "restart": RunFolder.restart_name(step),
         "offsets": engine.output_offsets(folder, step),
         "template_sha256": engine.template_hash(),
-        "dump_every": dump_every,
-        "checkpoint_every": checkpoint_every,
+        "dump_every": options.dump_every,
+        "checkpoint_every": options.checkpoint_every,
         "written": _now(),
     })
 
 
-def _progress_bar(sp, progress, label, position):
-    steps_total = (sp.transient_blocks + sp.n_blocks) * sp.block_steps
-    return tqdm(total=round(steps_total / sp.steps_per_cycle), initial=0,
-                unit="cycle", desc=label or f"Γ={sp.gamma:g} {sp.waveform}", disable=not progress, leave=False,
-                position=position)
+def vibration_steps(sp: StatePoint, blocks: int | None = None) -> int:
+    """Steps of vibration of ``sp``'s transient and ``blocks`` sampling blocks (default ``sp.n_blocks``).
+
+    >>> sp = StatePoint(cycles=30, transient_cycles=10, block_cycles=5)
+    >>> vibration_steps(sp) == 30 * sp.steps_per_cycle, vibration_steps(sp, blocks=1) == 15 * sp.steps_per_cycle
+    (True, True)
+    """
+    return (sp.transient_blocks + (sp.n_blocks if blocks is None else blocks)) * sp.block_steps
+
+
+def _progress_bar(sp, progress):
+    return bars.bar(progress, total=round(vibration_steps(sp) / sp.steps_per_cycle), unit="cycle",
+                    desc=f"Γ={sp.gamma:g} {sp.waveform}", leave=False)
 
 
 def _converged_at(sp, folder, manifest, step):
@@ -415,8 +408,7 @@ def _converged_at(sp, folder, manifest, step):
 
     now = convergence.progress(folder.path)
     cycles_run = step / sp.steps_per_cycle
-    longest = rendered_length(sp)
-    at_cap = step >= (longest.transient_blocks + longest.n_blocks) * sp.block_steps
+    at_cap = step >= vibration_steps(rendered_length(sp))
     manifest["convergence"] = {"target_error": sp.target_error, "max_cycles": sp.max_cycles,
                                "cycles_run": round(cycles_run, 6), "steps": step,
                                "converged": now.reached(sp.target_error), **now.to_dict()}
@@ -436,8 +428,8 @@ def _finish_manifest(sp, folder, manifest):
             "ke_ratio": relax["ke_ratio"],
         },
         vibration={
-            "steps": (sp.transient_blocks + blocks) * sp.block_steps,
-            "cycles": (sp.transient_blocks + blocks) * sp.block_steps / sp.steps_per_cycle,
+            "steps": vibration_steps(sp, blocks),
+            "cycles": vibration_steps(sp, blocks) / sp.steps_per_cycle,
             "blocks": blocks,
             "block_steps": sp.block_steps,
         },

@@ -7,9 +7,11 @@ not finished: pending and interrupted points (resuming from their checkpoints), 
 only when asked (``retry_failed``).  A point whose lock another sweep holds is put back at the end
 of the queue and finally waited for, so two sweeps over one folder never run a point twice.
 
-Runs execute in a local pool of worker processes (:class:`~lmpgran.driver.pool.WorkerPool`: one
-LAMMPS per process, ``OMP_NUM_THREADS=1``; a worker that dies fails only its point, which is
-retried once) or on a Dask cluster; a failing run is recorded and the sweep goes on.  SIGINT and
+Runs execute where the :mod:`~lmpgran.driver.executors` value says: a local pool of worker processes
+(:class:`~lmpgran.driver.executors.LocalPool`: one LAMMPS per process, ``OMP_NUM_THREADS=1``; a worker
+that dies fails only its point, which is retried once) or a Dask cluster
+(:class:`~lmpgran.driver.executors.DaskCluster`); each run with the same
+:class:`~lmpgran.driver.options.RunOptions`; a failing run is recorded and the sweep goes on.  SIGINT and
 SIGTERM stop it cleanly (:mod:`lmpgran.driver.signals`): running points write a checkpoint at the block they
 reached (or keep their last one) and :class:`lmpgran.errors.RunInterrupted` lists them.
 """
@@ -23,14 +25,16 @@ import dataclasses
 import os
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 
-from tqdm import tqdm
-
+from lmpgran import progress as bars
 from lmpgran.driver import runner, signals
 from lmpgran.driver.damage import set_aside_damaged
-from lmpgran.driver.pool import WorkerPool
+from lmpgran.driver.executors import DaskCluster, DaskTLS, Executor, LocalPool  # noqa: F401 - where sweeps run
+from lmpgran.driver.options import RunOptions
 from lmpgran.driver.specs import (  # noqa: F401 - the specs' API, where sweep users look for it
     BUILTIN,
     SweepSpec,
@@ -48,6 +52,39 @@ from lmpgran.model import runlength
 from lmpgran.model.params import ParameterError, StatePoint
 
 
+class Outcome(StrEnum):
+    """How one point of a sweep ended (its text is what the command line prints)."""
+
+    #: Run here from its start.
+    FINISHED = "finished"
+    #: Finished here, continuing from a checkpoint.
+    RESUMED = "resumed"
+    #: Found finished, not run again.
+    REUSED = "reused"
+    #: Its run failed (its error says why).
+    FAILED = "failed"
+    #: Failed earlier and not retried (``retry_failed`` retries it).
+    SKIPPED = "skipped"
+    #: Stopped by a signal; it keeps its last checkpoint and resumes on the next sweep.
+    INTERRUPTED = "interrupted"
+
+    @property
+    def done(self) -> bool:
+        """Whether the point's results exist."""
+        return self in (Outcome.FINISHED, Outcome.RESUMED, Outcome.REUSED)
+
+
+class _Setback(StrEnum):
+    """What a worker reports instead of an outcome: the sweep decides what follows."""
+
+    #: Another process holds the point's lock: try the others first, then wait for it.
+    BUSY = "busy"
+    #: The worker process died (a signal): run it once more, from its checkpoint.
+    DIED = "died"
+    #: The disk refused a write: the point fails and the sweep starts nothing more.
+    DISK = "disk"
+
+
 @dataclass(frozen=True)
 class RunOutcome:
     """What happened to one point of a sweep.
@@ -56,9 +93,8 @@ class RunOutcome:
     ----------
     statepoint : StatePoint
     run_dir : Path
-    status : {"finished", "resumed", "reused", "failed", "skipped", "interrupted"}
-        ``resumed``: finished here, continuing from a checkpoint; ``skipped``: failed
-        earlier and not retried; ``interrupted``: stopped by a signal (it keeps its last checkpoint).
+    status : Outcome
+        How it ended (an :class:`Outcome`, equal to its text: ``"finished"``, ``"failed"`` …).
     error : str
     wall_s : float
         Wall time of the run's attempts in s (0 when reused).
@@ -70,38 +106,40 @@ class RunOutcome:
 
     statepoint: StatePoint
     run_dir: Path
-    status: str
+    status: Outcome
     error: str = ""
     wall_s: float = 0.0
     retried_after: str = ""
     set_aside: str = ""
 
     @property
-    def done(self):
+    def done(self) -> bool:
         """Whether the point's results exist."""
-        return self.status in ("finished", "resumed", "reused")
+        return Outcome(self.status).done
 
 
-def _run_one(values, run_dir, dump_every, checkpoint_every, wait, run_bars):
-    """Worker: run one StatePoint (given as a dict); report (status, error, wall_s).
+def _run_one(values, run_dir, options, progress):
+    """Worker: run one StatePoint (given as a dict) with ``options``; report (status, error, wall_s).
 
-    status is ``busy`` when another process holds the point's lock (and ``wait`` is false).
+    status is an :class:`Outcome`, or a :class:`_Setback` (``BUSY`` when another process holds the
+    point's lock and ``options.wait`` is false).
     """
     sp = StatePoint.from_dict(values)
+    bars = progress.for_run(_BAR_LINE, f"{sp.run_id[:8]} Γ={sp.gamma:g}")
     try:
-        manifest = runner.run(sp, run_dir, dump_every=dump_every, progress=run_bars, checkpoint_every=checkpoint_every,
-                              reuse=True, wait=wait, position=_BAR_LINE, label=f"{sp.run_id[:8]} Γ={sp.gamma:g}")
+        manifest = runner.run(sp, run_dir, options, bars)
     except runfolder.RunLockedError as err:
-        return "busy", str(err), 0.0
+        return _Setback.BUSY, str(err), 0.0
     except RunInterrupted as err:
-        return "interrupted", str(err), 0.0
+        return Outcome.INTERRUPTED, str(err), 0.0
     except StorageError as err:
-        return "disk", str(err), 0.0
+        return _Setback.DISK, str(err), 0.0
     except Exception as err:  # noqa: BLE001 - a failing run is recorded; the sweep goes on
-        return "failed", f"{type(err).__name__}: {err}" if not isinstance(err, runner.EngineRunError) else str(err), 0.0
+        error = str(err) if isinstance(err, runner.EngineRunError) else f"{type(err).__name__}: {err}"
+        return Outcome.FAILED, error, 0.0
     if manifest.get("reused"):
-        return "reused", "", 0.0
-    status = "resumed" if manifest["attempts"][-1]["resumed_from_step"] else "finished"
+        return Outcome.REUSED, "", 0.0
+    status = Outcome.RESUMED if manifest["attempts"][-1]["resumed_from_step"] else Outcome.FINISHED
     return status, "", manifest["timings"]["wall_s"]
 
 
@@ -144,95 +182,6 @@ def _record_sweep(spec, points, sweep_dir):
                 folder.write_manifest({"status": runfolder.PENDING, "run_id": sp.run_id, "statepoint": sp.to_dict()})
 
 
-def load_sweep_record(sweep_dir):
-    """The record of a sweep folder as a dict (name, base, grid, run_ids); InputError if there is none."""
-    return SweepFolder(sweep_dir).read_record()
-
-
-@dataclass(frozen=True)
-class DaskTLS:
-    """Certificates for a ``tls://`` Dask scheduler (paths to PEM files).
-
-    Attributes
-    ----------
-    ca_file : str
-        The certificate authority that signed the scheduler's and workers' certificates.
-    cert, key : str
-        This client's certificate and its private key.
-    """
-
-    ca_file: str
-    cert: str
-    key: str
-
-    def security(self):
-        """The ``distributed.Security`` of these certificates (encryption required)."""
-        import distributed
-
-        for name, path in (("tls-ca-file", self.ca_file), ("tls-cert", self.cert), ("tls-key", self.key)):
-            if not Path(path).is_file():
-                raise ParameterError(name, path, "no such file")
-        return distributed.Security(tls_ca_file=self.ca_file, tls_client_cert=self.cert, tls_client_key=self.key,
-                                    require_encryption=True)
-
-
-def _connect(distributed, address, tls):
-    """A Client of a running scheduler; one line naming the address when it cannot be reached."""
-    if address.startswith("tls://"):
-        security = tls.security() if tls else distributed.Security()  # else: the certificates of the Dask config
-    elif tls is not None:
-        raise ParameterError("dask", address, "certificates were given: the address must be tls://HOST:PORT")
-    else:
-        security = None  # plain tcp:// has no authentication: for trusted networks only
-    try:
-        return distributed.Client(address, security=security, timeout="15s")
-    except (OSError, TimeoutError, ValueError, TypeError) as err:
-        raise ParameterError("dask", address, f"cannot connect: {' '.join(str(err).split())[:300]}") from None
-
-
-@contextlib.contextmanager
-def open_executor(workers, dask=None, tls=None):
-    """A concurrent.futures executor: a local pool of worker processes, or a Dask cluster's.
-
-    Parameters
-    ----------
-    workers : int
-        Worker processes (local pool, or the LocalCluster's workers).
-    dask : None, "local" or str
-        None: the local :class:`~lmpgran.driver.pool.WorkerPool`; ``"local"``: start a
-        ``distributed.LocalCluster`` (TCP on 127.0.0.1, one thread per worker); otherwise the
-        address of a running Dask scheduler whose workers have lmpgran installed: ``tls://host:port``
-        (with ``tls``, or the certificates of the Dask config), or ``tcp://host:port`` on a trusted
-        network only (no authentication: whoever reaches the port can run code on the workers).
-    tls : DaskTLS or None
-        Certificates for a ``tls://`` scheduler.
-
-    Yields
-    ------
-    concurrent.futures.Executor
-    """
-    if dask is None:
-        pool = WorkerPool(workers, initializer=_init_worker)
-        try:
-            yield pool
-        finally:
-            pool.shutdown(wait=not signals.requested(), cancel_futures=True)
-        return
-    try:
-        import distributed
-    except ImportError:
-        raise ParameterError("dask", dask, "needs dask.distributed: pip install 'lmpgran[dask]'") from None
-    with contextlib.ExitStack() as stack:
-        if dask == "local":
-            cluster = stack.enter_context(distributed.LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, protocol="tcp", host="127.0.0.1",
-                dashboard_address=":0", env={"OMP_NUM_THREADS": "1"}))
-            client = stack.enter_context(distributed.Client(cluster))
-        else:
-            client = stack.enter_context(_connect(distributed, dask, tls))
-        yield client.get_executor(pure=False)
-
-
 def _select(points, sweep_dir, retry_failed):
     """Split points into outcomes known without running and the StatePoints to run."""
     known, todo, seen = {}, [], set()
@@ -241,10 +190,10 @@ def _select(points, sweep_dir, retry_failed):
         now = RunFolder(run_dir).state()
         if (now == runfolder.FINISHED and RunFolder(run_dir).is_finished(sp.run_id)
                 and runlength.satisfies(RunFolder(run_dir).read_manifest(), sp)):
-            known[sp.run_id] = RunOutcome(sp, run_dir, "reused")
+            known[sp.run_id] = RunOutcome(sp, run_dir, Outcome.REUSED)
         elif now == runfolder.FAILED and not retry_failed:
             error = (RunFolder(run_dir).read_manifest() or {}).get("error", "")
-            known[sp.run_id] = RunOutcome(sp, run_dir, "skipped", error)
+            known[sp.run_id] = RunOutcome(sp, run_dir, Outcome.SKIPPED, error)
         elif retry_failed and now != runfolder.FAILED:
             continue  # only failed points are retried
         elif sp.run_id not in seen:
@@ -253,9 +202,9 @@ def _select(points, sweep_dir, retry_failed):
     return known, todo
 
 
-def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_every=None,
-              checkpoint_every=runner.CHECKPOINT_EVERY, dask=None, retry_failed=False, run_bars=False, tls=None,
-              on_outcome=None):
+def run_sweep(spec: SweepSpec, root: str | Path = "runs", options: RunOptions | None = None,
+              executor: Executor | None = None, *, progress: bars.Progress | bool = True, retry_failed: bool = False,
+              on_outcome: Callable[[RunOutcome], None] | None = None) -> list[RunOutcome]:
     """Run every point of a sweep that is not finished yet.
 
     Parameters
@@ -263,23 +212,17 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     spec : SweepSpec
     root : str or Path
         Results go to ``root/spec.name/<run-id>/``.
-    workers : int or None
-        Worker processes (default: one per core, at most one per run to do).
-    progress : bool
-        Show an overall progress bar (runs done / total, failures, ETA).
-    dump_every : int or None
-        Also write dumps (see :func:`lmpgran.driver.runner.run`); None: the spec's ``dump_every``.
-    checkpoint_every : int or None
-        Blocks between checkpoints of each run.
-    dask : None, "local" or str
-        Executor (see :func:`open_executor`).
-    tls : DaskTLS or None
-        Certificates for a ``tls://`` scheduler.
+    options : RunOptions or None
+        How each run is run (:class:`~lmpgran.driver.options.RunOptions`; its ``dump_every`` None: the
+        spec's ``dump_every``).  A sweep always reuses finished runs and resumes interrupted ones.
+    executor : LocalPool, DaskCluster or None
+        Where the runs execute (default ``LocalPool()``: one worker process per core, at most one per run).
+    progress : Progress or bool
+        An overall progress bar (runs done / total, failures, ETA); with ``Progress(run_bars=True)``
+        also one bar per run (local pool only).
     retry_failed : bool
         Run only the points that failed before (default: run the pending and
         interrupted ones, and leave failed ones as they are).
-    run_bars : bool
-        Also show a progress bar per run (local pool only).
     on_outcome : callable or None
         Called with each RunOutcome as it completes (in the calling process).
 
@@ -288,41 +231,43 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
     list of RunOutcome
         In grid order; points left alone by ``retry_failed`` are absent.
     """
+    options = (options or RunOptions()).replace(reuse=True, wait=False)
+    if options.dump_every is None:
+        options = options.replace(dump_every=spec.dump_every)
+    executor = executor or LocalPool()
+    progress = bars.Progress.of(progress)
+    if not executor.shows_run_bars:  # a cluster's workers do not write to this terminal
+        progress = dataclasses.replace(progress, run_bars=False)
     points = spec.statepoints()
-    dump_every = spec.dump_every if dump_every is None else dump_every
     sweep_dir = Path(root) / spec.name
     check_writable(sweep_dir)
     moved = {run_id: f"{problem}; moved to {where}" for run_id, where, problem in
              set_aside_damaged(sweep_dir, dict.fromkeys(sp.run_id for sp in points))}
     _record_sweep(spec, points, sweep_dir)
     outcomes, todo = _select(points, sweep_dir, retry_failed)
-    workers = workers or os.cpu_count() or 1
-    workers = max(1, min(workers, len(todo) or 1))
-    total = len(outcomes) + len(todo)
-    bar = tqdm(total=total, initial=len(outcomes), unit="run", desc=spec.name, disable=not progress)
-    failed = sum(o.status == "skipped" for o in outcomes.values())
+    bar = bars.bar(progress, total=len(outcomes) + len(todo), initial=len(outcomes), unit="run", desc=spec.name)
+    failed = sum(o.status == Outcome.SKIPPED for o in outcomes.values())
     if failed:
         bar.set_postfix(failed=failed)
     executors = []
     with signals.stopping(on_second=lambda signum: [getattr(e, "kill_busy", lambda: None)() for e in executors]):
         if todo:
-            with open_executor(workers, dask, tls) as executor:
-                executors.append(executor)
-                for outcome in _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every,
-                                         run_bars and not dask):
+            with executor.open(len(todo), initializer=_init_worker) as running:
+                executors.append(running)
+                for outcome in _schedule(running, todo, sweep_dir, executor.width(len(todo)), options, progress):
                     if outcome.statepoint.run_id in moved:
                         outcome = dataclasses.replace(outcome, set_aside=moved[outcome.statepoint.run_id])
                     outcomes[outcome.statepoint.run_id] = outcome
-                    failed += outcome.status == "failed"
+                    failed += outcome.status == Outcome.FAILED
                     bar.set_postfix(failed=failed)
-                    bar.update(outcome.status != "interrupted")
+                    bar.update(outcome.status != Outcome.INTERRUPTED)
                     if on_outcome:
                         on_outcome(outcome)
         bar.close()
     if signals.by_signal():
         raise RunInterrupted(signals.requested(), f"sweep {spec.name!r} stopped by "
                              f"{signal.Signals(signals.requested()).name}",
-                             [o for o in outcomes.values() if o.status == "interrupted"])
+                             [o for o in outcomes.values() if o.status == Outcome.INTERRUPTED])
     return [outcomes[sp.run_id] for sp in points if sp.run_id in outcomes]
 
 
@@ -330,7 +275,7 @@ def run_sweep(spec: SweepSpec, root="runs", workers=None, progress=True, dump_ev
 STOP_GRACE_S = 8.0
 
 
-def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, run_bars):
+def _schedule(executor, todo, sweep_dir, workers, options, progress):
     """Run StatePoints on an executor, at most ``workers`` at a time; yield RunOutcomes as they complete.
 
     A point another process holds goes to the back of the queue; once only such points
@@ -344,15 +289,15 @@ def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, 
     while waiting or running:
         while waiting and len(running) < workers and not signals.requested():
             sp, wait = waiting.popleft()
-            future = executor.submit(_run_one, sp.to_dict(), str(sweep_dir / sp.run_id), dump_every,
-                                     checkpoint_every, wait, run_bars)
+            future = executor.submit(_run_one, sp.to_dict(), str(sweep_dir / sp.run_id), options.replace(wait=wait),
+                                     progress)
             running[future] = sp
         if signals.requested():
             waiting.clear()
             stop_since = stop_since or _forward_stop(executor)
             if time.monotonic() - stop_since > STOP_GRACE_S:
                 if not hasattr(executor, "kill_busy"):  # a Dask cluster: its workers stop with it
-                    yield from (RunOutcome(sp, sweep_dir / sp.run_id, "interrupted", "stopped") for sp in running.values())
+                    yield from (RunOutcome(sp, sweep_dir / sp.run_id, Outcome.INTERRUPTED, "stopped") for sp in running.values())
                     return
                 executor.kill_busy()
         if not running:
@@ -361,16 +306,16 @@ def _schedule(executor, todo, sweep_dir, workers, dump_every, checkpoint_every, 
         for future in finished:
             sp = running.pop(future)
             status, error, wall = _result(future)
-            if status == "died" and sp.run_id not in retried and not signals.requested():
+            if status == _Setback.DIED and sp.run_id not in retried and not signals.requested():
                 retried[sp.run_id] = error  # once more, from its checkpoint
                 waiting.appendleft((sp, False))
                 continue
-            if status == "died":
-                status = "interrupted" if signals.requested() else _record_death(sweep_dir / sp.run_id, error)
-            if status == "disk":  # the disk is shared: start nothing more, let the running points stop
-                status = "failed"
+            if status == _Setback.DIED:
+                status = Outcome.INTERRUPTED if signals.requested() else _record_death(sweep_dir / sp.run_id, error)
+            if status == _Setback.DISK:  # the disk is shared: start nothing more, let the running points stop
+                status = Outcome.FAILED
                 signals.request(signal.SIGTERM, by_signal=False)
-            if status == "busy":
+            if status == _Setback.BUSY:
                 # someone else runs it: try the others first, then wait for it
                 waiting.append((sp, not any(not w for _, w in waiting)))
                 continue
@@ -383,7 +328,7 @@ def _record_death(run_dir, error):
     if (manifest := folder.read_manifest()) is not None and folder.lock_holder() is None:
         manifest.update(status=runfolder.FAILED, error=error)
         folder.write_manifest(manifest)
-    return "failed"
+    return Outcome.FAILED
 
 
 def _forward_stop(executor):
@@ -394,10 +339,10 @@ def _forward_stop(executor):
 
 
 def _result(future):
-    """(status, error, wall_s) of a finished task; status ``died`` when its worker died."""
+    """(status, error, wall_s) of a finished task; status ``_Setback.DIED`` when its worker died."""
     try:
         return future.result()
     except WorkerDied as err:
-        return "died", str(err), 0.0
+        return _Setback.DIED, str(err), 0.0
     except Exception as err:  # noqa: BLE001 - a worker that died must not stop the sweep
-        return "failed", f"{type(err).__name__}: {err}", 0.0
+        return Outcome.FAILED, f"{type(err).__name__}: {err}", 0.0

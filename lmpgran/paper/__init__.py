@@ -96,7 +96,8 @@ def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None =
     outcomes = []
     for spec in specs:
         t0 = time.perf_counter()
-        done = sweep.run_sweep(spec, root=root, workers=workers, progress=progress, on_outcome=on_outcome)
+        done = sweep.run_sweep(spec, root, executor=sweep.LocalPool(workers), progress=progress,
+                               on_outcome=on_outcome)
         if on_sweep is not None:
             on_sweep(spec.name, done, time.perf_counter() - t0)
         outcomes += done

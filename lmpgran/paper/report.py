@@ -24,12 +24,14 @@ from lmpgran.paper.study import (
     BEYOND_DAMPING,
     FIG1,
     FIG2,
+    FIGURES,
     GAMMA_SETS,
     KINETIC_SETS,
     PAPER_C,
     PRESETS,
     SCALING_SETS,
     SNAPSHOT,
+    SNAPSHOT_FIGURE,
     STIFFNESS_SETS,
 )
 from lmpgran.paper.tables import Tables, com_fits, jump_h0, paper_tables, scaling_fits, stiffness_fits
@@ -38,8 +40,6 @@ from lmpgran.report import bed
 
 #: The template of ``report.md`` (package data of :mod:`lmpgran.paper`).
 TEMPLATE = "report.md.j2"
-#: The snapshot of the bed (drawn in its own section, not among the figures at the end).
-SNAPSHOT_FIGURE = "fig12_bed.png"
 
 
 def _fmt_fit(fit, digits=3):
@@ -317,10 +317,8 @@ def write_paper_report(root: str | Path, out_dir: str | Path, suffix: str = "",
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tables = paper_tables(root, suffix)
-    order = ["fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png", "fig4.png", "fig7_stiffness.png",
-             "fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png"]
     figures = paper_figures_of(tables, jump_table)
-    written = [save_figure(figures[name], out / name) for name in order if name in figures]
+    written = [save_figure(figures[name], out / name) for name in FIGURES if name in figures]
     snapshot_figure, snapshot = snapshot_of(root, suffix)
     if snapshot_figure is not None:
         written.append(save_figure(snapshot_figure, out / SNAPSHOT_FIGURE))

@@ -50,8 +50,13 @@ KINETIC_SETS = {FIG2: "2D, N = 100, Ω = 4", BEYOND_3D: "3D, N = 400, Ω = 4 × 
 PAPER_PRESETS = [FIG1, *GAMMA_SETS, *SCALING_SETS]
 BEYOND_PRESETS = [*STIFFNESS_SETS, BEYOND_DAMPING, BEYOND_3D]
 PRESETS = PAPER_PRESETS + BEYOND_PRESETS
-#: The bed itself: one run with a dump, drawn at four phases of a cycle (``fig12_bed.png``).
+#: The bed itself: one run with a dump, drawn at four phases of a cycle (:data:`SNAPSHOT_FIGURE`).
 SNAPSHOT = "bed_snapshot"
+#: The snapshot of the bed (drawn in its own section of the report, not among the figures at the end).
+SNAPSHOT_FIGURE = "fig12_bed.png"
+#: The figures the report writes (PNG files in its folder), in the order it draws them.
+FIGURES = ("fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png", "fig4.png", "fig7_stiffness.png",
+           "fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png", SNAPSHOT_FIGURE)
 
 #: The single-ball jumps' sweep (``paper_jump`` or ``paper_jump_quick``) and their table in it.
 JUMP_SWEEP = "paper_jump"

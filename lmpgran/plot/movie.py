@@ -21,6 +21,7 @@ import matplotlib as mpl
 
 from lmpgran.errors import ParameterError, ToolError
 from lmpgran.plot.bed import BedFrame, BedMovie
+from lmpgran.progress import Progress, bar
 
 #: The suffixes a movie may have and the writer of each.
 SUFFIXES = (".gif", ".mp4")
@@ -74,7 +75,7 @@ def _writer(path: Path, fps: float) -> Iterator:
 
 
 def save_movie(movie: BedMovie, frames: Callable[[], Iterable[BedFrame]], count: int, path: str | os.PathLike,
-               fps: float = 10.0, progress: bool = True, check: Callable[[], None] | None = None) -> Path:
+               fps: float = 10.0, progress: Progress | bool = True, check: Callable[[], None] | None = None) -> Path:
     """Draw every frame on ``movie`` and write them as a movie.
 
     Parameters
@@ -89,8 +90,8 @@ def save_movie(movie: BedMovie, frames: Callable[[], Iterable[BedFrame]], count:
         ``.gif`` or ``.mp4`` (:func:`check_output`).
     fps : float
         Frames per second.
-    progress : bool
-        Show a progress bar (tqdm).
+    progress : Progress or bool
+        Show a progress bar (:func:`lmpgran.progress.bar`).
     check : callable or None
         Called before each frame; raises to stop (e.g. on Ctrl-C).
 
@@ -107,7 +108,6 @@ def save_movie(movie: BedMovie, frames: Callable[[], Iterable[BedFrame]], count:
         ffmpeg stopped with an error.
     """
     from matplotlib.animation import FuncAnimation
-    from tqdm import tqdm
 
     path = check_output(path)
     tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
@@ -119,10 +119,10 @@ def save_movie(movie: BedMovie, frames: Callable[[], Iterable[BedFrame]], count:
 
     animation = FuncAnimation(movie.figure, draw, frames=lambda: iter(frames()), init_func=list,
                               save_count=count, cache_frame_data=False, repeat=False)
-    with tqdm(total=count, unit="frame", desc=path.name, disable=not progress, leave=False) as bar:
+    with bar(progress, total=count, unit="frame", desc=path.name, leave=False) as shown:
         try:
             with _writer(path, fps) as writer:
-                animation.save(tmp, writer=writer, dpi=movie.dpi, progress_callback=lambda *_: bar.update())
+                animation.save(tmp, writer=writer, dpi=movie.dpi, progress_callback=lambda *_: shown.update())
         except subprocess.CalledProcessError as err:
             tmp.unlink(missing_ok=True)
             tail = " ".join(str(err.stderr or err).split()[-30:])

@@ -23,6 +23,7 @@ import numpy as np
 from lmpgran.analysis import fits, profiles
 from lmpgran.errors import InputError, LmpgranError, ParameterError
 from lmpgran.io.runfolder import RunFolder, write_atomic
+from lmpgran.progress import Progress, bar
 from lmpgran.report.runs import fit_both
 
 #: File suffixes read through MDAnalysis rather than lmpgran's dump reader.
@@ -106,7 +107,7 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
                  layer_width: float | None = None, columns: int | None = None, floor=None, skip_frames: int = 0,
                  skip_steps: int | None = None, samples_per_block: int | None = None, blocks: int | None = None,
                  strict: bool = True, unwrap: bool = False, topology: str | None = None,
-                 progress: bool = False, names: str | Sequence[str] | None = None,
+                 progress: Progress | bool = False, names: str | Sequence[str] | None = None,
                  dedupe: str | None = "first", notes_as_warnings: bool = True) -> DumpAnalysis:
     """Density profile and fits of a trajectory.
 
@@ -136,7 +137,7 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
         Heights from unwrapped positions.
     topology : str or None
         Topology file for MDAnalysis formats that need one.
-    progress : bool
+    progress : Progress or bool
         Show a progress bar of the frames read (on stderr, when it is a terminal).
     names : str, sequence of str or None
         Column names of an old-style binary dump (LIGGGHTS writes them; they store none), or
@@ -233,10 +234,8 @@ def _analyse(dump, names_given, *, axis, layer_width, columns, floor, skip_frame
     settings.setdefault("floor", ("lowest", "default"))
     value = {k: v for k, (v, _src) in settings.items()}
     frames = _finite(dump.read(files, columns=[value["axis"]], **options), value["axis"], unwrap)
-    if progress:
-        from tqdm import tqdm
-
-        frames = tqdm(frames, unit=" frames", desc="reading", disable=None, leave=False)
+    if Progress.of(progress).bars:
+        frames = bar(progress, iterable=frames, unit=" frames", desc="reading", leave=False, when_terminal=True)
     counter, read = profiles.count_frames(frames, value["axis"], value["layer_width"], value["floor"], skip_frames,
                                           value.get("skip_steps"), unwrap)
     floor_value = value["floor"]
