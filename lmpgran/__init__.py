@@ -4,15 +4,16 @@ The public API, imported lazily (``import lmpgran`` loads neither LAMMPS nor pan
 
     import lmpgran
     sp = lmpgran.StatePoint(gamma=3.0)                  # one bed, cgs units
-    manifest = lmpgran.run(sp, "runs/single/" + sp.run_id)
+    manifest = lmpgran.run(sp, "runs/single/" + sp.run_id, lmpgran.RunOptions(dump_every=100), progress=False)
     spec = lmpgran.load_spec("paper_fig1_quick")        # a sweep spec (TOML) or a preset's name
-    lmpgran.run_sweep(spec, root="runs")
+    outcomes = lmpgran.run_sweep(spec, "runs", executor=lmpgran.LocalPool(workers=2))
     profile = lmpgran.load_profile("runs/single/" + sp.run_id)
     fit = lmpgran.fit_fermi(profile)                    # μ and T_f with their errors
     frames = lmpgran.read_dump("dump.lammpstrj")        # any LAMMPS/LIGGGHTS dump
-    lmpgran.write_movie("runs/single/" + sp.run_id, "bed.gif")  # a run's dump (run(..., dump_every=N)) as a movie
+    lmpgran.write_movie("runs/single/" + sp.run_id, "bed.gif")  # a run's dump (RunOptions(dump_every=N)) as a movie
 
-The data flow and what each package may import: ``docs/architecture.md``.
+The library logs through :mod:`logging` (loggers under ``"lmpgran"``) and prints nothing; progress bars
+follow ``progress`` (a bool or a :class:`~lmpgran.progress.Progress`).  The data flow and what each package may import: ``docs/architecture.md``.
 """
 
 from __future__ import annotations
@@ -29,6 +30,13 @@ _PUBLIC = {
     "InputError": ("lmpgran.errors", "InputError"),
     "run": ("lmpgran.driver.runner", "run"),
     "run_sweep": ("lmpgran.driver.sweep", "run_sweep"),
+    "RunOptions": ("lmpgran.driver.options", "RunOptions"),
+    "Progress": ("lmpgran.progress", "Progress"),
+    "LocalPool": ("lmpgran.driver.executors", "LocalPool"),
+    "DaskCluster": ("lmpgran.driver.executors", "DaskCluster"),
+    "DaskTLS": ("lmpgran.driver.executors", "DaskTLS"),
+    "Outcome": ("lmpgran.driver.sweep", "Outcome"),
+    "RunOutcome": ("lmpgran.driver.sweep", "RunOutcome"),
     "load_spec": ("lmpgran.driver.sweep", "find_spec"),
     "SweepSpec": ("lmpgran.driver.sweep", "SweepSpec"),
     "RunFolder": ("lmpgran.io.runfolder", "RunFolder"),
@@ -49,12 +57,19 @@ _PUBLIC = {
 }
 
 __all__ = [
+    "DaskCluster",
+    "DaskTLS",
     "FitResult",
     "InputError",
     "LmpgranError",
+    "LocalPool",
+    "Outcome",
     "ParameterError",
     "Profile",
+    "Progress",
     "RunFolder",
+    "RunOptions",
+    "RunOutcome",
     "RunSummary",
     "StatePoint",
     "SweepFolder",
