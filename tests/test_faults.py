@@ -138,6 +138,7 @@ def test_a_worker_killed_midway_is_replaced_and_its_point_retried(tmp_path, unin
     out, _ = proc.communicate(timeout=180)
     assert proc.returncode == 0, out
     assert "worker lost" in out and "killed by SIGSEGV" in out
+    assert "leaked semaphore" not in out and "resource_tracker" not in out, out  # the replaced worker left nothing
     assert "4 runs: 3 run, 1 resumed" in out or "4 runs: 4 run" in out
     assert _profiles(root).keys() == uninterrupted.keys()
 
