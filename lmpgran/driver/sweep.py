@@ -249,8 +249,13 @@ def run_sweep(spec: SweepSpec, root: str | Path = "runs", options: RunOptions | 
     failed = sum(o.status == Outcome.SKIPPED for o in outcomes.values())
     if failed:
         bar.set_postfix(failed=failed)
-    executors = []
-    with signals.stopping(on_second=lambda signum: [getattr(e, "kill_busy", lambda: None)() for e in executors]):
+    executors: list[cf.Executor] = []
+
+    def kill_busy(signum: int) -> None:  # a second signal: the pool's busy workers at once
+        for pool in executors:
+            getattr(pool, "kill_busy", lambda: None)()
+
+    with signals.stopping(on_second=kill_busy):
         if todo:
             with executor.open(len(todo), initializer=_init_worker) as running:
                 executors.append(running)
@@ -264,9 +269,8 @@ def run_sweep(spec: SweepSpec, root: str | Path = "runs", options: RunOptions | 
                     if on_outcome:
                         on_outcome(outcome)
         bar.close()
-    if signals.by_signal():
-        raise RunInterrupted(signals.requested(), f"sweep {spec.name!r} stopped by "
-                             f"{signal.Signals(signals.requested()).name}",
+    if signals.by_signal() and (signum := signals.requested()) is not None:
+        raise RunInterrupted(signum, f"sweep {spec.name!r} stopped by {signal.Signals(signum).name}",
                              [o for o in outcomes.values() if o.status == Outcome.INTERRUPTED])
     return [outcomes[sp.run_id] for sp in points if sp.run_id in outcomes]
 
