@@ -16,6 +16,7 @@ import pytest
 
 from lmpgran.analysis import profiles
 from lmpgran.driver import runner
+from lmpgran.driver.options import RunOptions
 from lmpgran.io import checkpoints, runfolder
 from lmpgran.io.runfolder import RunFolder, SweepFolder
 from lmpgran.model.params import StatePoint
@@ -137,6 +138,7 @@ def test_a_worker_killed_midway_is_replaced_and_its_point_retried(tmp_path, unin
     out, _ = proc.communicate(timeout=180)
     assert proc.returncode == 0, out
     assert "worker lost" in out and "killed by SIGSEGV" in out
+    assert "leaked semaphore" not in out and "resource_tracker" not in out, out  # the replaced worker left nothing
     assert "4 runs: 3 run, 1 resumed" in out or "4 runs: 4 run" in out
     assert _profiles(root).keys() == uninterrupted.keys()
 
@@ -245,13 +247,13 @@ def test_a_full_disk_fails_the_point_with_one_line_and_the_manifest_stays_valid(
 
     monkeypatch.setattr(checkpoints, "write_atomic", full)
     with pytest.raises(Exception) as err:
-        runner.run(sp, folder.path, checkpoint_every=1, progress=False)
+        runner.run(sp, folder.path, RunOptions(checkpoint_every=1), progress=False)
     assert str(err.value).startswith("no space left on device: ") and str(err.value).endswith(RunFolder.CHECKPOINT)
     manifest = folder.manifest()
     assert manifest is not None and manifest.attempts[-1].status == runfolder.RunState.FAILED  # valid JSON
     assert manifest.error.startswith("no space left on device") and folder.state() == runfolder.RunState.INTERRUPTED
     monkeypatch.setattr(checkpoints, "write_atomic", real)
-    rerun = runner.run(sp, folder.path, checkpoint_every=1, progress=False)  # space freed: it runs
+    rerun = runner.run(sp, folder.path, RunOptions(checkpoint_every=1), progress=False)  # space freed: it runs
     assert rerun.status == runfolder.RunState.FINISHED
     assert SweepFolder(tmp_path).runs()[0].is_finished(sp.run_id)
 

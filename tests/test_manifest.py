@@ -13,6 +13,7 @@ import pytest
 from helpers import SHORT, kill_after_checkpoint
 
 from lmpgran.driver import runner
+from lmpgran.driver.options import RunOptions
 from lmpgran.io import manifest as manifests
 from lmpgran.io.runfolder import Manifest, RunFolder, RunState
 from lmpgran.model.params import StatePoint
@@ -118,9 +119,9 @@ def test_a_killed_run_whose_manifest_is_in_the_first_format_resumes(tmp_path):
     v1 = {k: v for k, v in json.loads(folder.file(RunFolder.MANIFEST).read_text()).items() if k != "schema_version"}
     folder.file(RunFolder.MANIFEST).write_text(json.dumps(v1, indent=2) + "\n")
     assert folder.manifest().schema_version == 1 and folder.state() == RunState.INTERRUPTED
-    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False, reuse=True)
+    manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1, reuse=True), progress=False)
     assert manifest.is_finished and not manifest.reused and manifest.schema_version == manifests.SCHEMA_VERSION
     assert [a.resumed_from_step for a in manifest.attempts] == [0, step]
     assert manifest.attempts[0].started == v1["attempts"][0]["started"] == manifest.started
-    again = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False, reuse=True)
+    again = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1, reuse=True), progress=False)
     assert again.reused and again == manifest
