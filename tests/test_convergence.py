@@ -51,7 +51,7 @@ def test_a_run_that_cannot_reach_its_target_stops_at_max_cycles_and_says_so(tmp_
     row = summary.row()
     assert row["not converged"] and row["cycles run"] == pytest.approx(40) and row["blocks"] == 6
     # the drift test of the last check, and of the finished run: the same blocks, the same verdict
-    assert manifest["convergence"]["drifting"] is summary.stationarity.drifting is row["drifting"]
+    assert manifest.convergence["drifting"] is summary.stationarity.drifting is row["drifting"]
 
 
 @pytest.mark.slow

@@ -50,8 +50,8 @@ def test_a_sweep_and_a_run_through_the_api_write_nothing_when_logging_is_silence
     out, err = capfd.readouterr()
     assert (out, err) == ("", "")
     assert outcome.status is lmpgran.Outcome.FINISHED and outcome.status == "finished"
-    assert again["reused"] and again["status"] == "finished"
-    assert again["dump_every"] is None and again["checkpoint_every"] == lmpgran.RunOptions().checkpoint_every
+    assert again.reused and again.status == "finished"
+    assert again.dump_every is None and again.checkpoint_every == lmpgran.RunOptions().checkpoint_every
 
 
 def test_what_a_run_does_is_logged_not_printed(tmp_path, capfd, caplog):

@@ -45,7 +45,7 @@ def test_a_manifest_in_the_first_format_reads(v1_folder):
 
 def test_a_finished_folder_in_the_first_format_is_reused(v1_folder):
     before = v1_folder.file(RunFolder.MANIFEST).read_bytes()
-    manifest = runner.run(v1_folder.statepoint(), v1_folder.path, progress=False, reuse=True)
+    manifest = runner.run(v1_folder.statepoint(), v1_folder.path, RunOptions(reuse=True), progress=False)
     assert manifest.reused and manifest.is_finished and len(manifest.attempts) == 1
     assert v1_folder.file(RunFolder.MANIFEST).read_bytes() == before  # not run, not rewritten
 

@@ -101,8 +101,8 @@ def test_a_checkpoint_of_a_template_text_with_the_same_commands_resumes(tmp_path
         for record in cut.glob("checkpoint*.json"):
             record.write_text(record.read_text().replace(engine.template_hash(), sha))
         manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
-        assert manifest["status"] == "finished"
-        assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step if resumes else 0], name
+        assert manifest.status == "finished"
+        assert [a.resumed_from_step for a in manifest.attempts] == [0, step if resumes else 0], name
 
 
 @pytest.fixture(scope="module")
