@@ -124,6 +124,8 @@ def build_parser():
     rep.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     rep.set_defaults(func=_commands._cmd_report)
 
+    _calibrate_parser(sub)
+
     sts = sub.add_parser("status", help="every point of a sweep and its state")
     sts.add_argument("sweep_dir", help="a sweep folder, e.g. runs/quickstart")
     sts.set_defaults(func=_commands._cmd_status)
@@ -182,3 +184,25 @@ def build_parser():
     return parser
 
 
+def _calibrate_parser(sub):
+    from lmpgran.cli.calibrate import cmd_calibrate
+
+    cal = sub.add_parser("calibrate", help="the value of one contact parameter for which the ensemble T_f matches a "
+                         "target (eq. 1a on the paper's beds, or a table)")
+    _statepoint_options(cal)
+    cal.add_argument("--target", default="eq1a", metavar="eq1a|TABLE.csv",
+                     help="eq1a (default: eq. 1a, alpha = 1, on N = 100 and 200, Omega = 4, sine, Gamma = 2-4; one bed "
+                          "if --n-particles is given) or a CSV with columns Gamma, 'T_f [cm]', 'T_f err [cm]' and "
+                          "optional bed columns named as run parameters (n_particles, ...)")
+    cal.add_argument("--parameter", default="damping", help="damping (default), stiffness or restitution")
+    cal.add_argument("--bounds", nargs=2, type=float, default=None, metavar=("LO", "HI"),
+                     help="search interval (default damping 250 5000 1/s, stiffness 3e5 3e7, restitution 0.3 0.95)")
+    cal.add_argument("--replicas", type=_at_least(1), default=2, metavar="K",
+                     help="independent runs per point and value (default 2)")
+    cal.add_argument("--tolerance", type=float, default=0.05,
+                     help="a bed meets the target when its mean T_f is within this fraction of it (default 0.05)")
+    cal.add_argument("--root", default="runs", help="results folder (default runs/; the calibration's folder is "
+                     "<root>/calibration-<parameter>-<target>-<hash>)")
+    cal.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")
+    cal.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    cal.set_defaults(func=cmd_calibrate)

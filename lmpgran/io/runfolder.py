@@ -50,6 +50,8 @@ INTERRUPTED = "interrupted"
 #: Shown by ``status`` (never written): a file of the folder cannot be read (see :meth:`RunFolder.damage`).
 DAMAGED = "damaged"
 STATES = (PENDING, RUNNING, FINISHED, FAILED)
+#: The record ``lmpgran calibrate`` writes in its folder under the root.
+CALIBRATION = "calibration.json"
 
 
 #: Permissions of what lmpgran writes: nobody but the owner may change it (whatever the umask).
