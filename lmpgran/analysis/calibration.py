@@ -11,257 +11,43 @@ The objective
     Least squares on log T_f: r_i = ln(T_f,model,i / T_f,target,i) and S = Σ w_i r_i², with
     w_i = 1/(σ_target,i / T_f,target,i)² when every target point has an error > 0, else w_i = 1 (a theory,
     such as eq. 1a, has none).  The model's own between-replica errors never weight the fit (with two replicas
-    they have one degree of freedom each); they enter only the interval.
+    they have one degree of freedom each); they enter only the interval, averaged over the evaluations.
 
-The interval
-    Propagation of the errors through the response's slope at the solution: with u the searched coordinate
-    (ln p for damping and stiffness, p for restitution) and s_i = d ln T_f,i / du there (a straight line through
-    the evaluated values nearest the best one), the best u moves by δu = −Σ w s ε / Σ w s² when the residuals
-    move by ε, so var u = Σ w² s² σ_i² / (Σ w s²)², σ_i² = (σ_model,i/T_model,i)² + (σ_target,i/T_target,i)².
-    σ_model is the ensemble's T_f error (between replicas for K ≥ 2, the run's within-run error for K = 1).
-    The interval is u ± z·√var (z = 1.96 for 95 %), mapped back to p.  It holds the statistical uncertainty
-    of the simulations and of the target, not the misfit of a target the model cannot meet (the residuals per
-    bed say that), nor the slope's own uncertainty.
+The value and its interval
+    The search (:mod:`lmpgran.driver.calibrate`) finds the evaluation of least S; straight lines
+    ln T_f,i = a_i + s_i·(u − u0) are fitted through the evaluations within a half-width of it (u: ln p for
+    damping and stiffness, p for restitution; unweighted: the ensembles' errors, of one degree of freedom each
+    with two replicas, never weight a fit), and the value
+    is the least squares of those lines, u* = u0 − Σ w s (a − ln T*) / Σ w s² (:func:`estimate`).  Its interval
+    is propagation of the errors through the slope: var u* = Σ w² s² (var a + σ_T*²/T*²) / (Σ w s²)², u* ± z·√var
+    (z = 1.96 for 95 %), mapped back to p.  The evaluations' errors are pooled (:class:`ErrorModel`): the
+    variance of an ensemble mean is φ·σ_within²/K, with σ_within its replicas' mean within-run error and one
+    factor φ = mean (s_K/σ_within)² over every point of every evaluation, so the one-degree-of-freedom
+    between-replica errors of two replicas are never used alone; var a is what the lines make of them.  The interval holds
+    the statistical uncertainty of the simulations and of the target — not the misfit of a target the model
+    cannot meet (the residuals per bed say that), nor the lines' curvature or slope uncertainty.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import logging
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
-from lmpgran.errors import InputError, ParameterError
-from lmpgran.model import contact, theory
-from lmpgran.model.params import StatePoint
-
-log = logging.getLogger(__name__)
-
-#: Columns a target table must have.
-GAMMA, T_F, T_F_ERR = "Gamma", "T_f [cm]", "T_f err [cm]"
-#: StatePoint fields a target table's bed columns may not name (Γ is the table's own axis; run controls and the
-#: replica index are not the bed).
-_NOT_BED = {"gamma", "replica", "target_error", "max_cycles"}
-#: The beds of the paper's Fig. 3 (sine floor, Ω = 4) and the Γ of the default target.
-PAPER_BEDS = ({"n_particles": 100}, {"n_particles": 200})
-PAPER_GAMMAS = (2.0, 2.5, 3.0, 3.5, 4.0)
-PAPER_BASE = {"columns": 4, "waveform": "sine"}
-#: Γ of the impact speed at which ``restitution`` is judged (2Γg/ω, as the stiffness sweep at fixed restitution).
-RESTITUTION_GAMMA = 2.5
-
-
-@dataclass(frozen=True)
-class TargetPoint:
-    """One target value.
-
-    Attributes
-    ----------
-    bed : tuple of (str, object)
-        The StatePoint fields naming the bed, sorted by name (empty: the base bed).
-    gamma : float
-        Γ.
-    t_f, t_f_err : float
-        Target T_f and its one-sigma error in cm (0: exact, a theory).
-    """
-
-    bed: tuple
-    gamma: float
-    t_f: float
-    t_f_err: float
-
-
-@dataclass(frozen=True)
-class Target:
-    """What the calibration matches: T_f at each Γ of one or more beds.
-
-    Attributes
-    ----------
-    name : str
-        ``"eq1a"`` or the table's file name without its suffix (names the calibration's folder).
-    source : str
-        Where the values come from, for the record.
-    points : tuple of TargetPoint
-    """
-
-    name: str
-    source: str
-    points: tuple
-
-    @property
-    def beds(self) -> list[tuple]:
-        """The beds in the order they first appear."""
-        return list(dict.fromkeys(p.bed for p in self.points))
-
-    @property
-    def weighted(self) -> bool:
-        """Whether the least squares are weighted by the target's errors (every point has one > 0)."""
-        return all(p.t_f_err > 0 for p in self.points)
-
-    def weights(self) -> np.ndarray:
-        """w_i, shape (n,): 1/(relative target error)², or ones when some point has no error."""
-        if not self.weighted:
-            return np.ones(len(self.points))
-        return np.array([(p.t_f / p.t_f_err) ** 2 for p in self.points])
-
-    def to_dict(self) -> dict:
-        return {"name": self.name, "source": self.source, "weighted": self.weighted,
-                "points": [{"bed": dict(p.bed), "Gamma": p.gamma, "T_f_cm": p.t_f, "T_f_err_cm": p.t_f_err}
-                           for p in self.points]}
-
-
-def bed_label(bed: tuple) -> str:
-    """``"n_particles=200"`` (``"base bed"`` for an empty one)."""
-    return ", ".join(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}" for k, v in bed) or "base bed"
-
-
-def eq1a_target(base: Mapping, beds: Sequence[Mapping] = PAPER_BEDS, gammas: Sequence[float] = PAPER_GAMMAS,
-                alpha: float = 1.0) -> Target:
-    """The paper's eq. 1a (H0 above the take-off point) at each Γ of each bed.
-
-    Parameters
-    ----------
-    base : mapping
-        StatePoint parameters shared by the beds (D, f, g and the waveform set eq. 1a).
-    beds : sequence of mapping
-        The fields that tell each bed apart.
-    gammas : sequence of float
-    alpha : float
-        Eq. 1a's α (the paper's best fit: 1).
-    """
-    points = []
-    for bed in beds:
-        sp = StatePoint.from_dict({**base, **bed})
-        for gamma in gammas:
-            t_f = float(theory.fermi_temperature_eq1a(gamma, sp.diameter, sp.frequency, sp.gravity, "takeoff",
-                                                      alpha, sp.waveform))
-            points.append(TargetPoint(tuple(sorted(bed.items())), float(gamma), t_f, 0.0))
-    return Target("eq1a", f"eq. 1a, alpha = {alpha:g}, H0 above the take-off point", tuple(points))
-
-
-def read_target_table(path: str | Path) -> Target:
-    """A target from a CSV table: ``Gamma``, ``T_f [cm]``, ``T_f err [cm]`` and optional bed columns.
-
-    Bed columns are named as StatePoint fields (``n_particles``, ``columns``, ``waveform`` …); other columns
-    are ignored.
-
-    Raises
-    ------
-    InputError
-        The file cannot be read, lacks a column, holds a value that is not a positive number, or has fewer
-        than two values of Γ.
-    """
-    import pandas as pd
-
-    path = Path(path)
-    try:
-        table = pd.read_csv(path)
-    except (OSError, ValueError) as err:
-        raise InputError(path, f"cannot be read as a CSV table ({' '.join(str(err).split())})") from None
-    if missing := [c for c in (GAMMA, T_F, T_F_ERR) if c not in table.columns]:
-        raise InputError(path, f"has no column {missing[0]!r}; a target table needs {GAMMA!r}, {T_F!r} and {T_F_ERR!r}")
-    fields = {f.name for f in dataclasses.fields(StatePoint)} - _NOT_BED
-    bed_columns = sorted(c for c in table.columns if c in fields)
-    if ignored := [c for c in table.columns if c not in fields and c not in (GAMMA, T_F, T_F_ERR)]:
-        log.info("target %s: columns %s are not StatePoint fields; ignored", path, ", ".join(map(str, ignored)))
-    values = table[[GAMMA, T_F, T_F_ERR]].apply(pd.to_numeric, errors="coerce")
-    bad = ~np.isfinite(values.to_numpy(dtype=float)).all(axis=1) | (values[GAMMA] <= 0) | (values[T_F] <= 0) | (
-        values[T_F_ERR] < 0)
-    if bad.any():
-        row = int(np.flatnonzero(bad.to_numpy())[0])
-        raise InputError(path, f"row {row + 1}: Γ and T_f must be positive numbers and the error ≥ 0")
-    if values[GAMMA].nunique() < 2:
-        raise InputError(path, f"has {values[GAMMA].nunique()} value of Γ; a calibration needs at least two")
-    keys = [(tuple(table[c].iloc[i] for c in bed_columns), values[GAMMA].iloc[i]) for i in range(len(table))]
-    if len(set(keys)) < len(keys):
-        row = next(i for i, k in enumerate(keys) if k in keys[:i])
-        raise InputError(path, f"row {row + 1}: the bed and Γ of an earlier row again (one row per bed and Γ)")
-    points = tuple(TargetPoint(tuple(sorted((c, _plain(table[c].iloc[i])) for c in bed_columns)),
-                               float(values[GAMMA].iloc[i]), float(values[T_F].iloc[i]), float(values[T_F_ERR].iloc[i]))
-                   for i in range(len(table)))
-    return Target(path.stem, str(path), points)
-
-
-def _plain(value):
-    """A table cell as a plain Python value (numpy scalars → int/float/str)."""
-    return value.item() if hasattr(value, "item") else value
-
-
-# -- the parameters -----------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Parameter:
-    """A contact parameter calibrate can search.
-
-    Attributes
-    ----------
-    name : str
-        As the user names it (``--parameter``).
-    fields : tuple of str
-        The StatePoint fields it sets (the bed options may not give them).
-    unit : str
-    log_scale : bool
-        Searched in ln p (positive quantities spanning decades) rather than in p.
-    physical : tuple of float
-        Open interval of physical values.
-    default_bounds : tuple of float
-    alternatives : str
-        Which parameters would have to move when no value of this one meets the target.
-    """
-
-    name: str
-    fields: tuple
-    unit: str
-    log_scale: bool
-    physical: tuple
-    default_bounds: tuple
-    alternatives: str
-
-    def to_search(self, value: float) -> float:
-        """The searched coordinate u of a value p."""
-        return math.log(value) if self.log_scale else value
-
-    def from_search(self, u: float) -> float:
-        """The value p of a searched coordinate u, to 4 significant digits (run ids stay readable and stable)."""
-        value = math.exp(u) if self.log_scale else u
-        return float(f"{value:.4g}")
-
-    def check_bounds(self, bounds: Sequence[float]) -> tuple[float, float]:
-        """The bounds as (low, high), refused by name when reversed or not physical."""
-        lo, hi = (float(b) for b in bounds)
-        if not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
-            raise ParameterError("bounds", f"{lo:g} {hi:g}", "give LO HI with LO < HI")
-        low, high = self.physical
-        if not (low < lo and hi < high):
-            raise ParameterError("bounds", f"{lo:g} {hi:g}", f"{self.name} must lie in ({low:g}, {high:g}) {self.unit}")
-        return lo, hi
-
-    def set(self, base: Mapping, value: float) -> dict:
-        """The StatePoint fields this parameter sets to ``value`` on the bed ``base``."""
-        if self.name != "restitution":
-            return {self.fields[0]: value}
-        sp = StatePoint.from_dict(dict(base))
-        speed = contact.reference_impact_speed(RESTITUTION_GAMMA, sp.frequency, sp.gravity, sp.diameter)
-        return {"damping": float(f"{contact.damping_for_restitution(sp.contact, sp.mass / 2, speed, value):.5g}")}
-
-
-PARAMETERS = {p.name: p for p in (
-    Parameter("damping", ("damping",), "1/s", True, (0.0, math.inf), (250.0, 5000.0), "stiffness or friction"),
-    Parameter("stiffness", ("stiffness",), "dyn/cm^1.5 (hertz) or dyn/cm (hooke)", True, (0.0, math.inf),
-              (3e5, 3e7), "damping or friction"),
-    Parameter("restitution", ("damping",), "(particle pair, head-on at 2Γg/ω, Γ = 2.5)", False, (0.0, 1.0),
-              (0.3, 0.95), "stiffness or friction"),
-)}
-
-
-def parameter(name: str) -> Parameter:
-    """The :class:`Parameter` called ``name``; ParameterError naming the known ones otherwise."""
-    if name not in PARAMETERS:
-        raise ParameterError("parameter", name, f"unknown; known: {', '.join(PARAMETERS)}")
-    return PARAMETERS[name]
+from lmpgran.analysis.calibration_parameters import PARAMETERS, Parameter, parameter  # noqa: F401 - where users look
+from lmpgran.analysis.calibration_targets import (  # noqa: F401 - where users look
+    PAPER_BASE,
+    PAPER_BEDS,
+    PAPER_GAMMAS,
+    Target,
+    TargetPoint,
+    bed_label,
+    eq1a_target,
+    read_target_table,
+)
 
 
 # -- the response and the fit -------------------------------------------------------------------------------
@@ -275,6 +61,8 @@ class Response:
         p.
     t_f, t_f_err : ndarray, shape (n,)
         Ensemble mean T_f and its error in cm, per target point (NaN where no fit).
+    t_f_err_within : ndarray, shape (n,)
+        The replicas' mean within-run error of T_f in cm.
     replicas : ndarray of int, shape (n,)
         Replicas behind each mean.
     error_kind : str
@@ -286,6 +74,7 @@ class Response:
     value: float
     t_f: np.ndarray
     t_f_err: np.ndarray
+    t_f_err_within: np.ndarray
     replicas: np.ndarray
     error_kind: str
     run_ids: tuple
@@ -303,23 +92,122 @@ def objective(target: Target, response: Response) -> float:
     return float(np.sum(target.weights() * r**2)) if np.isfinite(r).all() else math.inf
 
 
-def residual_variance(target: Target, response: Response) -> np.ndarray:
-    """σ_i² of r_i: the model's and the target's relative errors in quadrature, shape (n,)."""
+@dataclass(frozen=True)
+class ErrorModel:
+    """The model's errors, pooled over every evaluation: between-replica variance = φ × within-run variance.
+
+    With two replicas each between-replica error has one degree of freedom; the factor φ, estimated from all
+    the calibration's points, has as many as there are points (K − 1 each).
+
+    Attributes
+    ----------
+    factor : float
+        φ = mean of (s_K / within-run error)² over the points with K ≥ 2 (1 when every point has one replica).
+    points : int
+        Points behind φ.
+    replicas : int
+        The fewest replicas of a point.
+    """
+
+    factor: float
+    points: int
+    replicas: int
+
+    def relative_variance(self, response: Response) -> np.ndarray:
+        """Variance of ln T_f of each ensemble mean, shape (n,): φ·within²/K over T_f²."""
+        return self.factor * (response.t_f_err_within / response.t_f) ** 2 / np.maximum(response.replicas, 1)
+
+    def describe(self) -> str:
+        if not self.points:
+            return "within one run (K = 1)"
+        return (f"pooled: between-replica variance = {self.factor:.3g} × within-run variance, the factor from "
+                f"{self.points} points of K ≥ {self.replicas} replicas")
+
+
+def error_model(responses: Sequence[Response]) -> ErrorModel:
+    """φ from every evaluation's points with two replicas or more (see :class:`ErrorModel`)."""
+    ratios = [(r.t_f_err[i] * math.sqrt(r.replicas[i]) / r.t_f_err_within[i]) ** 2
+              for r in responses for i in range(len(r.t_f)) if r.replicas[i] >= 2 and r.t_f_err_within[i] > 0
+              and math.isfinite(r.t_f_err[i])]
+    if not ratios:
+        return ErrorModel(1.0, 0, 1)
+    return ErrorModel(float(np.mean(ratios)), len(ratios), int(min(int(k) for r in responses for k in r.replicas)))
+
+
+def residual_variance(target: Target, response: Response, errors: ErrorModel) -> np.ndarray:
+    """σ_i² of r_i: the model's (pooled) and the target's relative errors in quadrature, shape (n,)."""
     t = np.array([(p.t_f, p.t_f_err) for p in target.points])
-    return (response.t_f_err / response.t_f) ** 2 + (t[:, 1] / t[:, 0]) ** 2
+    return errors.relative_variance(response) + (t[:, 1] / t[:, 0]) ** 2
 
 
-def slopes(responses: Sequence[Response], best: Response, par: Parameter) -> np.ndarray:
-    """d ln T_f / du at the best value, per target point, shape (n,): a line through the best evaluation and
-    its nearest evaluated neighbour on each side."""
-    ordered = sorted(responses, key=lambda r: r.value)
-    k = next(i for i, r in enumerate(ordered) if r.value == best.value)
-    near = ordered[max(0, k - 1): k + 2]
-    if len(near) < 2:
-        return np.full(len(best.t_f), np.nan)
+@dataclass(frozen=True)
+class LocalFit:
+    """Straight lines ln T_f,i = a_i + s_i·(u − u0) through the evaluations near the best value.
+
+    Attributes
+    ----------
+    centre : float
+        u0, the mean u of the evaluations used (so a_i and s_i are nearly uncorrelated).
+    intercept, slope : ndarray, shape (n,)
+        a_i and s_i = d ln T_f,i / du per target point.
+    intercept_var : ndarray, shape (n,)
+        var a_i = Σ_j σ_ij² / m² from the m evaluations' relative errors σ_ij.
+    values : tuple of float
+        The values p of the evaluations used.
+    """
+
+    centre: float
+    intercept: np.ndarray
+    slope: np.ndarray
+    intercept_var: np.ndarray
+    values: tuple
+
+
+def local_fit(responses: Sequence[Response], par: Parameter, centre: float, half_width: float,
+              errors: ErrorModel) -> LocalFit:
+    """Lines through every evaluation within ``half_width`` of u = ``centre`` (at least two values needed).
+
+    Parameters
+    ----------
+    responses : sequence of Response
+    par : Parameter
+    centre, half_width : float
+        In the searched coordinate u.
+    errors : ErrorModel
+    """
+    near = sorted((r for r in responses if abs(par.to_search(r.value) - centre) <= half_width * 1.01),  # values are rounded
+                  key=lambda r: r.value)
+    if len({r.value for r in near}) < 2:
+        raise ValueError("a local fit needs evaluations at two values or more")
     u = np.array([par.to_search(r.value) for r in near])
     y = np.log(np.array([r.t_f for r in near]))  # (m, n)
-    return np.polyfit(u, y, 1)[0]
+    var = np.array([errors.relative_variance(r) for r in near])  # (m, n)
+    u0 = float(u.mean())
+    x = u - u0
+    slope = (x[:, None] * y).sum(0) / (x**2).sum()
+    intercept = y.mean(0)  # at u0 = the mean u: var a = Σ σ² / m², uncorrelated with the slope
+    return LocalFit(u0, intercept, slope, var.sum(0) / len(near) ** 2, tuple(r.value for r in near))
+
+
+def estimate(target: Target, fit: LocalFit, level: float = 0.95) -> tuple[float, float, float]:
+    """The least-squares u of the local lines and its ``level`` interval in u (module docstring).
+
+    u* = u0 − Σ w s (a − ln T*) / Σ w s²;  var u* = Σ w² s² (var a + σ_T*²/T*²) / (Σ w s²)².
+
+    Returns
+    -------
+    (u, low, high) : float
+        NaN for all three when the response is flat.
+    """
+    w = target.weights()
+    t = np.array([(p.t_f, p.t_f_err) for p in target.points])
+    curvature = float(np.sum(w * fit.slope**2))
+    if not np.isfinite(curvature) or curvature <= 0:
+        return math.nan, math.nan, math.nan
+    u = fit.centre - float(np.sum(w * fit.slope * (fit.intercept - np.log(t[:, 0])))) / curvature
+    sigma = math.sqrt(float(np.sum(w**2 * fit.slope**2 * (fit.intercept_var + (t[:, 1] / t[:, 0]) ** 2)))) / curvature
+    z = float(stats.norm.ppf(0.5 + level / 2))
+    return u, u - z * sigma, u + z * sigma
 
 
 @dataclass(frozen=True)
@@ -342,9 +230,9 @@ class BedResidual:
     meets: bool
 
 
-def bed_residuals(target: Target, response: Response, tolerance: float) -> list[BedResidual]:
+def bed_residuals(target: Target, response: Response, tolerance: float, errors: ErrorModel) -> list[BedResidual]:
     """Per bed: the weighted mean log residual, its error, and whether it meets the target within ``tolerance``."""
-    r, var, w = log_residuals(target, response), residual_variance(target, response), target.weights()
+    r, var, w = log_residuals(target, response), residual_variance(target, response, errors), target.weights()
     out = []
     for bed in target.beds:
         m = np.array([p.bed == bed for p in target.points])
@@ -352,22 +240,6 @@ def bed_residuals(target: Target, response: Response, tolerance: float) -> list[
         error = float(np.sqrt(np.sum(w[m] ** 2 * var[m])) / np.sum(w[m]))
         out.append(BedResidual(bed, mean, error, bool(abs(mean) <= max(tolerance, 2.0 * error))))
     return out
-
-
-def interval(target: Target, best: Response, slope: np.ndarray, par: Parameter, level: float = 0.95
-             ) -> tuple[float, float]:
-    """The ``level`` interval of the best value by propagation through the slope (module docstring);
-    (NaN, NaN) when the response is flat there."""
-    w, var = target.weights(), residual_variance(target, best)
-    curvature = float(np.sum(w * slope**2))
-    if not np.isfinite(curvature) or curvature <= 0:
-        return math.nan, math.nan
-    sigma_u = math.sqrt(float(np.sum(w**2 * slope**2 * var))) / curvature
-    z = float(stats.norm.ppf(0.5 + level / 2))
-    u = par.to_search(best.value)
-    lo, hi = u - z * sigma_u, u + z * sigma_u
-    back = (math.exp if par.log_scale else float)
-    return float(back(lo)), float(back(hi))
 
 
 @dataclass(frozen=True)
@@ -379,7 +251,7 @@ class Calibration:
     parameter : Parameter
     target : Target
     value : float
-        The best value found (the evaluated one of least S).
+        The calibrated value: the least-squares value of the local lines (:func:`search_result`), evaluated.
     interval : tuple of float
         Its ``level`` interval (low, high), by propagation through the slope (module docstring).
     level : float
@@ -390,11 +262,13 @@ class Calibration:
     met : bool
         Whether every bed meets the target within ``tolerance`` at ``value``.
     at_bound : bool
-        Whether ``value`` lies at one of the bounds (within the search's tolerance): the best value may lie beyond.
+        Whether the least-squares value lies at or beyond a bound (``value`` is then the bound).
     tolerance : float
         The relative T_f misfit a bed may keep and still meet the target (as a log residual).
     evaluations : tuple of Response
         Every value evaluated, in the order the search asked for them.
+    errors : ErrorModel
+        The model's errors behind the interval and the beds' errors.
     """
 
     parameter: Parameter
@@ -409,6 +283,7 @@ class Calibration:
     at_bound: bool
     tolerance: float
     evaluations: tuple
+    errors: ErrorModel
 
     @property
     def verdict(self) -> str:
@@ -426,7 +301,9 @@ class Calibration:
         """One row per target point: the bed, Γ, model and target T_f with their errors, the log residual."""
         r = log_residuals(self.target, self.best)
         return [{"bed": dict(p.bed), "Gamma": p.gamma, "T_f_cm": float(self.best.t_f[i]),
-                 "T_f_err_cm": float(self.best.t_f_err[i]), "replicas": int(self.best.replicas[i]),
+                 "T_f_err_cm": float(self.best.t_f_err[i]), "T_f_err_kind": self.best.error_kind,
+                 "T_f_err_pooled_cm": float(self.best.t_f[i] * math.sqrt(self.errors.relative_variance(self.best)[i])),
+                 "replicas": int(self.best.replicas[i]),
                  "target_T_f_cm": p.t_f, "target_T_f_err_cm": p.t_f_err, "ratio": float(math.exp(r[i])),
                  "log_residual": float(r[i])} for i, p in enumerate(self.target.points)]
 
@@ -437,7 +314,7 @@ class Calibration:
             "value": self.value, "interval": list(self.interval), "level": self.level,
             "interval_method": "propagation of the ensemble and target errors through the response's slope at the "
                                "best value (lmpgran.analysis.calibration)",
-            "model_error": self.best.error_kind, "bounds": list(self.bounds), "met": self.met,
+            "model_error": self.errors.describe(), "error_factor": self.errors.factor, "bounds": list(self.bounds), "met": self.met,
             "at_bound": self.at_bound, "tolerance": self.tolerance, "verdict": self.verdict,
             "residuals": self.residual_rows(),
             "beds": [{"bed": dict(b.bed), "mean_log_residual": b.mean, "error": b.error, "meets": b.meets}
@@ -449,9 +326,49 @@ class Calibration:
         }
 
 
-def conclude(target: Target, par: Parameter, responses: Sequence[Response], bounds: tuple, tolerance: float,
-             search_tolerance: float, level: float = 0.95) -> Calibration:
-    """The calibration from every evaluated response: the best one, its interval, the residuals per bed.
+def search_result(target: Target, par: Parameter, responses: Sequence[Response], bounds: tuple, centre: float,
+                  half_width: float, level: float = 0.95) -> tuple[float, tuple[float, float], bool, LocalFit]:
+    """The calibrated value from the evaluations: the local lines around ``centre`` (the search's best value),
+    their least-squares value and its interval.
+
+    Parameters
+    ----------
+    target : Target
+    par : Parameter
+    responses : sequence of Response
+        Every evaluation; at least two within ``half_width`` of ``centre``.
+    bounds : (float, float)
+    centre : float
+        p at the centre of the lines (the evaluation of least S the search found, with one evaluation
+        ``half_width`` either side of it).
+    half_width : float
+        In u: the evaluations within this of ``centre`` make the lines.
+    level : float
+
+    Returns
+    -------
+    value : float
+        p, to 4 significant digits, within the bounds.
+    interval : (float, float)
+        In p (NaN when the response is flat there).
+    at_bound : bool
+        Whether the least-squares value lies at or beyond a bound (then ``value`` is that bound).
+    fit : LocalFit
+    """
+    fit = local_fit(responses, par, par.to_search(centre), half_width, error_model(responses))
+    u, lo, hi = estimate(target, fit, level)
+    u_lo, u_hi = (par.to_search(b) for b in bounds)
+    if not math.isfinite(u):
+        u = par.to_search(centre)
+    at_bound = not u_lo < u < u_hi
+    value = par.from_search(min(max(u, u_lo), u_hi))
+    back = math.exp if par.log_scale else float
+    return value, (back(lo), back(hi)) if math.isfinite(lo) else (math.nan, math.nan), at_bound, fit
+
+
+def conclude(target: Target, par: Parameter, responses: Sequence[Response], final: Response, interval: tuple,
+             bounds: tuple, at_bound: bool, tolerance: float, level: float = 0.95) -> Calibration:
+    """The calibration: the value evaluated last (:func:`search_result`'s), its interval, the residuals per bed.
 
     Parameters
     ----------
@@ -459,18 +376,17 @@ def conclude(target: Target, par: Parameter, responses: Sequence[Response], boun
     par : Parameter
     responses : sequence of Response
         Every evaluation, in the order made.
+    final : Response
+        The ensembles at the calibrated value.
+    interval : (float, float)
     bounds : (float, float)
+    at_bound : bool
     tolerance : float
         Relative misfit in T_f a bed may keep and meet the target.
-    search_tolerance : float
-        The search's tolerance in u: a best value this close to a bound is at the bound.
     level : float
         Confidence level of the interval.
     """
-    best = min(responses, key=lambda r: objective(target, r))
-    beds = tuple(bed_residuals(target, best, tolerance))
-    u = par.to_search(best.value)
-    at_bound = min(abs(u - par.to_search(b)) for b in bounds) <= 2 * search_tolerance
-    low, high = interval(target, best, slopes(responses, best, par), par, level)
-    return Calibration(par, target, best.value, (low, high), level, tuple(bounds), best, beds,
-                       all(b.meets for b in beds), bool(at_bound), tolerance, tuple(responses))
+    errors = error_model(responses)
+    beds = tuple(bed_residuals(target, final, tolerance, errors))
+    return Calibration(par, target, final.value, tuple(interval), level, tuple(bounds), final, beds,
+                       all(b.meets for b in beds), bool(at_bound), tolerance, tuple(responses), errors)

@@ -5,6 +5,7 @@
     sweep [SPEC.toml] [--root runs]        run a sweep (default: the built-in quickstart)
     jump [--gamma Γ…] [--waveform …]       single-ball MD jump heights h̄0(Γ)
     report [--full] [--no-run]             the paper's sweeps, figures 1–6 and report.md
+    calibrate [--target eq1a|TABLE.csv]    the contact parameter whose ensemble T_f matches a target
     status runs/<sweep>                    every point of a sweep and its state
     analyze DUMP…|RUN_DIR… [options]        profile, fits and a figure of dumps or of finished run folders
     movie RUN_DIR [-o bed.gif|bed.mp4]     a run's dump as a movie (particles to scale, coloured by speed)

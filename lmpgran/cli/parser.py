@@ -201,6 +201,7 @@ def _calibrate_parser(sub):
                      help="independent runs per point and value (default 2)")
     cal.add_argument("--tolerance", type=float, default=0.05,
                      help="a bed meets the target when its mean T_f is within this fraction of it (default 0.05)")
+    cal.add_argument("--level", type=float, default=0.95, help="confidence level of the interval (default 0.95)")
     cal.add_argument("--root", default="runs", help="results folder (default runs/; the calibration's folder is "
                      "<root>/calibration-<parameter>-<target>-<hash>)")
     cal.add_argument("--workers", type=_at_least(1), default=None, help="worker processes (default one per core)")

@@ -34,8 +34,6 @@ log = logging.getLogger(__name__)
 
 #: Replicas per point unless asked otherwise (the between-replica error needs two).
 DEFAULT_REPLICAS = 2
-#: The search stops when the best value is known to this much in u (ln p: 2 % in p).
-SEARCH_TOLERANCE = 0.02
 #: A bed meets the target when its mean T_f misfit is within this fraction (or within twice its error).
 DEFAULT_TOLERANCE = 0.05
 #: S for a value where some point has no T_f (its Fermi fit failed): worse than any measured one.
@@ -170,7 +168,7 @@ def evaluate(plan: CalibrationPlan, value: float, workers: int | None = None, pr
     stats = [_ensemble(by_point[sp.point_id]) for sp in points]
     kind = (f"between replicas (K = {plan.replicas})" if plan.replicas > 1 else "within one run (K = 1)")
     return Response(value, np.array([s["mean"] for s in stats]), np.array([s["error"] for s in stats]),
-                    np.array([s["n"] for s in stats]), kind, tuple(o.statepoint.run_id for o in outcomes),
+                    np.array([s["within"] for s in stats]), np.array([s["n"] for s in stats]), kind, tuple(o.statepoint.run_id for o in outcomes),
                     str(plan.folder / spec.name))
 
 
@@ -181,9 +179,12 @@ def _ensemble(run_dirs: Sequence[Path]) -> dict:
 
 
 def calibrate(plan: CalibrationPlan, workers: int | None = None, progress: bool = True,
-              tolerance: float = DEFAULT_TOLERANCE, search_tolerance: float = SEARCH_TOLERANCE,
-              level: float = 0.95) -> Calibration:
-    """Search the plan's bounds for the best value, and write ``calibration.json`` in its folder.
+              tolerance: float = DEFAULT_TOLERANCE, level: float = 0.95) -> Calibration:
+    """Search the plan's bounds for the value, evaluate it, and write ``calibration.json`` in the plan's folder.
+
+    The search: bounded Brent on S(u) (the parameter's ``tolerance`` in u), then an evaluation a ``flank`` on
+    either side of the best one (inside the bounds), the local lines through the evaluations within a flank of
+    it and their least-squares value (:func:`lmpgran.analysis.calibration.search_result`), evaluated last.
 
     Parameters
     ----------
@@ -194,8 +195,6 @@ def calibrate(plan: CalibrationPlan, workers: int | None = None, progress: bool 
         Progress bars of the sweeps.
     tolerance : float
         Relative T_f misfit a bed may keep and meet the target.
-    search_tolerance : float
-        Tolerance of the search in u (ln p, or p for restitution).
     level : float
         Confidence level of the interval.
 
@@ -205,21 +204,31 @@ def calibrate(plan: CalibrationPlan, workers: int | None = None, progress: bool 
     """
     par, responses = plan.parameter, {}
 
-    def misfit(u: float) -> float:
-        value = par.from_search(u)
+    def response(value: float) -> Response:
         if value not in responses:
             responses[value] = evaluate(plan, value, workers, progress)
             log.info("%s = %g: S = %.4g", par.name, value, calibration.objective(plan.target, responses[value]))
-        s = calibration.objective(plan.target, responses[value])
+        return responses[value]
+
+    def misfit(u: float) -> float:
+        s = calibration.objective(plan.target, response(par.from_search(u)))
         return s if math.isfinite(s) else _NO_FIT
 
-    bounds = tuple(par.to_search(b) for b in plan.bounds)
-    optimize.minimize_scalar(misfit, bounds=bounds, method="bounded", options={"xatol": search_tolerance})
-    result = calibration.conclude(plan.target, par, list(responses.values()), plan.bounds, tolerance,
-                                  search_tolerance, level)
+    u_lo, u_hi = (par.to_search(b) for b in plan.bounds)
+    optimize.minimize_scalar(misfit, bounds=(u_lo, u_hi), method="bounded", options={"xatol": par.tolerance})
+    best = min(responses.values(), key=lambda r: calibration.objective(plan.target, r))
+    u_best = par.to_search(best.value)
+    for u in (u_best - par.flank, u_best + par.flank):
+        response(par.from_search(min(max(u, u_lo), u_hi)))
+    value, interval, at_bound, fit = calibration.search_result(plan.target, par, list(responses.values()),
+                                                               plan.bounds, best.value, par.flank, level)
+    final = response(value)
+    result = calibration.conclude(plan.target, par, list(responses.values()), final, interval, plan.bounds,
+                                  at_bound, tolerance, level)
     record = {**result.to_dict(), "sets": par.set(plan.base, result.value), "base": plan.base,
-              "replicas": plan.replicas, "folder": str(plan.folder)}
-    runfolder.write_atomic(plan.folder / runfolder.CALIBRATION, json.dumps(_finite(record), indent=2, default=_plain) + "\n")
+              "replicas": plan.replicas, "local_fit_values": list(fit.values), "folder": str(plan.folder)}
+    runfolder.write_atomic(plan.folder / runfolder.CALIBRATION, json.dumps(_finite(record), indent=2, default=_plain)
+                           + "\n")
     log.info("%s", result.verdict)
     return result
 
