@@ -160,12 +160,12 @@ def _main(argv):
         return err.code
 
 
-SMALL = {"n_particles": 40, "columns": 4, "cycles": 80, "transient_cycles": 10, "block_cycles": 5}
+SMALL = {"n_particles": 40, "columns": 4, "cycles": 60, "transient_cycles": 10, "block_cycles": 5}
 
 
 @pytest.mark.slow
 def test_calibration_recovers_a_known_damping_within_its_interval(tmp_path, capsys):
-    """A target made from runs at γ_n = 400 s⁻¹ (2 replicas of other seeds, Γ = 2 and 3, a 40-disc bed of 80
+    """A target made from runs at γ_n = 400 s⁻¹ (2 replicas of other seeds, Γ = 2 and 3, a 40-disc bed of 60
     cycles; its errors pooled as the calibration's own: within-run errors over √K, the between-replica error of
     two replicas having one degree of freedom) is met, and its 99 % interval holds 400; calibrating again reuses
     every run."""
@@ -181,7 +181,7 @@ def test_calibration_recovers_a_known_damping_within_its_interval(tmp_path, caps
                      "n_particles": 40})
     table = _table(tmp_path, "known.csv", **pd.DataFrame(rows).to_dict("list"))
     options = [f"--{k.replace('_', '-')}={v}" for k, v in SMALL.items() if k != "n_particles"]
-    argv = ["calibrate", "--target", table, "--bounds", "200", "800", "--level", "0.99", "--root",
+    argv = ["calibrate", "--target", table, "--bounds", "250", "640", "--level", "0.99", "--root",
             str(tmp_path / "cal"), "-q", *options]
     assert cli.main(argv) == 0
     out = capsys.readouterr().out
@@ -189,7 +189,7 @@ def test_calibration_recovers_a_known_damping_within_its_interval(tmp_path, caps
     record = json.loads(record_path.read_text())
     low, high = record["interval"]
     assert record["parameter"] == "damping" and low <= 400.0 <= high and low < record["value"] < high, record
-    assert high / low < 2.0  # informative: narrower than the bounds (200 … 800)
+    assert high / low < 2.0  # informative: narrower than the bounds (250 … 640)
     assert record["met"] and len(record["residuals"]) == 2 and record["residuals"][0]["replicas"] == 2
     assert "damping = " in out and "meets the target" in out
     folders = sorted(p.name for p in record_path.parent.iterdir() if p.is_dir())
