@@ -4,7 +4,9 @@ Each value the search asks for is one sweep (every target point × ``replicas``)
 ``<root>/calibration-<parameter>-<target>-<hash>/<parameter>-<value>/``, run by the sweep machinery: a value
 asked for again, or a calibration run again, reuses its finished runs by run id and resumes the unfinished
 ones.  The search is ``scipy.optimize.minimize_scalar`` (bounded Brent) of the least squares on ln T_f over
-the target (:mod:`lmpgran.analysis.calibration`), in ln p for damping and stiffness; values are rounded to
+the target (:mod:`lmpgran.analysis.calibration`), in ln p for damping and stiffness; then one value a flank
+either side of its best, the local lines' least-squares value and its interval
+(:func:`lmpgran.analysis.calibration.search_result`), and that value evaluated last.  Values are rounded to
 4 significant digits, so the same sequence of values (and run ids) comes back on a rerun.  The record,
 ``calibration.json``, goes in the calibration's folder.
 """
