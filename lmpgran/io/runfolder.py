@@ -50,8 +50,12 @@ from lmpgran.io.files import FILE_MODE, FOLDER_MODE, make_folder, read_json_obje
 from lmpgran.io.manifest import RECORDED, Manifest, RunState
 from lmpgran.model.params import StatePoint
 
-__all__ = ["FILE_MODE", "FOLDER_MODE", "RECORDED", "Manifest", "RunFolder", "RunState", "SweepFolder", "make_folder",
-           "write_atomic"]
+__all__ = ["CALIBRATION", "FILE_MODE", "FOLDER_MODE", "RECORDED", "Manifest", "RunFolder", "RunState", "SweepFolder",
+           "make_folder", "write_atomic"]
+
+#: The record ``lmpgran calibrate`` writes in its folder under the root.
+CALIBRATION = "calibration.json"
+
 
 #: The run folders whose lock this process holds (their absolute paths).
 _HELD: set[Path] = set()
