@@ -53,7 +53,7 @@ def _statepoint_options(parser):
             dest=f"sp_{f.name}",
             metavar=_METAVARS.get(_base_type(kind), "VALUE"),
             default=None,
-            help=f"default {shown}",
+            help=f.metadata.get("help", f"default {shown}"),
         )
     group.add_argument("--spec", dest="sp_spec", default=None, help="read base parameters from a sweep spec's [base]")
 

@@ -291,7 +291,7 @@ class LammpsEngine(Engine):
     checkpoints_on_stop = True
     #: ``pair_style granular``'s normal models (:meth:`ContactModel.lammps_coeffs
     #: <lmpgran.model.contact.ContactModel.lammps_coeffs>` writes them)
-    contact_models = ("hertz", "hooke")
+    contact_models = ("hertz", "hooke", "hertz/material")
     same_commands_templates = ("ed0967cb7f10dc222f4d104bd13e14f135f208bbb42f70290c0ee7f2c159f7ed",)
 
     def render(self, sp, dump_every=None, checkpoint_every=None, resume_step=None, checkpoint_at_end=False,

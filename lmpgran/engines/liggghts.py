@@ -251,12 +251,15 @@ class LiggghtsEngine(Engine):
     same_commands_templates = ("54f9081019fa27b6e269fafceee76a8effa8399a282581952e88bbee378df33e",)
 
     def validate(self, sp):
-        """A contact it has, a seed its C ints hold, restitutions at the matching speed, the relaxation with the
-        run's own contact."""
+        """A contact it has, a Poisson ratio ≥ 0, a seed its C ints hold, restitutions at the matching speed, the
+        relaxation with the run's own contact."""
         super().validate(sp)
         if sp.relax_friction != "contact":
             raise ParameterError("relax_friction", sp.relax_friction, "must be 'contact' for engine = 'liggghts' "
                                  "(its relaxation uses the run's contact law)")
+        if sp.poisson_ratio < 0.0:
+            raise ParameterError("poisson_ratio", sp.poisson_ratio, "must be ≥ 0 for engine = 'liggghts' "
+                                 "(LIGGGHTS takes 0 ≤ ν ≤ 0.5)")
         if sp.run_seed > LIGGGHTS_MAX_SEED:
             raise ParameterError("seed", sp.seed, f"must be ≤ {LIGGGHTS_MAX_SEED} for engine = 'liggghts'")
         try:

@@ -50,6 +50,9 @@ class LiggghtsContact:
     therefore the paper's law's restitution at one matching speed, ``matching_speed``
     (the floor's peak speed Γg/ω; see :func:`lmpgran.engines.liggghts.restitution_matching_speed`).
 
+    ``hertz/material`` → ``model hertz`` with the material's own E, ν and e for discs and walls alike (LIGGGHTS's
+    damping is the law's, :class:`lmpgran.model.contact.HertzMaterial`: e at every speed, no matching speed).
+
     Tangential force: ``tangential history``, LIGGGHTS's standard: a spring
     k_t = 8·G*·sqrt(R*·δ) on the accumulated tangential displacement (G* from Y and
     ν) plus damping γ_t while it sticks; μ·F_n (spring only) once the spring exceeds
@@ -162,9 +165,20 @@ def _hertz(model: ContactModel, mass, radius, poisson_ratio, matching_speed, fri
     )
 
 
+def _hertz_material(model: ContactModel, mass, radius, poisson_ratio, matching_speed, friction) -> LiggghtsContact:
+    """``model hertz``, ``tangential history``: the material's E, ν and e, discs and walls of one material."""
+    e = model.restitution
+    return LiggghtsContact("hertz", "history", (
+        ("youngsModulus", "peratomtype", (model.youngs_modulus, model.youngs_modulus)),
+        ("poissonsRatio", "peratomtype", (model.poisson_ratio, model.poisson_ratio)),
+        ("coefficientRestitution", "peratomtypepair", _pair_matrix(e, e)),
+        friction,
+    ))
+
+
 #: Contact model name (:data:`lmpgran.model.contact.MODELS`) → its mapping to LIGGGHTS's parameters: the
 #: contact models the LIGGGHTS engine has (it refuses the others).
-CONTACTS = {"hooke": _hooke, "hertz": _hertz}
+CONTACTS = {"hooke": _hooke, "hertz": _hertz, "hertz/material": _hertz_material}
 
 
 def liggghts_contact(model: ContactModel, mass, radius, poisson_ratio, matching_speed) -> LiggghtsContact:
@@ -179,7 +193,7 @@ def liggghts_contact(model: ContactModel, mass, radius, poisson_ratio, matching_
     radius : float
         Disc radius R in cm.
     poisson_ratio : float
-        ν (0 ≤ ν < 0.5) of discs and walls; used by ``hertz`` only.
+        ν (−1 < ν < 0.5) of discs and walls; used by ``hertz`` (``hertz/material`` has its own, ``model.poisson_ratio``).
     matching_speed : float
         Impact speed in cm/s at which ``hertz`` restitutions are taken from the paper's law.
 

@@ -28,7 +28,9 @@ from lmpgran.model.waveforms import WAVEFORMS  # noqa: F401 - the allowed values
 #: Parameters added after run ids were first published: left out of the canonical JSON
 #: (hence of the run id) while they hold these defaults, so earlier runs keep their ids.
 _ID_NEUTRAL_DEFAULTS = {"engine": "lammps", "poisson_ratio": 0.3, "replica": 0, "dimension": 2, "lateral": "walls",
-                        "columns_y": None, "relax_friction": "contact"}
+                        "columns_y": None, "relax_friction": "contact", "youngs_modulus": None, "restitution": None,
+                        # None only in a material's description, which runs ids never held before it existed
+                        "stiffness": None, "damping": None, "tangential_damping_ratio": None}
 #: Run controls: how long a run goes on, not what it simulates.  Never part of the canonical JSON
 #: (so not of the run id): a run asked for a tighter target later is the same run, extended.
 RUN_CONTROLS = ("target_error", "max_cycles")
@@ -66,17 +68,25 @@ class StatePoint:
         Cycles per averaging block (error bars come from the spread of blocks).
     sample_every : int
         Timesteps between samples of the profile and centre of mass.
-    contact_model : {"hertz", "hooke"}
+    contact_model : {"hertz", "hooke", "hertz/material"} or None
         A name in :data:`lmpgran.model.contact.MODELS` (see :mod:`lmpgran.model.contact`; the law with
-        this run's parameters is :attr:`contact`).
+        this run's parameters is :attr:`contact`); None → ``hertz/material`` when ``youngs_modulus`` or
+        ``restitution`` is given, else ``hertz``.  The contact is described by a spring and a dashpot
+        (``stiffness``, ``damping``, ``tangential_damping_ratio``: hertz, hooke) or by a material
+        (``youngs_modulus``, ``restitution``, with ``poisson_ratio``: hertz/material), never both.
     stiffness : float or None
-        K (dyn/cm^{3/2} for hertz, dyn/cm for hooke); None → model default.
-    damping : float
-        γ_n in s⁻¹.
-    tangential_damping_ratio : float
-        γ_t/γ_n.
+        K (dyn/cm^{3/2} for hertz, dyn/cm for hooke); None → the law's default (1e6, 1e5).
+    damping : float or None
+        γ_n in s⁻¹; None → 2500.
+    tangential_damping_ratio : float or None
+        γ_t/γ_n; None → 0.5.
     friction : float
         Coulomb μ (particles and walls).
+    youngs_modulus : float or None
+        E in dyn/cm² (= Ba, the cgs unit of pressure; 1 MPa = 1e7 Ba) of particles and walls, hertz/material.
+    restitution : float or None
+        Normal coefficient of restitution e, 0 < e ≤ 1, hertz/material: that of every collision, particles
+        with each other and with the walls, at any speed.
     timestep : float or None
         dt in s; None → the largest dt ≤ t_c/50 that puts a whole number of samples
         in one period.  A dt above t_c/20 is refused.
@@ -108,8 +118,8 @@ class StatePoint:
         material parameters (see :mod:`lmpgran.engines`).  The name, and what only that engine
         needs, are checked where the engine is chosen (:func:`lmpgran.engines.check`), not here.
     poisson_ratio : float
-        ν of discs and walls, 0 ≤ ν < 0.5; only LIGGGHTS's ``hertz`` model uses it (it
-        sets the tangential damping there).
+        ν of discs and walls, −1 < ν < 0.5: hertz/material's E* = E/(2(1 − ν²)) and tangential spring; with
+        a spring and dashpot only LIGGGHTS's ``hertz`` model uses it (it sets the tangential damping there).
     target_error : float or None
         Run control (not part of the run id): stop when the within-run relative error of T_f
         is at or below this (0 < target_error < 1) and at least ``cycles`` have run, checking
@@ -142,11 +152,19 @@ class StatePoint:
     transient_cycles: int = 20
     block_cycles: int = 10
     sample_every: int = 100
-    contact_model: str = "hertz"
-    stiffness: float | None = None
-    damping: float = 2500.0
-    tangential_damping_ratio: float = 0.5
+    contact_model: str | None = dataclasses.field(default=None, metadata={
+        "help": "hertz, hooke or hertz/material; default hertz, or hertz/material with --youngs-modulus"})
+    stiffness: float | None = dataclasses.field(default=None, metadata={
+        "help": "K of a hertz (dyn/cm^1.5, default 1e6) or hooke (dyn/cm, default 1e5) contact"})
+    damping: float | None = dataclasses.field(default=None, metadata={
+        "help": "γ_n in 1/s of a hertz or hooke contact; default 2500"})
+    tangential_damping_ratio: float | None = dataclasses.field(default=None, metadata={
+        "help": "γ_t/γ_n of a hertz or hooke contact; default 0.5"})
     friction: float = 0.5
+    youngs_modulus: float | None = dataclasses.field(default=None, metadata={
+        "help": "Young's modulus E in dyn/cm² (= Ba; 1 MPa = 1e7): the hertz/material contact, with --restitution"})
+    restitution: float | None = dataclasses.field(default=None, metadata={
+        "help": "coefficient of restitution e, 0 < e ≤ 1: the hertz/material contact, with --youngs-modulus"})
     timestep: float | None = None
     box_height: float | None = None
     seed: int = 12345
@@ -171,8 +189,7 @@ class StatePoint:
             object.__setattr__(self, "max_cycles", 10 * self.cycles)
         if self.columns_y is None:
             object.__setattr__(self, "columns_y", validation.auto_columns_y(self))
-        if self.stiffness is None:
-            object.__setattr__(self, "stiffness", contact.MODELS[self.contact_model].default_stiffness)
+        validation.resolve_contact(self)
         if self.timestep is None:
             object.__setattr__(self, "timestep", validation.auto_timestep(self))
         if self.box_height is None:
@@ -266,7 +283,8 @@ class StatePoint:
     def contact(self):
         """The :class:`lmpgran.model.contact.ContactModel` of this run."""
         return contact.ContactModel(
-            self.contact_model, self.stiffness, self.damping, self.tangential_damping_ratio, self.friction
+            self.contact_model, self.stiffness, self.damping, self.tangential_damping_ratio, self.friction,
+            youngs_modulus=self.youngs_modulus, poisson_ratio=self.poisson_ratio, restitution=self.restitution,
         )
 
     @property
@@ -284,8 +302,8 @@ class StatePoint:
         """
         model = self.contact
         return {
-            "particle": model.collision(self.mass / 2.0, self.impact_speed),
-            "wall": model.collision(self.mass, self.impact_speed),
+            "particle": model.collision(self.mass / 2.0, self.impact_speed, self.radius / 2.0),
+            "wall": model.collision(self.mass, self.impact_speed, self.radius),
         }
 
     @property
@@ -367,8 +385,10 @@ class StatePoint:
         """Parameters as given: resolved defaults that depend on others set back to None
         when they equal the automatic value, so :meth:`replace` re-derives them."""
         values = self.to_dict()
+        given = {name for name in contact.DESCRIPTION_FIELDS if values[name] is not None}
+        automatic = {"contact_model": contact.implied_model(given), **contact.MODELS[self.contact_model].defaults}
         for name, auto in (
-            ("stiffness", contact.MODELS[self.contact_model].default_stiffness),
+            *automatic.items(),
             ("timestep", validation.auto_timestep(self)),
             ("box_height", validation.auto_box_height(self)),
             ("columns_y", validation.auto_columns_y(self)),

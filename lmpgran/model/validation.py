@@ -22,7 +22,8 @@ from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, MAX_SEED
 RELAX_FRICTIONS = ("contact", "static")
 #: What an engine's name may be (which names there are is the engines' registry's, :func:`lmpgran.engines.check`).
 ENGINE_NAME = re.compile(r"[a-z][a-z0-9_]{0,31}")
-_OPTIONAL = {"stiffness", "timestep", "box_height", "target_error", "max_cycles", "columns_y"}
+_OPTIONAL = {"stiffness", "timestep", "box_height", "target_error", "max_cycles", "columns_y", "contact_model",
+             *contact.DESCRIPTION_FIELDS}
 
 
 def is_integer(value: object) -> bool:
@@ -71,14 +72,15 @@ def check_ranges(sp):
     for name in positive:
         _require(sp, name, getattr(sp, name) > 0, "must be > 0")
     for name in ("damping", "tangential_damping_ratio", "friction", "relax_drag"):
-        _require(sp, name, getattr(sp, name) >= 0, "must be ≥ 0")
+        _require(sp, name, getattr(sp, name) is None or getattr(sp, name) >= 0, "must be ≥ 0")
     _check_shape(sp)
     _require(sp, "waveform", sp.waveform in waveforms.WAVEFORMS, _one_of(waveforms.WAVEFORMS))
     _require(sp, "engine", ENGINE_NAME.fullmatch(sp.engine) is not None,
              "must be an engine's name: lower-case letters, digits and '_' (see lmpgran.engines.NAMES)")
     _require(sp, "relax_friction", sp.relax_friction in RELAX_FRICTIONS, _one_of(RELAX_FRICTIONS))
-    _require(sp, "poisson_ratio", 0.0 <= sp.poisson_ratio < 0.5, "must be ≥ 0 and < 0.5")
-    _require(sp, "contact_model", sp.contact_model in contact.MODELS, _one_of(contact.MODELS))
+    _check_materials(sp)
+    _require(sp, "contact_model", sp.contact_model is None or sp.contact_model in contact.MODELS,
+             _one_of(contact.MODELS))
     _require(sp, "cycles", sp.cycles >= 1, "must be ≥ 1")
     _require(sp, "transient_cycles", 0 <= sp.transient_cycles < sp.cycles,
              lambda: f"must be ≥ 0 and < cycles ({sp.cycles})")
@@ -99,6 +101,38 @@ def check_ranges(sp):
         value = getattr(sp, name)
         _require(sp, name, value is None or value > 0, "must be > 0 (or omitted for the automatic value)")
     _check_run_controls(sp)
+
+
+def _check_materials(sp):
+    """The ranges of the material parameters (cgs: E in dyn/cm² = Ba)."""
+    _require(sp, "poisson_ratio", -1.0 < sp.poisson_ratio < 0.5, "must be > -1 and < 0.5")
+    _require(sp, "youngs_modulus", sp.youngs_modulus is None or sp.youngs_modulus > 0,
+             "must be > 0 (dyn/cm² = Ba; 1 MPa = 1e7)")
+    _require(sp, "restitution", sp.restitution is None or 0.0 < sp.restitution <= 1.0, "must be > 0 and ≤ 1")
+
+
+def resolve_contact(sp) -> None:
+    """The contact's description: its law (``contact_model``, implied by the fields given when not named), the
+    fields of the other description refused, the law's required fields asked for, its defaults filled in.
+
+    A StatePoint gives one description or the other: a spring and a dashpot (``stiffness``, ``damping``,
+    ``tangential_damping_ratio``) or a material (``youngs_modulus``, ``restitution``).
+    """
+    given = {name for name in contact.DESCRIPTION_FIELDS if getattr(sp, name) is not None}
+    if sp.contact_model is None:
+        object.__setattr__(sp, "contact_model", contact.implied_model(given))
+    law = contact.MODELS[sp.contact_model]
+    for name in sorted(given - set(law.fields), key=contact.DESCRIPTION_FIELDS.index):
+        _require(sp, name, False, f"is not a parameter of contact_model = '{law.name}' (it takes "
+                 f"{', '.join(law.fields)}): give a spring and dashpot (stiffness, damping) or a material "
+                 "(youngs_modulus, restitution), not both")
+    for name in law.required:
+        if name not in given:
+            _require(sp, name, False, f"is needed by contact_model = '{law.name}' (it takes "
+                     f"{', '.join(law.required)}, with poisson_ratio and friction)")
+    for name, value in law.defaults.items():
+        if getattr(sp, name) is None:
+            object.__setattr__(sp, name, value)
 
 
 def _check_shape(sp):
@@ -133,21 +167,20 @@ def _check_run_controls(sp):
 
 
 def _shortest_contact_time(sp):
-    """The shorter of the disc–disc and disc–wall contact times at the reference impact speed, in s."""
-    stiffness = sp.stiffness if sp.stiffness is not None else contact.MODELS[sp.contact_model].default_stiffness
+    """The shorter of the disc–disc and disc–wall contact times at the reference impact speed, in s (the
+    contact resolved, :func:`resolve_contact`)."""
     v = contact.reference_impact_speed(sp.gamma, sp.frequency, sp.gravity, sp.diameter)
     try:
-        return _contact_time(sp.contact_model, stiffness, sp.damping, sp.tangential_damping_ratio, sp.friction,
-                             sp.mass, v)
+        return _contact_time(sp.contact, sp.mass, sp.radius, v)
     except ValueError as err:
         raise ParameterError("damping", sp.damping, str(err).split(": ", 1)[-1]) from None
 
 
 @functools.lru_cache(maxsize=4096)
-def _contact_time(model_name, stiffness, damping, tangential_ratio, friction, mass, speed):
+def _contact_time(model: contact.ContactModel, mass: float, radius: float, speed: float) -> float:
     """Cached: a collision is integrated numerically (tens of ms), and sweeps build many alike StatePoints."""
-    model = contact.ContactModel(model_name, stiffness, damping, tangential_ratio, friction)
-    return min(model.collision(mass / 2.0, speed).contact_time, model.collision(mass, speed).contact_time)
+    return min(model.collision(mass / 2.0, speed, radius / 2.0).contact_time,
+               model.collision(mass, speed, radius).contact_time)
 
 
 def auto_timestep(sp):
