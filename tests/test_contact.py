@@ -9,6 +9,7 @@ import pytest
 from lmpgran.engines import lammps_env
 from lmpgran.io import lammps_output
 from lmpgran.model.contact import DEFAULT_STIFFNESS, ContactModel
+from lmpgran.model.params import StatePoint
 
 MASS, DIAMETER = 4.188e-3, 0.2
 R = DIAMETER / 2
@@ -99,6 +100,19 @@ def test_collision_matches_lammps(tmp_path, name, wall):
     # a wall has m_eff = m: the same coefficients give a lower restitution than between discs
     if wall:
         assert predicted.restitution < contact.collision(MASS / 2, speed).restitution
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("restitution, speed", [(0.8, 30.0), (0.5, 60.0)])
+@pytest.mark.parametrize("wall", [False, True], ids=["particle", "wall"])
+def test_a_material_collides_in_lammps_with_the_restitution_asked_for(tmp_path, restitution, speed, wall):
+    """hertz/material (E = 5e6 Ba, ν = 0.3): LAMMPS's rebound speed over approach speed is the e asked for, and the
+    contact lasts as the model's collision says."""
+    sp = StatePoint(youngs_modulus=5e6, poisson_ratio=0.3, restitution=restitution, diameter=DIAMETER, mass=MASS)
+    predicted = sp.contact.collision(MASS if wall else MASS / 2, speed, R if wall else R / 2)
+    t_c, e = _collide_in_lammps(tmp_path, sp.contact, wall, speed, predicted.contact_time / 1000)
+    assert e == pytest.approx(restitution, rel=0.02)
+    assert t_c == pytest.approx(predicted.contact_time, rel=0.02)
 
 
 def test_lammps_coefficients_scale_hertz_by_effective_radius():

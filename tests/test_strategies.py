@@ -19,7 +19,7 @@ AMPLITUDE, OMEGA = 0.12, 2 * math.pi * 20.0
 
 
 def test_the_statepoint_looks_its_strategies_up_by_name():
-    assert list(waveforms.WAVEFORMS) == ["sine", "triangle"] and list(contact.MODELS) == ["hertz", "hooke"]
+    assert list(waveforms.WAVEFORMS) == ["sine", "triangle"] and list(contact.MODELS) == ["hertz", "hooke", "hertz/material"]
     sp = StatePoint(waveform="triangle", contact_model="hooke", damping=500.0)
     assert sp.waveform_model is waveforms.WAVEFORMS["triangle"]
     assert sp.contact.law is contact.MODELS["hooke"]
@@ -84,7 +84,7 @@ def test_the_templates_get_the_floor_as_data():
             assert "sp.waveform ==" not in path.read_text() and "sp.contact_model ==" not in path.read_text()
 
 
-@pytest.mark.parametrize("name", list(contact.MODELS))
+@pytest.mark.parametrize("name", list(contact.DEFAULT_STIFFNESS))
 def test_a_contact_laws_collision_is_its_force_integrated(name):
     """The law's own collision (Hooke's in closed form) against the generic integration of its elastic force."""
     law = contact.MODELS[name]
