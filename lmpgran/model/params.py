@@ -174,7 +174,8 @@ class StatePoint:
     relax_drag: float = 100.0
     relax_friction: str = "contact"
     engine: str = "lammps"
-    poisson_ratio: float = 0.3
+    poisson_ratio: float = dataclasses.field(default=0.3, metadata={
+        "help": "Poisson's ratio ν of particles and walls, -1 < ν < 0.5 (LIGGGHTS: ≥ 0); default 0.3"})
     replica: int = 0
     dimension: int = 2
     columns_y: int | None = None
