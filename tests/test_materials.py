@@ -77,8 +77,10 @@ def test_the_statepoint_checks_its_description_without_an_engine():
     with pytest.raises(ParameterError):
         StatePoint(engine="no_such_engine", stiffness=1e6, restitution=0.8, youngs_modulus=5e6)
     engines.check(material(poisson_ratio=-0.2))
-    with pytest.raises(ParameterError, match=r"^poisson_ratio = -0\.2: must be ≥ 0 for engine = 'liggghts'"):
-        engines.check(material(engine="liggghts", poisson_ratio=-0.2))
+    for sp in (material(engine="liggghts", poisson_ratio=-0.2), StatePoint(engine="liggghts", poisson_ratio=-0.2)):
+        with pytest.raises(ParameterError, match=r"^poisson_ratio = -0\.2: must be ≥ 0 for engine = 'liggghts'"):
+            engines.check(sp)
+    engines.check(StatePoint(engine="liggghts", contact_model="hooke", damping=500.0, poisson_ratio=-0.2))  # no ν
 
 
 @pytest.mark.parametrize("argv, fragment", [

@@ -257,17 +257,17 @@ class LiggghtsEngine(Engine):
         if sp.relax_friction != "contact":
             raise ParameterError("relax_friction", sp.relax_friction, "must be 'contact' for engine = 'liggghts' "
                                  "(its relaxation uses the run's contact law)")
-        if sp.poisson_ratio < 0.0:
-            raise ParameterError("poisson_ratio", sp.poisson_ratio, "must be ≥ 0 for engine = 'liggghts' "
-                                 "(LIGGGHTS takes 0 ≤ ν ≤ 0.5)")
         if sp.run_seed > LIGGGHTS_MAX_SEED:
             raise ParameterError("seed", sp.seed, f"must be ≤ {LIGGGHTS_MAX_SEED} for engine = 'liggghts'")
         try:
-            materials(sp)
+            contact = materials(sp)
         except ValueError as err:
             raise ParameterError("damping", sp.damping,
                                  f"{str(err).split(': ', 1)[-1]} at the LIGGGHTS matching speed "
                                  f"{restitution_matching_speed(sp):.3g} cm/s") from None
+        if any(name == "poissonsRatio" and min(values) < 0.0 for name, _kind, values in contact.properties):
+            raise ParameterError("poisson_ratio", sp.poisson_ratio, "must be ≥ 0 for engine = 'liggghts' "
+                                 f"with contact_model = '{sp.contact_model}' (LIGGGHTS takes 0 ≤ ν ≤ 0.5)")
 
     def template_hash(self):
         return render.template_hash(self.template, *render.SHARED_TEMPLATES, FLOOR_TEMPLATE)

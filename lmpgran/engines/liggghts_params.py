@@ -14,6 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from lmpgran.model.contact import Collision, ContactModel
+from lmpgran.model.contact_laws import given
 from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, REPLICA_SEED_MAX
 
 #: Atom types of a LIGGGHTS bed: the discs, and the material of the walls and floor.
@@ -137,11 +138,12 @@ def liggghts_effective_moduli(youngs, poisson_ratio):
 
 def _hooke(model: ContactModel, mass, radius, poisson_ratio, matching_speed, friction) -> LiggghtsContact:
     """``model hooke/stiffness``, ``tangential no_history``: the paper's law exactly."""
+    gamma_t = given(model.tangential_damping_ratio, "tangential_damping_ratio") * given(model.damping, "damping")
     return LiggghtsContact("hooke/stiffness", "no_history", (
         ("kn", "peratomtypepair", _pair_matrix(model.stiffness, model.stiffness)),
         ("kt", "peratomtypepair", _pair_matrix(0.0, 0.0)),
         ("gamman", "peratomtypepair", _pair_matrix(model.damping, model.damping)),
-        ("gammat", "peratomtypepair", _pair_matrix(*(2 * (model.tangential_damping_ratio * model.damping,)))),
+        ("gammat", "peratomtypepair", _pair_matrix(gamma_t, gamma_t)),
         friction,
     ))
 

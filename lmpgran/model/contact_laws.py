@@ -106,7 +106,7 @@ class ContactLaw(abc.ABC):
     def damping_rate(self, model: ContactModel, effective_mass: float, overlap: float,
                      effective_radius: float | None = None) -> float:
         """η_n/m_eff in s⁻¹ at an overlap δ (cm): the normal damping force is η_n·v_n.  Here γ_n, whatever δ."""
-        return model.damping
+        return given(model.damping, "damping")
 
     def lammps_coeffs(self, model: ContactModel, effective_radius: float) -> str:
         """LAMMPS's ``pair_style granular`` coefficients: ``damping mass_velocity``, ``tangential linear_nohistory``."""
@@ -245,7 +245,8 @@ class HertzMaterial(ContactLaw):
     @staticmethod
     def effective_modulus(model: ContactModel) -> float:
         """E* = E/(2(1 − ν²)) in dyn/cm² (Ba), between particles and against walls."""
-        return model.youngs_modulus / (2.0 * (1.0 - model.poisson_ratio**2))
+        nu = given(model.poisson_ratio, "poisson_ratio")
+        return given(model.youngs_modulus, "youngs_modulus") / (2.0 * (1.0 - nu**2))
 
     @staticmethod
     def damping_constant(restitution: float) -> float:
@@ -277,7 +278,7 @@ class HertzMaterial(ContactLaw):
     def damping_rate(self, model, effective_mass, overlap, effective_radius=None):
         """c·sqrt(k_N·a/m_eff)."""
         spring = self._stiffness(model, effective_radius) * math.sqrt(max(overlap, 0.0))
-        return self.damping_constant(model.restitution) * math.sqrt(spring / effective_mass)
+        return self.damping_constant(given(model.restitution, "restitution")) * math.sqrt(spring / effective_mass)
 
     def lammps_normal_stiffness(self, model, effective_radius):
         """(4/3)·E*: LAMMPS's k_N for ``hertz/material`` (its force k_N·a·δ)."""
@@ -285,9 +286,17 @@ class HertzMaterial(ContactLaw):
 
     def lammps_coeffs(self, model, effective_radius):
         """``hertz/material E e ν damping coeff_restitution tangential mindlin NULL x_γt μ``."""
-        x_t = self.tangential_damping_ratio(model.poisson_ratio)
+        x_t = self.tangential_damping_ratio(given(model.poisson_ratio, "poisson_ratio"))
         return (f"{self.name} {model.youngs_modulus!r} {model.restitution!r} {model.poisson_ratio!r} "
                 f"damping coeff_restitution tangential mindlin NULL {x_t!r} {model.friction!r}")
+
+
+def given(value: float | None, name: str) -> float:
+    """``value``, which a law needs: a ValueError naming it when it is None (a ContactModel of another law's
+    description)."""
+    if value is None:
+        raise ValueError(f"{name} = None: this contact law needs it")
+    return value
 
 
 def hertz_contact_time(stiffness: float, effective_mass: float, impact_speed: float) -> float:
