@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from helpers import needs_liggghts
 
-from lmpgran import cli, engines
+from lmpgran import cli, engines, report
 from lmpgran.engines import liggghts_env, liggghts_params
 from lmpgran.engines.liggghts import materials
 from lmpgran.errors import ParameterError
@@ -223,3 +223,20 @@ def test_liggghts_collisions_give_the_restitution_asked_for(tmp_path, restitutio
     sp = material(engine="liggghts", restitution=restitution)
     measured = _collide_in_liggghts(tmp_path, sp, speed)
     assert measured == {"wall": pytest.approx(restitution, rel=0.02), "particle": pytest.approx(restitution, rel=0.02)}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", ["lammps", pytest.param("liggghts", marks=needs_liggghts)])
+def test_a_bed_of_a_material_runs_in_each_engine(engine, tmp_path, capsys):
+    """``lmpgran run --restitution 0.8 --youngs-modulus 5e6 --poisson-ratio 0.3`` on a small bed: it runs, prints the
+    material's contact (e = 0.800 between discs and against the floor) and its profile's fit."""
+    argv = ["run", "--engine", engine, "--restitution", "0.8", "--youngs-modulus", "5e6", "--poisson-ratio", "0.3",
+            "--cycles", "20", "--transient-cycles", "5", "--block-cycles", "5", "--n-particles", "40",
+            "-o", str(tmp_path / "run"), "-q"]
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out
+    assert out.count(", e = 0.800, ") == 2
+    sp = StatePoint.from_json((tmp_path / "run" / "statepoint.json").read_text())
+    assert sp == material(engine=engine, cycles=20, transient_cycles=5, block_cycles=5, n_particles=40)
+    table, _ = report.summarize([tmp_path / "run"])
+    assert 0.0 < table["T_f [cm]"].iloc[0] < 1.0 and f"{table['T_f [cm]'].iloc[0]:.4g}" in out
