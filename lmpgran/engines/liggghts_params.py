@@ -14,6 +14,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from lmpgran.model.contact import Collision, ContactModel
+from lmpgran.model.contact_laws import given
 from lmpgran.model.seeds import MARSAGLIA_MAX_SEED, REPLICA_SEED_MAX
 
 #: Atom types of a LIGGGHTS bed: the discs, and the material of the walls and floor.
@@ -49,6 +50,9 @@ class LiggghtsContact:
     grows with speed (slow contacts last longer and lose more).  e₁₁ and e₁₂ are
     therefore the paper's law's restitution at one matching speed, ``matching_speed``
     (the floor's peak speed Γg/ω; see :func:`lmpgran.engines.liggghts.restitution_matching_speed`).
+
+    ``hertz/material`` → ``model hertz`` with the material's own E, ν and e for discs and walls alike (LIGGGHTS's
+    damping is the law's, :class:`lmpgran.model.contact.HertzMaterial`: e at every speed, no matching speed).
 
     Tangential force: ``tangential history``, LIGGGHTS's standard: a spring
     k_t = 8·G*·sqrt(R*·δ) on the accumulated tangential displacement (G* from Y and
@@ -134,11 +138,12 @@ def liggghts_effective_moduli(youngs, poisson_ratio):
 
 def _hooke(model: ContactModel, mass, radius, poisson_ratio, matching_speed, friction) -> LiggghtsContact:
     """``model hooke/stiffness``, ``tangential no_history``: the paper's law exactly."""
+    gamma_t = given(model.tangential_damping_ratio, "tangential_damping_ratio") * given(model.damping, "damping")
     return LiggghtsContact("hooke/stiffness", "no_history", (
         ("kn", "peratomtypepair", _pair_matrix(model.stiffness, model.stiffness)),
         ("kt", "peratomtypepair", _pair_matrix(0.0, 0.0)),
         ("gamman", "peratomtypepair", _pair_matrix(model.damping, model.damping)),
-        ("gammat", "peratomtypepair", _pair_matrix(*(2 * (model.tangential_damping_ratio * model.damping,)))),
+        ("gammat", "peratomtypepair", _pair_matrix(gamma_t, gamma_t)),
         friction,
     ))
 
@@ -162,9 +167,20 @@ def _hertz(model: ContactModel, mass, radius, poisson_ratio, matching_speed, fri
     )
 
 
+def _hertz_material(model: ContactModel, mass, radius, poisson_ratio, matching_speed, friction) -> LiggghtsContact:
+    """``model hertz``, ``tangential history``: the material's E, ν and e, discs and walls of one material."""
+    e = model.restitution
+    return LiggghtsContact("hertz", "history", (
+        ("youngsModulus", "peratomtype", (model.youngs_modulus, model.youngs_modulus)),
+        ("poissonsRatio", "peratomtype", (model.poisson_ratio, model.poisson_ratio)),
+        ("coefficientRestitution", "peratomtypepair", _pair_matrix(e, e)),
+        friction,
+    ))
+
+
 #: Contact model name (:data:`lmpgran.model.contact.MODELS`) → its mapping to LIGGGHTS's parameters: the
 #: contact models the LIGGGHTS engine has (it refuses the others).
-CONTACTS = {"hooke": _hooke, "hertz": _hertz}
+CONTACTS = {"hooke": _hooke, "hertz": _hertz, "hertz/material": _hertz_material}
 
 
 def liggghts_contact(model: ContactModel, mass, radius, poisson_ratio, matching_speed) -> LiggghtsContact:
@@ -179,7 +195,7 @@ def liggghts_contact(model: ContactModel, mass, radius, poisson_ratio, matching_
     radius : float
         Disc radius R in cm.
     poisson_ratio : float
-        ν (0 ≤ ν < 0.5) of discs and walls; used by ``hertz`` only.
+        ν (−1 < ν < 0.5) of discs and walls; used by ``hertz`` (``hertz/material`` has its own, ``model.poisson_ratio``).
     matching_speed : float
         Impact speed in cm/s at which ``hertz`` restitutions are taken from the paper's law.
 
