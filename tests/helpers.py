@@ -37,19 +37,20 @@ def mpiexec_executable() -> str | None:
 def kill_after_checkpoint(sp, run_dir, min_step, dump_every=500):
     """Run ``sp`` in another process (checkpoint every block) and ``kill -9`` it once a
     checkpoint at vibration step ≥ ``min_step`` is recorded; returns that checkpoint's step."""
-    code = (f"from lmpgran.driver import runner; from lmpgran.model.params import StatePoint; "
-            f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(run_dir)!r}, checkpoint_every=1, "
-            f"dump_every={dump_every!r}, progress=False)")
+    code = (f"from lmpgran.driver import runner; from lmpgran.driver.options import RunOptions; "
+            f"from lmpgran.model.params import StatePoint; "
+            f"runner.run(StatePoint.from_json({sp.canonical_json()!r}), {str(run_dir)!r}, "
+            f"RunOptions(checkpoint_every=1, dump_every={dump_every!r}), progress=False)")
     proc = subprocess.Popen([sys.executable, "-c", code])
     deadline = time.time() + 120
     while time.time() < deadline:
-        record = RunFolder(run_dir).read_checkpoint()
+        record = RunFolder(run_dir).checkpoints.resume_record()
         if record and record["step"] >= min_step:
             break
         time.sleep(0.01)
     proc.send_signal(signal.SIGKILL)  # a LIGGGHTS child dies with it (PR_SET_PDEATHSIG)
     proc.wait()
-    return RunFolder(run_dir).read_checkpoint()["step"]
+    return RunFolder(run_dir).checkpoints.resume_record()["step"]
 
 
 def sampled_fermi_profile(rho_c, mu, t_f, n_blocks=20, samples=200, seed=1, layers=60, diameter=0.2, columns=4):

@@ -14,8 +14,9 @@ from helpers import SHORT, kill_after_checkpoint
 from lmpgran import cli, engines
 from lmpgran.analysis import profiles
 from lmpgran.driver import runner, sweep
+from lmpgran.driver.options import RunOptions
 from lmpgran.engines import render
-from lmpgran.io import checkpoints, runfolder
+from lmpgran.io import runfolder
 from lmpgran.io.runfolder import RunFolder
 from lmpgran.model.params import StatePoint
 
@@ -64,14 +65,14 @@ def test_killed_run_resumes_from_its_checkpoint(tmp_path, waveform):
     """kill -9 after a checkpoint; the next attempt resumes there and repeats the uninterrupted run."""
     sp = StatePoint(waveform=waveform, **{**SHORT, "cycles": 40})
     full = tmp_path / "full"
-    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    runner.run(sp, full, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
-    assert RunFolder(cut).state() == runfolder.INTERRUPTED  # manifest says running, nobody holds the lock
-    step = RunFolder(cut).read_checkpoint()["step"]
-    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
-    assert manifest["status"] == "finished"
-    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED  # manifest says running, nobody holds the lock
+    step = RunFolder(cut).checkpoints.resume_record()["step"]
+    manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
+    assert manifest.status == "finished"
+    assert [a.resumed_from_step for a in manifest.attempts] == [0, step]
     assert not list(cut.glob("restart.*.bin")) and not (cut / "checkpoint.json").exists()
     a, b = profiles.load_run(full), profiles.load_run(cut)
     assert a.n_blocks == b.n_blocks == sp.n_blocks
@@ -99,9 +100,9 @@ def test_a_checkpoint_of_a_template_text_with_the_same_commands_resumes(tmp_path
         step = kill_after_checkpoint(sp, cut, 2 * sp.block_steps)
         for record in cut.glob("checkpoint*.json"):
             record.write_text(record.read_text().replace(engine.template_hash(), sha))
-        manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
-        assert manifest["status"] == "finished"
-        assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step if resumes else 0], name
+        manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
+        assert manifest.status == "finished"
+        assert [a.resumed_from_step for a in manifest.attempts] == [0, step if resumes else 0], name
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +110,7 @@ def uninterrupted_sine(tmp_path_factory):
     """A sine run of 40 cycles with a checkpoint every block, run through: (StatePoint, folder)."""
     sp = StatePoint(**{**SHORT, "cycles": 40})
     full = tmp_path_factory.mktemp("uninterrupted") / "full"
-    runner.run(sp, full, checkpoint_every=1, dump_every=500, progress=False)
+    runner.run(sp, full, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     return sp, full
 
 
@@ -121,7 +122,7 @@ def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, un
     sp, full = uninterrupted_sine
     cut = tmp_path / "cut"
     kill_after_checkpoint(sp, cut, 3 * sp.block_steps)
-    latest, previous = RunFolder(cut).checkpoints()
+    latest, previous = RunFolder(cut).checkpoints.found()
     assert latest.intact and previous.intact and previous.step == latest.step - sp.block_steps
     assert sorted(p.name for p in cut.glob("restart.*.bin")) == sorted(
         RunFolder.restart_name(s) for s in (previous.step, latest.step))  # two restart files, no more
@@ -132,12 +133,12 @@ def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, un
     else:
         (cut / RunFolder.CHECKPOINT).write_text('{"step": 12')
         what = f"the latest checkpoint damaged ({cut / RunFolder.CHECKPOINT}: not JSON ("
-    assert RunFolder(cut).state() == runfolder.INTERRUPTED and RunFolder(cut).damage() is None
-    manifest = runner.run(sp, cut, checkpoint_every=1, dump_every=500, progress=False)
+    assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED and RunFolder(cut).record_damage() is None
+    manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
     [line] = [ln for ln in capsys.readouterr().err.splitlines() if "damaged" in ln]
     assert line.startswith(f"{sp.run_id}: {what}") and line.endswith(f"), resuming from step {previous.step}")
-    assert manifest["status"] == "finished" and manifest["attempts"][-1]["checkpoint_damaged"] == line
-    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, previous.step]
+    assert manifest.status == "finished" and manifest.attempts[-1].checkpoint_damaged == line
+    assert [a.resumed_from_step for a in manifest.attempts] == [0, previous.step]
     assert f"read_restart    restart.{previous.step}.bin" in (cut / "in.resume.lammps").read_text()
     aside = sorted(p.name for p in cut.glob("*.damaged-*"))  # kept in the folder, never deleted
     assert [n.split(".damaged-")[0] for n in aside] == (
@@ -180,7 +181,7 @@ def test_sweep_killed_midway_resumes(tmp_path):
     while time.time() < deadline:
         done = [d for d in dirs if RunFolder(d).is_finished()]
         midway = [d for d in dirs if d not in done  # a run that just finished may not have cleared its checkpoints yet
-                  and (RunFolder(d).read_checkpoint() or {}).get("step", 0) >= 2 * points[0].block_steps]
+                  and (RunFolder(d).checkpoints.resume_record() or {}).get("step", 0) >= 2 * points[0].block_steps]
         if done and midway:
             break
         time.sleep(0.02)
@@ -190,10 +191,10 @@ def test_sweep_killed_midway_resumes(tmp_path):
     while any(RunFolder(d).lock_holder() for d in dirs) and time.time() < deadline:
         time.sleep(0.1)
     before = {d.name: RunFolder(d).state() for d in dirs}
-    interrupted = [d for d in dirs if before[d.name] == runfolder.INTERRUPTED]
-    finished_first = [d for d in dirs if before[d.name] == runfolder.FINISHED]
+    interrupted = [d for d in dirs if before[d.name] == runfolder.RunState.INTERRUPTED]
+    finished_first = [d for d in dirs if before[d.name] == runfolder.RunState.FINISHED]
     assert finished_first and interrupted, before
-    checkpoint_steps = {d.name: RunFolder(d).read_checkpoint()["step"] for d in interrupted if RunFolder(d).read_checkpoint()}
+    checkpoint_steps = {d.name: RunFolder(d).checkpoints.resume_record()["step"] for d in interrupted if RunFolder(d).checkpoints.resume_record()}
     assert checkpoint_steps
 
     again = subprocess.run([sys.executable, "-m", "lmpgran", "sweep", str(spec_path), "--root", str(root), "-q",
@@ -201,18 +202,18 @@ def test_sweep_killed_midway_resumes(tmp_path):
                            check=False)
     assert again.returncode == 0, again.stdout + again.stderr
     for d in dirs:
-        manifest = RunFolder(d).read_manifest()
-        assert manifest["status"] == "finished"
-        finished_attempts = [a for a in manifest["attempts"] if a.get("status") == "finished"]
-        assert len(finished_attempts) == 1, manifest["attempts"]  # finished exactly once
+        manifest = RunFolder(d).manifest()
+        assert manifest.status == "finished"
+        finished_attempts = [a for a in manifest.attempts if a.status == "finished"]
+        assert len(finished_attempts) == 1, manifest.attempts  # finished exactly once
         if d in finished_first:
-            assert len(manifest["attempts"]) == 1  # never touched again
+            assert len(manifest.attempts) == 1  # never touched again
         if d.name in checkpoint_steps:
-            assert manifest["attempts"][-1]["resumed_from_step"] == checkpoint_steps[d.name]  # not rerun from zero
+            assert manifest.attempts[-1].resumed_from_step == checkpoint_steps[d.name]  # not rerun from zero
 
     # an uninterrupted sweep with the same seeds gives the same profiles
-    clean = sweep.run_sweep(sweep.parse_spec(SPEC), root=tmp_path / "clean", workers=2, progress=False,
-                            checkpoint_every=1)
+    clean = sweep.run_sweep(sweep.parse_spec(SPEC), tmp_path / "clean", RunOptions(checkpoint_every=1),
+                            sweep.LocalPool(2), progress=False)
     for outcome, d in zip(clean, dirs):  # bit for bit: one process per run, same seeds, resumed or not
         np.testing.assert_array_equal(profiles.load_run(outcome.run_dir).occupancy_blocks,
                                       profiles.load_run(d).occupancy_blocks)
@@ -227,9 +228,9 @@ def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
     out = [p.communicate(timeout=300)[0] for p in (first, second)]
     assert first.returncode == 0 and second.returncode == 0, out
     for sp in sweep.parse_spec(spec).statepoints():
-        manifest = RunFolder(root / "twice" / sp.run_id).read_manifest()
-        assert manifest["status"] == "finished"
-        assert len(manifest["attempts"]) == 1, manifest["attempts"]
+        manifest = RunFolder(root / "twice" / sp.run_id).manifest()
+        assert manifest.status == "finished"
+        assert len(manifest.attempts) == 1, manifest.attempts
     # between them the two sweeps ran every point once, and each reports all four points
     ran = sum(int(o.split(" run,")[0].rsplit(" ", 1)[1]) for o in out)
     assert ran == 4, out
@@ -239,8 +240,8 @@ def test_two_sweeps_over_one_folder_run_each_point_once(tmp_path):
 def test_dask_local_cluster_matches_local_pool(tmp_path):
     import distributed  # noqa: F401 -- in the test extra: without it this fails, it does not skip
     spec = sweep.parse_spec({**SPEC, "name": "dask", "base": {**SHORT, "cycles": 20}, "grid": {"gamma": [2.0, 3.0]}})
-    local = sweep.run_sweep(spec, root=tmp_path / "local", workers=2, progress=False)
-    on_dask = sweep.run_sweep(spec, root=tmp_path / "dask", workers=2, progress=False, dask="local")
+    local = sweep.run_sweep(spec, tmp_path / "local", executor=sweep.LocalPool(2), progress=False)
+    on_dask = sweep.run_sweep(spec, tmp_path / "dask", executor=sweep.DaskCluster("local", 2), progress=False)
     assert [o.status for o in on_dask] == ["finished", "finished"]
     for a, b in zip(local, on_dask):
         np.testing.assert_array_equal(profiles.load_run(a.run_dir).occupancy_blocks,
@@ -265,11 +266,11 @@ def test_failed_point_is_recorded_and_retried_only_when_asked(tmp_path, capsys):
     assert cli.main(args) == 1  # not retried by default
     assert "0 run, 0 resumed, 1 reused, 1 failed (1 earlier" in capsys.readouterr().out
     failed_dir = root / "fails" / sweep.parse_spec(spec).statepoints()[1].run_id
-    assert len(RunFolder(failed_dir).read_manifest()["attempts"]) == 1
+    assert len(RunFolder(failed_dir).manifest().attempts) == 1
 
     assert cli.main([*args, "--retry-failed"]) == 1
     assert "0 run, 0 resumed, 1 reused, 1 failed" in capsys.readouterr().out
-    assert len(RunFolder(failed_dir).read_manifest()["attempts"]) == 2
+    assert len(RunFolder(failed_dir).manifest().attempts) == 2
 
 
 def test_status_lists_pending_points(tmp_path, capsys):
@@ -304,16 +305,16 @@ def test_a_run_stopped_by_a_signal_checkpoints_where_it_stops_and_resumes_bit_fo
     os.killpg(proc.pid, signal.SIGINT)
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == 130 and "Traceback" not in out, out
-    record = RunFolder(cut).read_checkpoint()
-    assert record is not None, f"no intact checkpoint: {checkpoints.found(RunFolder(cut))}\n{out}"
+    record = RunFolder(cut).checkpoints.resume_record()
+    assert record is not None, f"no intact checkpoint: {RunFolder(cut).checkpoints.found()}\n{out}"
     step = record["step"]
     assert step % sp.block_steps == 0 and step > sp.transient_blocks * sp.block_steps
     assert step % (runner.CHECKPOINT_EVERY * sp.block_steps), "the stop fell on the checkpoint grid: nothing shown"
-    assert RunFolder(cut).state() == runfolder.INTERRUPTED
+    assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED
     assert subprocess.run([sys.executable, "-m", "lmpgran", "run", *args, "-o", str(cut)], capture_output=True,
                           check=False).returncode == 0
-    manifest = RunFolder(cut).read_manifest()
-    assert [a["resumed_from_step"] for a in manifest["attempts"]] == [0, step]
+    manifest = RunFolder(cut).manifest()
+    assert [a.resumed_from_step for a in manifest.attempts] == [0, step]
     full = tmp_path / "full"
     runner.run(sp, full, progress=False)
     data = lambda path: [ln for ln in path.read_text().splitlines() if not ln.startswith("#")]  # a resumed file

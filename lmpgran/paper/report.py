@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from lmpgran.analysis import pooled
 from lmpgran.analysis.ensemble import count_range
 from lmpgran.driver.jump import H0_CYCLE_MEAN
 from lmpgran.errors import InputError
@@ -25,12 +26,15 @@ from lmpgran.paper.study import (
     BEYOND_DAMPING,
     FIG1,
     FIG2,
+    COLLAPSE_FIGURE,
+    FIGURES,
     GAMMA_SETS,
     KINETIC_SETS,
     PAPER_C,
     PRESETS,
     SCALING_SETS,
     SNAPSHOT,
+    SNAPSHOT_FIGURE,
     STIFFNESS_SETS,
 )
 from lmpgran.paper.tables import Tables, com_fits, jump_h0, paper_tables, scaling_fits, stiffness_fits
@@ -39,11 +43,8 @@ from lmpgran.report import bed
 
 #: The template of ``report.md`` (package data of :mod:`lmpgran.paper`).
 TEMPLATE = "report.md.j2"
-#: The snapshot of the bed (drawn in its own section, not among the figures at the end).
-SNAPSHOT_FIGURE = "fig12_bed.png"
 #: The collapse's section of ``report.md`` (included by :data:`TEMPLATE`) and its figure.
 COLLAPSE_TEMPLATE = "collapse.md.j2"
-COLLAPSE_FIGURE = "fig13_collapse.png"
 
 
 def _fmt_fit(fit, digits=3):
@@ -68,8 +69,9 @@ _SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"),
 
 def _length_context(tables: Tables) -> dict:
     """How long the runs ran: their cycles (per point, the replicas' mean), and for runs that stop when converged
-    the range of their targets and the points where a replica stopped at ``max_cycles`` instead."""
-    cycles, targets, not_converged = [], [], []
+    the range of their targets and the points where a replica stopped at ``max_cycles`` instead, and the points where
+    a replica drifts (:mod:`lmpgran.analysis.stationarity`)."""
+    cycles, targets, not_converged, drifting = [], [], [], []
     for stem, (t, _a) in tables.items():
         ran = t["cycles run"].fillna(t["cycles"]) if "cycles run" in t else t["cycles"]
         cycles.extend(ran.round())
@@ -79,6 +81,10 @@ def _length_context(tables: Tables) -> dict:
             swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
             for _, row in t[t["not converged"].fillna(False).astype(bool)].iterrows():
                 not_converged.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
+        if "drifting" in t:
+            swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
+            for _, row in t[t["drifting"].fillna(False).astype(bool)].iterrows():
+                drifting.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
     targets = pd.Series(targets, dtype=float)
     if targets.empty:
         target_range = None
@@ -88,17 +94,24 @@ def _length_context(tables: Tables) -> dict:
         target_range = f"{100 * targets.min():.2g}–{100 * targets.max():.2g} %"
     minimum = count_range(pd.concat([t["cycles"] for t, _a in tables.values()])) if tables else "?"
     return {"cycles_range": count_range(cycles), "minimum_range": minimum, "target_range": target_range,
-            "not_converged": not_converged}
+            "not_converged": not_converged, "drifting": drifting}
 
 
 def _ratio_rows(tables: Tables) -> list:
-    """Between-replica scatter over within-run error, per sweep (only where points have replicas)."""
+    """Between-replica scatter over within-run error, per sweep (only where points have replicas): its median and
+    range, the median honest errors give for the sweep's K, the pooled factor φ̂ and whether it is consistent with 1."""
     rows = []
     for stem, (t, _a) in tables.items():
         if "T_f err ratio" in t and (_replica_counts(t) > 1).any():
             r = t["T_f err ratio"].dropna()
             if not r.empty:
-                rows.append([stem, count_range(t["replicas"]), f"{r.median():.2f}", f"{r.min():.2f}–{r.max():.2f}"])
+                dispersion = pooled.sweep_dispersion(t)
+                test = pooled.honesty(dispersion)
+                low, high = dispersion.interval()
+                expected = pooled.honest_median(int(np.median(t["replicas"])))
+                rows.append([stem, count_range(t["replicas"]), f"{r.median():.2f}", f"{r.min():.2f}–{r.max():.2f}",
+                             f"{expected:.2f}", f"{dispersion.factor:.3g} [{low:.3g}, {high:.3g}] (ν = {dispersion.dof})",
+                             f"{test.p_value:.2g}", test.verdict])
     return rows
 
 
@@ -123,7 +136,7 @@ def _chi2_rows(tables: Tables) -> list:
     return rows
 
 
-def _eq1_rows(tables: Tables, jump_table) -> list:
+def _eq1_rows(tables: Tables, jump_table: pd.DataFrame | None) -> list:
     """Measured T_f against eq. 1a (both H0, the runs' waveform) and eq. 1b (MD h̄0: the largest apex, and the mean of
     each cycle's highest), per point."""
     rows = []
@@ -231,7 +244,8 @@ def report_context(tables: Tables, jump_table: pd.DataFrame | None, figures: lis
     """
     scaling = [[label, _fmt_fit(fit), f"{SCALING_SETS[stem][1]:.3g}", f"{SCALING_SETS[stem][2]:+.2g}"]
                for stem, (fit, _t) in scaling_fits(tables).items() for label in [SCALING_SETS[stem][3]]]
-    return {**_error_context(tables), "length": _length_context(tables), "ratio_rows": _ratio_rows(tables), "ceiling_bound": _ceiling_bound(tables),
+    return {**_error_context(tables), "length": _length_context(tables), "ratio_rows": _ratio_rows(tables),
+            "ceiling_bound": _ceiling_bound(tables),
             "chi2_rows": _chi2_rows(tables), "eq1_rows": _eq1_rows(tables, jump_table), "scaling_rows": scaling,
             **_com_context(tables), "stiffness": _stiffness_sections(tables), "damping_rows": _damping_rows(tables),
             **kinetic.kinetic_context(tables), **_collapse_context(tables), **frames.frames_context(tables),
@@ -287,7 +301,7 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
         figures["fig2.png"] = profiles_figure(tables[FIG2][1], title="Fig. 2: N = 100, Ω = 4, sine floor",
                                               table=tables[FIG2][0])
     if any(s in tables for s in GAMMA_SETS):
-        sets = {}
+        sets: dict[str, list] = {}
         for stem, label in GAMMA_SETS.items():
             if stem in tables:
                 sp0 = tables[stem][1][0].statepoint
@@ -313,8 +327,10 @@ def paper_figures_of(tables: Tables, jump_table: pd.DataFrame | None) -> dict:
 
 
 def kinetic_figures_of(tables: Tables) -> dict:
-    """The figures of the kinetic section: T_f against T_kin, the T_kin(z) profiles, the velocity distributions,
-    the 3D density profiles."""
+    """The figures of the kinetic section.
+
+    T_f against T_kin, the T_kin(z) profiles, the velocity distributions, the 3D density profiles.
+    """
     present = {label: stem for stem, label in KINETIC_SETS.items()
                if stem in tables and "T_kin x [cm]" in tables[stem][0]}
     figures = {}
@@ -326,7 +342,8 @@ def kinetic_figures_of(tables: Tables) -> dict:
         figures["fig9_tkin_profiles.png"] = kinetic_figures.tkin_profiles_figure(
             {label: tables[stem][1] for label, stem in present.items()})
         figures["fig10_velocities.png"] = kinetic_figures.velocity_figure(
-            {label: kinetic.velocity_distributions(kinetic.nearest(tables[stem][1])) for label, stem in present.items()})
+            {label: kinetic.velocity_distributions(kinetic.nearest(tables[stem][1]))
+             for label, stem in present.items()})
     if BEYOND_3D in tables:
         figures["fig11_3d_profiles.png"] = profiles_figure(tables[BEYOND_3D][1], title=KINETIC_SETS[BEYOND_3D],
                                                            table=tables[BEYOND_3D][0])
@@ -356,11 +373,8 @@ def write_paper_report(root: str | Path, out_dir: str | Path, suffix: str = "",
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tables = paper_tables(root, suffix)
-    order = ["fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png", "fig4.png", "fig7_stiffness.png",
-             "fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png",
-             COLLAPSE_FIGURE]
     figures = paper_figures_of(tables, jump_table)
-    written = [save_figure(figures[name], out / name) for name in order if name in figures]
+    written = [save_figure(figures[name], out / name) for name in FIGURES if name in figures]
     snapshot_figure, snapshot = snapshot_of(root, suffix)
     if snapshot_figure is not None:
         written.append(save_figure(snapshot_figure, out / SNAPSHOT_FIGURE))

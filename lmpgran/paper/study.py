@@ -6,6 +6,8 @@ Every preset named here ships as ``runs/<name>.toml`` and ``runs/<name>_quick.to
 
 from __future__ import annotations
 
+from lmpgran.io.runfolder import SweepFolder
+
 #: Contact damping γ_n (s⁻¹) of every paper sweep (``damping`` in runs/paper_*.toml) and of the
 #: single-ball jumps that feed their eq. 1b: one contact for all five beds, as in the paper.
 PAPER_DAMPING = 500.0
@@ -50,12 +52,20 @@ KINETIC_SETS = {FIG2: "2D, N = 100, Ω = 4", BEYOND_3D: "3D, N = 400, Ω = 4 × 
 PAPER_PRESETS = [FIG1, *GAMMA_SETS, *SCALING_SETS]
 BEYOND_PRESETS = [*STIFFNESS_SETS, BEYOND_DAMPING, BEYOND_3D]
 PRESETS = PAPER_PRESETS + BEYOND_PRESETS
-#: The bed itself: one run with a dump, drawn at four phases of a cycle (``fig12_bed.png``).
+#: The bed itself: one run with a dump, drawn at four phases of a cycle (:data:`SNAPSHOT_FIGURE`).
 SNAPSHOT = "bed_snapshot"
+#: The snapshot of the bed (drawn in its own section of the report, not among the figures at the end).
+SNAPSHOT_FIGURE = "fig12_bed.png"
+#: The collapse of the scaling sweeps: T_f/D against A/D, Γ and R.
+COLLAPSE_FIGURE = "fig13_collapse.png"
+#: The figures the report writes (PNG files in its folder), in the order it draws them.
+FIGURES = ("fig1.png", "fig2.png", "fig3.png", "fig5.png", "fig6.png", "fig4.png", "fig7_stiffness.png",
+           "fig8_tkin.png", "fig9_tkin_profiles.png", "fig10_velocities.png", "fig11_3d_profiles.png", SNAPSHOT_FIGURE,
+           COLLAPSE_FIGURE)
 
 #: The single-ball jumps' sweep (``paper_jump`` or ``paper_jump_quick``) and their table in it (and beside the report).
 JUMP_SWEEP = "paper_jump"
-JUMP_TABLE = "jump_heights.csv"
+JUMP_TABLE = SweepFolder.JUMP_HEIGHTS
 #: The settings of the single-ball jumps that feed the report's eq. 1b, stated once: the jump sweep's base values
 #: (the paper's contact) for the quick and the full report; Γ and both waveforms are the jump sweep's defaults.
 JUMP_SETTINGS = {True: {"cycles": 100, "damping": PAPER_DAMPING}, False: {"cycles": 400, "damping": PAPER_DAMPING}}

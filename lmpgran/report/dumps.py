@@ -11,25 +11,31 @@ from __future__ import annotations
 
 import gc
 import json
+import math
 import os
 import sys
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lmpgran.analysis import fits, profiles
 from lmpgran.errors import InputError, LmpgranError, ParameterError
 from lmpgran.io.runfolder import RunFolder, write_atomic
+from lmpgran.progress import Progress, bar
 from lmpgran.report.runs import fit_both
+
+if TYPE_CHECKING:
+    from lmpgran.io.dump import Frame
 
 #: File suffixes read through MDAnalysis rather than lmpgran's dump reader.
 MDANALYSIS_SUFFIXES = frozenset({".dcd", ".xtc", ".trr", ".h5md", ".nc", ".ncdf", ".gro", ".pdb", ".xyz", ".trj",
                                  ".gsd", ".tng", ".netcdf"})
 #: The files :func:`write_dump_analysis` writes.
-PROFILE_CSV, FIT_JSON, PROFILE_PNG = "profile.csv", "fit.json", "profile.png"
+PROFILE_CSV, FIT_JSON, PROFILE_PNG = RunFolder.PROFILE, RunFolder.FIT, RunFolder.PROFILE_FIGURE
 
 
 @dataclass(frozen=True)
@@ -74,7 +80,7 @@ class DumpAnalysis:
         return "cm" if self.length_unit == "cm" else "L"
 
 
-def _run_folder_defaults(first_file) -> dict:
+def _run_folder_defaults(first_file: str | os.PathLike) -> dict:
     """Defaults from the lmpgran run folder holding the dump (its StatePoint and manifest), else {}."""
     folder = RunFolder(Path(first_file).parent)
     if not folder.is_run():
@@ -84,17 +90,19 @@ def _run_folder_defaults(first_file) -> dict:
     out = {"axis": sp.geometry.space.vertical, "layer_width": sp.diameter, "columns": sp.degeneracy,
            "floor": sp.floor_mean,
            "skip_steps": sp.transient_blocks * sp.block_steps, "floor_top": sp.amplitude, "reference": "mean"}
-    dump_every = manifest.get("dump_every") if manifest is not None else None
+    dump_every = manifest.dump_every if manifest is not None else None
     if dump_every:
         out["samples_per_block"] = sp.block_steps // dump_every
     return out
 
 
-def _first_frame_defaults(frame) -> dict:
-    """Axis and layer width from a dump's first frame: 2D dumps (no z, or every z equal) use y, 3D z; D from
-    radius/diameter."""
+def _first_frame_defaults(frame: Frame) -> dict:
+    """Axis and layer width from a dump's first frame.
+
+    2D dumps (no z, or every z equal) use y, 3D z; D comes from radius or diameter.
+    """
     flat_z = "z" in frame.axes and frame.n_atoms > 1 and np.ptp(frame.position("z")) == 0  # a 2D run's z = 0
-    out = {"axis": "y" if frame.axes == ("x", "y") or flat_z else "z"}
+    out: dict[str, str | float] = {"axis": "y" if frame.axes == ("x", "y") or flat_z else "z"}
     for name, factor in (("diameter", 1.0), ("radius", 2.0)):
         if name in frame.columns and frame.n_atoms:
             out["layer_width"] = float(np.median(frame[name])) * factor
@@ -103,10 +111,11 @@ def _first_frame_defaults(frame) -> dict:
 
 
 def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None = None,
-                 layer_width: float | None = None, columns: int | None = None, floor=None, skip_frames: int = 0,
+                 layer_width: float | None = None, columns: int | None = None,
+                 floor: float | str | profiles.FloorSeries | None = None, skip_frames: int = 0,
                  skip_steps: int | None = None, samples_per_block: int | None = None, blocks: int | None = None,
                  strict: bool = True, unwrap: bool = False, topology: str | None = None,
-                 progress: bool = False, names: str | Sequence[str] | None = None,
+                 progress: Progress | bool = False, names: str | Sequence[str] | None = None,
                  dedupe: str | None = "first", notes_as_warnings: bool = True) -> DumpAnalysis:
     """Density profile and fits of a trajectory.
 
@@ -136,7 +145,7 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
         Heights from unwrapped positions.
     topology : str or None
         Topology file for MDAnalysis formats that need one.
-    progress : bool
+    progress : Progress or bool
         Show a progress bar of the frames read (on stderr, when it is a terminal).
     names : str, sequence of str or None
         Column names of an old-style binary dump (LIGGGHTS writes them; they store none), or
@@ -173,7 +182,7 @@ def analyse_dump(paths: str | Path | Sequence[str | Path], *, axis: str | None =
                                 strict=strict, unwrap=unwrap, topology=topology, progress=progress, names=names,
                                 dedupe=dedupe)
     finally:
-        said = {}
+        said: dict[tuple, warnings.WarningMessage] = {}
         for w in caught:
             said.setdefault((w.category, str(w.message)), w)
         for (category, message) in said:
@@ -233,10 +242,8 @@ def _analyse(dump, names_given, *, axis, layer_width, columns, floor, skip_frame
     settings.setdefault("floor", ("lowest", "default"))
     value = {k: v for k, (v, _src) in settings.items()}
     frames = _finite(dump.read(files, columns=[value["axis"]], **options), value["axis"], unwrap)
-    if progress:
-        from tqdm import tqdm
-
-        frames = tqdm(frames, unit=" frames", desc="reading", disable=None, leave=False)
+    if Progress.of(progress).bars:
+        frames = bar(progress, iterable=frames, unit=" frames", desc="reading", leave=False, when_terminal=True)
     counter, read = profiles.count_heights(frames, value["axis"], value["layer_width"], value["floor"], skip_frames,
                                           value.get("skip_steps"), unwrap)
     floor_value = value["floor"]
@@ -295,8 +302,10 @@ def _analyse_with_mdanalysis(files, topology, settings, skip_frames, blocks):
 
 
 def _mda_call(files, topology, what, call):
-    """``call()``, any error in it (MDAnalysis raises EOFError, AttributeError … on a bad file) an InputError
-    naming the files."""
+    """``call()``, any error in it an InputError naming the files.
+
+    MDAnalysis raises EOFError, AttributeError … on a bad file.
+    """
     failure = None
     try:
         return call()
@@ -340,7 +349,7 @@ def _universe_without_topology(mda, files):
 
 
 def _fit(files, settings, read, prof, unit):
-    return DumpAnalysis(tuple(map(str, files)), settings, read, prof, *fit_both(prof), unit)
+    return DumpAnalysis(tuple(map(str, files)), settings, read, prof, *fit_both(prof, " ".join(map(str, files))), unit)
 
 
 def _jsonable(value):
@@ -382,6 +391,19 @@ def write_dump_analysis(analysis: DumpAnalysis, out_dir: str | Path) -> list[Pat
     return [out / PROFILE_CSV, out / FIT_JSON, out / PROFILE_PNG]
 
 
+def _pm(fit, name: str, unit: str = "") -> str:
+    """``"value ± error unit"``, or ``"value unit (not determined)"`` where the fit could not determine it."""
+    value, error = fit.params[name], fit.errors[name]
+    unit = f" {unit}" if unit else ""
+    if name in fit.held:
+        return f"{value:.4g}{unit} (held)"
+    return f"{value:.4g} ± {error:.2g}{unit}" if math.isfinite(error) else f"{value:.4g}{unit} (not determined)"
+
+
+def _flagged(fit) -> str:
+    return f" [flags: {', '.join(fit.flags)}]" if fit.flags else ""
+
+
 def format_dump_summary(analysis: DumpAnalysis) -> str:
     """A few lines for the terminal: what was read, with which settings, and the fits."""
     f, p = analysis.frames, analysis.profile
@@ -392,14 +414,13 @@ def format_dump_summary(analysis: DumpAnalysis) -> str:
     lines.append("settings: " + ", ".join(f"{k} = {_jsonable(v)!s} ({s})" for k, (v, s) in analysis.settings.items()))
     lines.append(f"profile: {p.layer.size} layers of D = {p.diameter:.4g} {unit}, {p.n_blocks} blocks of "
                  f"{p.samples_per_block} frames, {p.particles:.4g} particles counted per frame")
-    if analysis.fermi is not None:
+    if analysis.fermi is not None and analysis.boltzmann is not None:
         fe, bo = analysis.fermi, analysis.boltzmann
-        lines.append(f"Fermi: T_f = {fe.params['T_f']:.4g} ± {fe.errors['T_f']:.2g} {unit}, "
-                     f"μ = {fe.params['mu']:.4g} ± {fe.errors['mu']:.2g} {unit}, ρ_c = {fe.params['rho_c']:.3g}, "
-                     f"χ²ν = {fe.chi2_reduced:.3g}, R² = {fe.r_squared:.4f}")
-        lines.append(f"Boltzmann: T_f = {bo.params['T_f']:.4g} ± {bo.errors['T_f']:.2g} {unit}, "
+        lines.append(f"Fermi: T_f = {_pm(fe, 'T_f', unit)}, μ = {_pm(fe, 'mu', unit)}, ρ_c = {_pm(fe, 'rho_c')}, "
+                     f"χ²ν = {fe.chi2_reduced:.3g}, R² = {fe.r_squared:.4f}" + _flagged(fe))
+        lines.append(f"Boltzmann: T_f = {_pm(bo, 'T_f', unit)}, "
                      f"χ²ν = {bo.chi2_reduced:.3g} → {'Fermi' if fe.chi2_reduced < bo.chi2_reduced else 'Boltzmann'}"
-                     " fits better")
+                     " fits better" + _flagged(bo))
         lines.append(f"errors: within this one trajectory ({fe.error_method}; Poisson-likelihood fit); "
                      "independent realizations give the scatter between them")
     else:

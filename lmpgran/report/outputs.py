@@ -14,11 +14,11 @@ import pandas as pd
 
 from lmpgran import plot
 from lmpgran.io import runfolder
-from lmpgran.io.runfolder import RunFolder
+from lmpgran.io.runfolder import Manifest, RunFolder, SweepFolder
 from lmpgran.report.runs import RunAnalysis, summarize_ensemble, write_fit_json
 
 #: Files a sweep's results are written to, in its folder.
-RESULTS, REPLICAS, PROFILES = "results.csv", "replicas.csv", "profiles.png"
+RESULTS, REPLICAS, PROFILES = SweepFolder.RESULTS, SweepFolder.REPLICAS, SweepFolder.PROFILES
 
 
 @dataclass(frozen=True)
@@ -47,6 +47,11 @@ class Results:
         """The runs whose profile is shaped by the box's ceiling."""
         return [a for a in self.analyses if a.ceiling is not None and a.ceiling.bound]
 
+    @property
+    def drifting(self) -> list[RunAnalysis]:
+        """The runs whose blocks fail the drift test (not stationary)."""
+        return [a for a in self.analyses if a.stationarity is not None and a.stationarity.drifting]
+
 
 def write_table(table: pd.DataFrame, path: str | Path) -> Path:
     """Write a table as CSV under a temporary name, then rename (never half-written)."""
@@ -54,24 +59,42 @@ def write_table(table: pd.DataFrame, path: str | Path) -> Path:
     return Path(path)
 
 
-def record_ceiling(analysis: RunAnalysis) -> None:
-    """Add the ceiling check to a finished run's manifest (``ceiling``, and the flag ``ceiling-bound``)."""
-    folder = RunFolder(analysis.run_dir)
-    manifest = folder.read_manifest()
-    if analysis.ceiling is None or not manifest or manifest.get("status") != runfolder.FINISHED:
-        return
-    check = analysis.ceiling.to_dict()
-    if manifest.get("ceiling") != check:
-        manifest["ceiling"] = check
-        if check["bound"]:
-            manifest["flags"] = sorted(set(manifest.get("flags", [])) | {"ceiling-bound"})
-        folder.write_manifest(manifest)
+def record_checks(analysis: RunAnalysis) -> None:
+    """Add the ceiling check and the drift test to a finished run's manifest.
+
+    They go in as ``ceiling``, ``stationarity`` and the flags ``ceiling-bound`` and ``drifting``, under the folder's
+    lock (the manifest is left as it is while another process holds it: that one is running the point again).
+    """
+    ceiling = analysis.ceiling.to_dict() if analysis.ceiling is not None else None
+    stationarity = analysis.stationarity
+    test = stationarity.to_dict() if stationarity is not None and stationarity.tested else None
+
+    def add_checks(manifest: Manifest) -> Manifest | None:
+        if not manifest.is_finished:
+            return None
+        flags = set(manifest.flags)
+        changes: dict = {}
+        if ceiling is not None and manifest.ceiling != ceiling:
+            changes["ceiling"] = ceiling
+            if ceiling["bound"]:
+                flags.add("ceiling-bound")
+        if test is not None:
+            if manifest.stationarity != test:
+                changes["stationarity"] = test
+            flags = flags | {"drifting"} if test["drifting"] else flags - {"drifting"}
+        if tuple(sorted(flags)) != tuple(manifest.flags):
+            changes["flags"] = tuple(sorted(flags))
+        return manifest.replace(**changes) if changes else None
+
+    RunFolder(analysis.run_dir).update_manifest(add_checks)
 
 
 def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, title: str | None = None) -> Results:
-    """A sweep's finished runs → ``results.csv``, ``replicas.csv``, ``profiles.png`` in its folder, and in each
-    run folder its ``profile.csv``, ``kinetic.csv`` (T_kin per layer, when it recorded velocities) and ``fit.json``
-    (and the ceiling check in its manifest)."""
+    """A sweep's finished runs → ``results.csv``, ``replicas.csv``, ``profiles.png`` in its folder.
+
+    And in each run folder its ``profile.csv``, ``kinetic.csv`` (T_kin per layer, when it recorded velocities) and
+    ``fit.json`` (and the ceiling check in its manifest).
+    """
     sweep_dir = Path(sweep_dir)
     table, replicas, analyses = summarize_ensemble(run_dirs)
     written = [write_table(table, sweep_dir / RESULTS), write_table(replicas, sweep_dir / REPLICAS),
@@ -81,14 +104,17 @@ def write_sweep_results(run_dirs: Sequence[str | Path], sweep_dir: str | Path, t
         write_table(a.profile.to_frame(), folder.file(RunFolder.PROFILE))
         if a.kinetic is not None:
             write_table(a.kinetic.to_frame(), folder.file(RunFolder.KINETIC))
-        write_fit_json(a, folder.file("fit.json"))
-        record_ceiling(a)
+        write_fit_json(a, folder.file(RunFolder.FIT))
+        record_checks(a)
     return Results(table, replicas, analyses, written)
 
 
 def write_run_analysis(run_dirs: Sequence[str | Path], out_dir: str | Path | None, reference: str = "mean") -> Results:
-    """Finished run folders analysed anew (for one height reference); written to ``out_dir`` if given:
-    ``results.csv``, ``replicas.csv``, ``profiles.png`` and ``profile_<run-id>.csv``, ``fit_<run-id>.json``."""
+    """Finished run folders analysed anew (for one height reference).
+
+    Written to ``out_dir`` if given: ``results.csv``, ``replicas.csv``, ``profiles.png`` and
+    ``profile_<run-id>.csv``, ``fit_<run-id>.json``.
+    """
     table, replicas, analyses = summarize_ensemble(run_dirs, reference=reference)
     written = []
     if out_dir is not None:
