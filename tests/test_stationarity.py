@@ -12,8 +12,8 @@ import pytest
 
 from lmpgran.analysis import convergence, ensemble, fits, stationarity, synthetic
 from lmpgran.driver import status
-from lmpgran.report.summary import StationaritySummary
 from lmpgran.io.manifest import Manifest, RunState
+from lmpgran.report.summary import StationaritySummary
 
 _TRUTH = synthetic.FermiTruth(0.95, 5.0, 0.25, 0.2, 4)  # dense, T_f/D = 1.25, μ/T_f = 20, 100 particles
 

@@ -84,7 +84,8 @@ def diagnose(model: str, params: dict, errors: dict, z_range: tuple, diameter: f
 
 def describe(flag: FitFlag, names: tuple, model: str, params: dict, z_range: tuple, diameter: float) -> str:
     """One line saying what ``flag`` (leaving ``names`` undetermined) means for this fit, with its numbers
-    (lengths in the profile's unit)."""
+    (lengths in the profile's unit).
+    """
     t_f, (low, high) = params["T_f"], z_range
     name = model.capitalize()
     if flag is FitFlag.BOLTZMANN_LIMIT:

@@ -42,7 +42,8 @@ FLUIDIZED_DEPTH = 2.0
 def _pooled(counts, first, second):
     """Mean and variance per component and layer from summed moments (NaN where the count is 0).
 
-    counts: (..., L); first, second: (K, ..., L)."""
+    counts: (..., L); first, second: (K, ..., L).
+    """
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = np.where(counts > 0, first / counts, np.nan)
         variance = np.where(counts > 0, second / counts - mean**2, np.nan)
@@ -201,7 +202,8 @@ def from_moments(moments: BlockMoments, diameter: float, gravity: float) -> Kine
 
 def fluidized_from(mu: float | None, t_f: float | None, floor_top: float) -> float:
     """Lowest layer centre of the fluidized layers, cm: μ − :data:`FLUIDIZED_DEPTH`·T_f, not below the floor's
-    reach ``floor_top``; ``floor_top`` itself without a Fermi fit."""
+    reach ``floor_top``; ``floor_top`` itself without a Fermi fit.
+    """
     if mu is None or t_f is None or not np.isfinite(mu) or not np.isfinite(t_f):
         return float(floor_top)
     return float(max(mu - FLUIDIZED_DEPTH * t_f, floor_top))

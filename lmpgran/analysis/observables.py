@@ -195,7 +195,8 @@ def _moments(z: np.ndarray, z_rest: float) -> tuple[Estimate, Estimate]:
 
 def lowest_frame(com: profiles.CentreOfMass, sp) -> tuple[np.ndarray, float] | None:
     """The centre of mass above the lowest particle's centre, and its still value z(0) − D/2 (the still bed's lowest
-    particle rests on the floor; its contact's compression under the bed, well below 10⁻³ D, is left out)."""
+    particle rests on the floor; its contact's compression under the bed, well below 10⁻³ D, is left out).
+    """
     if com.lowest is None:
         return None
     return com.z - com.lowest, com.z_rest - sp.radius
@@ -203,7 +204,8 @@ def lowest_frame(com: profiles.CentreOfMass, sp) -> tuple[np.ndarray, float] | N
 
 def stroboscopic_frame(com: profiles.CentreOfMass, sp, phase: float = 0.0) -> tuple[np.ndarray, float] | None:
     """The centre of mass above the floor's mean at one phase of each cycle (the sample nearest ``phase``, in
-    cycles, within half a sampling interval; phase 0: the cycle's start), and z(0)."""
+    cycles, within half a sampling interval; phase 0: the cycle's start), and z(0).
+    """
     period = sp.steps_per_cycle
     offset = (com.steps - phase * period) % period
     distance = np.minimum(offset, period - offset)
@@ -217,7 +219,8 @@ COM_FRAMES: dict[str, Callable] = {"lowest": lowest_frame, "strobe": stroboscopi
 
 def com_in_frames(com: profiles.CentreOfMass, sp) -> dict[str, tuple[Estimate, Estimate]]:
     """Δz (cm) and ⟨(Δz)²⟩ (cm²) with blocking errors in each frame of :data:`COM_FRAMES` whose series the run
-    recorded and is long enough for blocking (``2·MIN_BLOCKS`` samples)."""
+    recorded and is long enough for blocking (``2·MIN_BLOCKS`` samples).
+    """
     out = {}
     for name, frame in COM_FRAMES.items():
         series = frame(com, sp)
@@ -354,7 +357,8 @@ def power_law_fit(x, y, y_error=None, error_dof=None):
 
 def slope_through_origin(x, y, y_error=None, error_dof=None):
     """Slope C of y = C·x (e.g. Δz against T_f²), weighted by ``y_error``, with its 95 % interval
-    (``error_dof`` as in :func:`power_law_fit`)."""
+    (``error_dof`` as in :func:`power_law_fit`).
+    """
     return _line(x, y, y_error, through_origin=True, error_dof=error_dof)
 
 

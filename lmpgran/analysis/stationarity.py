@@ -65,7 +65,7 @@ class HalfSplit:
 
     @property
     def drifting(self) -> bool:
-        """p below :data:`DRIFT_LEVEL`."""
+        """P below :data:`DRIFT_LEVEL`."""
         return self.p_value < DRIFT_LEVEL
 
 

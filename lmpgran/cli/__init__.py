@@ -41,7 +41,7 @@ def log_level(quiet: bool, verbose: int) -> int:
 
 @contextlib.contextmanager
 def logging_to_stderr(level: int):
-    """lmpgran's log records as ``lmpgran: message`` lines on stderr, above any progress bar, while in the block."""
+    """Lmpgran's log records as ``lmpgran: message`` lines on stderr, above any progress bar, while in the block."""
     from tqdm.contrib.logging import logging_redirect_tqdm
 
     logger = logging.getLogger("lmpgran")

@@ -236,7 +236,7 @@ def calibrate(plan: CalibrationPlan, workers: int | None = None, progress: bool 
 
 
 def _plain(value):
-    """numpy values in the record as plain JSON."""
+    """Numpy values in the record as plain JSON."""
     return value.item() if hasattr(value, "item") else str(value)
 
 

@@ -32,14 +32,16 @@ def stamp() -> str:
 def what_is_damaged(checkpoints: list[Checkpoint]) -> str:
     """Which checkpoint is damaged and how (``checkpoint at step S damaged (<the file>: <what>)``), for a folder
     whose latest checkpoint is damaged (``checkpoints`` as :meth:`Checkpoints.found
-    <lmpgran.io.checkpoints.Checkpoints.found>` gives them)."""
+    <lmpgran.io.checkpoints.Checkpoints.found>` gives them).
+    """
     latest = checkpoints[0]
     return f"{latest.name()} damaged ({latest.problem})"
 
 
 def fallback_note(folder: RunFolder) -> str | None:
     """For a folder whose run will resume from the previous checkpoint because the latest is damaged: which one is
-    damaged and which one it resumes from; else None."""
+    damaged and which one it resumes from; else None.
+    """
     found = folder.checkpoints.found()
     if not falls_back(found):
         return None
@@ -48,7 +50,8 @@ def fallback_note(folder: RunFolder) -> str | None:
 
 def folder_damage(folder: RunFolder, run_id: str | None = None) -> str | None:
     """What is wrong with a run folder (its records, and a finished run's outputs), naming the file; None if
-    nothing is."""
+    nothing is.
+    """
     if (problem := folder.record_damage(run_id)) is not None:
         return problem
     manifest = folder.manifest()

@@ -63,7 +63,8 @@ class LocalPool:
     @contextlib.contextmanager
     def open(self, runs: int, initializer: Callable[[int], None] | None = None) -> Iterator[WorkerPool]:
         """The pool of :meth:`width` workers, each started with ``initializer(slot)``; shut down on exit (at
-        once, its queue dropped, when a stop was asked)."""
+        once, its queue dropped, when a stop was asked).
+        """
         pool = WorkerPool(self.width(runs), initializer=initializer)
         try:
             yield pool

@@ -30,7 +30,8 @@ def requested() -> int | None:
 
 def request(signum: int, by_signal: bool = True) -> None:
     """Ask this process to stop, as the signal ``signum`` would (``by_signal`` False: lmpgran itself
-    asks, e.g. when the disk is full)."""
+    asks, e.g. when the disk is full).
+    """
     if _state["signum"] is None:
         _state["signum"], _state["by_signal"] = int(signum), by_signal
 

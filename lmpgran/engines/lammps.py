@@ -70,7 +70,8 @@ _MOMENTS_FROM = 2
 def chunk_values(space, reference: str) -> list[str]:
     """The per-atom values a layer file averages, in the file's order: the count (``v_one``), the height, then
     for each velocity component of ``space`` (:attr:`~lmpgran.model.geometry.Space.components`) the
-    velocity and its square.  With ``norm none`` each is the mean per sample of its sum over the layer."""
+    velocity and its square.  With ``norm none`` each is the mean per sample of its sum over the layer.
+    """
     values = ["v_one", f"v_h_{reference}"]
     for _name, axis in space.components:
         values += [f"v{axis}", f"v_v{axis}2"]
@@ -151,7 +152,8 @@ def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint, on_relax=l
 
     When ``on_steps`` returns a step (a stop was asked for), a restart file is written there and reported to
     ``on_checkpoint`` (which stops the run); when it returns a negative number (an MPI rank told so by rank 0:
-    :func:`shared_stop`) the run ends there."""
+    :func:`shared_stop`) the run ends there.
+    """
     for piece in pieces:
         if piece.relax_below:
             _relax(lmp, piece, on_relax)
@@ -177,7 +179,8 @@ def _relax(lmp, piece: Piece, on_relax) -> None:
     """The relaxation run in chunks of its check interval, until the kinetic energy is below the threshold.
 
     The input's ``fix halt`` checks the same variable on the same steps (the chunk ends), so the run
-    stops where the single ``run`` of ``lmp -in`` stops."""
+    stops where the single ``run`` of ``lmp -in`` stops.
+    """
     done = 0
     while done < piece.run_steps:
         n = min(piece.chunk_steps, piece.run_steps - done)
@@ -198,7 +201,8 @@ def not_still(sp: StatePoint) -> str:
 def relaxation_contact(sp: StatePoint) -> dict:
     """The template's values for the relaxation's contact: with ``relax_friction = "static"``, the pair and wall
     coefficients with static friction (:meth:`~lmpgran.model.contact.ContactModel.static_friction_coeffs`, the
-    spring set at the weight of the bed on its bottom layer, m·g·μ0)."""
+    spring set at the weight of the bed on its bottom layer, m·g·μ0).
+    """
     if sp.relax_friction != "static":
         return {"relax_static": False}
     load = sp.mass * sp.gravity * max(sp.mu0, 1.0)
@@ -209,7 +213,8 @@ def relaxation_contact(sp: StatePoint) -> dict:
 def _shared_word(lmp, rank: int, word: int = 0) -> int:
     """Rank 0's ``word`` on every MPI rank: rank 0 writes it to :attr:`RunFolder.STOP_VOTE` in the working directory,
     and every rank reads it back through a LAMMPS ``file`` variable, which LAMMPS reads on rank 0 and broadcasts
-    (collective: every rank calls this at the same point of the input)."""
+    (collective: every rank calls this at the same point of the input).
+    """
     if rank == 0:
         with open(RunFolder.STOP_VOTE, "w") as vote:
             vote.write(f"{int(word)}\n")
@@ -222,7 +227,8 @@ def _shared_word(lmp, rank: int, word: int = 0) -> int:
 def _asked_every_rank(decide, rank: int, stop_word):
     """Rank 0's ``decide(arg)`` as a word for :func:`_shared_word`, and the RunInterrupted it raised (a stop; the
     word is then ``stop_word(exit_status)``), to be raised once every rank has the word (marked
-    :attr:`~lmpgran.errors.RunInterrupted.every_rank`)."""
+    :attr:`~lmpgran.errors.RunInterrupted.every_rank`).
+    """
 
     def ask(arg):
         if rank != 0:
@@ -242,7 +248,8 @@ def shared_decision(lmp, decide, rank: int, stopped=lambda status: None):
     Rank 0 asks ``decide(step)`` (whether a run that converges may stop there; it raises RunInterrupted when a
     stop was asked for, which then stops every rank there too) and every rank reads its answer
     (:func:`_shared_word`: 0 go on, 1 stop, else the exit status of a stop asked for, passed to ``stopped`` on the
-    other ranks), so all ranks stop at the same checkpoint (no rank waits for another that stopped)."""
+    other ranks), so all ranks stop at the same checkpoint (no rank waits for another that stopped).
+    """
     ask = _asked_every_rank(decide, rank, lambda status: status)
 
     def at(step):
@@ -264,7 +271,8 @@ def shared_stop(lmp, on_steps, rank: int, stopped=lambda status: None):
     which rank 0 raises again once every rank has the word.
 
     A signal reaches every rank on its own; only rank 0's flag counts, so every rank stops at the same block and
-    writes the restart file (collective) there.  The word costs a file write and a broadcast per block."""
+    writes the restart file (collective) there.  The word costs a file write and a broadcast per block.
+    """
     ask = _asked_every_rank(on_steps, rank, lambda status: -status)
 
     def at(n):
@@ -382,7 +390,8 @@ class LammpsEngine(Engine):
 
     def check_outputs(self, sp, folder, sampling_blocks):
         """Every layer file holds ``sampling_blocks`` whole blocks and the centre-of-mass file a row per
-        sample (one more for the step sampling starts on); raises EngineRunError naming the file."""
+        sample (one more for the step sampling starts on); raises EngineRunError naming the file.
+        """
         log = folder.file(self.log_name)
         for reference in HEIGHT_REFERENCES:
             name = layer_file(reference)

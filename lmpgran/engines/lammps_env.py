@@ -154,7 +154,8 @@ _MPICH_COMM_WORLD = 0x44000000
 
 def abort_world(code: int) -> None:
     """MPI_Abort every rank of this ``mpiexec`` launch (MPICH from the ``mpich`` wheel), so that none waits
-    for a rank that failed; does nothing when MPI cannot be reached."""
+    for a rank that failed; does nothing when MPI cannot be reached.
+    """
     path = _preload_mpi()
     if path is None:
         return

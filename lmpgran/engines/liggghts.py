@@ -64,7 +64,8 @@ REFERENCES = ("mean", "floor", "lowest")
 
 def restitution_matching_speed(sp: StatePoint) -> float:
     """Impact speed in cm/s at which LIGGGHTS's constant restitution is matched to the
-    paper's velocity-dependent one: the floor's peak speed Γg/ω (= Aω for the sine)."""
+    paper's velocity-dependent one: the floor's peak speed Γg/ω (= Aω for the sine).
+    """
     return sp.gamma * sp.gravity / sp.omega
 
 
@@ -86,7 +87,8 @@ def floor_displacement(sp: StatePoint, steps: int) -> float:
 def floor_facets(sp: StatePoint) -> list[list[tuple]]:
     """The two triangles of a LIGGGHTS bed's floor, each three lab vertices (x, y, z) in cm, ordered so their
     normal points up: the plane at height 0 across the box's lateral extent (a 2D bed's across 0.8 of its thin
-    periodic thickness, inside the box)."""
+    periodic thickness, inside the box).
+    """
     geo = sp.geometry
     half = HALF_THICKNESS * sp.diameter
     spans = {axis: (0.0, width) for axis, width in geo.lateral_extents}
@@ -135,7 +137,8 @@ def vote_file(step) -> str:
 
 def _voter(folder: RunFolder):
     """Write the runner's word at a checkpoint whole (a temporary name, then renamed): LIGGGHTS reads it once it is
-    there."""
+    there.
+    """
 
     def vote(step, stop):
         final = folder.file(vote_file(step))
@@ -154,7 +157,8 @@ STOP_WAIT_S, STOP_POLL_S = 6.0, 0.1
 
 def _asker(folder: RunFolder):
     """Ask LIGGGHTS for a checkpoint at the end of the block under way: ``1`` in :attr:`RunFolder.STOP_REQUEST`,
-    written whole (its input reads the file after every block that is no checkpoint)."""
+    written whole (its input reads the file after every block that is no checkpoint).
+    """
 
     def ask():
         final = folder.file(RunFolder.STOP_REQUEST)
@@ -226,7 +230,8 @@ def _next_line(lines):
 
 def _copy_what_is_left(lines, copy):
     """Copy the screen lines still queued or in the pipe (a run stopped early leaves some) to ``copy``, until the
-    reader's end (it comes once the process is gone) or a second without a line."""
+    reader's end (it comes once the process is gone) or a second without a line.
+    """
     while lines is not None:
         try:
             line = lines.get(timeout=1.0)
@@ -252,7 +257,8 @@ class LiggghtsEngine(Engine):
 
     def validate(self, sp):
         """A contact it has, a Poisson ratio ≥ 0, a seed its C ints hold, restitutions at the matching speed, the
-        relaxation with the run's own contact."""
+        relaxation with the run's own contact.
+        """
         super().validate(sp)
         if sp.relax_friction != "contact":
             raise ParameterError("relax_friction", sp.relax_friction, "must be 'contact' for engine = 'liggghts' "
@@ -433,7 +439,8 @@ class LiggghtsEngine(Engine):
 
 def _count_samples(sp, path):
     """Bin every frame of the sampling dump after the transient, for the three height references, and the
-    velocity moments per block for the ``mean`` one (when the dump has velocities)."""
+    velocity moments per block for the ``mean`` one (when the dump has velocities).
+    """
     transient = sp.transient_blocks * sp.block_steps
     space = sp.geometry.space
     steps, tables, com, lowest, moments, histograms = [], {ref: [] for ref in REFERENCES}, [], [], [], []

@@ -152,7 +152,8 @@ class RunFolder:
     @functools.cached_property
     def checkpoints(self) -> Checkpoints:
         """The folder's checkpoints (:class:`~lmpgran.io.checkpoints.Checkpoints`): the latest and the one before
-        it, their restart files, recording, clearing, falling back."""
+        it, their restart files, recording, clearing, falling back.
+        """
         return Checkpoints(self.file(self.CHECKPOINT), self.file(self.PREVIOUS_CHECKPOINT), self.RESTART)
 
     # ------------------------------------------------------------------ the statepoint
@@ -196,7 +197,8 @@ class RunFolder:
 
     def manifest(self) -> Manifest | None:
         """The manifest as a frozen :class:`~lmpgran.io.manifest.Manifest`, or None if there is none (or it is
-        damaged: see :meth:`record_damage`)."""
+        damaged: see :meth:`record_damage`).
+        """
         try:
             return self._read_manifest()
         except InputError:
@@ -250,7 +252,8 @@ class RunFolder:
 
     def state(self) -> RunState:
         """Where the run stands: a state a manifest records, ``INTERRUPTED`` (running, lock free) or ``DAMAGED``
-        (see :meth:`record_damage`)."""
+        (see :meth:`record_damage`).
+        """
         if self.record_damage() is not None:
             return RunState.DAMAGED
         manifest = self.manifest()

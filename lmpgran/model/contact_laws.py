@@ -88,7 +88,8 @@ class ContactLaw(abc.ABC):
     @abc.abstractmethod
     def elastic_force(self, model: ContactModel, overlap, effective_radius: float | None = None):
         """Elastic normal force in dyn for an overlap δ in cm (float or array; 0 for δ < 0); R_eff in cm (the
-        laws with a stiffness K do not need it)."""
+        laws with a stiffness K do not need it).
+        """
 
     @abc.abstractmethod
     def elastic_contact_time(self, model: ContactModel, effective_mass: float, impact_speed: float,
@@ -250,7 +251,7 @@ class HertzMaterial(ContactLaw):
 
     @staticmethod
     def damping_constant(restitution: float) -> float:
-        """c = sqrt(5)·|β|, β = ln e/sqrt(ln²e + π²) (dimensionless; 0 for e = 1)."""
+        """C = sqrt(5)·|β|, β = ln e/sqrt(ln²e + π²) (dimensionless; 0 for e = 1)."""
         ln_e = math.log(restitution)
         return math.sqrt(5.0) * -ln_e / math.sqrt(ln_e**2 + math.pi**2)
 
@@ -293,7 +294,8 @@ class HertzMaterial(ContactLaw):
 
 def given(value: float | None, name: str) -> float:
     """``value``, which a law needs: a ValueError naming it when it is None (a ContactModel of another law's
-    description)."""
+    description).
+    """
     if value is None:
         raise ValueError(f"{name} = None: this contact law needs it")
     return value

@@ -163,7 +163,8 @@ class BedGeometry:
 
     def boundary(self) -> str:
         """LAMMPS's ``boundary`` setting: the vertical fixed, lateral axes per :attr:`lateral`, a 2D bed's
-        thin axis periodic."""
+        thin axis periodic.
+        """
         lateral = "p" if self.lateral.periodic else "f"
         kinds = {axis: lateral for axis in self.space.lateral_axes}
         kinds[self.space.vertical] = "f"
@@ -208,7 +209,8 @@ class BedGeometry:
 
     def block(self, vertical: tuple[float, float], thin: tuple[float, float]) -> str:
         """A ``region … block`` extent: the lateral widths, ``vertical`` (lo, hi), and ``thin`` (lo, hi) on a 2D
-        bed's thin axis, as ``"xlo xhi ylo yhi zlo zhi"``."""
+        bed's thin axis, as ``"xlo xhi ylo yhi zlo zhi"``.
+        """
         span = {axis: (0.0, width) for axis, width in self.lateral_extents}
         span[self.space.vertical] = vertical
         if self.space.thin_axis:
@@ -217,7 +219,8 @@ class BedGeometry:
 
     def layer_sites(self, count: int, layer: int) -> list[tuple[float, float, float]]:
         """Lab positions (x, y, z) of the first ``count`` sites of lattice layer ``layer`` (0 = the lowest),
-        filled along the first lateral axis first; a 2D bed's thin coordinate is 0."""
+        filled along the first lateral axis first; a 2D bed's thin coordinate is 0.
+        """
         if count > self.degeneracy:
             raise ValueError(f"count = {count}: a layer has {self.degeneracy} sites")
         out = []

@@ -367,7 +367,8 @@ class StatePoint:
 
     def at_length(self, cycles):
         """The same run at a fixed length of ``cycles`` (no run controls): what a run that went on to
-        ``cycles`` simulated."""
+        ``cycles`` simulated.
+        """
         return self.replace(cycles=cycles, target_error=None, max_cycles=None)
 
     @property
@@ -377,14 +378,16 @@ class StatePoint:
 
     def replace(self, **changes):
         """A new StatePoint with some parameters changed (derived defaults re-resolved
-        unless given)."""
+        unless given).
+        """
         values = self.input_dict()
         values.update(changes)
         return StatePoint(**values)
 
     def input_dict(self):
         """Parameters as given: resolved defaults that depend on others set back to None
-        when they equal the automatic value, so :meth:`replace` re-derives them."""
+        when they equal the automatic value, so :meth:`replace` re-derives them.
+        """
         values = self.to_dict()
         given = {name for name in contact.DESCRIPTION_FIELDS if values[name] is not None}
         automatic = {"contact_model": contact.implied_model(given), **contact.MODELS[self.contact_model].defaults}

@@ -57,7 +57,8 @@ def coerce_types(sp) -> None:
 
 def _require(sp, name: str, ok: bool, allowed: str | Callable[[], str]) -> None:
     """Raise ParameterError(name) unless ``ok``; ``allowed`` is the message, or a function making it (called only
-    when the check fails, for messages that cost something to build)."""
+    when the check fails, for messages that cost something to build).
+    """
     if not ok:
         raise ParameterError(name, getattr(sp, name), allowed() if callable(allowed) else allowed)
 
@@ -168,7 +169,8 @@ def _check_run_controls(sp):
 
 def _shortest_contact_time(sp):
     """The shorter of the disc–disc and disc–wall contact times at the reference impact speed, in s (the
-    contact resolved, :func:`resolve_contact`)."""
+    contact resolved, :func:`resolve_contact`).
+    """
     v = contact.reference_impact_speed(sp.gamma, sp.frequency, sp.gravity, sp.diameter)
     try:
         return _contact_time(sp.contact, sp.mass, sp.radius, v)

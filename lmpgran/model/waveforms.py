@@ -113,7 +113,8 @@ class Waveform(abc.ABC):
     @abc.abstractmethod
     def position_formula(self, amplitude: float, period: float) -> str:
         """The floor's height (cm above rest) as an equal-style variable of the engines' input language, of
-        ``step`` and ``dt``."""
+        ``step`` and ``dt``.
+        """
 
     @abc.abstractmethod
     def velocity_formula(self, amplitude: float, frequency: float, time: str) -> str:

@@ -277,7 +277,8 @@ def fit_groups(sets: Mapping[str, CollapseSet], groups: Mapping[str, Sequence[st
 def collapse_context(tables: Mapping[str, pd.DataFrame], degree: int = DEGREE) -> dict:
     """The report's collapse values: ``collapse_rows`` (per group: points, dof, χ²ν of one curve and of each sweep its
     own, then both with the within-run errors), ``slope_rows`` (per sweep, from the first group), what the errors
-    are (``collapse_errors``, ``collapse_within``) and ``collapse_degree``; empty rows without the sweeps."""
+    are (``collapse_errors``, ``collapse_within``) and ``collapse_degree``; empty rows without the sweeps.
+    """
     sets = collapse_sets(tables)
     groups = fit_groups(sets, degree=degree)
     within = {g.name: g for g in fit_groups(collapse_sets(tables, WITHIN_COLUMN), degree=degree)}
@@ -306,7 +307,8 @@ def read_report_tables(report_dir: str | Path, suffix: str = "") -> dict[str, pd
 
 def collapse_figure_of(tables: Mapping[str, pd.DataFrame], degree: int = DEGREE):
     """The collapse figure (a Figure: T_f/D against A/D, Γ and R, with the first group's curve), or None without
-    any sweep of :data:`COLLAPSE_SETS`."""
+    any sweep of :data:`COLLAPSE_SETS`.
+    """
     from lmpgran.plot.collapse import collapse_figure
 
     sets = collapse_sets(tables)

@@ -32,7 +32,8 @@ def _error(column: str) -> str:
 
 def frame_fits(table: pd.DataFrame, mu0: float) -> dict[str, dict]:
     """Per frame the table carries: ``C`` and ``K`` (LineFits through the origin, 1/cm) and ``check`` (μ0·K/(2C),
-    its error), from a Γ sweep's per-point table (lengths in cm)."""
+    its error), from a Γ sweep's per-point table (lengths in cm).
+    """
     out = {}
     for frame, (dz, dz2) in FRAMES.items():
         if not {dz, dz2, "T_f [cm]"} <= set(table) or table[dz].isna().all():
@@ -49,7 +50,8 @@ def frame_fits(table: pd.DataFrame, mu0: float) -> dict[str, dict]:
 
 def pointwise_check(table: pd.DataFrame, mu0: float, frame: str = "floor mean") -> np.ndarray:
     """μ0·⟨(Δz)²⟩ / (T_f²·dΔz/dT_f) at each point of a Γ sweep, in order of T_f (dΔz/dT_f by second-order finite
-    differences over the sweep's points, :func:`numpy.gradient`); empty with fewer than 3 points or no such frame."""
+    differences over the sweep's points, :func:`numpy.gradient`); empty with fewer than 3 points or no such frame.
+    """
     dz, dz2 = FRAMES[frame]
     if not {dz, dz2, "T_f [cm]"} <= set(table):
         return np.empty(0)
@@ -63,7 +65,8 @@ def pointwise_check(table: pd.DataFrame, mu0: float, frame: str = "floor mean") 
 
 def frames_context(tables: Mapping[str, tuple[pd.DataFrame, list]]) -> dict:
     """``frame_rows``: per Γ sweep and frame, C and K [95 %], μ0·K/(2C) ± error, and the pointwise ratio's median
-    (range) (empty without the own frames' columns)."""
+    (range) (empty without the own frames' columns).
+    """
     rows = []
     for stem in GAMMA_SETS:
         if stem not in tables:

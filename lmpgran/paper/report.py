@@ -24,9 +24,9 @@ from lmpgran.paper import collapse, frames, kinetic
 from lmpgran.paper.study import (
     BEYOND_3D,
     BEYOND_DAMPING,
+    COLLAPSE_FIGURE,
     FIG1,
     FIG2,
-    COLLAPSE_FIGURE,
     FIGURES,
     GAMMA_SETS,
     KINETIC_SETS,
@@ -70,7 +70,8 @@ _SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"),
 def _length_context(tables: Tables) -> dict:
     """How long the runs ran: their cycles (per point, the replicas' mean), and for runs that stop when converged
     the range of their targets and the points where a replica stopped at ``max_cycles`` instead, and the points where
-    a replica drifts (:mod:`lmpgran.analysis.stationarity`)."""
+    a replica drifts (:mod:`lmpgran.analysis.stationarity`).
+    """
     cycles, targets, not_converged, drifting = [], [], [], []
     for stem, (t, _a) in tables.items():
         ran = t["cycles run"].fillna(t["cycles"]) if "cycles run" in t else t["cycles"]
@@ -99,7 +100,8 @@ def _length_context(tables: Tables) -> dict:
 
 def _ratio_rows(tables: Tables) -> list:
     """Between-replica scatter over within-run error, per sweep (only where points have replicas): its median and
-    range, the median honest errors give for the sweep's K, the pooled factor φ̂ and whether it is consistent with 1."""
+    range, the median honest errors give for the sweep's K, the pooled factor φ̂ and whether it is consistent with 1.
+    """
     rows = []
     for stem, (t, _a) in tables.items():
         if "T_f err ratio" in t and (_replica_counts(t) > 1).any():
@@ -138,7 +140,8 @@ def _chi2_rows(tables: Tables) -> list:
 
 def _eq1_rows(tables: Tables, jump_table: pd.DataFrame | None) -> list:
     """Measured T_f against eq. 1a (both H0, the runs' waveform) and eq. 1b (MD h̄0: the largest apex, and the mean of
-    each cycle's highest), per point."""
+    each cycle's highest), per point.
+    """
     rows = []
     for stem in GAMMA_SETS:
         if stem not in tables:
