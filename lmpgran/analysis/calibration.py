@@ -1,5 +1,7 @@
-"""Calibration numerics: a target T_f(Γ) per bed, the ensemble response to one contact parameter, the best value
-and its interval.  Pure functions of values (no runs; :mod:`lmpgran.driver.calibrate` runs the iterations).
+"""Calibration numerics.
+
+a target T_f(Γ) per bed, the ensemble response to one contact parameter, the best value and its interval.  Pure
+functions of values (no runs; :mod:`lmpgran.driver.calibrate` runs the iterations).
 
 The target
     A :class:`Target` holds T_f (cm) with its error at each Γ of one or more beds (a bed: the StatePoint
@@ -328,8 +330,9 @@ class Calibration:
 
 def search_result(target: Target, par: Parameter, responses: Sequence[Response], bounds: tuple, centre: float,
                   half_width: float, level: float = 0.95) -> tuple[float, tuple[float, float], bool, LocalFit]:
-    """The calibrated value from the evaluations: the local lines around ``centre`` (the search's best value),
-    their least-squares value and its interval.
+    """The calibrated value from the evaluations.
+
+    the local lines around ``centre`` (the search's best value), their least-squares value and its interval.
 
     Parameters
     ----------

@@ -201,8 +201,10 @@ def from_moments(moments: BlockMoments, diameter: float, gravity: float) -> Kine
 
 
 def fluidized_from(mu: float | None, t_f: float | None, floor_top: float) -> float:
-    """Lowest layer centre of the fluidized layers, cm: μ − :data:`FLUIDIZED_DEPTH`·T_f, not below the floor's
-    reach ``floor_top``; ``floor_top`` itself without a Fermi fit.
+    """Lowest layer centre of the fluidized layers, cm.
+
+    μ − :data:`FLUIDIZED_DEPTH`·T_f, not below the floor's reach ``floor_top``; ``floor_top`` itself without a Fermi
+    fit.
     """
     if mu is None or t_f is None or not np.isfinite(mu) or not np.isfinite(t_f):
         return float(floor_top)

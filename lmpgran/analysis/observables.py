@@ -230,8 +230,10 @@ def com_in_frames(com: profiles.CentreOfMass, sp) -> dict[str, tuple[Estimate, E
 
 
 def temperature_check(c_fit: LineFit, k_fit: LineFit, mu0: float) -> tuple[float, float]:
-    """μ0·K / (2C), and its error: 1 when ⟨(Δz)²⟩·μ0 = T_f²·dΔz/dT_f holds for Δz = C·T_f² and ⟨(Δz)²⟩ = K·T_f³
-    (T_f behaving as a temperature: the fluctuation equals the response).
+    """μ0·K / (2C), and its error.
+
+    1 when ⟨(Δz)²⟩·μ0 = T_f²·dΔz/dT_f holds for Δz = C·T_f² and ⟨(Δz)²⟩ = K·T_f³ (T_f behaving as a temperature: the
+    fluctuation equals the response).
 
     Parameters
     ----------

@@ -333,7 +333,7 @@ class LayerCounter:
         """Samples added."""
         return len(self._samples)
 
-    def add(self, heights):
+    def add(self, heights) -> None:
         """Count one sample's heights (ndarray, shape (n,))."""
         heights = np.asarray(heights, dtype=float)
         if not np.all(np.isfinite(heights)):

@@ -139,7 +139,8 @@ def _tail_exponent(c, counts, total, dc):
 
 
 def _measure(hist, n, s1, s2, centres, width):
-    """Every estimate of one band and component from block-summed arrays (hist (n_bins,), n, s1, s2 scalars);
+    """Every estimate of one band and component from block-summed arrays (hist (n_bins,), n, s1, s2 scalars).
+
     None with fewer than :data:`MIN_VELOCITIES` velocities or none that differ.
     """
     if n < MIN_VELOCITIES:

@@ -9,8 +9,10 @@ from lmpgran.model import params
 
 
 def bed_options(args) -> tuple[dict, dict]:
-    """(base, given): the bed's parameters from ``--spec`` (a file or a preset's [base]) and those given as
-    options (which may contradict nothing).
+    """(base, given).
+
+    the bed's parameters from ``--spec`` (a file or a preset's [base]) and those given as options (which may contradict
+    nothing).
     """
     from lmpgran.cli.commands import _convert
     from lmpgran.driver import sweep

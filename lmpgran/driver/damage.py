@@ -39,8 +39,9 @@ def what_is_damaged(checkpoints: list[Checkpoint]) -> str:
 
 
 def fallback_note(folder: RunFolder) -> str | None:
-    """For a folder whose run will resume from the previous checkpoint because the latest is damaged: which one is
-    damaged and which one it resumes from; else None.
+    """For a folder whose run will resume from the previous checkpoint because the latest is damaged.
+
+    which one is damaged and which one it resumes from; else None.
     """
     found = folder.checkpoints.found()
     if not falls_back(found):
@@ -49,9 +50,7 @@ def fallback_note(folder: RunFolder) -> str | None:
 
 
 def folder_damage(folder: RunFolder, run_id: str | None = None) -> str | None:
-    """What is wrong with a run folder (its records, and a finished run's outputs), naming the file; None if
-    nothing is.
-    """
+    """What is wrong with a run folder (its records, and a finished run's outputs), naming the file; None if nothing is."""
     if (problem := folder.record_damage(run_id)) is not None:
         return problem
     manifest = folder.manifest()

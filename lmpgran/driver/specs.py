@@ -90,7 +90,7 @@ class SweepSpec:
         return dataclasses.replace(self, replicas=replicas)
 
 
-def check_replicas(value, key="replicas"):
+def check_replicas(value, key="replicas") -> None:
     """Refuse a replica count that is not an integer ≥ 1, naming ``key``."""
     if not is_integer(value) or value < 1:
         raise ParameterError(key, value, "must be an integer ≥ 1 (independent runs per state point)")

@@ -154,7 +154,7 @@ def _init_worker(slot):
     _BAR_LINE = slot + 1
 
 
-def check_writable(folder):
+def check_writable(folder) -> None:
     """Create ``folder`` if needed and make sure files can be written there."""
     folder = Path(folder)
     try:

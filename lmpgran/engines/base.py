@@ -261,9 +261,10 @@ class Engine(abc.ABC):
         return render.template_hash(self.template, *render.SHARED_TEMPLATES)
 
     def resumes_from(self, template_sha256: str | None) -> bool:
-        """Whether a checkpoint recorded under the template hash ``template_sha256`` resumes with this engine's
-        input: its own templates' (:meth:`template_hash`), or texts of them that write the same commands and
-        differ in comments only (:attr:`same_commands_templates`).
+        """Whether a checkpoint recorded under the template hash ``template_sha256`` resumes with this engine's input.
+
+        its own templates' (:meth:`template_hash`), or texts of them that write the same commands and differ in comments
+        only (:attr:`same_commands_templates`).
         """
         return template_sha256 == self.template_hash() or template_sha256 in self.same_commands_templates
 
@@ -356,8 +357,9 @@ class Engine(abc.ABC):
         return None
 
     def block_moments(self, sp: StatePoint, folder: RunFolder, reference: str = "mean") -> BlockMoments | None:
-        """The velocity moments per layer and block for one height reference; None when the run did not record
-        velocities (a run folder made before they were).
+        """The velocity moments per layer and block for one height reference.
+
+        None when the run did not record velocities (a run folder made before they were).
         """
         return None
 

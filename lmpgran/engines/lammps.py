@@ -68,9 +68,11 @@ _MOMENTS_FROM = 2
 
 
 def chunk_values(space, reference: str) -> list[str]:
-    """The per-atom values a layer file averages, in the file's order: the count (``v_one``), the height, then
-    for each velocity component of ``space`` (:attr:`~lmpgran.model.geometry.Space.components`) the
-    velocity and its square.  With ``norm none`` each is the mean per sample of its sum over the layer.
+    """The per-atom values a layer file averages, in the file's order.
+
+    the count (``v_one``), the height, then for each velocity component of ``space``
+    (:attr:`~lmpgran.model.geometry.Space.components`) the velocity and its square.  With ``norm none`` each is the mean
+    per sample of its sum over the layer.
     """
     values = ["v_one", f"v_h_{reference}"]
     for _name, axis in space.components:
@@ -147,8 +149,10 @@ def split_input(text: str) -> list[Piece]:
 
 
 def execute_pieces(lmp, pieces: list[Piece], on_steps, on_checkpoint, on_relax=lambda step, ke: None) -> None:
-    """Execute pieces in order: ``on_steps(n)`` after each chunk of a vibration run, ``on_relax(step, ke_ratio)``
-    after each of the relaxation; stop early when ``on_checkpoint(step)`` is True.
+    """Execute pieces in order.
+
+    ``on_steps(n)`` after each chunk of a vibration run, ``on_relax(step, ke_ratio)`` after each of the relaxation; stop
+    early when ``on_checkpoint(step)`` is True.
 
     When ``on_steps`` returns a step (a stop was asked for), a restart file is written there and reported to
     ``on_checkpoint`` (which stops the run); when it returns a negative number (an MPI rank told so by rank 0:
@@ -199,9 +203,11 @@ def not_still(sp: StatePoint) -> str:
 
 
 def relaxation_contact(sp: StatePoint) -> dict:
-    """The template's values for the relaxation's contact: with ``relax_friction = "static"``, the pair and wall
-    coefficients with static friction (:meth:`~lmpgran.model.contact.ContactModel.static_friction_coeffs`, the
-    spring set at the weight of the bed on its bottom layer, m·g·μ0).
+    """The template's values for the relaxation's contact.
+
+    with ``relax_friction = "static"``, the pair and wall coefficients with static friction
+    (:meth:`~lmpgran.model.contact.ContactModel.static_friction_coeffs`, the spring set at the weight of the bed on its
+    bottom layer, m·g·μ0).
     """
     if sp.relax_friction != "static":
         return {"relax_static": False}
@@ -211,9 +217,11 @@ def relaxation_contact(sp: StatePoint) -> dict:
 
 
 def _shared_word(lmp, rank: int, word: int = 0) -> int:
-    """Rank 0's ``word`` on every MPI rank: rank 0 writes it to :attr:`RunFolder.STOP_VOTE` in the working directory,
-    and every rank reads it back through a LAMMPS ``file`` variable, which LAMMPS reads on rank 0 and broadcasts
-    (collective: every rank calls this at the same point of the input).
+    """Rank 0's ``word`` on every MPI rank.
+
+    rank 0 writes it to :attr:`RunFolder.STOP_VOTE` in the working directory, and every rank reads it back through a
+    LAMMPS ``file`` variable, which LAMMPS reads on rank 0 and broadcasts (collective: every rank calls this at the same
+    point of the input).
     """
     if rank == 0:
         with open(RunFolder.STOP_VOTE, "w") as vote:
@@ -265,10 +273,11 @@ def shared_decision(lmp, decide, rank: int, stopped=lambda status: None):
 
 
 def shared_stop(lmp, on_steps, rank: int, stopped=lambda status: None):
-    """An ``on_steps`` callback (:func:`execute_pieces`) whose answer every MPI rank shares after every block: rank
-    0's ``on_steps(n)`` (the step at which a stop asked for writes its checkpoint, or None: 0), or minus the exit
-    status when it raised RunInterrupted (a stop without a checkpoint: passed to ``stopped`` on the other ranks),
-    which rank 0 raises again once every rank has the word.
+    """An ``on_steps`` callback (:func:`execute_pieces`) whose answer every MPI rank shares after every block.
+
+    rank 0's ``on_steps(n)`` (the step at which a stop asked for writes its checkpoint, or None: 0), or minus the exit
+    status when it raised RunInterrupted (a stop without a checkpoint: passed to ``stopped`` on the other ranks), which
+    rank 0 raises again once every rank has the word.
 
     A signal reaches every rank on its own; only rank 0's flag counts, so every rank stops at the same block and
     writes the restart file (collective) there.  The word costs a file write and a broadcast per block.
@@ -388,7 +397,7 @@ class LammpsEngine(Engine):
                 offsets[name] = offset_before_row(path, step) if name == RunFolder.COM else path.stat().st_size
         return offsets
 
-    def check_outputs(self, sp, folder, sampling_blocks):
+    def check_outputs(self, sp, folder, sampling_blocks) -> None:
         """Every layer file holds ``sampling_blocks`` whole blocks and the centre-of-mass file a row per
         sample (one more for the step sampling starts on); raises EngineRunError naming the file.
         """

@@ -63,8 +63,9 @@ REFERENCES = ("mean", "floor", "lowest")
 
 
 def restitution_matching_speed(sp: StatePoint) -> float:
-    """Impact speed in cm/s at which LIGGGHTS's constant restitution is matched to the
-    paper's velocity-dependent one: the floor's peak speed Γg/ω (= Aω for the sine).
+    """Impact speed in cm/s at which LIGGGHTS's constant restitution is matched to the paper's velocity-dependent one.
+
+    the floor's peak speed Γg/ω (= Aω for the sine).
     """
     return sp.gamma * sp.gravity / sp.omega
 
@@ -136,8 +137,9 @@ def vote_file(step) -> str:
 
 
 def _voter(folder: RunFolder):
-    """Write the runner's word at a checkpoint whole (a temporary name, then renamed): LIGGGHTS reads it once it is
-    there.
+    """Write the runner's word at a checkpoint whole (a temporary name, then renamed).
+
+    LIGGGHTS reads it once it is there.
     """
 
     def vote(step, stop):
@@ -156,8 +158,10 @@ STOP_WAIT_S, STOP_POLL_S = 6.0, 0.1
 
 
 def _asker(folder: RunFolder):
-    """Ask LIGGGHTS for a checkpoint at the end of the block under way: ``1`` in :attr:`RunFolder.STOP_REQUEST`,
-    written whole (its input reads the file after every block that is no checkpoint).
+    """Ask LIGGGHTS for a checkpoint at the end of the block under way.
+
+    ``1`` in :attr:`RunFolder.STOP_REQUEST`, written whole (its input reads the file after every block that is no
+    checkpoint).
     """
 
     def ask():
@@ -178,8 +182,10 @@ class _Screen:
         self.step, self.stop_since, self.asked = resume_step, None, False
 
     def poll(self, now):
-        """Between lines (and after each): a stop asked for is passed on to LIGGGHTS once it vibrates (its input
-        resets the request when the vibration starts), and given up on after :data:`STOP_WAIT_S` (the hook raises).
+        """Between lines (and after each).
+
+        a stop asked for is passed on to LIGGGHTS once it vibrates (its input resets the request when the vibration
+        starts), and given up on after :data:`STOP_WAIT_S` (the hook raises).
         """
         if self.stop_since is None:
             if self.hooks.stop_asked(self.step):  # raises when the run stops at once
@@ -255,7 +261,7 @@ class LiggghtsEngine(Engine):
     contact_models = tuple(CONTACTS)
     same_commands_templates = ("54f9081019fa27b6e269fafceee76a8effa8399a282581952e88bbee378df33e",)
 
-    def validate(self, sp):
+    def validate(self, sp) -> None:
         """A contact it has, a Poisson ratio ≥ 0, a seed its C ints hold, restitutions at the matching speed, the
         relaxation with the run's own contact.
         """
@@ -366,7 +372,7 @@ class LiggghtsEngine(Engine):
         return {name: offset_of_frames_from(folder.file(name), step)
                 for name in self.outputs if folder.file(name).exists()}
 
-    def check_outputs(self, sp, folder, sampling_blocks):
+    def check_outputs(self, sp, folder, sampling_blocks) -> None:
         expected = sampling_blocks * sp.block_steps // sp.sample_every + 1
         found = count_frames(folder.file(SAMPLES))
         if found != expected:

@@ -58,9 +58,11 @@ def version_from_banner(line):
 
 
 def _die_with_parent():
-    """In the child: be killed when the parent dies (Linux), so no orphan keeps writing a run folder, and ignore
-    SIGINT and SIGTERM (which ``exec`` keeps ignored): a stop reaches LIGGGHTS only through the runner, which has a
-    checkpoint written first; SIGKILL, or the runner's death, still stops it at once.
+    """In the child.
+
+    be killed when the parent dies (Linux), so no orphan keeps writing a run folder, and ignore SIGINT and SIGTERM
+    (which ``exec`` keeps ignored): a stop reaches LIGGGHTS only through the runner, which has a checkpoint written
+    first; SIGKILL, or the runner's death, still stops it at once.
     """
     try:
         libc = ctypes.CDLL(None, use_errno=True)
@@ -73,8 +75,9 @@ def _die_with_parent():
 
 
 def screen_lines(process) -> queue.Queue:
-    """The lines of a started process's screen, read by a thread of their own: ``str`` lines, then None at its end
-    (so that the runner can look at the time between lines).
+    """The lines of a started process's screen, read by a thread of their own.
+
+    ``str`` lines, then None at its end (so that the runner can look at the time between lines).
     """
     lines = queue.Queue()
 

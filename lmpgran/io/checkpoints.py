@@ -121,17 +121,16 @@ def _restart_problem(record: dict, restart: Path) -> str | None:
 
 
 def _fingerprint(path: Path) -> dict:
-    """Size and SHA-256 of a complete restart file (read anew, not from the cache), after making sure it is on
-    the disk.
-    """
+    """Size and SHA-256 of a complete restart file (read anew, not from the cache), after making sure it is on the disk."""
     with open(path, "rb") as handle:
         os.fsync(handle.fileno())
     return {"restart_bytes": path.stat().st_size, "restart_sha256": _digest(path)}
 
 
 def falls_back(checkpoints: list[Checkpoint]) -> bool:
-    """Whether these (from :meth:`Checkpoints.found`) make a run resume from the previous checkpoint: the latest
-    damaged, the one before it intact.
+    """Whether these (from :meth:`Checkpoints.found`) make a run resume from the previous checkpoint.
+
+    the latest damaged, the one before it intact.
     """
     return len(checkpoints) == 2 and not checkpoints[0].intact and checkpoints[1].intact
 
@@ -207,9 +206,7 @@ class Checkpoints:
         return found.record if found is not None else None
 
     def none_intact(self) -> str | None:
-        """What is wrong with the checkpoints when there are some and none is intact to resume from (None
-        otherwise).
-        """
+        """What is wrong with the checkpoints when there are some and none is intact to resume from (None otherwise)."""
         checkpoints = self.found()
         if not checkpoints or any(c.intact for c in checkpoints):
             return None

@@ -244,9 +244,10 @@ class Manifest:
 
     def closed(self, status: RunState, ended: str, error: str | None = None,
                attempt_status: RunState | None = None) -> Manifest:
-        """This manifest with its last attempt ended at ``ended``: the run's state ``status``, the attempt's
-        ``attempt_status`` (default ``status``), the error if any (a finished or failed run without one
-        loses the last attempt's).
+        """This manifest with its last attempt ended at ``ended``.
+
+        the run's state ``status``, the attempt's ``attempt_status`` (default ``status``), the error if any (a finished
+        or failed run without one loses the last attempt's).
         """
         settled = status != RunState.RUNNING
         manifest = self.with_attempt(ended=ended, status=attempt_status or status,

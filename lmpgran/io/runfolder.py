@@ -151,8 +151,9 @@ class RunFolder:
 
     @functools.cached_property
     def checkpoints(self) -> Checkpoints:
-        """The folder's checkpoints (:class:`~lmpgran.io.checkpoints.Checkpoints`): the latest and the one before
-        it, their restart files, recording, clearing, falling back.
+        """The folder's checkpoints (:class:`~lmpgran.io.checkpoints.Checkpoints`).
+
+        the latest and the one before it, their restart files, recording, clearing, falling back.
         """
         return Checkpoints(self.file(self.CHECKPOINT), self.file(self.PREVIOUS_CHECKPOINT), self.RESTART)
 
@@ -217,8 +218,9 @@ class RunFolder:
         write_atomic(self.file(self.MANIFEST), manifest.to_json())
 
     def update_manifest(self, change: Callable[[Manifest], Manifest | None]) -> Manifest | None:
-        """Change the manifest under the folder's lock: ``change`` gets the manifest and returns the new one
-        (or None: no change); returns what the folder holds after.
+        """Change the manifest under the folder's lock.
+
+        ``change`` gets the manifest and returns the new one (or None: no change); returns what the folder holds after.
 
         The lock is taken for the change unless this process holds it already.  When another process
         holds it (it is running the point), or the folder holds no manifest, nothing changes.
@@ -251,8 +253,9 @@ class RunFolder:
         return run_id is None or manifest.run_id == run_id
 
     def state(self) -> RunState:
-        """Where the run stands: a state a manifest records, ``INTERRUPTED`` (running, lock free) or ``DAMAGED``
-        (see :meth:`record_damage`).
+        """Where the run stands.
+
+        a state a manifest records, ``INTERRUPTED`` (running, lock free) or ``DAMAGED`` (see :meth:`record_damage`).
         """
         if self.record_damage() is not None:
             return RunState.DAMAGED

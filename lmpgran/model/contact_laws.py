@@ -1,6 +1,7 @@
-"""The contact laws, as :class:`ContactLaw` strategies: each law's elastic force, damping, contact time, collision
-and LAMMPS coefficients (the registry, :data:`lmpgran.model.contact.MODELS`, and the module's physics are
-described in :mod:`lmpgran.model.contact`).
+"""The contact laws, as :class:`ContactLaw` strategies.
+
+each law's elastic force, damping, contact time, collision and LAMMPS coefficients (the registry,
+:data:`lmpgran.model.contact.MODELS`, and the module's physics are described in :mod:`lmpgran.model.contact`).
 """
 
 from __future__ import annotations
@@ -87,8 +88,9 @@ class ContactLaw(abc.ABC):
 
     @abc.abstractmethod
     def elastic_force(self, model: ContactModel, overlap, effective_radius: float | None = None):
-        """Elastic normal force in dyn for an overlap δ in cm (float or array; 0 for δ < 0); R_eff in cm (the
-        laws with a stiffness K do not need it).
+        """Elastic normal force in dyn for an overlap δ in cm (float or array; 0 for δ < 0).
+
+        R_eff in cm (the laws with a stiffness K do not need it).
         """
 
     @abc.abstractmethod
@@ -293,8 +295,9 @@ class HertzMaterial(ContactLaw):
 
 
 def given(value: float | None, name: str) -> float:
-    """``value``, which a law needs: a ValueError naming it when it is None (a ContactModel of another law's
-    description).
+    """``value``, which a law needs.
+
+    a ValueError naming it when it is None (a ContactModel of another law's description).
     """
     if value is None:
         raise ValueError(f"{name} = None: this contact law needs it")

@@ -162,8 +162,9 @@ class BedGeometry:
         return tuple(zip(self.space.lateral_axes, self.widths, strict=True))
 
     def boundary(self) -> str:
-        """LAMMPS's ``boundary`` setting: the vertical fixed, lateral axes per :attr:`lateral`, a 2D bed's
-        thin axis periodic.
+        """LAMMPS's ``boundary`` setting.
+
+        the vertical fixed, lateral axes per :attr:`lateral`, a 2D bed's thin axis periodic.
         """
         lateral = "p" if self.lateral.periodic else "f"
         kinds = {axis: lateral for axis in self.space.lateral_axes}
@@ -173,8 +174,9 @@ class BedGeometry:
         return " ".join(kinds[axis] for axis in AXES)
 
     def processors(self) -> str:
-        """LAMMPS's ``processors`` grid: ranks only across the bed (``*`` on the lateral axes), one along the
-        height and the thin axis.
+        """LAMMPS's ``processors`` grid.
+
+        ranks only across the bed (``*`` on the lateral axes), one along the height and the thin axis.
 
         A vibrated bed is homogeneous across its width on average but not up its height (dense at the
         floor, a dilute gas above, breathing with every cycle), so cuts across the width share the
@@ -208,8 +210,10 @@ class BedGeometry:
         return () if self.lateral.periodic else self.lateral_extents
 
     def block(self, vertical: tuple[float, float], thin: tuple[float, float]) -> str:
-        """A ``region … block`` extent: the lateral widths, ``vertical`` (lo, hi), and ``thin`` (lo, hi) on a 2D
-        bed's thin axis, as ``"xlo xhi ylo yhi zlo zhi"``.
+        """A ``region … block`` extent.
+
+        the lateral widths, ``vertical`` (lo, hi), and ``thin`` (lo, hi) on a 2D bed's thin axis, as ``"xlo xhi ylo yhi
+        zlo zhi"``.
         """
         span = {axis: (0.0, width) for axis, width in self.lateral_extents}
         span[self.space.vertical] = vertical

@@ -366,8 +366,9 @@ class StatePoint:
         return hashlib.sha256(self.canonical_json().encode()).hexdigest()[:16]
 
     def at_length(self, cycles):
-        """The same run at a fixed length of ``cycles`` (no run controls): what a run that went on to
-        ``cycles`` simulated.
+        """The same run at a fixed length of ``cycles`` (no run controls).
+
+        what a run that went on to ``cycles`` simulated.
         """
         return self.replace(cycles=cycles, target_error=None, max_cycles=None)
 
@@ -377,16 +378,16 @@ class StatePoint:
         return self.target_error is not None
 
     def replace(self, **changes):
-        """A new StatePoint with some parameters changed (derived defaults re-resolved
-        unless given).
-        """
+        """A new StatePoint with some parameters changed (derived defaults re-resolved unless given)."""
         values = self.input_dict()
         values.update(changes)
         return StatePoint(**values)
 
     def input_dict(self):
-        """Parameters as given: resolved defaults that depend on others set back to None
-        when they equal the automatic value, so :meth:`replace` re-derives them.
+        """Parameters as given.
+
+        resolved defaults that depend on others set back to None when they equal the automatic value, so :meth:`replace`
+        re-derives them.
         """
         values = self.to_dict()
         given = {name for name in contact.DESCRIPTION_FIELDS if values[name] is not None}

@@ -19,8 +19,9 @@ REPLICA_SEED_MAX = (MARSAGLIA_MAX_SEED - 10007 - 600) // 600
 
 
 def replica_seed(seed, replica):
-    """Seed of replica ``replica`` of a StatePoint seeded ``seed``: ``seed`` itself for replica 0, else
-    1 + SHA-256("seed:replica") mod REPLICA_SEED_MAX (so every engine takes it).
+    """Seed of replica ``replica`` of a StatePoint seeded ``seed``.
+
+    ``seed`` itself for replica 0, else 1 + SHA-256("seed:replica") mod REPLICA_SEED_MAX (so every engine takes it).
     """
     if replica == 0:
         return seed

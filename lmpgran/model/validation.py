@@ -56,8 +56,10 @@ def coerce_types(sp) -> None:
 
 
 def _require(sp, name: str, ok: bool, allowed: str | Callable[[], str]) -> None:
-    """Raise ParameterError(name) unless ``ok``; ``allowed`` is the message, or a function making it (called only
-    when the check fails, for messages that cost something to build).
+    """Raise ParameterError(name) unless ``ok``.
+
+    ``allowed`` is the message, or a function making it (called only when the check fails, for messages that cost
+    something to build).
     """
     if not ok:
         raise ParameterError(name, getattr(sp, name), allowed() if callable(allowed) else allowed)
@@ -67,7 +69,7 @@ def _one_of(names) -> Callable[[], str]:
     return lambda: f"must be one of {', '.join(map(str, names))}"
 
 
-def check_ranges(sp):
+def check_ranges(sp) -> None:
     """The ranges of the given parameters (before the automatic ones are filled in)."""
     positive = ("diameter", "mass", "gravity", "frequency", "gamma", "relax_threshold", "relax_max_time")
     for name in positive:
@@ -113,8 +115,10 @@ def _check_materials(sp):
 
 
 def resolve_contact(sp) -> None:
-    """The contact's description: its law (``contact_model``, implied by the fields given when not named), the
-    fields of the other description refused, the law's required fields asked for, its defaults filled in.
+    """The contact's description.
+
+    its law (``contact_model``, implied by the fields given when not named), the fields of the other description
+    refused, the law's required fields asked for, its defaults filled in.
 
     A StatePoint gives one description or the other: a spring and a dashpot (``stiffness``, ``damping``,
     ``tangential_damping_ratio``) or a material (``youngs_modulus``, ``restitution``).
@@ -229,7 +233,7 @@ def _required_box_height(sp):
     return layers * sp.diameter + 2.0 * a + jump + 2.0 * sp.diameter
 
 
-def check_derived(sp):
+def check_derived(sp) -> None:
     """What depends on the automatic values: the timestep, the box."""
     t_c = _shortest_contact_time(sp)
     limit = t_c / contact.MIN_STEPS_PER_CONTACT

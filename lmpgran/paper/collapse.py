@@ -275,9 +275,11 @@ def fit_groups(sets: Mapping[str, CollapseSet], groups: Mapping[str, Sequence[st
 
 
 def collapse_context(tables: Mapping[str, pd.DataFrame], degree: int = DEGREE) -> dict:
-    """The report's collapse values: ``collapse_rows`` (per group: points, dof, χ²ν of one curve and of each sweep its
-    own, then both with the within-run errors), ``slope_rows`` (per sweep, from the first group), what the errors
-    are (``collapse_errors``, ``collapse_within``) and ``collapse_degree``; empty rows without the sweeps.
+    """The report's collapse values.
+
+    ``collapse_rows`` (per group: points, dof, χ²ν of one curve and of each sweep its own, then both with the within-run
+    errors), ``slope_rows`` (per sweep, from the first group), what the errors are (``collapse_errors``,
+    ``collapse_within``) and ``collapse_degree``; empty rows without the sweeps.
     """
     sets = collapse_sets(tables)
     groups = fit_groups(sets, degree=degree)

@@ -1,5 +1,6 @@
-"""The centre of mass in the bed's own frames: C = Δz/T_f² and K = ⟨(Δz)²⟩/T_f³ from each, and the check
-⟨(Δz)²⟩·μ0 = T_f²·dΔz/dT_f.
+"""The centre of mass in the bed's own frames.
+
+C = Δz/T_f² and K = ⟨(Δz)²⟩/T_f³ from each, and the check ⟨(Δz)²⟩·μ0 = T_f²·dΔz/dT_f.
 
 Three frames (:data:`FRAMES`): the floor's mean position (the paper's, and the report's other tables), the bed's
 lowest particle, and the floor's mean at phase 0 of each cycle (stroboscopic).  With Δz = C·T_f² and
@@ -31,8 +32,10 @@ def _error(column: str) -> str:
 
 
 def frame_fits(table: pd.DataFrame, mu0: float) -> dict[str, dict]:
-    """Per frame the table carries: ``C`` and ``K`` (LineFits through the origin, 1/cm) and ``check`` (μ0·K/(2C),
-    its error), from a Γ sweep's per-point table (lengths in cm).
+    """Per frame the table carries.
+
+    ``C`` and ``K`` (LineFits through the origin, 1/cm) and ``check`` (μ0·K/(2C), its error), from a Γ sweep's per-point
+    table (lengths in cm).
     """
     out = {}
     for frame, (dz, dz2) in FRAMES.items():
@@ -64,8 +67,10 @@ def pointwise_check(table: pd.DataFrame, mu0: float, frame: str = "floor mean") 
 
 
 def frames_context(tables: Mapping[str, tuple[pd.DataFrame, list]]) -> dict:
-    """``frame_rows``: per Γ sweep and frame, C and K [95 %], μ0·K/(2C) ± error, and the pointwise ratio's median
-    (range) (empty without the own frames' columns).
+    """``frame_rows``.
+
+    per Γ sweep and frame, C and K [95 %], μ0·K/(2C) ± error, and the pointwise ratio's median (range) (empty without
+    the own frames' columns).
     """
     rows = []
     for stem in GAMMA_SETS:

@@ -22,8 +22,10 @@ _ROWS = (
 
 
 def _error(row) -> str:
-    """`` ± error`` of the mean cycle apex; ``(periodic)`` where every cycle's apex is the same (an error at
-    rounding level); nothing where there were too few cycles.
+    """`` ± error`` of the mean cycle apex.
+
+    ``(periodic)`` where every cycle's apex is the same (an error at rounding level); nothing where there were too few
+    cycles.
     """
     error, value = row[H0_CYCLE_MEAN_ERR], row[H0_CYCLE_MEAN]
     if math.isnan(error):

@@ -68,9 +68,11 @@ _SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"),
 
 
 def _length_context(tables: Tables) -> dict:
-    """How long the runs ran: their cycles (per point, the replicas' mean), and for runs that stop when converged
-    the range of their targets and the points where a replica stopped at ``max_cycles`` instead, and the points where
-    a replica drifts (:mod:`lmpgran.analysis.stationarity`).
+    """How long the runs ran.
+
+    their cycles (per point, the replicas' mean), and for runs that stop when converged the range of their targets and
+    the points where a replica stopped at ``max_cycles`` instead, and the points where a replica drifts
+    (:mod:`lmpgran.analysis.stationarity`).
     """
     cycles, targets, not_converged, drifting = [], [], [], []
     for stem, (t, _a) in tables.items():
@@ -99,8 +101,10 @@ def _length_context(tables: Tables) -> dict:
 
 
 def _ratio_rows(tables: Tables) -> list:
-    """Between-replica scatter over within-run error, per sweep (only where points have replicas): its median and
-    range, the median honest errors give for the sweep's K, the pooled factor φ̂ and whether it is consistent with 1.
+    """Between-replica scatter over within-run error, per sweep (only where points have replicas).
+
+    its median and range, the median honest errors give for the sweep's K, the pooled factor φ̂ and whether it is
+    consistent with 1.
     """
     rows = []
     for stem, (t, _a) in tables.items():
@@ -139,8 +143,9 @@ def _chi2_rows(tables: Tables) -> list:
 
 
 def _eq1_rows(tables: Tables, jump_table: pd.DataFrame | None) -> list:
-    """Measured T_f against eq. 1a (both H0, the runs' waveform) and eq. 1b (MD h̄0: the largest apex, and the mean of
-    each cycle's highest), per point.
+    """Measured T_f against eq. 1a (both H0, the runs' waveform) and eq.
+
+    1b (MD h̄0: the largest apex, and the mean of each cycle's highest), per point.
     """
     rows = []
     for stem in GAMMA_SETS:
