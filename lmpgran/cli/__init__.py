@@ -18,16 +18,18 @@ each run does).  The library logs through :mod:`logging`; :func:`main` sends its
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import logging
 import sys
+from collections.abc import Iterator
 
 from lmpgran.cli.commands import BAD_PATH_ERRNOS, EXIT_BAD_INPUT, _one_line
 from lmpgran.errors import LmpgranError, RunInterrupted
 from lmpgran.io.runfolder import RunFolder
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``lmpgran`` command."""
     from lmpgran.cli.parser import build_parser as build
 
@@ -40,7 +42,7 @@ def log_level(quiet: bool, verbose: int) -> int:
 
 
 @contextlib.contextmanager
-def logging_to_stderr(level: int):
+def logging_to_stderr(level: int) -> Iterator[None]:
     """Lmpgran's log records as ``lmpgran: message`` lines on stderr, above any progress bar, while in the block."""
     from tqdm.contrib.logging import logging_redirect_tqdm
 
@@ -60,7 +62,7 @@ def logging_to_stderr(level: int):
         logger.propagate = before[1]
 
 
-def main(argv=None):
+def main(argv=None) -> int:
     """Entry point; returns the exit status."""
     from lmpgran.cli.parser import parse
 

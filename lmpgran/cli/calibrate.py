@@ -24,6 +24,7 @@ def bed_options(args) -> tuple[dict, dict]:
 
 
 def cmd_calibrate(args) -> int:
+    """``lmpgran calibrate``: find the contact parameter whose ensemble T_f matches the target; the exit status."""
     from lmpgran.analysis.calibration import bed_label
     from lmpgran.driver import calibrate
     from lmpgran.io.runfolder import CALIBRATION

@@ -68,7 +68,8 @@ def _cmd_generate(args):
     for name, companion in engine.companion_files(sp).items():  # files the input reads from its directory
         path = (Path(args.output).parent if args.output != "-" else Path(".")) / name
         path.write_text(companion)
-        print(f"wrote {path} (the {engine.label} input reads it)", file=sys.stderr if args.output == "-" else sys.stdout)
+        print(f"wrote {path} (the {engine.label} input reads it)",
+              file=sys.stderr if args.output == "-" else sys.stdout)
     return 0
 
 
@@ -90,7 +91,8 @@ def _cmd_run(args):
     run_dir = Path(args.output) if args.output else Path("runs") / "single" / sp.run_id
     if engine.launcher_rank() != 0:  # under mpiexec: rank 0 reports and writes, the others compute
         return runner.run(sp, run_dir, RunOptions(dump_every=args.dump_every), progress=False).get("exit_status", 0)
-    print(f"run {sp.run_id}: {sp.dimension}D, Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, Ω = {sp.degeneracy}, "
+    print(f"run {sp.run_id}: {sp.dimension}D, Γ = {sp.gamma:g} {sp.waveform}, N = {sp.n_particles}, "
+          f"Ω = {sp.degeneracy}, "
           f"dt = {sp.timestep:.4g} s → {run_dir}")
     _print_collisions(sp, engine)
     try:
@@ -263,7 +265,8 @@ def _floor_option(args):
     try:
         return float(args.floor)
     except ValueError:
-        raise params.ParameterError("floor", args.floor, "must be a number (the floor's position) or 'lowest'") from None
+        raise params.ParameterError("floor", args.floor,
+                                    "must be a number (the floor's position) or 'lowest'") from None
 
 
 def _cmd_analyze(args):
@@ -279,9 +282,11 @@ def _cmd_analyze(args):
         for path in run_dirs:
             folder = RunFolder(path)
             if not folder.is_run():
-                raise params.ParameterError("paths", path, f"is a folder but not an lmpgran run folder (no {folder.STATEPOINT})")
+                raise params.ParameterError("paths", path,
+                                            f"is a folder but not an lmpgran run folder (no {folder.STATEPOINT})")
             if not engines.get(folder.statepoint().engine).has_samples(folder):
-                raise params.ParameterError("paths", path, "is a run folder without outputs yet (not run, or not finished)")
+                raise params.ParameterError("paths", path,
+                                            "is a run folder without outputs yet (not run, or not finished)")
         return _analyze_run_dirs(args, run_dirs)
     for name in ("layer_width", "columns", "skip_frames"):
         value = getattr(args, name)

@@ -96,7 +96,7 @@ def _statepoint_options(parser):
     group.add_argument("--spec", dest="sp_spec", default=None, help="read base parameters from a sweep spec's [base]")
 
 
-def build_parser():
+def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``lmpgran`` command (see :func:`parse` for its ``quiet`` and ``verbose``)."""
     verbosity = _verbosity_options()
     parser = _Parser(prog="lmpgran", description="LAMMPS driver and post-processor for vibrated granular beds",
@@ -154,7 +154,8 @@ def build_parser():
 
     what = f"run the paper's sweeps (quick variants by default) and write the figures {FIGURES} and report.md"
     rep = sub.add_parser("report", help=what, description=what)
-    rep.add_argument("--full", action="store_true", help="the full-length presets (replicas that stop when converged, at most the "
+    rep.add_argument("--full", action="store_true",
+                     help="the full-length presets (replicas that stop when converged, at most the "
                      "paper's 2000 cycles) instead of the quick variants")
     rep.add_argument("--no-run", action="store_true", help="only write the report from the runs already finished")
     rep.add_argument("--root", default="runs", help="results folder (default runs/)")
