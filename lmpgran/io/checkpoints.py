@@ -121,7 +121,10 @@ def _restart_problem(record: dict, restart: Path) -> str | None:
 
 
 def _fingerprint(path: Path) -> dict:
-    """Size and SHA-256 of a complete restart file (read anew, not from the cache), after making sure it is on the disk."""
+    """Size and SHA-256 of a complete restart file (read anew, not from the cache).
+
+    The file is first made sure to be on the disk.
+    """
     with open(path, "rb") as handle:
         os.fsync(handle.fileno())
     return {"restart_bytes": path.stat().st_size, "restart_sha256": _digest(path)}

@@ -234,17 +234,17 @@ class Manifest:
     # ------------------------------------------------------------------ new records from this one
 
     def replace(self, **changes: Any) -> Manifest:
-        """This manifest with some fields changed."""
+        """A copy of this manifest with some fields changed."""
         return dataclasses.replace(self, **changes)
 
     def with_attempt(self, **changes: Any) -> Manifest:
-        """This manifest with its last attempt's fields changed."""
+        """A copy of this manifest with its last attempt's fields changed."""
         *earlier, last = self.attempts
         return self.replace(attempts=(*earlier, dataclasses.replace(last, **changes)))
 
     def closed(self, status: RunState, ended: str, error: str | None = None,
                attempt_status: RunState | None = None) -> Manifest:
-        """This manifest with its last attempt ended at ``ended``.
+        """A copy of this manifest with its last attempt ended at ``ended``.
 
         the run's state ``status``, the attempt's ``attempt_status`` (default ``status``), the error if any (a finished
         or failed run without one loses the last attempt's).

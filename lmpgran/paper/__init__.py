@@ -116,7 +116,10 @@ def run_all(root: str | Path = "runs", quick: bool = True, workers: int | None =
 
 
 def jump_spec(quick: bool = True) -> SweepSpec:
-    """The single-ball jumps of eq. 1b at :data:`JUMP_SETTINGS` (the paper's contact; 100 cycles ``quick``, else 400)."""
+    """The single-ball jumps of eq. 1b at :data:`JUMP_SETTINGS`.
+
+    The paper's contact; 100 cycles ``quick``, else 400.
+    """
     from lmpgran.driver import jump
 
     return jump.jump_spec(base=dict(JUMP_SETTINGS[quick]), name=f"{JUMP_SWEEP}{suffix(quick)}")

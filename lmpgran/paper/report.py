@@ -116,7 +116,8 @@ def _ratio_rows(tables: Tables) -> list:
                 low, high = dispersion.interval()
                 expected = pooled.honest_median(int(np.median(t["replicas"])))
                 rows.append([stem, count_range(t["replicas"]), f"{r.median():.2f}", f"{r.min():.2f}–{r.max():.2f}",
-                             f"{expected:.2f}", f"{dispersion.factor:.3g} [{low:.3g}, {high:.3g}] (ν = {dispersion.dof})",
+                             f"{expected:.2f}",
+                             f"{dispersion.factor:.3g} [{low:.3g}, {high:.3g}] (ν = {dispersion.dof})",
                              f"{test.p_value:.2g}", test.verdict])
     return rows
 
@@ -272,7 +273,9 @@ def collapse_markdown(tables: dict[str, pd.DataFrame]) -> str:
 
 
 def write_collapse(report_dir: str | Path, suffix: str = "") -> list[Path]:
-    """The collapse's figure and section (``collapse.md``) from the CSVs a report wrote in ``report_dir``, nothing rerun.
+    """The collapse's figure and section (``collapse.md``) from the CSVs a report wrote in ``report_dir``.
+
+    Nothing is rerun.
 
     Returns
     -------

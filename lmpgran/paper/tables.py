@@ -92,7 +92,8 @@ def paper_tables(root: str | Path, suffix: str = "") -> Tables:
     return out
 
 
-def jump_h0(jump_table: pd.DataFrame | None, waveform: str, gammas, column: str = "h0 max above mean [cm]") -> np.ndarray:
+def jump_h0(jump_table: pd.DataFrame | None, waveform: str, gammas,
+            column: str = "h0 max above mean [cm]") -> np.ndarray:
     """Measured single-ball apex h̄0 (cm) at ``gammas``, interpolated in Γ; NaN without a table (or the column).
 
     ``column``: the run's largest apex (the paper's h̄0, the default) or ``h0 mean cycle apex above mean [cm]``.

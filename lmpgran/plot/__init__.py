@@ -6,7 +6,8 @@ script, a notebook or a cluster job; a PNG is written only at the edge, by :func
 
 ``profiles``       run folders' profiles with their Fermi fits and T_f against Γ with eq. 1a
                    (``profiles.png``), a dump's profile with both fits (``profile.png``)
-``paper_figures``  the paper's figures 1 and 3–6 and the stiffness figure 7 (drawn from the data :mod:`lmpgran.paper` prepares)
+``paper_figures``  the paper's figures 1 and 3–6 and the stiffness figure 7 (drawn from the data
+                   :mod:`lmpgran.paper` prepares)
 ``kinetic_figures`` T_f against T_kin, T_kin(z), the velocity distributions
 ``collapse``       T_f/D against A/D, Γ and R for the scaling sweeps, with their common curve
 ``bed``            the bed itself: particles to scale coloured by speed, the floor, the walls

@@ -18,7 +18,9 @@ AXES = (("x", "A/D"), ("gamma", "Γ = Aω²/g"), ("r", "R = μ0 D/(Γ A)"))
 
 def draw_collapse(ax: Axes, sets: Sequence, attribute: str = "x", curve: Callable | None = None,
                   curve_label: str = "") -> Axes:
-    """T_f/D (log) against one variable of the sets (log, Γ linear), each set its own marker, and ``curve`` over the A/D drawn.
+    """T_f/D (log) against one variable of the sets (log, Γ linear), each set its own marker.
+
+    ``curve`` is drawn over the A/D range.
 
     Parameters
     ----------

@@ -1,4 +1,6 @@
-"""The paper's figures 1 and 3–6 and the stiffness figure 7, each a ``Figure`` built without pyplot from data :mod:`lmpgran.paper` prepares.
+"""The paper's figures 1 and 3–6 and the stiffness figure 7, each a ``Figure`` built without pyplot.
+
+The data they draw is what :mod:`lmpgran.paper` prepares.
 
 Fig. 2 is :func:`lmpgran.plot.profiles_figure` of one Γ sweep.  Every table here is a per-point
 results table (pandas, lengths in cm); T_f error bars are its ``T_f err [cm]`` (between replicas

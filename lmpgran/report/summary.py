@@ -339,7 +339,8 @@ class RunSummary:
         sp = self.statepoint
         row = {"Gamma": sp.gamma, "engine": sp.engine, "waveform": sp.waveform, "dimension": sp.dimension,
                "lateral": sp.lateral, "N": sp.n_particles, "Omega": sp.degeneracy,
-               "sites": " x ".join(map(str, sp.geometry.sites)), "f [Hz]": sp.frequency, "g [cm/s2]": sp.gravity, "D [cm]": sp.diameter,
+               "sites": " x ".join(map(str, sp.geometry.sites)), "f [Hz]": sp.frequency, "g [cm/s2]": sp.gravity,
+               "D [cm]": sp.diameter,
                "m [g]": sp.mass, "K [dyn/cm1.5]": sp.stiffness, "gamma_n [1/s]": sp.damping, "A [cm]": sp.amplitude,
                "A/D": self.amplitude_over_diameter, "R": self.fermi_criterion, "mu0 D [cm]": sp.mu0 * sp.diameter,
                "cycles": sp.cycles, "blocks": self.blocks, "reference": self.reference,

@@ -2,8 +2,8 @@
 
 Three parsers, fastest first: polars's CSV reader (:func:`_start_block_polars`, when polars is
 installed), pandas's C tokenizer (:func:`_parse_block_pandas`; both give the same numbers, which a
-test checks), and token by token (:func:`_parse_block_slow`) for valid blocks the fast ones reject (ids written as '1.0',
-odd spacing).  A fast parser returns None on anything unusual; the text reader then has the block
+test checks), and token by token (:func:`_parse_block_slow`) for valid blocks the fast ones reject
+(ids written as '1.0', odd spacing).  A fast parser returns None on anything unusual; the text reader then has the block
 diagnosed (:mod:`~lmpgran.io.dump.diagnose`) and, if it is valid, parsed slowly.
 
 Every fast parser checks that every line holds exactly one value per column, so that a damaged
