@@ -197,8 +197,9 @@ class RunFolder:
             raise InputError(path, str(err)) from None
 
     def manifest(self) -> Manifest | None:
-        """The manifest as a frozen :class:`~lmpgran.io.manifest.Manifest`, or None if there is none (or it is
-        damaged: see :meth:`record_damage`).
+        """The manifest as a frozen :class:`~lmpgran.io.manifest.Manifest`, or None if there is none.
+
+        None too if it is damaged (see :meth:`record_damage`).
         """
         try:
             return self._read_manifest()

@@ -22,6 +22,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -29,6 +30,9 @@ import pandas as pd
 from lmpgran.analysis import observables
 from lmpgran.analysis.ensemble import count_range
 from lmpgran.paper.study import COLLAPSE_GROUPS, COLLAPSE_SETS
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: How each swept variable v enters the collapse: column → (a, b), A/D ∝ v^a and T_f ∝ v^b·F(A/D), so that the
 #: exponent of T_f in v is a·s + b (s the local slope of ln(T_f/D) in ln(A/D)).
@@ -218,7 +222,10 @@ def own_curves(sets: Sequence[CollapseSet], degree: int = DEGREE) -> tuple[float
 
 
 def local_slopes(sets: Sequence[CollapseSet], fit: CurveFit) -> list[LocalSlope]:
-    """Each sweep's mean slope of the common curve over the A/D it spans, and the exponent that makes in its variable."""
+    """Each sweep's mean slope of the common curve over the A/D it spans.
+
+    With it, the exponent that slope makes in the sweep's own variable.
+    """
     out = []
     for s in sets:
         lo, hi = float(s.x.min()), float(s.x.max())
@@ -290,7 +297,8 @@ def collapse_context(tables: Mapping[str, pd.DataFrame], degree: int = DEGREE) -
     slopes = []
     if groups:
         for s in groups[0].slopes:
-            own = "–" if s.power_law is None else f"{s.power_law.slope:.3g} [{s.power_law.low:.3g}, {s.power_law.high:.3g}]"
+            own = ("–" if s.power_law is None
+                   else f"{s.power_law.slope:.3g} [{s.power_law.low:.3g}, {s.power_law.high:.3g}]")
             slopes.append([s.label, f"{s.window[0]:.3g} – {s.window[1]:.3g}", f"{s.slope:.3g} ± {s.slope_error:.2g}",
                            f"{s.exponent:+.3g} ± {s.exponent_error:.2g}", own])
     kinds = sorted({s.error_kind for s in sets.values()})
@@ -307,9 +315,10 @@ def read_report_tables(report_dir: str | Path, suffix: str = "") -> dict[str, pd
             if (path := report_dir / f"{stem}{suffix}.csv").is_file()}
 
 
-def collapse_figure_of(tables: Mapping[str, pd.DataFrame], degree: int = DEGREE):
-    """The collapse figure (a Figure: T_f/D against A/D, Γ and R, with the first group's curve), or None without
-    any sweep of :data:`COLLAPSE_SETS`.
+def collapse_figure_of(tables: Mapping[str, pd.DataFrame], degree: int = DEGREE) -> Figure | None:
+    """The collapse figure (T_f/D against A/D, Γ and R, with the first group's curve), or None.
+
+    None when ``tables`` holds no sweep of :data:`COLLAPSE_SETS`.
     """
     from lmpgran.plot.collapse import collapse_figure
 
@@ -321,6 +330,8 @@ def collapse_figure_of(tables: Mapping[str, pd.DataFrame], degree: int = DEGREE)
     if groups:
         g = groups[0]
         curve = g.fit
-        label = f"one curve through {g.name} (degree {degree} in ln A/D): χ²ν = {g.fit.chi2_reduced:.3g}, {g.fit.dof} dof"
+        label = (f"one curve through {g.name} (degree {degree} in ln A/D): "
+                 f"χ²ν = {g.fit.chi2_reduced:.3g}, {g.fit.dof} dof")
     kinds = "; ".join(sorted({s.error_kind for s in sets.values()}))
-    return collapse_figure(list(sets.values()), curve, label, title=f"The collapse: T_f/D against A/D; error bars {kinds}")
+    return collapse_figure(list(sets.values()), curve, label,
+                           title=f"The collapse: T_f/D against A/D; error bars {kinds}")

@@ -52,8 +52,10 @@ def frame_fits(table: pd.DataFrame, mu0: float) -> dict[str, dict]:
 
 
 def pointwise_check(table: pd.DataFrame, mu0: float, frame: str = "floor mean") -> np.ndarray:
-    """μ0·⟨(Δz)²⟩ / (T_f²·dΔz/dT_f) at each point of a Γ sweep, in order of T_f (dΔz/dT_f by second-order finite
-    differences over the sweep's points, :func:`numpy.gradient`); empty with fewer than 3 points or no such frame.
+    """μ0·⟨(Δz)²⟩ / (T_f²·dΔz/dT_f) at each point of a Γ sweep, in order of T_f.
+
+    dΔz/dT_f is taken by second-order finite differences over the sweep's points (:func:`numpy.gradient`).
+    The array is empty with fewer than 3 points or without such a frame.
     """
     dz, dz2 = FRAMES[frame]
     if not {dz, dz2, "T_f [cm]"} <= set(table):

@@ -81,8 +81,9 @@ def _ratio_dof(table: pd.DataFrame, component: str) -> int:
 
 
 def factor(table: pd.DataFrame, component: str) -> Factor | None:
-    """The factor k of one sweep's table, weighted by pooled errors (None with fewer than two points that have both
-    temperatures).
+    """The factor k of one sweep's table, weighted by pooled errors.
+
+    None with fewer than two points that have both temperatures.
     """
     r, e = ratios(table, component, weights="pooled")
     ok = np.isfinite(r) & np.isfinite(e) & (e > 0)

@@ -148,8 +148,10 @@ class CentreOfMassSummary:
 
 @dataclass(frozen=True)
 class ComFramesSummary:
-    """Δz and ⟨(Δz)²⟩ in the bed's own frames (:data:`lmpgran.analysis.observables.COM_FRAMES`), NaN where the run
-    did not record one: above its lowest particle (``lowest``) and at phase 0 of each cycle (``strobe``).
+    """Δz and ⟨(Δz)²⟩ in the bed's own frames (:data:`lmpgran.analysis.observables.COM_FRAMES`).
+
+    The frames are above the lowest particle (``lowest``) and at phase 0 of each cycle (``strobe``); NaN where the
+    run did not record one.
 
     Attributes
     ----------
