@@ -1,6 +1,6 @@
 """Calibration numerics.
 
-a target T_f(Γ) per bed, the ensemble response to one contact parameter, the best value and its interval.  Pure
+A target T_f(Γ) per bed, the ensemble response to one contact parameter, the best value and its interval.  Pure
 functions of values (no runs; :mod:`lmpgran.driver.calibrate` runs the iterations).
 
 The target
@@ -332,7 +332,7 @@ def search_result(target: Target, par: Parameter, responses: Sequence[Response],
                   half_width: float, level: float = 0.95) -> tuple[float, tuple[float, float], bool, LocalFit]:
     """The calibrated value from the evaluations.
 
-    the local lines around ``centre`` (the search's best value), their least-squares value and its interval.
+    The local lines around ``centre`` (the search's best value), their least-squares value and its interval.
 
     Parameters
     ----------

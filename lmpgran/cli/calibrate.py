@@ -11,7 +11,7 @@ from lmpgran.model import params
 def bed_options(args) -> tuple[dict, dict]:
     """(base, given).
 
-    the bed's parameters from ``--spec`` (a file or a preset's [base]) and those given as options (which may contradict
+    The bed's parameters from ``--spec`` (a file or a preset's [base]) and those given as options (which may contradict
     nothing).
     """
     from lmpgran.cli.commands import _convert

@@ -41,7 +41,7 @@ def what_is_damaged(checkpoints: list[Checkpoint]) -> str:
 def fallback_note(folder: RunFolder) -> str | None:
     """For a folder whose run will resume from the previous checkpoint because the latest is damaged.
 
-    which one is damaged and which one it resumes from; else None.
+    Which one is damaged and which one it resumes from; else None.
     """
     found = folder.checkpoints.found()
     if not falls_back(found):

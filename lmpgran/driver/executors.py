@@ -1,6 +1,6 @@
 """Where a sweep runs.
 
-a local pool of worker processes (:class:`LocalPool`) or a Dask cluster (:class:`DaskCluster`), each a frozen value that
+A local pool of worker processes (:class:`LocalPool`) or a Dask cluster (:class:`DaskCluster`), each a frozen value that
 opens a :class:`concurrent.futures.Executor`.
 
 >>> LocalPool(workers=2).width(runs=5), LocalPool(workers=8).width(runs=3)
@@ -66,7 +66,7 @@ class LocalPool:
     def open(self, runs: int, initializer: Callable[[int], None] | None = None) -> Iterator[WorkerPool]:
         """The pool of :meth:`width` workers, each started with ``initializer(slot)``.
 
-        shut down on exit (at once, its queue dropped, when a stop was asked).
+        Shut down on exit (at once, its queue dropped, when a stop was asked).
         """
         pool = WorkerPool(self.width(runs), initializer=initializer)
         try:

@@ -119,7 +119,7 @@ def _render(sp, engine, options, resume_step=None):
 def _prepare(sp, folder, engine, options):
     """Rank 0: decide fresh start or resume, set files up.
 
-    return the plan and the line saying which damaged checkpoint was passed over (or None).
+    Return the plan and the line saying which damaged checkpoint was passed over (or None).
     """
     record, note = _usable_checkpoint(folder, sp, engine, options) if options.resume else (None, None)
     for name, text in engine.companion_files(sp).items():
@@ -334,7 +334,7 @@ def _execute(sp, folder, engine, plan, options, bar):
 def checkpoint_here_on_stop(sp: StatePoint, engine, step: int, checkpoint_every: int | None, total: int) -> bool:
     """Whether a run stopped by a signal at vibration ``step`` writes a checkpoint there.
 
-    when its engine can (LAMMPS, under ``mpiexec`` too, where rank 0's word after every block is every rank's; LIGGGHTS
+    When its engine can (LAMMPS, under ``mpiexec`` too, where rank 0's word after every block is every rank's; LIGGGHTS
     at the end of the block under way), it checkpoints at all, ``step`` ends a block before the end of the run, and the
     stop came from a signal (a stop lmpgran asks for itself, on a full disk, writes nothing more).
     """

@@ -263,7 +263,7 @@ class Engine(abc.ABC):
     def resumes_from(self, template_sha256: str | None) -> bool:
         """Whether a checkpoint recorded under the template hash ``template_sha256`` resumes with this engine's input.
 
-        its own templates' (:meth:`template_hash`), or texts of them that write the same commands and differ in comments
+        Its own templates' (:meth:`template_hash`), or texts of them that write the same commands and differ in comments
         only (:attr:`same_commands_templates`).
         """
         return template_sha256 == self.template_hash() or template_sha256 in self.same_commands_templates

@@ -70,7 +70,7 @@ _MOMENTS_FROM = 2
 def chunk_values(space, reference: str) -> list[str]:
     """The per-atom values a layer file averages, in the file's order.
 
-    the count (``v_one``), the height, then for each velocity component of ``space``
+    The count (``v_one``), the height, then for each velocity component of ``space``
     (:attr:`~lmpgran.model.geometry.Space.components`) the velocity and its square.  With ``norm none`` each is the mean
     per sample of its sum over the layer.
     """
@@ -205,7 +205,7 @@ def not_still(sp: StatePoint) -> str:
 def relaxation_contact(sp: StatePoint) -> dict:
     """The template's values for the relaxation's contact.
 
-    with ``relax_friction = "static"``, the pair and wall coefficients with static friction
+    With ``relax_friction = "static"``, the pair and wall coefficients with static friction
     (:meth:`~lmpgran.model.contact.ContactModel.static_friction_coeffs`, the spring set at the weight of the bed on its
     bottom layer, m·g·μ0).
     """
@@ -219,7 +219,7 @@ def relaxation_contact(sp: StatePoint) -> dict:
 def _shared_word(lmp, rank: int, word: int = 0) -> int:
     """Rank 0's ``word`` on every MPI rank.
 
-    rank 0 writes it to :attr:`RunFolder.STOP_VOTE` in the working directory, and every rank reads it back through a
+    Rank 0 writes it to :attr:`RunFolder.STOP_VOTE` in the working directory, and every rank reads it back through a
     LAMMPS ``file`` variable, which LAMMPS reads on rank 0 and broadcasts (collective: every rank calls this at the same
     point of the input).
     """
@@ -275,7 +275,7 @@ def shared_decision(lmp, decide, rank: int, stopped=lambda status: None):
 def shared_stop(lmp, on_steps, rank: int, stopped=lambda status: None):
     """An ``on_steps`` callback (:func:`execute_pieces`) whose answer every MPI rank shares after every block.
 
-    rank 0's ``on_steps(n)`` (the step at which a stop asked for writes its checkpoint, or None: 0), or minus the exit
+    Rank 0's ``on_steps(n)`` (the step at which a stop asked for writes its checkpoint, or None: 0), or minus the exit
     status when it raised RunInterrupted (a stop without a checkpoint: passed to ``stopped`` on the other ranks), which
     rank 0 raises again once every rank has the word.
 

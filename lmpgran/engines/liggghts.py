@@ -65,7 +65,7 @@ REFERENCES = ("mean", "floor", "lowest")
 def restitution_matching_speed(sp: StatePoint) -> float:
     """Impact speed in cm/s at which LIGGGHTS's constant restitution is matched to the paper's velocity-dependent one.
 
-    the floor's peak speed Γg/ω (= Aω for the sine).
+    The floor's peak speed Γg/ω (= Aω for the sine).
     """
     return sp.gamma * sp.gravity / sp.omega
 
@@ -184,7 +184,7 @@ class _Screen:
     def poll(self, now):
         """Between lines (and after each).
 
-        a stop asked for is passed on to LIGGGHTS once it vibrates (its input resets the request when the vibration
+        A stop asked for is passed on to LIGGGHTS once it vibrates (its input resets the request when the vibration
         starts), and given up on after :data:`STOP_WAIT_S` (the hook raises).
         """
         if self.stop_since is None:

@@ -60,7 +60,7 @@ def version_from_banner(line):
 def _die_with_parent():
     """In the child.
 
-    be killed when the parent dies (Linux), so no orphan keeps writing a run folder, and ignore SIGINT and SIGTERM
+    Be killed when the parent dies (Linux), so no orphan keeps writing a run folder, and ignore SIGINT and SIGTERM
     (which ``exec`` keeps ignored): a stop reaches LIGGGHTS only through the runner, which has a checkpoint written
     first; SIGKILL, or the runner's death, still stops it at once.
     """

@@ -155,7 +155,7 @@ def bed_context(sp: StatePoint, template_name: str, dump_every: int | None, chec
                 resume_step: int | None, checkpoint_at_end: bool = False) -> dict:
     """What every engine's template needs.
 
-    the bed, its geometry (``geo``, ``space``, the ``vertical`` axis), the floor's motion (``waveform``, its strategy,
+    The bed, its geometry (``geo``, ``space``, the ``vertical`` axis), the floor's motion (``waveform``, its strategy,
     and ``floor_y_formula``, its height as an input variable), the box, the run's segments.
     """
     every = _check_options(sp, dump_every, checkpoint_every, resume_step)

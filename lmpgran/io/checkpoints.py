@@ -133,7 +133,7 @@ def _fingerprint(path: Path) -> dict:
 def falls_back(checkpoints: list[Checkpoint]) -> bool:
     """Whether these (from :meth:`Checkpoints.found`) make a run resume from the previous checkpoint.
 
-    the latest damaged, the one before it intact.
+    The latest damaged, the one before it intact.
     """
     return len(checkpoints) == 2 and not checkpoints[0].intact and checkpoints[1].intact
 

@@ -1,6 +1,6 @@
 """Writing and reading lmpgran's own files.
 
-folders and files writable by their owner only, atomic writes, and the one way a JSON record is read (what is wrong with
+Folders and files writable by their owner only, atomic writes, and the one way a JSON record is read (what is wrong with
 it said in one line, naming the file).
 """
 

@@ -246,7 +246,7 @@ class Manifest:
                attempt_status: RunState | None = None) -> Manifest:
         """A copy of this manifest with its last attempt ended at ``ended``.
 
-        the run's state ``status``, the attempt's ``attempt_status`` (default ``status``), the error if any (a finished
+        The run's state ``status``, the attempt's ``attempt_status`` (default ``status``), the error if any (a finished
         or failed run without one loses the last attempt's).
         """
         settled = status != RunState.RUNNING

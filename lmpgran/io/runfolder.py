@@ -153,7 +153,7 @@ class RunFolder:
     def checkpoints(self) -> Checkpoints:
         """The folder's checkpoints (:class:`~lmpgran.io.checkpoints.Checkpoints`).
 
-        the latest and the one before it, their restart files, recording, clearing, falling back.
+        The latest and the one before it, their restart files, recording, clearing, falling back.
         """
         return Checkpoints(self.file(self.CHECKPOINT), self.file(self.PREVIOUS_CHECKPOINT), self.RESTART)
 
@@ -256,7 +256,7 @@ class RunFolder:
     def state(self) -> RunState:
         """Where the run stands.
 
-        a state a manifest records, ``INTERRUPTED`` (running, lock free) or ``DAMAGED`` (see :meth:`record_damage`).
+        A state a manifest records, ``INTERRUPTED`` (running, lock free) or ``DAMAGED`` (see :meth:`record_damage`).
         """
         if self.record_damage() is not None:
             return RunState.DAMAGED

@@ -70,7 +70,7 @@ DESCRIPTION_FIELDS = tuple(dict.fromkeys(f for law in MODELS.values() for f in l
 def implied_model(given: set[str]) -> str:
     """The law a StatePoint that names no ``contact_model`` uses.
 
-    the first whose required fields are among ``given`` (the description fields given), else the first law (``hertz``).
+    The first whose required fields are among ``given`` (the description fields given), else the first law (``hertz``).
     """
     return next((law.name for law in MODELS.values() if law.required and given & set(law.required)), next(iter(MODELS)))
 

@@ -1,6 +1,6 @@
 """The contact laws, as :class:`ContactLaw` strategies.
 
-each law's elastic force, damping, contact time, collision and LAMMPS coefficients (the registry,
+Each law's elastic force, damping, contact time, collision and LAMMPS coefficients (the registry,
 :data:`lmpgran.model.contact.MODELS`, and the module's physics are described in :mod:`lmpgran.model.contact`).
 """
 
@@ -297,7 +297,7 @@ class HertzMaterial(ContactLaw):
 def given(value: float | None, name: str) -> float:
     """``value``, which a law needs.
 
-    a ValueError naming it when it is None (a ContactModel of another law's description).
+    A ValueError naming it when it is None (a ContactModel of another law's description).
     """
     if value is None:
         raise ValueError(f"{name} = None: this contact law needs it")

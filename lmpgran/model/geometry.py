@@ -164,7 +164,7 @@ class BedGeometry:
     def boundary(self) -> str:
         """LAMMPS's ``boundary`` setting.
 
-        the vertical fixed, lateral axes per :attr:`lateral`, a 2D bed's thin axis periodic.
+        The vertical fixed, lateral axes per :attr:`lateral`, a 2D bed's thin axis periodic.
         """
         lateral = "p" if self.lateral.periodic else "f"
         kinds = {axis: lateral for axis in self.space.lateral_axes}
@@ -176,7 +176,7 @@ class BedGeometry:
     def processors(self) -> str:
         """LAMMPS's ``processors`` grid.
 
-        ranks only across the bed (``*`` on the lateral axes), one along the height and the thin axis.
+        Ranks only across the bed (``*`` on the lateral axes), one along the height and the thin axis.
 
         A vibrated bed is homogeneous across its width on average but not up its height (dense at the
         floor, a dilute gas above, breathing with every cycle), so cuts across the width share the
@@ -212,7 +212,7 @@ class BedGeometry:
     def block(self, vertical: tuple[float, float], thin: tuple[float, float]) -> str:
         """A ``region … block`` extent.
 
-        the lateral widths, ``vertical`` (lo, hi), and ``thin`` (lo, hi) on a 2D bed's thin axis, as ``"xlo xhi ylo yhi
+        The lateral widths, ``vertical`` (lo, hi), and ``thin`` (lo, hi) on a 2D bed's thin axis, as ``"xlo xhi ylo yhi
         zlo zhi"``.
         """
         span = {axis: (0.0, width) for axis, width in self.lateral_extents}

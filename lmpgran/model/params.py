@@ -368,7 +368,7 @@ class StatePoint:
     def at_length(self, cycles):
         """The same run at a fixed length of ``cycles`` (no run controls).
 
-        what a run that went on to ``cycles`` simulated.
+        What a run that went on to ``cycles`` simulated.
         """
         return self.replace(cycles=cycles, target_error=None, max_cycles=None)
 
@@ -386,7 +386,7 @@ class StatePoint:
     def input_dict(self):
         """Parameters as given.
 
-        resolved defaults that depend on others set back to None when they equal the automatic value, so :meth:`replace`
+        Resolved defaults that depend on others set back to None when they equal the automatic value, so :meth:`replace`
         re-derives them.
         """
         values = self.to_dict()

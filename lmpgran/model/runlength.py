@@ -1,6 +1,6 @@
 """How long a run goes.
 
-its fixed length, or for a run that converges, the length it may reach and whether a finished run already gives what a
+Its fixed length, or for a run that converges, the length it may reach and whether a finished run already gives what a
 StatePoint asks for (run layer; no analysis here).
 """
 
@@ -13,7 +13,7 @@ from lmpgran.model.validation import is_integer
 def rendered_length(sp: StatePoint) -> StatePoint:
     """The StatePoint whose input a run executes.
 
-    itself, or for a run that converges, the same run at ``max_cycles`` (executed up to the block where it converges).
+    Itself, or for a run that converges, the same run at ``max_cycles`` (executed up to the block where it converges).
     """
     return sp.at_length(sp.max_cycles) if sp.converges else sp
 
@@ -42,7 +42,7 @@ def sampling_blocks(sp, manifest=None) -> int:
 def finished_blocks(sp, manifest) -> int:
     """Blocks a finished run's outputs hold.
 
-    those its manifest records (``vibration.blocks``), else :func:`sampling_blocks`.
+    Those its manifest records (``vibration.blocks``), else :func:`sampling_blocks`.
 
     What a folder says of itself, for checks made without the StatePoint the run was asked for: the
     StatePoint a folder keeps has no run controls (``target_error``), so a run that converged after

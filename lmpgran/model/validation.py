@@ -117,7 +117,7 @@ def _check_materials(sp):
 def resolve_contact(sp) -> None:
     """The contact's description.
 
-    its law (``contact_model``, implied by the fields given when not named), the fields of the other description
+    Its law (``contact_model``, implied by the fields given when not named), the fields of the other description
     refused, the law's required fields asked for, its defaults filled in.
 
     A StatePoint gives one description or the other: a spring and a dashpot (``stiffness``, ``damping``,

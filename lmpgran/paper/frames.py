@@ -71,7 +71,7 @@ def pointwise_check(table: pd.DataFrame, mu0: float, frame: str = "floor mean") 
 def frames_context(tables: Mapping[str, tuple[pd.DataFrame, list]]) -> dict:
     """``frame_rows``.
 
-    per Γ sweep and frame, C and K [95 %], μ0·K/(2C) ± error, and the pointwise ratio's median (range) (empty without
+    Per Γ sweep and frame, C and K [95 %], μ0·K/(2C) ± error, and the pointwise ratio's median (range) (empty without
     the own frames' columns).
     """
     rows = []

@@ -70,7 +70,7 @@ _SWEPT = (("Gamma", "Γ"), ("f [Hz]", "f"), ("g [cm/s2]", "g"), ("D [cm]", "D"),
 def _length_context(tables: Tables) -> dict:
     """How long the runs ran.
 
-    their cycles (per point, the replicas' mean), and for runs that stop when converged the range of their targets and
+    Their cycles (per point, the replicas' mean), and for runs that stop when converged the range of their targets and
     the points where a replica stopped at ``max_cycles`` instead, and the points where a replica drifts
     (:mod:`lmpgran.analysis.stationarity`).
     """
@@ -103,7 +103,7 @@ def _length_context(tables: Tables) -> dict:
 def _ratio_rows(tables: Tables) -> list:
     """Between-replica scatter over within-run error, per sweep (only where points have replicas).
 
-    its median and range, the median honest errors give for the sweep's K, the pooled factor φ̂ and whether it is
+    Its median and range, the median honest errors give for the sweep's K, the pooled factor φ̂ and whether it is
     consistent with 1.
     """
     rows = []
