@@ -16,11 +16,12 @@ import contextlib
 import os
 import signal
 from collections.abc import Callable, Iterator
+from typing import Any
 
 from lmpgran.errors import RunInterrupted
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-_state = {"signum": None, "by_signal": False}
+_state: dict[str, Any] = {"signum": None, "by_signal": False}
 
 
 def requested() -> int | None:

@@ -74,12 +74,15 @@ def _length_context(tables: Tables) -> dict:
     the points where a replica stopped at ``max_cycles`` instead, and the points where a replica drifts
     (:mod:`lmpgran.analysis.stationarity`).
     """
-    cycles, targets, not_converged, drifting = [], [], [], []
+    cycles: list[float] = []
+    target_errors: list[float] = []
+    not_converged: list[str] = []
+    drifting: list[str] = []
     for stem, (t, _a) in tables.items():
         ran = t["cycles run"].fillna(t["cycles"]) if "cycles run" in t else t["cycles"]
         cycles.extend(ran.round())
         if "target error" in t:
-            targets.extend(t["target error"].dropna())
+            target_errors.extend(t["target error"].dropna())
         if "not converged" in t:
             swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
             for _, row in t[t["not converged"].fillna(False).astype(bool)].iterrows():
@@ -88,7 +91,7 @@ def _length_context(tables: Tables) -> dict:
             swept = [(column, label) for column, label in _SWEPT if column in t and t[column].nunique() > 1]
             for _, row in t[t["drifting"].fillna(False).astype(bool)].iterrows():
                 drifting.append(f"{stem} " + ", ".join(f"{label} = {row[column]:g}" for column, label in swept))
-    targets = pd.Series(targets, dtype=float)
+    targets = pd.Series(target_errors, dtype=float)
     if targets.empty:
         target_range = None
     elif targets.nunique() == 1:

@@ -391,7 +391,7 @@ def write_dump_analysis(analysis: DumpAnalysis, out_dir: str | Path) -> list[Pat
     return [out / PROFILE_CSV, out / FIT_JSON, out / PROFILE_PNG]
 
 
-def _pm(fit, name: str, unit: str = "") -> str:
+def _pm(fit: fits.FitResult, name: str, unit: str = "") -> str:
     """``"value ± error unit"``, or ``"value unit (not determined)"`` where the fit could not determine it."""
     value, error = fit.params[name], fit.errors[name]
     unit = f" {unit}" if unit else ""
@@ -400,7 +400,7 @@ def _pm(fit, name: str, unit: str = "") -> str:
     return f"{value:.4g} ± {error:.2g}{unit}" if math.isfinite(error) else f"{value:.4g}{unit} (not determined)"
 
 
-def _flagged(fit) -> str:
+def _flagged(fit: fits.FitResult) -> str:
     return f" [flags: {', '.join(fit.flags)}]" if fit.flags else ""
 
 
