@@ -144,5 +144,5 @@ def test_the_help_names_the_figures_the_report_writes(capsys):
         cli.main(["report", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     named = [Path(name).stem for name in study.FIGURES]
-    assert len(named) == 12 and all(f"{stem}," in text or f"{stem} and" in text for stem in named)
+    assert len(named) == len(set(named)) >= 12 and all(f"{stem}," in text or f"{stem} and" in text for stem in named)
     assert "figures 1–6" not in text
