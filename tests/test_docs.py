@@ -50,3 +50,18 @@ def test_the_estimator_page_is_drawn_from_its_record():
     assert {(r["profile"], r["T_f/D"], r["hold"], r["blocks"], r["rule"]) for r in records} == \
         {(kind, t, hold, blocks, rule) for kind, t, _mu, hold, blocks in study.cases() for rule in study.RULES}
     assert (DOCS / "estimator.md").read_text(encoding="utf-8") == study.page(records)
+
+
+def test_the_calibration_page_holds_its_record():
+    """docs/calibration.md's result section is what docs/calibration_result.py makes of the committed record."""
+    import importlib.util
+    import json
+
+    path = Path(__file__).resolve().parent.parent / "docs" / "calibration_result.py"
+    spec = importlib.util.spec_from_file_location("calibration_result", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    record = json.loads(module.RECORD.read_text())
+    page = module.PAGE.read_text()
+    assert module.render(page, record) == page
+    assert record["parameter"] == "damping" and not record["met"] and record["interval"][0] < record["value"]
