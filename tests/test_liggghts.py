@@ -365,10 +365,10 @@ def test_a_liggghts_run_stops_at_the_first_block_at_or_below_its_target(tmp_path
     assert "lmpgran: finished" in screen
     # asked for a tighter target later: extended from its last checkpoint, not run anew
     tighter = runner.run(sp.replace(target_error=0.06), tmp_path / "run", progress=False)
-    assert tighter["convergence"]["converged"] and tighter["convergence"]["relative_error"] <= 0.06
-    assert tighter["convergence"]["blocks"] > reached["blocks"] and len(tighter["attempts"]) == 2
-    assert tighter["attempts"][-1]["resumed_from_step"] == reached["steps"]
-    assert profiles.load_run(tmp_path / "run").n_blocks == tighter["convergence"]["blocks"]
+    assert tighter.convergence["converged"] and tighter.convergence["relative_error"] <= 0.06
+    assert tighter.convergence["blocks"] > reached["blocks"] and len(tighter.attempts) == 2
+    assert tighter.attempts[-1].resumed_from_step == reached["steps"]
+    assert profiles.load_run(tmp_path / "run").n_blocks == tighter.convergence["blocks"]
 
 
 @needs_liggghts

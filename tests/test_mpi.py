@@ -33,11 +33,11 @@ def test_two_ranks_give_the_physics_of_one(tmp_path):
     assert done.stdout.count("relaxed in") == 1  # rank 0 reports, rank 1 only computes
     runner.run(sp, serial_dir, progress=False)
     mpi, serial = RunFolder(mpi_dir).manifest(), RunFolder(serial_dir).manifest()
-    assert mpi["status"] == "finished" and mpi["run_id"] == sp.run_id
+    assert mpi.status == "finished" and mpi.run_id == sp.run_id
     assert mpi.engine_info["processes"] == 2 and serial.engine_info["processes"] == 1
     assert "2 by 1 by 1" in (mpi_dir / "log.lammps").read_text()  # ranks across the bed, not up its height
     # the same bed at rest (the decomposition only reorders sums), and the same profile within errors
-    assert mpi["relaxation"]["com_rest_cm"] == pytest.approx(serial["relaxation"]["com_rest_cm"], abs=1e-4 * sp.diameter)
+    assert mpi.relaxation["com_rest_cm"] == pytest.approx(serial.relaxation["com_rest_cm"], abs=1e-4 * sp.diameter)
     a, b = profiles.load_run(mpi_dir), profiles.load_run(serial_dir)
     assert a.particles == pytest.approx(sp.n_particles, rel=1e-6)
     assert b.particles == pytest.approx(sp.n_particles, rel=1e-6)

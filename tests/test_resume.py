@@ -116,7 +116,7 @@ def uninterrupted_sine(tmp_path_factory):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("damaged", ["restart file cut", "record not JSON"])
-def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, uninterrupted_sine, damaged, capsys):
+def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, uninterrupted_sine, damaged, caplog):
     """kill -9 after ≥ 3 checkpoints, damage the latest one: the next attempt resumes from the one before it
     (the sine floor's wiggle defined anew on that step) and repeats the uninterrupted run bit for bit."""
     sp, full = uninterrupted_sine
@@ -135,7 +135,7 @@ def test_a_damaged_latest_checkpoint_resumes_from_the_one_before_it(tmp_path, un
         what = f"the latest checkpoint damaged ({cut / RunFolder.CHECKPOINT}: not JSON ("
     assert RunFolder(cut).state() == runfolder.RunState.INTERRUPTED and RunFolder(cut).record_damage() is None
     manifest = runner.run(sp, cut, RunOptions(dump_every=500, checkpoint_every=1), progress=False)
-    [line] = [ln for ln in capsys.readouterr().err.splitlines() if "damaged" in ln]
+    [line] = [r.getMessage() for r in caplog.records if "damaged" in r.getMessage()]  # logged as a warning
     assert line.startswith(f"{sp.run_id}: {what}") and line.endswith(f"), resuming from step {previous.step}")
     assert manifest.status == "finished" and manifest.attempts[-1].checkpoint_damaged == line
     assert [a.resumed_from_step for a in manifest.attempts] == [0, previous.step]
