@@ -54,14 +54,23 @@ def _table(lines: list[str]) -> tuple[list[str], list[list[str]]]:
     end = next(i for i, line in enumerate(lines) if line.startswith("errors:"))
     header, body = lines[start], lines[start + 1:end]
     ends = [m.end() for m in re.finditer(r"\S+", body[0])]
-    names = [header[begin:stop].strip() for begin, stop in zip([0, *ends[:-1]], ends)]
-    return names, [line.split() for line in body]
+    spans = list(zip([0, *ends[:-1]], ends))
+    names = [header[begin:stop].strip() for begin, stop in spans]
+    return names, [[line[begin:stop].strip() for begin, stop in spans] for line in body]  # flag cells may be empty
 
 
-def _readme_table() -> dict[str, list[float]]:
-    """The README's quickstart table: {column name: values}."""
+def _value(cell: str) -> float | str:
+    """A table cell as a number, or as its text (the flag columns)."""
+    try:
+        return float(cell)
+    except ValueError:
+        return cell
+
+
+def _readme_table() -> dict[str, list]:
+    """The README's quickstart table: {column name: values (numbers, or text in the flag columns)}."""
     names, rows = _table(_shown("python -m lmpgran sweep"))
-    return {name: [float(row[i]) for row in rows] for i, name in enumerate(names)}
+    return {name: [_value(row[i]) for row in rows] for i, name in enumerate(names)}
 
 
 @pytest.mark.slow
@@ -79,9 +88,10 @@ def test_the_quickstart_prints_the_readmes_table(tmp_path):
     assert len(rows) == len(shown_rows)
     for row, shown_row in zip(rows, shown_rows):
         assert len(row) == len(shown_row) == len(names)
-        for name, value, expected in zip(names, row, shown_row):
-            assert math.isclose(float(value), float(expected), rel_tol=QUICKSTART_RTOL), \
-                f"Γ = {row[0]}, {name}: printed {value}, README {expected}"
+        for name, value, expected in zip(names, map(_value, row), map(_value, shown_row)):
+            same = value == expected if isinstance(expected, str) or isinstance(value, str) else math.isclose(
+                value, expected, rel_tol=QUICKSTART_RTOL)
+            assert same, f"Γ = {row[0]}, {name}: printed {value}, README {expected}"
     start = next(i for i, line in enumerate(shown) if line.split()[:1] == ["Gamma"])
     end = next(i for i, line in enumerate(shown) if line.startswith("errors:"))
     rest = [line for line in shown[:start] + shown[end:] if line.strip() and line != "…"]
